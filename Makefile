@@ -1,0 +1,100 @@
+# quadcore: `make run` builds and serves the page, `make test` runs every test,
+# `make bench` prints the benchmarks. Each target installs what it needs on a
+# fresh machine (into project-local folders) and skips what is already there.
+
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PORT ?= 8080
+HOST ?= 127.0.0.1
+ROOT := $(CURDIR)
+TOOLS := $(ROOT)/.tools
+VENV := $(ROOT)/.venv
+PY := $(VENV)/bin/python
+WASM_BINDGEN_VERSION := 0.2.130
+WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
+WASM_TEST_RUNNER := $(TOOLS)/bin/wasm-bindgen-test-runner
+WASM_TARGET := wasm32-unknown-unknown
+CARGO ?= cargo
+export PATH := $(TOOLS)/bin:$(PATH)
+
+.PHONY: help run test bench wasm setup-wasm setup-python setup-chromium setup-node \
+        test-native test-wasm-node test-wasm-chromium test-reference test-e2e lint
+
+help:
+	@echo "make run    build the wasm page and serve it on http://$(HOST):$(PORT)/ (PORT=... to change)"
+	@echo "make test   every test: native, wasm in node and Chromium, Pinocchio reference checks, browser"
+	@echo "make bench  benchmarks beside Pinocchio measured in the same run"
+
+# ---------------------------------------------------------------- set-up
+
+setup-wasm: $(WASM_BINDGEN)
+	@rustup target list --installed | grep -qx $(WASM_TARGET) || rustup target add $(WASM_TARGET)
+
+# No --locked: one locked dependency of the CLI is missing from the registry mirror.
+$(WASM_BINDGEN):
+	$(CARGO) install --root $(TOOLS) wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION)
+
+setup-python: $(VENV)/.installed
+$(VENV)/.installed: tests/reference/requirements.txt
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r tests/reference/requirements.txt
+	touch $@
+
+setup-chromium:
+	@if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then \
+	  apt-get update && apt-get install -y --no-install-recommends chromium chromium-driver; \
+	fi
+
+setup-node: www/node_modules/.installed
+www/node_modules/.installed: www/package-lock.json
+	cd www && npm ci --no-audit --no-fund
+	touch $@
+
+# ---------------------------------------------------------------- build and serve
+
+wasm: setup-wasm
+	$(CARGO) build --release --target $(WASM_TARGET) -p web
+	$(WASM_BINDGEN) --target web --out-dir www/pkg $(ROOT)/target/$(WASM_TARGET)/release/web.wasm
+
+run: wasm
+	@echo "serving the gait designer at http://$(HOST):$(PORT)/"
+	cd www && python3 -m http.server $(PORT) --bind $(HOST)
+
+# ---------------------------------------------------------------- tests
+
+test: lint test-native test-wasm-node test-wasm-chromium test-reference test-e2e
+	@echo "make test: all suites passed"
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+test-native:
+	$(CARGO) test --workspace --release
+
+# Runs the core's tests compiled to wasm; the count of tests that ran is checked,
+# because a misconfigured runner skips everything and exits 0.
+test-wasm-node: setup-wasm
+	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-node.log
+	tests/check-wasm-count.sh target/wasm-node.log
+
+test-wasm-chromium: setup-wasm setup-chromium
+	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
+	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-chromium.log
+	tests/check-wasm-count.sh target/wasm-chromium.log
+
+test-reference: setup-python
+	$(CARGO) build --release -p quadctl
+	$(PY) tests/reference/check_dynamics.py --quadctl target/release/quadctl --states 100
+
+test-e2e: wasm setup-chromium setup-node
+	cd www && node tests/e2e.mjs
+
+# ---------------------------------------------------------------- benchmarks
+
+bench: setup-python
+	$(CARGO) build --release -p quadctl
+	$(PY) tests/reference/bench_dynamics.py --quadctl target/release/quadctl

@@ -1,0 +1,4 @@
+//! quadcore: the platform-agnostic locomotion core (no I/O, no global state,
+//! no threads required), built natively and for wasm32.
+
+pub mod model;

@@ -1,0 +1,275 @@
+//! Finds the quadruped in a kinematic tree by geometry, not by names: four
+//! three-joint chains from the base, classified front/hind and left/right by
+//! the hip positions in the base frame, reordered to LF, RF, LH, RH x HAA, HFE, KFE.
+
+use nalgebra::DMatrix;
+
+use super::data::Data;
+use super::error::ModelError;
+use super::kinematics::{
+    forward_kinematics_velocity, point_bias_acceleration, point_jacobian, point_position,
+};
+use super::robot::{Model, Shape, BASE};
+use super::spatial::{Pose, Vec3};
+use super::urdf::model_from_urdf_str;
+
+/// Canonical leg order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum LegId {
+    LF,
+    RF,
+    LH,
+    RH,
+}
+
+impl LegId {
+    pub const ALL: [LegId; 4] = [LegId::LF, LegId::RF, LegId::LH, LegId::RH];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LegId::LF => "LF",
+            LegId::RF => "RF",
+            LegId::LH => "LH",
+            LegId::RH => "RH",
+        }
+    }
+
+    pub fn is_front(self) -> bool {
+        matches!(self, LegId::LF | LegId::RF)
+    }
+
+    pub fn is_left(self) -> bool {
+        matches!(self, LegId::LF | LegId::LH)
+    }
+}
+
+/// Canonical joint names within a leg.
+pub const JOINT_ROLES: [&str; 3] = ["HAA", "HFE", "KFE"];
+
+/// One leg: its three bodies (canonical order) and its foot contact point.
+#[derive(Clone, Debug)]
+pub struct Leg {
+    pub id: LegId,
+    /// Body indices of HAA, HFE, KFE in the reordered model (`1 + 3 leg + k`).
+    pub bodies: [usize; 3],
+    /// Body that carries the foot (the KFE body with everything fixed to it).
+    pub foot_body: usize,
+    /// Foot contact point in the foot body's frame.
+    pub foot_offset: Vec3,
+    /// Radius of the foot sphere (0 where the URDF has none).
+    pub foot_radius: f64,
+    /// Where the foot point came from: a collision sphere or a frame name.
+    pub foot_source: String,
+    /// HAA joint origin in the base frame.
+    pub hip_in_base: Vec3,
+}
+
+/// A floating-base model known to be a quadruped, in canonical joint order.
+#[derive(Clone, Debug)]
+pub struct Quadruped {
+    pub model: Model,
+    pub legs: [Leg; 4],
+}
+
+impl Quadruped {
+    /// Parses a URDF and identifies the quadruped in it.
+    pub fn from_urdf_str(text: &str) -> Result<Self, ModelError> {
+        Self::from_model(model_from_urdf_str(text)?)
+    }
+
+    /// Identifies the legs of a tree and reorders its joints canonically.
+    pub fn from_model(model: Model) -> Result<Self, ModelError> {
+        let chains = leg_chains(&model)?;
+        // Hip positions in the base frame at q = 0.
+        let hips: Vec<Vec3> = chains
+            .iter()
+            .map(|c| model.bodies[c[0]].placement.trans)
+            .collect();
+        let centre = hips.iter().fold(Vec3::zeros(), |a, h| a + h) / 4.0;
+        let mut slot: [Option<usize>; 4] = [None; 4];
+        for (k, h) in hips.iter().enumerate() {
+            let d = h - centre;
+            if d.x.abs() < 1e-6 || d.y.abs() < 1e-6 {
+                return Err(ModelError::NotQuadruped(format!(
+                    "the hip of the chain starting at joint '{}' is not clearly front or hind, left or right of the hips' centre (offset {:.4}, {:.4} m)",
+                    model.bodies[chains[k][0]].joint_name, d.x, d.y
+                )));
+            }
+            let id = match (d.x > 0.0, d.y > 0.0) {
+                (true, true) => 0,
+                (true, false) => 1,
+                (false, true) => 2,
+                (false, false) => 3,
+            };
+            if let Some(prev) = slot[id] {
+                return Err(ModelError::NotQuadruped(format!(
+                    "two legs (starting at joints '{}' and '{}') are both {}",
+                    model.bodies[chains[prev][0]].joint_name,
+                    model.bodies[chains[k][0]].joint_name,
+                    LegId::ALL[id].name()
+                )));
+            }
+            slot[id] = Some(k);
+        }
+        let mut order = vec![BASE];
+        for s in slot.iter() {
+            let k = s.expect("four distinct quadrants for four legs");
+            order.extend_from_slice(&chains[k]);
+        }
+        let model = model.reordered(&order);
+        let legs = LegId::ALL.map(|id| {
+            let i = id as usize;
+            let bodies = [1 + 3 * i, 2 + 3 * i, 3 + 3 * i];
+            let foot_body = bodies[2];
+            let (foot_offset, foot_radius, foot_source) = find_foot(&model, foot_body);
+            Leg {
+                id,
+                bodies,
+                foot_body,
+                foot_offset,
+                foot_radius,
+                foot_source,
+                hip_in_base: model.bodies[bodies[0]].placement.trans,
+            }
+        });
+        Ok(Self { model, legs })
+    }
+
+    /// Joint names in canonical order.
+    pub fn joint_names(&self) -> Vec<String> {
+        self.model.bodies[1..]
+            .iter()
+            .map(|b| b.joint_name.clone())
+            .collect()
+    }
+
+    /// Height of the base origin above flat ground when the robot stands on its
+    /// feet at configuration `joints` with the base level.
+    pub fn standing_height(&self, joints: &[f64]) -> f64 {
+        let mut q = super::config::neutral(&self.model);
+        q.as_mut_slice()[7..].copy_from_slice(joints);
+        let mut data = Data::new(&self.model);
+        super::kinematics::forward_kinematics(&self.model, &mut data, q.as_slice());
+        self.legs
+            .iter()
+            .map(|l| -(point_position(&data, l.foot_body, &l.foot_offset).z - l.foot_radius))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// The four chains of three actuated joints hanging from the base.
+fn leg_chains(model: &Model) -> Result<Vec<Vec<usize>>, ModelError> {
+    let mut chains = Vec::new();
+    let mut problems = Vec::new();
+    for root in model.children(BASE) {
+        let mut chain = vec![root];
+        let mut cur = root;
+        loop {
+            let kids: Vec<usize> = model.children(cur).collect();
+            match kids.as_slice() {
+                [] => break,
+                [k] => {
+                    chain.push(*k);
+                    cur = *k;
+                }
+                _ => {
+                    problems.push(format!(
+                        "the chain from joint '{}' branches at joint '{}'",
+                        model.bodies[root].joint_name, model.bodies[cur].joint_name
+                    ));
+                    break;
+                }
+            }
+        }
+        chains.push(chain);
+    }
+    let lengths: Vec<String> = chains
+        .iter()
+        .map(|c| format!("{} ({} joints)", model.bodies[c[0]].joint_name, c.len()))
+        .collect();
+    if chains.len() != 4 || chains.iter().any(|c| c.len() != 3) || !problems.is_empty() {
+        let mut msg = format!(
+            "a quadruped needs four legs of three actuated joints each hanging from the base '{}'; found {} chain(s) from the base{}{}, {} actuated joints in all",
+            model.bodies[BASE].name,
+            chains.len(),
+            if lengths.is_empty() { "" } else { ": " },
+            lengths.join(", "),
+            model.n_joints()
+        );
+        if !problems.is_empty() {
+            msg.push_str("; ");
+            msg.push_str(&problems.join("; "));
+        }
+        return Err(ModelError::NotQuadruped(msg));
+    }
+    Ok(chains)
+}
+
+/// The foot point: centre of the collision sphere farthest from the knee,
+/// else the frame fixed to the foot body farthest from it, else the body origin.
+fn find_foot(model: &Model, body: usize) -> (Vec3, f64, String) {
+    let sphere = model
+        .collisions
+        .iter()
+        .filter(|g| g.body == body)
+        .filter_map(|g| match g.shape {
+            Shape::Sphere { radius } => Some((g.placement.trans, radius, g.link.clone())),
+            _ => None,
+        })
+        .max_by(|a, b| a.0.norm().total_cmp(&b.0.norm()));
+    if let Some((p, r, link)) = sphere {
+        return (p, r, format!("collision sphere of link '{link}'"));
+    }
+    let frame = model
+        .frames
+        .iter()
+        .filter(|f| f.body == body)
+        .max_by(|a, b| a.placement.trans.norm().total_cmp(&b.placement.trans.norm()));
+    match frame {
+        Some(f) => (f.placement.trans, 0.0, format!("frame '{}'", f.name)),
+        None => (Vec3::zeros(), 0.0, "body origin".into()),
+    }
+}
+
+/// Foot positions, Jacobians and biases of the four feet, preallocated.
+#[derive(Clone, Debug)]
+pub struct FootKinematics {
+    pub position: [Vec3; 4],
+    /// 3 x nv translational Jacobians in I.
+    pub jacobian: [DMatrix<f64>; 4],
+    /// `dJ u` in I.
+    pub bias: [Vec3; 4],
+}
+
+impl FootKinematics {
+    pub fn new(model: &Model) -> Self {
+        let nv = model.nv();
+        Self {
+            position: [Vec3::zeros(); 4],
+            jacobian: std::array::from_fn(|_| DMatrix::zeros(3, nv)),
+            bias: [Vec3::zeros(); 4],
+        }
+    }
+
+    /// Evaluates all four feet at `(q, u)`.
+    pub fn update(&mut self, robot: &Quadruped, data: &mut Data, q: &[f64], u: &[f64]) {
+        forward_kinematics_velocity(&robot.model, data, q, u);
+        for (k, leg) in robot.legs.iter().enumerate() {
+            self.position[k] = point_position(data, leg.foot_body, &leg.foot_offset);
+            point_jacobian(
+                &robot.model,
+                data,
+                leg.foot_body,
+                &leg.foot_offset,
+                &mut self.jacobian[k],
+            );
+            self.bias[k] = point_bias_acceleration(data, leg.foot_body, &leg.foot_offset);
+        }
+    }
+}
+
+/// Pose of the foot point in the inertial frame (orientation of the foot body).
+pub fn foot_pose(data: &Data, leg: &Leg) -> Pose {
+    let xw = data.x_world[leg.foot_body];
+    Pose::new(xw.rot, xw.transform_point(&leg.foot_offset))
+}

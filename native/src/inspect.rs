@@ -1,0 +1,167 @@
+//! `quadctl inspect`: what the model loader understood of a URDF.
+
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::model::quadruped::JOINT_ROLES;
+use quadcore::model::{Quadruped, BASE};
+use serde_json::{json, Value};
+
+use crate::robot_arg::load_robot;
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let mut robot_arg = None;
+    let mut as_json = false;
+    for a in args {
+        match a.as_str() {
+            "--json" => as_json = true,
+            s if s.starts_with('-') => return Err(format!("inspect: unknown option '{s}'")),
+            s if robot_arg.is_none() => robot_arg = Some(s.to_string()),
+            s => return Err(format!("inspect: unexpected argument '{s}'")),
+        }
+    }
+    let robot_arg = robot_arg.ok_or("inspect: name a URDF file or `default`")?;
+    let (robot, is_default) = load_robot(&robot_arg)?;
+    let report = report(&robot, is_default);
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+    } else {
+        print_text(&report);
+    }
+    Ok(())
+}
+
+fn report(robot: &Quadruped, is_default: bool) -> Value {
+    let m = &robot.model;
+    let legs: Vec<Value> = robot
+        .legs
+        .iter()
+        .map(|leg| {
+            let joints: Vec<Value> = leg
+                .bodies
+                .iter()
+                .zip(JOINT_ROLES)
+                .map(|(&b, role)| {
+                    let body = &m.bodies[b];
+                    json!({
+                        "role": role,
+                        "name": body.joint_name,
+                        "child_link": body.name,
+                        "kind": body.kind,
+                        "axis": [body.axis.x, body.axis.y, body.axis.z],
+                        "lower": finite_or_null(body.limits.lower),
+                        "upper": finite_or_null(body.limits.upper),
+                        "effort": body.limits.effort,
+                        "velocity": body.limits.velocity,
+                        "q_index": 7 + b - 1,
+                        "u_index": 6 + b - 1,
+                    })
+                })
+                .collect();
+            json!({
+                "leg": leg.id.name(),
+                "joints": joints,
+                "hip_in_base": [leg.hip_in_base.x, leg.hip_in_base.y, leg.hip_in_base.z],
+                "foot": {
+                    "body_link": m.bodies[leg.foot_body].name,
+                    "offset": [leg.foot_offset.x, leg.foot_offset.y, leg.foot_offset.z],
+                    "radius": leg.foot_radius,
+                    "source": leg.foot_source,
+                },
+            })
+        })
+        .collect();
+    let links: Vec<Value> = m
+        .frames
+        .iter()
+        .map(|f| json!({"name": f.name, "body_link": m.bodies[f.body].name, "mass": f.mass}))
+        .collect();
+    let zero = [0.0; 12];
+    let mut out = json!({
+        "name": m.name,
+        "base_link": m.bodies[BASE].name,
+        "base_mass": m.bodies[BASE].inertia.m,
+        "total_mass": m.total_mass(),
+        "nq": m.nq(),
+        "nv": m.nv(),
+        "joint_names": robot.joint_names(),
+        "legs": legs,
+        "links": links,
+        "standing_height_zero_joints": robot.standing_height(&zero),
+    });
+    if is_default {
+        out["nominal_joints"] = json!(DEFAULT_STANDING_JOINTS);
+        out["standing_height"] = json!(robot.standing_height(&DEFAULT_STANDING_JOINTS));
+    }
+    out
+}
+
+fn finite_or_null(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        Value::Null
+    }
+}
+
+fn print_text(r: &Value) {
+    println!("robot        {}", r["name"].as_str().unwrap_or(""));
+    println!(
+        "base link    {} ({:.3} kg with fixed links)",
+        r["base_link"].as_str().unwrap_or(""),
+        r["base_mass"].as_f64().unwrap_or(0.0)
+    );
+    println!("total mass   {:.3} kg", r["total_mass"].as_f64().unwrap_or(0.0));
+    println!(
+        "standing     {:.4} m base height at zero joints{}",
+        r["standing_height_zero_joints"].as_f64().unwrap_or(0.0),
+        r.get("standing_height")
+            .and_then(Value::as_f64)
+            .map(|h| format!(", {h:.4} m in the nominal stance"))
+            .unwrap_or_default()
+    );
+    for leg in r["legs"].as_array().into_iter().flatten() {
+        let foot = &leg["foot"];
+        println!(
+            "leg {}       hip at {}   foot: {} ({}, r = {} m)",
+            leg["leg"].as_str().unwrap_or(""),
+            fmt_vec(&leg["hip_in_base"]),
+            foot["body_link"].as_str().unwrap_or(""),
+            foot["source"].as_str().unwrap_or(""),
+            foot["radius"]
+        );
+        for j in leg["joints"].as_array().into_iter().flatten() {
+            let lim = |k: &str| {
+                j[k].as_f64()
+                    .map(|x| format!("{x:+.3}"))
+                    .unwrap_or_else(|| "inf".into())
+            };
+            println!(
+                "  {}  {:<24} [{}, {}] rad, {} N m, {} rad/s",
+                j["role"].as_str().unwrap_or(""),
+                j["name"].as_str().unwrap_or(""),
+                lim("lower"),
+                lim("upper"),
+                j["effort"],
+                j["velocity"]
+            );
+        }
+    }
+    println!("links");
+    for l in r["links"].as_array().into_iter().flatten() {
+        println!(
+            "  {:<40} {:>8.4} kg  (on body {})",
+            l["name"].as_str().unwrap_or(""),
+            l["mass"].as_f64().unwrap_or(0.0),
+            l["body_link"].as_str().unwrap_or("")
+        );
+    }
+}
+
+fn fmt_vec(v: &Value) -> String {
+    let xs: Vec<String> = v
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|x| format!("{:+.4}", x.as_f64().unwrap_or(0.0)))
+        .collect();
+    format!("({})", xs.join(", "))
+}

@@ -1,0 +1,40 @@
+//! `quadctl`: the native command line of the quadruped locomotion stack.
+
+mod dynamics;
+mod inspect;
+mod robot_arg;
+
+use std::process::ExitCode;
+
+const USAGE: &str = "\
+quadctl: quadruped gait design and control
+
+USAGE:
+    quadctl inspect ROBOT [--json]    legs, joints, limits, masses, feet, standing height
+    quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
+
+ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
+Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
+u = [base linear velocity in the world frame (3), angular velocity in the base frame (3), 12 joint rates].
+";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("inspect") => inspect::run(&args[1..]),
+        Some("dynamics") => dynamics::run(&args[1..]),
+        Some("-h") | Some("--help") | Some("help") => {
+            print!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => Err(format!("unknown command '{other}'\n\n{USAGE}")),
+        None => Err(USAGE.to_string()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("quadctl: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}

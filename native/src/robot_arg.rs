@@ -1,0 +1,18 @@
+//! Loading the robot named on the command line.
+
+use quadcore::model::default_robot::DEFAULT_ROBOT_URDF;
+use quadcore::model::Quadruped;
+
+/// `default` or a URDF path -> the identified quadruped and whether it is the default.
+pub fn load_robot(arg: &str) -> Result<(Quadruped, bool), String> {
+    if arg == "default" {
+        return Quadruped::from_urdf_str(DEFAULT_ROBOT_URDF)
+            .map(|q| (q, true))
+            .map_err(|e| e.to_string());
+    }
+    let text =
+        std::fs::read_to_string(arg).map_err(|e| format!("cannot read robot file '{arg}': {e}"))?;
+    Quadruped::from_urdf_str(&text)
+        .map(|q| (q, false))
+        .map_err(|e| format!("{arg}: {e}"))
+}
