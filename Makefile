@@ -3,6 +3,7 @@
 # fresh machine (into project-local folders) and skips what is already there.
 
 SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -ec
 .DEFAULT_GOAL := help
 
 PORT ?= 8080
@@ -76,15 +77,18 @@ test-native:
 # Runs the core's tests compiled to wasm; the count of tests that ran is checked,
 # because a misconfigured runner skips everything and exits 0.
 test-wasm-node: setup-wasm
+	mkdir -p target
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-node.log
-	tests/check-wasm-count.sh target/wasm-node.log
+	tests/check-wasm-count.sh target/wasm-node.log 7
 
+# Run from core/ so the runner picks up core/webdriver.json (headless, no sandbox as root).
 test-wasm-chromium: setup-wasm setup-chromium
-	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	mkdir -p target
+	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-chromium.log
-	tests/check-wasm-count.sh target/wasm-chromium.log
+	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee ../target/wasm-chromium.log
+	tests/check-wasm-count.sh target/wasm-chromium.log 7
 
 test-reference: setup-python
 	$(CARGO) build --release -p quadctl

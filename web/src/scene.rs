@@ -227,13 +227,39 @@ pub fn grid_lines(half: f32, spacing: f32, major: usize) -> Vec<LineVertex> {
             (minor, minor)
         };
         // Line parallel to x (constant y = c): the x axis when i == 0.
-        out.push(LineVertex { position: [-half, c, 0.0], color: cx });
-        out.push(LineVertex { position: [half, c, 0.0], color: cx });
+        out.push(LineVertex {
+            position: [-half, c, 0.0],
+            color: cx,
+        });
+        out.push(LineVertex {
+            position: [half, c, 0.0],
+            color: cx,
+        });
         // Line parallel to y (constant x = c): the y axis when i == 0.
-        out.push(LineVertex { position: [c, -half, 0.0], color: cy });
-        out.push(LineVertex { position: [c, half, 0.0], color: cy });
+        out.push(LineVertex {
+            position: [c, -half, 0.0],
+            color: cy,
+        });
+        out.push(LineVertex {
+            position: [c, half, 0.0],
+            color: cy,
+        });
     }
     out
+}
+
+/// Axis-aligned bounds of `vertices` (both zero when empty).
+pub fn bounds(vertices: &[MeshVertex]) -> (Vec3, Vec3) {
+    if vertices.is_empty() {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    vertices.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), v| {
+            let p = Vec3::from(v.position);
+            (lo.min(p), hi.max(p))
+        },
+    )
 }
 
 /// Orbit camera around a target point, z up.
@@ -279,12 +305,17 @@ impl OrbitCamera {
     }
 
     pub fn view(&self) -> Mat4 {
-        Mat4::look_at_rh(self.eye(), self.target, Vec3::Z)
+        glam::camera::rh::view::look_at_mat4(self.eye(), self.target, Vec3::Z)
     }
 
     /// Perspective projection with depth in `[0, 1]` (wgpu convention).
     pub fn projection(&self, aspect: f32) -> Mat4 {
-        Mat4::perspective_rh(self.fov_y, aspect.max(1e-3), self.near, self.far)
+        glam::camera::rh::proj::directx::perspective(
+            self.fov_y,
+            aspect.max(1e-3),
+            self.near,
+            self.far,
+        )
     }
 
     pub fn view_projection(&self, aspect: f32) -> Mat4 {
@@ -326,7 +357,11 @@ impl RobotScene {
                 .iter()
                 .map(|b| {
                     let (lo, hi) = (b.limits.lower, b.limits.upper);
-                    if lo <= hi { 0f64.clamp(lo, hi) } else { 0.0 }
+                    if lo <= hi {
+                        0f64.clamp(lo, hi)
+                    } else {
+                        0.0
+                    }
                 })
                 .collect(),
         };
@@ -334,9 +369,19 @@ impl RobotScene {
         let height = if height.is_finite() { height } else { 0.5 };
         let mut q = vec![0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0];
         q.extend_from_slice(&joints);
-        let local_meshes = robot.model.visuals.iter().map(|g| shape_mesh(&g.shape)).collect();
+        let local_meshes = robot
+            .model
+            .visuals
+            .iter()
+            .map(|g| shape_mesh(&g.shape))
+            .collect();
         let data = Data::new(&robot.model);
-        Self { robot, data, q, local_meshes }
+        Self {
+            robot,
+            data,
+            q,
+            local_meshes,
+        }
     }
 
     pub fn name(&self) -> &str {
@@ -355,7 +400,10 @@ impl RobotScene {
     pub fn set_joints(&mut self, joints: &[f64]) -> Result<(), String> {
         let n = self.n_joints();
         if joints.len() != n {
-            return Err(format!("expected {n} joint positions, got {}", joints.len()));
+            return Err(format!(
+                "expected {n} joint positions, got {}",
+                joints.len()
+            ));
         }
         if joints.iter().any(|x| !x.is_finite()) {
             return Err("joint positions must be finite".into());
@@ -369,7 +417,8 @@ impl RobotScene {
         if pose.iter().any(|x| !x.is_finite()) {
             return Err("base pose must be finite".into());
         }
-        let n = (pose[3] * pose[3] + pose[4] * pose[4] + pose[5] * pose[5] + pose[6] * pose[6]).sqrt();
+        let n =
+            (pose[3] * pose[3] + pose[4] * pose[4] + pose[5] * pose[5] + pose[6] * pose[6]).sqrt();
         if n < 1e-9 {
             return Err("base quaternion must be non-zero".into());
         }
@@ -403,7 +452,11 @@ mod tests {
 
     fn assert_unit_normals(v: &[LocalVertex]) {
         for x in v {
-            assert!((x.normal.length() - 1.0).abs() < 1e-5, "normal {:?}", x.normal);
+            assert!(
+                (x.normal.length() - 1.0).abs() < 1e-5,
+                "normal {:?}",
+                x.normal
+            );
         }
     }
 
@@ -466,7 +519,9 @@ mod tests {
         // The eye is front-left-above the target, and up stays up on screen.
         let e = cam.eye() - cam.target;
         assert!(e.x > 0.0 && e.y > 0.0 && e.z > 0.0);
-        let up = cam.view_projection(1.0).project_point3(cam.target + Vec3::Z * 0.1);
+        let up = cam
+            .view_projection(1.0)
+            .project_point3(cam.target + Vec3::Z * 0.1);
         assert!(up.y > 0.0);
     }
 
@@ -498,14 +553,20 @@ mod tests {
         let mut v = Vec::new();
         scene.build_vertices(&mut v);
         assert!(v.len() > 100);
-        let zmin = v.iter().map(|x| x.position[2]).fold(f32::MAX, f32::min);
-        let zmax = v.iter().map(|x| x.position[2]).fold(f32::MIN, f32::max);
+        let (lo, hi) = bounds(&v);
+        let (zmin, zmax) = (lo.z, hi.z);
+        // About a metre long, front/hind symmetric-ish around the base.
+        assert!(hi.x - lo.x > 0.5 && hi.x - lo.x < 1.5, "{lo:?} {hi:?}");
         // Feet touch the ground (within a centimetre), the body is well above it.
         assert!(zmin.abs() < 0.01, "lowest point {zmin}");
         assert!(zmax > 0.3, "highest point {zmax}");
-        assert!(v.iter().all(|x| (Vec3::from(x.normal).length() - 1.0).abs() < 1e-4));
+        assert!(v
+            .iter()
+            .all(|x| (Vec3::from(x.normal).length() - 1.0).abs() < 1e-4));
         // The orange leg colour is present.
-        assert!(v.iter().any(|x| x.color[0] > 0.9 && x.color[1] < 0.5 && x.color[2] < 0.2));
+        assert!(v
+            .iter()
+            .any(|x| x.color[0] > 0.9 && x.color[1] < 0.5 && x.color[2] < 0.2));
     }
 
     #[test]
@@ -513,14 +574,22 @@ mod tests {
         let mut scene = RobotScene::new(default_robot(), Some(&DEFAULT_STANDING_JOINTS));
         assert!(scene.set_joints(&[0.0; 3]).is_err());
         assert!(scene.set_joints(&[0.0; 12]).is_ok());
-        assert!(scene.set_base_pose([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]).is_err());
-        scene.set_base_pose([1.0, 2.0, 0.5, 2.0, 0.0, 0.0, 0.0]).unwrap();
+        assert!(scene
+            .set_base_pose([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+            .is_err());
+        scene
+            .set_base_pose([1.0, 2.0, 0.5, 2.0, 0.0, 0.0, 0.0])
+            .unwrap();
         assert_eq!(&scene.q[..7], &[1.0, 2.0, 0.5, 1.0, 0.0, 0.0, 0.0]);
     }
 
     #[test]
     fn as_bytes_covers_all_vertices() {
-        let v = [MeshVertex { position: [1.0; 3], normal: [0.0; 3], color: [0.5; 4] }; 3];
+        let v = [MeshVertex {
+            position: [1.0; 3],
+            normal: [0.0; 3],
+            color: [0.5; 4],
+        }; 3];
         assert_eq!(as_bytes(&v).len(), 3 * MeshVertex::SIZE);
         assert_eq!(MeshVertex::SIZE, 40);
         assert_eq!(LineVertex::SIZE, 28);

@@ -1,0 +1,184 @@
+//! The algorithms against each other and against finite differences.
+
+mod common;
+
+use common::{max_abs_diff, Rng};
+use nalgebra::DVector;
+use quadcore::model::config::integrate;
+use quadcore::model::{
+    aba, center_of_mass, crba, nonlinear_effects, rnea, Data, FootKinematics, Model,
+};
+
+fn random_state(rng: &mut Rng, model: &Model) -> (Vec<f64>, Vec<f64>) {
+    (rng.config(model.nq()), rng.vec(model.nv(), 1.5))
+}
+
+#[test]
+fn rnea_is_linear_in_du_with_slope_crba() {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(1);
+    for _ in 0..10 {
+        let (q, u) = random_state(&mut rng, model);
+        let m = crba(model, &mut data, &q).clone();
+        let h = nonlinear_effects(model, &mut data, &q, &u).to_vec();
+        let du = rng.vec(model.nv(), 2.0);
+        let tau = rnea(model, &mut data, &q, &u, &du).to_vec();
+        let predicted = m * DVector::from_column_slice(&du) + DVector::from_column_slice(&h);
+        assert!(max_abs_diff(&tau, predicted.as_slice()) < 1e-10);
+    }
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(2);
+    for _ in 0..10 {
+        let q = rng.config(model.nq());
+        let m = crba(model, &mut data, &q).clone();
+        assert!((&m - m.transpose()).amax() < 1e-14);
+        assert!(m.clone().cholesky().is_some(), "M not positive definite");
+        assert!((m[(0, 0)] - model.total_mass()).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn aba_inverts_rnea() {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(3);
+    for _ in 0..20 {
+        let (q, u) = random_state(&mut rng, model);
+        let du = rng.vec(model.nv(), 3.0);
+        let tau = rnea(model, &mut data, &q, &u, &du).to_vec();
+        let back = aba(model, &mut data, &q, &u, &tau).to_vec();
+        assert!(max_abs_diff(&back, &du) < 1e-9, "{}", max_abs_diff(&back, &du));
+    }
+}
+
+/// `q(t) = q (+) u t` is exact for constant `u`, so central differences along
+/// it give `J u` (first derivative) and `dJ u` (second derivative).
+#[test]
+fn foot_jacobians_and_bias_match_finite_differences() {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut feet = FootKinematics::new(model);
+    let mut probe = FootKinematics::new(model);
+    let mut rng = Rng::new(4);
+    let eps = 1e-5;
+    for _ in 0..10 {
+        let (q, u) = random_state(&mut rng, model);
+        feet.update(&robot, &mut data, &q, &u);
+        let mut qp = vec![0.0; model.nq()];
+        let mut qm = vec![0.0; model.nq()];
+        integrate(&q, &u, eps, &mut qp);
+        integrate(&q, &u, -eps, &mut qm);
+        let mut pos_p = [nalgebra::Vector3::zeros(); 4];
+        let mut ju_p: Vec<DVector<f64>> = Vec::new();
+        probe.update(&robot, &mut data, &qp, &u);
+        for k in 0..4 {
+            pos_p[k] = probe.position[k];
+            ju_p.push(&probe.jacobian[k] * DVector::from_column_slice(&u));
+        }
+        probe.update(&robot, &mut data, &qm, &u);
+        for k in 0..4 {
+            let v_fd = (pos_p[k] - probe.position[k]) / (2.0 * eps);
+            let v = &feet.jacobian[k] * DVector::from_column_slice(&u);
+            assert!((&v_fd - &v).amax() < 1e-8, "J u: {v_fd} vs {v}");
+            let ju_m = &probe.jacobian[k] * DVector::from_column_slice(&u);
+            let a_fd = (&ju_p[k] - ju_m) / (2.0 * eps);
+            let bias = DVector::from_column_slice(feet.bias[k].as_slice());
+            assert!((&a_fd - bias).amax() < 1e-7, "dJ u: {a_fd} vs {}", feet.bias[k]);
+            let a_fd2 = (pos_p[k] - 2.0 * feet.position[k] + probe.position[k]) / (eps * eps);
+            assert!((a_fd2 - feet.bias[k]).amax() < 1e-3, "second difference {a_fd2}");
+        }
+    }
+}
+
+#[test]
+fn com_jacobian_matches_finite_differences() {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(5);
+    let eps = 1e-6;
+    for _ in 0..10 {
+        let (q, u) = random_state(&mut rng, model);
+        center_of_mass(model, &mut data, &q);
+        let v = &data.com_jacobian * DVector::from_column_slice(&u);
+        let mut qp = vec![0.0; model.nq()];
+        let mut qm = vec![0.0; model.nq()];
+        integrate(&q, &u, eps, &mut qp);
+        integrate(&q, &u, -eps, &mut qm);
+        let cp = center_of_mass(model, &mut data, &qp);
+        let cm = center_of_mass(model, &mut data, &qm);
+        assert!(((cp - cm) / (2.0 * eps) - v).amax() < 1e-8);
+    }
+}
+
+/// Kinetic plus potential energy of the default robot.
+fn energy(model: &Model, data: &mut Data, q: &[f64], u: &[f64]) -> f64 {
+    let m = crba(model, data, q).clone();
+    let uv = DVector::from_column_slice(u);
+    let kinetic = 0.5 * uv.dot(&(m * &uv));
+    let com = center_of_mass(model, data, q);
+    kinetic - model.total_mass() * model.gravity.dot(&com)
+}
+
+/// Classical RK4 on the state (q, u) with `q` advanced on its manifold.
+fn rk4_step(model: &Model, data: &mut Data, q: &mut Vec<f64>, u: &mut Vec<f64>, dt: f64) {
+    let zero = vec![0.0; model.nv()];
+    let nv = model.nv();
+    let mut qs = vec![0.0; model.nq()];
+    let k1a = aba(model, data, q, u, &zero).to_vec();
+    let k1u = u.clone();
+    let u2: Vec<f64> = (0..nv).map(|i| u[i] + 0.5 * dt * k1a[i]).collect();
+    integrate(q, &k1u, 0.5 * dt, &mut qs);
+    let k2a = aba(model, data, &qs, &u2, &zero).to_vec();
+    let u3: Vec<f64> = (0..nv).map(|i| u[i] + 0.5 * dt * k2a[i]).collect();
+    integrate(q, &u2, 0.5 * dt, &mut qs);
+    let k3a = aba(model, data, &qs, &u3, &zero).to_vec();
+    let u4: Vec<f64> = (0..nv).map(|i| u[i] + dt * k3a[i]).collect();
+    integrate(q, &u3, dt, &mut qs);
+    let k4a = aba(model, data, &qs, &u4, &zero).to_vec();
+    let mean_u: Vec<f64> = (0..nv)
+        .map(|i| (k1u[i] + 2.0 * u2[i] + 2.0 * u3[i] + u4[i]) / 6.0)
+        .collect();
+    let mut qn = vec![0.0; model.nq()];
+    integrate(q, &mean_u, dt, &mut qn);
+    *q = qn;
+    for i in 0..nv {
+        u[i] += dt / 6.0 * (k1a[i] + 2.0 * k2a[i] + 2.0 * k3a[i] + k4a[i]);
+    }
+}
+
+fn energy_drift(dt: f64, duration: f64) -> f64 {
+    let robot = common::robot();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut rng = Rng::new(6);
+    let (mut q, mut u) = random_state(&mut rng, model);
+    let e0 = energy(model, &mut data, &q, &u);
+    let steps = (duration / dt).round() as usize;
+    let mut worst: f64 = 0.0;
+    for _ in 0..steps {
+        rk4_step(model, &mut data, &mut q, &mut u, dt);
+        worst = worst.max((energy(model, &mut data, &q, &u) - e0).abs());
+    }
+    worst / e0.abs()
+}
+
+/// With no torques and no contacts the robot is a conservative system: ABA
+/// integrated accurately must keep its energy, better the smaller the step.
+#[test]
+fn aba_conserves_energy_of_a_free_robot() {
+    let coarse = energy_drift(2e-3, 0.5);
+    let fine = energy_drift(1e-3, 0.5);
+    assert!(fine < 1e-6, "relative energy drift {fine:e} at dt = 1 ms");
+    assert!(fine < coarse / 3.0, "drift does not shrink with the step: {coarse:e} -> {fine:e}");
+}

@@ -1,0 +1,475 @@
+//! wgpu renderer for the browser (wasm32 only): WebGPU when the browser has
+//! it, WebGL2 otherwise. Draws the ground grid and the robot's triangles
+//! that [`crate::scene`] builds on the CPU.
+
+use crate::scene::{as_bytes, LineVertex, MeshVertex};
+use glam::{Mat4, Vec3};
+use wasm_bindgen::JsValue;
+use web_sys::HtmlCanvasElement;
+use wgpu::util::DeviceExt;
+
+/// Background colour (display-referred sRGB values).
+pub const BACKGROUND: [f32; 3] = [0.84, 0.87, 0.91];
+/// Distance over which grid lines fade into the background, metres.
+const GRID_FADE: f32 = 14.0;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Which backend to ask for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendChoice {
+    /// WebGPU when `navigator.gpu` gives an adapter, else WebGL2.
+    Auto,
+    /// WebGPU only (an error when unavailable).
+    WebGpu,
+    /// WebGL2 only.
+    WebGl,
+}
+
+impl BackendChoice {
+    pub fn parse(s: Option<&str>) -> Result<Self, String> {
+        match s.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
+            None | Some("") | Some("auto") => Ok(Self::Auto),
+            Some("webgpu") => Ok(Self::WebGpu),
+            Some("webgl") | Some("webgl2") | Some("gl") => Ok(Self::WebGl),
+            Some(other) => Err(format!(
+                "unknown backend '{other}' (expected auto, webgpu or webgl)"
+            )),
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+struct Globals {
+    view_proj: [[f32; 4]; 4],
+    light_dir: [f32; 4],
+    eye: [f32; 4],
+    background: [f32; 4],
+}
+
+pub struct Renderer {
+    canvas: HtmlCanvasElement,
+    surface: wgpu::Surface<'static>,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    depth_view: wgpu::TextureView,
+    mesh_pipeline: wgpu::RenderPipeline,
+    grid_pipeline: wgpu::RenderPipeline,
+    globals_buf: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    mesh_buf: wgpu::Buffer,
+    mesh_count: u32,
+    grid_buf: wgpu::Buffer,
+    grid_count: u32,
+    srgb_target: bool,
+    backend: &'static str,
+    max_dim: u32,
+}
+
+fn err(msg: impl std::fmt::Display) -> JsValue {
+    js_sys::Error::new(&msg.to_string()).into()
+}
+
+fn has_navigator_gpu() -> bool {
+    let Some(window) = web_sys::window() else {
+        return false;
+    };
+    js_sys::Reflect::get(&window.navigator(), &JsValue::from_str("gpu"))
+        .map(|g| !g.is_undefined() && !g.is_null())
+        .unwrap_or(false)
+}
+
+fn instance(backends: wgpu::Backends) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = backends;
+    wgpu::Instance::new(desc)
+}
+
+/// A WebGPU instance and adapter, found without touching the canvas (a canvas
+/// that once gave a "webgpu" context can no longer give a "webgl2" one).
+async fn webgpu_adapter() -> Result<(wgpu::Instance, wgpu::Adapter), String> {
+    if !has_navigator_gpu() {
+        return Err("this browser has no navigator.gpu (WebGPU)".into());
+    }
+    let instance = instance(wgpu::Backends::BROWSER_WEBGPU);
+    let adapter = instance
+        .request_adapter(&wgpu::RequestAdapterOptions::default())
+        .await
+        .map_err(|e| format!("navigator.gpu gave no WebGPU adapter: {e}"))?;
+    Ok((instance, adapter))
+}
+
+fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    label: &str,
+    source: &str,
+    attributes: &[wgpu::VertexAttribute],
+    stride: usize,
+    topology: wgpu::PrimitiveTopology,
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: stride as wgpu::BufferAddress,
+                step_mode: wgpu::VertexStepMode::Vertex,
+                attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+impl Renderer {
+    pub async fn new(canvas: HtmlCanvasElement, choice: BackendChoice) -> Result<Self, JsValue> {
+        let width = canvas.width().max(1);
+        let height = canvas.height().max(1);
+
+        // WebGPU first (unless WebGL is asked for), then WebGL2.
+        let webgpu = match choice {
+            BackendChoice::WebGl => None,
+            BackendChoice::WebGpu => Some(webgpu_adapter().await.map_err(err)?),
+            BackendChoice::Auto => match webgpu_adapter().await {
+                Ok(x) => Some(x),
+                Err(e) => {
+                    web_sys::console::info_1(&format!("quadcore: {e}; using WebGL2").into());
+                    None
+                }
+            },
+        };
+        let (surface, adapter, backend) = match webgpu {
+            Some((instance, adapter)) => {
+                let surface = instance
+                    .create_surface(wgpu::SurfaceTarget::Canvas(canvas.clone()))
+                    .map_err(|e| err(format!("WebGPU surface: {e}")))?;
+                (surface, adapter, "webgpu")
+            }
+            None => {
+                let instance = instance(wgpu::Backends::GL);
+                let surface = instance
+                    .create_surface(wgpu::SurfaceTarget::Canvas(canvas.clone()))
+                    .map_err(|e| err(format!("WebGL2 surface: {e}")))?;
+                let adapter = instance
+                    .request_adapter(&wgpu::RequestAdapterOptions {
+                        compatible_surface: Some(&surface),
+                        ..Default::default()
+                    })
+                    .await
+                    .map_err(|e| err(format!("no WebGL2 adapter: {e}")))?;
+                (surface, adapter, "webgl2")
+            }
+        };
+
+        let required_limits = if backend == "webgl2" {
+            wgpu::Limits::downlevel_webgl2_defaults().using_resolution(adapter.limits())
+        } else {
+            wgpu::Limits::default().using_resolution(adapter.limits())
+        };
+        let max_dim = required_limits.max_texture_dimension_2d;
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("quadcore"),
+                required_features: wgpu::Features::empty(),
+                required_limits,
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| err(format!("{backend} device: {e}")))?;
+
+        // One colour format on every backend: prefer a non-sRGB (display-
+        // referred) one; with an sRGB one the shaders linearise their output.
+        let caps = surface.get_capabilities(&adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| !f.is_srgb())
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| err("the surface supports no colour format"))?;
+        let alpha_mode = if caps.alpha_modes.contains(&wgpu::CompositeAlphaMode::Opaque) {
+            wgpu::CompositeAlphaMode::Opaque
+        } else {
+            caps.alpha_modes
+                .first()
+                .copied()
+                .unwrap_or(wgpu::CompositeAlphaMode::Auto)
+        };
+        let (width, height) = (width.min(max_dim), height.min(max_dim));
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: wgpu::SurfaceColorSpace::Auto,
+            width,
+            height,
+            present_mode: wgpu::PresentMode::Fifo,
+            desired_maximum_frame_latency: 2,
+            alpha_mode,
+            view_formats: vec![],
+        };
+        surface.configure(&device, &config);
+
+        let globals_buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("globals"),
+            size: std::mem::size_of::<Globals>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("globals"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals"),
+            layout: &bgl,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals_buf.as_entire_binding(),
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let mesh_pipeline = pipeline(
+            &device,
+            &layout,
+            "mesh",
+            include_str!("../../shaders/mesh.wgsl"),
+            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
+            MeshVertex::SIZE,
+            wgpu::PrimitiveTopology::TriangleList,
+            format,
+        );
+        let grid_pipeline = pipeline(
+            &device,
+            &layout,
+            "grid",
+            include_str!("../../shaders/grid.wgsl"),
+            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
+            LineVertex::SIZE,
+            wgpu::PrimitiveTopology::LineList,
+            format,
+        );
+
+        let grid = crate::scene::grid_lines(10.0, 0.25, 4);
+        let grid_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("grid"),
+            contents: as_bytes(&grid),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let mesh_buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("robot"),
+            size: (MeshVertex::SIZE * 4096) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let depth_view = depth_view(&device, width, height);
+
+        Ok(Self {
+            canvas,
+            surface,
+            device,
+            queue,
+            config,
+            depth_view,
+            mesh_pipeline,
+            grid_pipeline,
+            globals_buf,
+            bind_group,
+            mesh_buf,
+            mesh_count: 0,
+            grid_buf,
+            grid_count: grid.len() as u32,
+            srgb_target: format.is_srgb(),
+            backend,
+            max_dim,
+        })
+    }
+
+    /// "webgpu" or "webgl2".
+    pub fn backend(&self) -> &'static str {
+        self.backend
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        (self.config.width, self.config.height)
+    }
+
+    /// Resizes the canvas drawing buffer and the swap chain (pixels).
+    pub fn resize(&mut self, width: u32, height: u32) {
+        let (w, h) = (width.clamp(1, self.max_dim), height.clamp(1, self.max_dim));
+        if (w, h) == (self.config.width, self.config.height) {
+            return;
+        }
+        self.canvas.set_width(w);
+        self.canvas.set_height(h);
+        self.config.width = w;
+        self.config.height = h;
+        self.surface.configure(&self.device, &self.config);
+        self.depth_view = depth_view(&self.device, w, h);
+    }
+
+    /// Replaces the robot's triangles.
+    pub fn upload_mesh(&mut self, vertices: &[MeshVertex]) {
+        let bytes = as_bytes(vertices);
+        if bytes.len() as u64 > self.mesh_buf.size() {
+            self.mesh_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("robot"),
+                size: (bytes.len() as u64).next_power_of_two(),
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+        }
+        if !bytes.is_empty() {
+            self.queue.write_buffer(&self.mesh_buf, 0, bytes);
+        }
+        self.mesh_count = vertices.len() as u32;
+    }
+
+    /// Draws one frame with the given camera.
+    pub fn render(&mut self, view_proj: Mat4, eye: Vec3) {
+        let light = Vec3::new(0.45, 0.75, 0.95).normalize();
+        let srgb = if self.srgb_target { 1.0 } else { 0.0 };
+        let globals = Globals {
+            view_proj: view_proj.to_cols_array_2d(),
+            light_dir: [light.x, light.y, light.z, 0.0],
+            eye: [eye.x, eye.y, eye.z, srgb],
+            background: [BACKGROUND[0], BACKGROUND[1], BACKGROUND[2], GRID_FADE],
+        };
+        self.queue
+            .write_buffer(&self.globals_buf, 0, as_bytes(&[globals]));
+
+        let frame = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&self.device, &self.config);
+                return;
+            }
+            _ => return,
+        };
+        let view = frame
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let bg = BACKGROUND.map(|c| {
+            if self.srgb_target {
+                (c as f64).powf(2.2)
+            } else {
+                c as f64
+            }
+        });
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("scene"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0],
+                            g: bg[1],
+                            b: bg[2],
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_pipeline(&self.grid_pipeline);
+            pass.set_vertex_buffer(0, self.grid_buf.slice(..));
+            pass.draw(0..self.grid_count, 0..1);
+            if self.mesh_count > 0 {
+                pass.set_pipeline(&self.mesh_pipeline);
+                pass.set_vertex_buffer(0, self.mesh_buf.slice(..));
+                pass.draw(0..self.mesh_count, 0..1);
+            }
+        }
+        self.queue.submit([encoder.finish()]);
+        self.queue.present(frame);
+    }
+}
