@@ -1,6 +1,6 @@
 // quadcore viewer page: creates the wasm Viewer on the full-window canvas.
 // URL parameter ?backend=webgpu|webgl|auto picks the graphics backend.
-import init, { Viewer } from './pkg/web.js';
+import init, { Viewer, default_robot_urdf } from './pkg/web.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('view');
@@ -90,7 +90,7 @@ async function main() {
   };
   requestAnimationFrame(frame);
 
-  window.quadcore = { viewer, ready: true, backend: viewer.backend(), firstFrameMs };
+  window.quadcore = { viewer, ready: true, backend: viewer.backend(), firstFrameMs, defaultUrdf: default_robot_urdf, showRobot: () => showRobot(viewer) };
 }
 
 main().catch((err) => {

@@ -12,7 +12,7 @@ pub mod scene;
 mod render;
 
 #[cfg(target_arch = "wasm32")]
-pub use wasm::Viewer;
+pub use wasm::{default_robot_urdf, Viewer};
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
@@ -26,6 +26,12 @@ mod wasm {
     #[wasm_bindgen(start)]
     pub fn start() {
         console_error_panic_hook::set_once();
+    }
+
+    /// URDF text of the embedded default robot (a starting point for edits).
+    #[wasm_bindgen]
+    pub fn default_robot_urdf() -> String {
+        quadcore::model::default_robot::DEFAULT_ROBOT_URDF.to_string()
     }
 
     fn js_err(msg: impl std::fmt::Display) -> JsValue {

@@ -210,12 +210,16 @@ pub fn push_placed(out: &mut Vec<MeshVertex>, local: &[LocalVertex], pose: &Pose
 }
 
 /// Ground grid at z = 0: lines every `spacing` metres over `[-half, half]^2`,
-/// with brighter major lines every `major` cells and red/green x/y axes.
+/// with darker major lines every `major` cells and red/green x/y axes.
+///
+/// Each line is split into pieces one cell long: long lines that reach behind
+/// the camera get dropped by some rasterisers (SwiftShader, in both its WebGL
+/// and WebGPU paths), short pieces are clipped correctly.
 pub fn grid_lines(half: f32, spacing: f32, major: usize) -> Vec<LineVertex> {
     let n = (half / spacing).round() as i32;
-    let minor = [0.62, 0.65, 0.70, 1.0];
-    let majorc = [0.45, 0.48, 0.54, 1.0];
-    let mut out = Vec::new();
+    let minor = [0.66, 0.69, 0.74, 1.0];
+    let majorc = [0.50, 0.53, 0.59, 1.0];
+    let mut out = Vec::with_capacity(((2 * n + 1) * 2 * (2 * n) * 2) as usize);
     for i in -n..=n {
         let c = i as f32 * spacing;
         let is_major = major > 0 && i.rem_euclid(major as i32) == 0;
@@ -226,24 +230,27 @@ pub fn grid_lines(half: f32, spacing: f32, major: usize) -> Vec<LineVertex> {
         } else {
             (minor, minor)
         };
-        // Line parallel to x (constant y = c): the x axis when i == 0.
-        out.push(LineVertex {
-            position: [-half, c, 0.0],
-            color: cx,
-        });
-        out.push(LineVertex {
-            position: [half, c, 0.0],
-            color: cx,
-        });
-        // Line parallel to y (constant x = c): the y axis when i == 0.
-        out.push(LineVertex {
-            position: [c, -half, 0.0],
-            color: cy,
-        });
-        out.push(LineVertex {
-            position: [c, half, 0.0],
-            color: cy,
-        });
+        for k in -n..n {
+            let (a, b) = (k as f32 * spacing, (k + 1) as f32 * spacing);
+            // Along x at y = c (the x axis when i == 0).
+            out.push(LineVertex {
+                position: [a, c, 0.0],
+                color: cx,
+            });
+            out.push(LineVertex {
+                position: [b, c, 0.0],
+                color: cx,
+            });
+            // Along y at x = c (the y axis when i == 0).
+            out.push(LineVertex {
+                position: [c, a, 0.0],
+                color: cy,
+            });
+            out.push(LineVertex {
+                position: [c, b, 0.0],
+                color: cy,
+            });
+        }
     }
     out
 }
@@ -423,8 +430,8 @@ impl RobotScene {
             return Err("base quaternion must be non-zero".into());
         }
         self.q[..3].copy_from_slice(&pose[..3]);
-        for k in 3..7 {
-            self.q[k] = pose[k] / n;
+        for (qk, pk) in self.q[3..7].iter_mut().zip(&pose[3..7]) {
+            *qk = pk / n;
         }
         Ok(())
     }
@@ -541,8 +548,24 @@ mod tests {
     #[test]
     fn grid_has_axes_and_lies_on_ground() {
         let g = grid_lines(5.0, 0.5, 2);
-        assert_eq!(g.len(), 4 * 21);
+        // 21 lines each way, 20 pieces per line, 2 vertices per piece.
+        assert_eq!(g.len(), 2 * 21 * 20 * 2);
         assert!(g.iter().all(|v| v.position[2] == 0.0));
+        assert!(g
+            .iter()
+            .all(|v| v.position[0].abs() <= 5.0 && v.position[1].abs() <= 5.0));
+        // Every piece is one cell long.
+        for p in g.chunks(2) {
+            let d = Vec3::from(p[1].position) - Vec3::from(p[0].position);
+            assert!((d.length() - 0.5).abs() < 1e-5);
+        }
+        // The axes are coloured: red along x, green along y.
+        assert!(g
+            .iter()
+            .any(|v| v.position[1] == 0.0 && v.color[0] > 0.7 && v.color[1] < 0.3));
+        assert!(g
+            .iter()
+            .any(|v| v.position[0] == 0.0 && v.color[1] > 0.6 && v.color[0] < 0.3));
     }
 
     #[test]

@@ -254,6 +254,25 @@ async function runCase(browserPath, baseUrl, c, results) {
     console.log(`  ${c.name}: load_urdf error: ${load.malformed.slice(0, 120)}`);
     console.log(`  ${c.name}: panel error: ${panel.error.slice(0, 120)}`);
     results.push({ name: `${c.name}: load_urdf rejects bad URDF and keeps the robot`, ok: true });
+
+    // A valid URDF (the default robot, renamed) replaces the robot and still renders.
+    const good = await page.evaluate(() => {
+      const v = window.quadcore.viewer;
+      const text = window.quadcore.defaultUrdf().replace('name="quadcore_dog"', 'name="renamed_dog"');
+      let error = null;
+      try { v.load_urdf(text); } catch (e) { error = String((e && e.message) || e); }
+      window.quadcore.showRobot();
+      return { error, name: v.robot_name(), mass: v.mass(), joints: v.joint_names().length };
+    });
+    assert(!good.error, `load_urdf rejected a valid URDF: ${good.error}`);
+    assert(good.name === 'renamed_dog', `robot name after load is '${good.name}'`);
+    assert(good.joints === 12 && Math.abs(good.mass - state.mass) < 1e-9, `loaded robot: ${JSON.stringify(good)}`);
+    await frames();
+    const loadedShot = await page.locator('#view').screenshot({ path: path.join(SCREENSHOT_DIR, `${c.name}-loaded.png`) });
+    const loadedStats = analyse(PNG.sync.read(loadedShot));
+    assert(loadedStats.orangeAll >= 150, `loaded robot not visible (${loadedStats.orangeAll} orange pixels)`);
+    assert(problems.length === 0, `errors after loading a valid URDF:\n    ${problems.join('\n    ')}`);
+    results.push({ name: `${c.name}: load_urdf replaces the robot with a valid URDF`, ok: true });
   } finally {
     await browser.close().catch(() => {});
   }
