@@ -19,7 +19,7 @@ WASM_TARGET := wasm32-unknown-unknown
 CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
 
-.PHONY: help run test bench wasm setup-wasm setup-python setup-chromium setup-node \
+.PHONY: help run test bench wasm setup-wasm setup-python setup-chromium setup-node setup-bench-cpp \
         test-native test-wasm-node test-wasm-chromium test-reference test-e2e lint
 
 help:
@@ -67,9 +67,10 @@ run: wasm
 test: lint test-native test-wasm-node test-wasm-chromium test-reference test-e2e
 	@echo "make test: all suites passed"
 
-lint:
+lint: setup-wasm
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --release --target $(WASM_TARGET) -p quadcore -p web -- -D warnings
 
 test-native:
 	$(CARGO) test --workspace --release
@@ -99,6 +100,12 @@ test-e2e: wasm setup-chromium setup-node
 
 # ---------------------------------------------------------------- benchmarks
 
-bench: setup-python
+# Pinocchio is benchmarked in C++: its headers need Eigen and the urdfdom headers.
+setup-bench-cpp:
+	@if [ ! -d /usr/include/eigen3 ] || [ ! -d /usr/include/urdf_model ]; then \
+	  apt-get update && apt-get install -y --no-install-recommends g++ libeigen3-dev liburdfdom-headers-dev; \
+	fi
+
+bench: setup-python setup-bench-cpp
 	$(CARGO) build --release -p quadctl
 	$(PY) tests/reference/bench_dynamics.py --quadctl target/release/quadctl

@@ -30,9 +30,27 @@ fn leg(name: &str, x: f64, y: f64) -> String {
         link(&format!("{name}_hip")),
         link(&format!("{name}_thigh")),
         link(&format!("{name}_shank")),
-        joint(&format!("{name}_a"), "base", &format!("{name}_hip"), &format!("{x} {y} 0"), "1 0 0"),
-        joint(&format!("{name}_b"), &format!("{name}_hip"), &format!("{name}_thigh"), "0 0 0", "0 1 0"),
-        joint(&format!("{name}_c"), &format!("{name}_thigh"), &format!("{name}_shank"), "0 0 -0.2", "0 1 0"),
+        joint(
+            &format!("{name}_a"),
+            "base",
+            &format!("{name}_hip"),
+            &format!("{x} {y} 0"),
+            "1 0 0",
+        ),
+        joint(
+            &format!("{name}_b"),
+            &format!("{name}_hip"),
+            &format!("{name}_thigh"),
+            "0 0 0",
+            "0 1 0",
+        ),
+        joint(
+            &format!("{name}_c"),
+            &format!("{name}_thigh"),
+            &format!("{name}_shank"),
+            "0 0 -0.2",
+            "0 1 0",
+        ),
     ]
     .join("\n")
 }
@@ -40,7 +58,13 @@ fn leg(name: &str, x: f64, y: f64) -> String {
 #[test]
 fn a_synthetic_quadruped_with_shuffled_names_is_found_by_geometry() {
     // Declared hind-right first, with names that say nothing about the leg.
-    let body = [leg("d", -0.3, -0.1), leg("a", 0.3, 0.1), leg("c", -0.3, 0.1), leg("b", 0.3, -0.1)].join("\n");
+    let body = [
+        leg("d", -0.3, -0.1),
+        leg("a", 0.3, 0.1),
+        leg("c", -0.3, 0.1),
+        leg("b", 0.3, -0.1),
+    ]
+    .join("\n");
     let robot = Quadruped::from_urdf_str(&urdf_with(&body)).expect("a quadruped");
     assert_eq!(robot.joint_names()[0], "a_a");
     assert_eq!(robot.joint_names()[3], "b_a");
@@ -64,7 +88,11 @@ fn a_missing_inertial_on_a_moving_link_is_named() {
         "<link name=\"RF_THIGH\">\n    <nothing>",
         1,
     );
-    let text = text.replacen("</inertial>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"", "</nothing>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"", 1);
+    let text = text.replacen(
+        "</inertial>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"",
+        "</nothing>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"",
+        1,
+    );
     let e = err_of(&text);
     assert!(matches!(e, ModelError::Inertia(_)), "{e}");
     assert!(e.to_string().contains("RF_THIGH"), "{e}");
@@ -75,11 +103,15 @@ fn zero_and_negative_masses_are_refused() {
     // The hip link has nothing fixed to it, so its own zero mass leaves the body massless.
     let zero = DEFAULT_ROBOT_URDF.replacen("<mass value=\"2.0\"/>", "<mass value=\"0\"/>", 1);
     let e = err_of(&zero);
-    assert!(e.to_string().contains("LF_HIP") && e.to_string().contains("no mass"), "{e}");
+    assert!(
+        e.to_string().contains("LF_HIP") && e.to_string().contains("no mass"),
+        "{e}"
+    );
     // A massless shank still carries its foot: that body has mass and is fine.
     let shank = DEFAULT_ROBOT_URDF.replacen("<mass value=\"0.55\"/>", "<mass value=\"0\"/>", 1);
     assert!(Quadruped::from_urdf_str(&shank).is_ok());
-    let negative = DEFAULT_ROBOT_URDF.replacen("<mass value=\"2.2\"/>", "<mass value=\"-2.2\"/>", 1);
+    let negative =
+        DEFAULT_ROBOT_URDF.replacen("<mass value=\"2.2\"/>", "<mass value=\"-2.2\"/>", 1);
     let e = err_of(&negative);
     assert!(e.to_string().contains("negative mass"), "{e}");
 }
@@ -118,27 +150,48 @@ fn a_three_legged_robot_is_not_a_quadruped() {
 
 #[test]
 fn two_legs_in_one_quadrant_are_refused() {
-    let body = [leg("a", 0.3, 0.1), leg("b", 0.2, 0.15), leg("c", -0.3, 0.1), leg("d", -0.3, -0.1)].join("\n");
+    let body = [
+        leg("a", 0.3, 0.1),
+        leg("b", 0.2, 0.15),
+        leg("c", -0.3, 0.1),
+        leg("d", -0.3, -0.1),
+    ]
+    .join("\n");
     let e = err_of(&urdf_with(&body));
-    assert!(e.to_string().contains("not clearly") || e.to_string().contains("both"), "{e}");
+    assert!(
+        e.to_string().contains("not clearly") || e.to_string().contains("both"),
+        "{e}"
+    );
 }
 
 #[test]
 fn nan_and_missing_links_are_named() {
-    let nan = DEFAULT_ROBOT_URDF.replacen("<origin xyz=\"0.300 0.100 0\"", "<origin xyz=\"NaN 0.100 0\"", 1);
+    let nan = DEFAULT_ROBOT_URDF.replacen(
+        "<origin xyz=\"0.300 0.100 0\"",
+        "<origin xyz=\"NaN 0.100 0\"",
+        1,
+    );
     let e = err_of(&nan);
     assert!(matches!(e, ModelError::NonFinite(_)), "{e}");
     assert!(e.to_string().contains("LF_HAA"), "{e}");
-    let missing = DEFAULT_ROBOT_URDF.replacen("<child link=\"LF_HIP\"/>", "<child link=\"LF_HIPS\"/>", 1);
+    let missing =
+        DEFAULT_ROBOT_URDF.replacen("<child link=\"LF_HIP\"/>", "<child link=\"LF_HIPS\"/>", 1);
     let e = err_of(&missing);
     assert!(e.to_string().contains("LF_HIPS"), "{e}");
 }
 
 #[test]
 fn unsupported_joint_types_are_named() {
-    let text = DEFAULT_ROBOT_URDF.replacen("name=\"LF_KFE\" type=\"revolute\"", "name=\"LF_KFE\" type=\"planar\"", 1);
+    let text = DEFAULT_ROBOT_URDF.replacen(
+        "name=\"LF_KFE\" type=\"revolute\"",
+        "name=\"LF_KFE\" type=\"planar\"",
+        1,
+    );
     let e = err_of(&text);
-    assert!(e.to_string().contains("LF_KFE") && e.to_string().contains("Planar"), "{e}");
+    assert!(
+        e.to_string().contains("LF_KFE") && e.to_string().contains("Planar"),
+        "{e}"
+    );
 }
 
 /// Mutations of a real file (bit flips, cut and repeated lines, replaced numbers),
@@ -172,7 +225,7 @@ fn fuzzed_urdfs_never_panic() {
                 }
                 3 => {
                     let n = numbers[rng.below(numbers.len())];
-                    text[i] = text[i].replacen("0.", &format!("{n}"), 1);
+                    text[i] = text[i].replacen("0.", n, 1);
                 }
                 _ => {
                     let j = rng.below(text.len());
@@ -190,8 +243,18 @@ fn fuzzed_urdfs_never_panic() {
             let model = &robot.model;
             let mut data = quadcore::model::Data::new(model);
             let q = quadcore::model::config::neutral(model);
-            let h = quadcore::model::nonlinear_effects(model, &mut data, q.as_slice(), &vec![0.0; model.nv()]);
-            assert!(h.iter().all(|x| x.is_finite()) || mutated.contains("1e308") || mutated.contains("inf"), "case {case}: non-finite h");
+            let h = quadcore::model::nonlinear_effects(
+                model,
+                &mut data,
+                q.as_slice(),
+                &vec![0.0; model.nv()],
+            );
+            assert!(
+                h.iter().all(|x| x.is_finite())
+                    || mutated.contains("1e308")
+                    || mutated.contains("inf"),
+                "case {case}: non-finite h"
+            );
         }
     }
     // Many mutations hit comments or whitespace; some must survive, else the test tests nothing.

@@ -26,7 +26,14 @@ fn free_body() -> (quadcore::model::Model, f64, Vector3<f64>, Matrix3<f64>) {
 
 /// Newton-Euler of one rigid body written out by hand: the generalized force
 /// (force in I, moment about the frame origin in B) for accelerations `du`.
-fn newton_euler(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>, q: &[f64], u: &[f64], du: &[f64]) -> Vec<f64> {
+fn newton_euler(
+    m: f64,
+    c: &Vector3<f64>,
+    ic: &Matrix3<f64>,
+    q: &[f64],
+    u: &[f64],
+    du: &[f64],
+) -> Vec<f64> {
     let r = quat_to_matrix(q[3], q[4], q[5], q[6]);
     let w = Vector3::new(u[3], u[4], u[5]);
     let dw = Vector3::new(du[3], du[4], du[5]);
@@ -50,7 +57,10 @@ fn free_body_inverse_dynamics_is_newton_euler() {
         let du = rng.vec(6, 3.0);
         let tau = rnea(&model, &mut data, &q, &u, &du).to_vec();
         let expected = newton_euler(m, &c, &ic, &q, &u, &du);
-        assert!(max_abs_diff(&tau, &expected) < 1e-12, "{tau:?} vs {expected:?}");
+        assert!(
+            max_abs_diff(&tau, &expected) < 1e-12,
+            "{tau:?} vs {expected:?}"
+        );
     }
 }
 
@@ -81,7 +91,10 @@ fn free_body_in_free_fall_accelerates_with_gravity() {
         q
     };
     let ddu = aba(&model, &mut data, &q, &[0.0; 6], &[0.0; 6]).to_vec();
-    assert!(max_abs_diff(&ddu, &[0.0, 0.0, -G, 0.0, 0.0, 0.0]) < 1e-12, "{ddu:?}");
+    assert!(
+        max_abs_diff(&ddu, &[0.0, 0.0, -G, 0.0, 0.0, 0.0]) < 1e-12,
+        "{ddu:?}"
+    );
 }
 
 /// A pendulum on a floating base: point-like bob of mass m at distance l, small inertia.
@@ -113,12 +126,24 @@ fn pendulum_joint_row_matches_closed_form() {
         let tau = rnea(&model, &mut data, &q, &u, &du).to_vec();
         // (I + m l^2) ddq + m g l sin q = tau
         let expected = (iyy + m * l * l) * ddq + m * G * l * qj.sin();
-        assert!((tau[6] - expected).abs() < 1e-12, "{} vs {expected}", tau[6]);
+        assert!(
+            (tau[6] - expected).abs() < 1e-12,
+            "{} vs {expected}",
+            tau[6]
+        );
         // The base must push on the bob: m (a_com - g), a_com = ddq dp/dq + dq^2 d2p/dq2.
         let (s, c) = qj.sin_cos();
-        let a_com = Vector3::new(-l * c * ddq + l * s * dq * dq, 0.0, l * s * ddq + l * c * dq * dq);
+        let a_com = Vector3::new(
+            -l * c * ddq + l * s * dq * dq,
+            0.0,
+            l * s * ddq + l * c * dq * dq,
+        );
         let f = (a_com - Vector3::new(0.0, 0.0, -G)) * m + Vector3::new(0.0, 0.0, 5.0 * G);
-        assert!(max_abs_diff(&tau[0..3], f.as_slice()) < 1e-12, "{:?} vs {f:?}", &tau[0..3]);
+        assert!(
+            max_abs_diff(&tau[0..3], f.as_slice()) < 1e-12,
+            "{:?} vs {f:?}",
+            &tau[0..3]
+        );
         let mm = crba(&model, &mut data, &q);
         assert!((mm[(6, 6)] - (iyy + m * l * l)).abs() < 1e-12);
     }
@@ -138,7 +163,11 @@ fn pendulum_on_heavy_base_swings_like_fixed_pendulum() {
         tau[2] = (1e9 + m) * G;
         let ddu = aba(&model, &mut data, &q, &u, &tau).to_vec();
         let expected = (tj - m * G * l * qj.sin()) / (iyy + m * l * l);
-        assert!((ddu[6] - expected).abs() < 1e-6 * expected.abs().max(1.0), "{} vs {expected}", ddu[6]);
+        assert!(
+            (ddu[6] - expected).abs() < 1e-6 * expected.abs().max(1.0),
+            "{} vs {expected}",
+            ddu[6]
+        );
     }
 }
 
@@ -146,6 +175,15 @@ fn pendulum_on_heavy_base_swings_like_fixed_pendulum() {
 fn nonlinear_effects_of_a_body_at_rest_are_its_weight() {
     let model = model_from_urdf_str(&urdf_with("")).expect("valid");
     let mut data = Data::new(&model);
-    let h = nonlinear_effects(&model, &mut data, &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], &[0.0; 6]).to_vec();
-    assert!(max_abs_diff(&h, &[0.0, 0.0, 5.0 * G, 0.0, 0.0, 0.0]) < 1e-12, "{h:?}");
+    let h = nonlinear_effects(
+        &model,
+        &mut data,
+        &[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        &[0.0; 6],
+    )
+    .to_vec();
+    assert!(
+        max_abs_diff(&h, &[0.0, 0.0, 5.0 * G, 0.0, 0.0, 0.0]) < 1e-12,
+        "{h:?}"
+    );
 }

@@ -56,7 +56,11 @@ fn aba_inverts_rnea() {
         let du = rng.vec(model.nv(), 3.0);
         let tau = rnea(model, &mut data, &q, &u, &du).to_vec();
         let back = aba(model, &mut data, &q, &u, &tau).to_vec();
-        assert!(max_abs_diff(&back, &du) < 1e-9, "{}", max_abs_diff(&back, &du));
+        assert!(
+            max_abs_diff(&back, &du) < 1e-9,
+            "{}",
+            max_abs_diff(&back, &du)
+        );
     }
 }
 
@@ -81,21 +85,28 @@ fn foot_jacobians_and_bias_match_finite_differences() {
         let mut pos_p = [nalgebra::Vector3::zeros(); 4];
         let mut ju_p: Vec<DVector<f64>> = Vec::new();
         probe.update(&robot, &mut data, &qp, &u);
-        for k in 0..4 {
-            pos_p[k] = probe.position[k];
+        for (k, p) in pos_p.iter_mut().enumerate() {
+            *p = probe.position[k];
             ju_p.push(&probe.jacobian[k] * DVector::from_column_slice(&u));
         }
         probe.update(&robot, &mut data, &qm, &u);
         for k in 0..4 {
             let v_fd = (pos_p[k] - probe.position[k]) / (2.0 * eps);
             let v = &feet.jacobian[k] * DVector::from_column_slice(&u);
-            assert!((&v_fd - &v).amax() < 1e-8, "J u: {v_fd} vs {v}");
+            assert!((v_fd - &v).amax() < 1e-8, "J u: {v_fd} vs {v}");
             let ju_m = &probe.jacobian[k] * DVector::from_column_slice(&u);
             let a_fd = (&ju_p[k] - ju_m) / (2.0 * eps);
             let bias = DVector::from_column_slice(feet.bias[k].as_slice());
-            assert!((&a_fd - bias).amax() < 1e-7, "dJ u: {a_fd} vs {}", feet.bias[k]);
+            assert!(
+                (&a_fd - bias).amax() < 1e-7,
+                "dJ u: {a_fd} vs {}",
+                feet.bias[k]
+            );
             let a_fd2 = (pos_p[k] - 2.0 * feet.position[k] + probe.position[k]) / (eps * eps);
-            assert!((a_fd2 - feet.bias[k]).amax() < 1e-3, "second difference {a_fd2}");
+            assert!(
+                (a_fd2 - feet.bias[k]).amax() < 1e-3,
+                "second difference {a_fd2}"
+            );
         }
     }
 }
@@ -131,12 +142,12 @@ fn energy(model: &Model, data: &mut Data, q: &[f64], u: &[f64]) -> f64 {
 }
 
 /// Classical RK4 on the state (q, u) with `q` advanced on its manifold.
-fn rk4_step(model: &Model, data: &mut Data, q: &mut Vec<f64>, u: &mut Vec<f64>, dt: f64) {
+fn rk4_step(model: &Model, data: &mut Data, q: &mut Vec<f64>, u: &mut [f64], dt: f64) {
     let zero = vec![0.0; model.nv()];
     let nv = model.nv();
     let mut qs = vec![0.0; model.nq()];
     let k1a = aba(model, data, q, u, &zero).to_vec();
-    let k1u = u.clone();
+    let k1u = u.to_vec();
     let u2: Vec<f64> = (0..nv).map(|i| u[i] + 0.5 * dt * k1a[i]).collect();
     integrate(q, &k1u, 0.5 * dt, &mut qs);
     let k2a = aba(model, data, &qs, &u2, &zero).to_vec();
@@ -180,5 +191,8 @@ fn aba_conserves_energy_of_a_free_robot() {
     let coarse = energy_drift(2e-3, 0.5);
     let fine = energy_drift(1e-3, 0.5);
     assert!(fine < 1e-6, "relative energy drift {fine:e} at dt = 1 ms");
-    assert!(fine < coarse / 3.0, "drift does not shrink with the step: {coarse:e} -> {fine:e}");
+    assert!(
+        fine < coarse / 3.0,
+        "drift does not shrink with the step: {coarse:e} -> {fine:e}"
+    );
 }

@@ -65,14 +65,19 @@ fn max_rel(a: &Value, b: &Value) -> f64 {
     match (a, b) {
         (Value::Array(x), Value::Array(y)) => {
             assert_eq!(x.len(), y.len(), "length differs");
-            x.iter().zip(y).map(|(p, q)| max_rel(p, q)).fold(0.0, f64::max)
+            x.iter()
+                .zip(y)
+                .map(|(p, q)| max_rel(p, q))
+                .fold(0.0, f64::max)
         }
-        (Value::Object(x), Value::Object(y)) => x
-            .iter()
-            .map(|(k, v)| max_rel(v, &y[k]))
-            .fold(0.0, f64::max),
+        (Value::Object(x), Value::Object(y)) => {
+            x.iter().map(|(k, v)| max_rel(v, &y[k])).fold(0.0, f64::max)
+        }
         (Value::Number(p), Value::Number(q)) => {
-            let (p, q) = (p.as_f64().unwrap_or(f64::NAN), q.as_f64().unwrap_or(f64::NAN));
+            let (p, q) = (
+                p.as_f64().unwrap_or(f64::NAN),
+                q.as_f64().unwrap_or(f64::NAN),
+            );
             let d = (p - q).abs() / q.abs().max(1.0);
             if d.is_nan() {
                 f64::INFINITY
@@ -92,7 +97,10 @@ fn check(key: &str) {
     assert_eq!(arr.len(), want.len());
     for (g, w) in arr.iter().zip(want) {
         let err = max_rel(&g[key], &w[key]);
-        assert!(err <= TOL, "{key}: relative difference {err:e} from the native fixture");
+        assert!(
+            err <= TOL,
+            "{key}: relative difference {err:e} from the native fixture"
+        );
     }
 }
 

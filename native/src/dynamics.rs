@@ -88,13 +88,8 @@ impl<'a> Evaluator<'a> {
         let tau = DVector::from_column_slice(rnea(model, &mut self.data, &q, &s.u, &du));
         let mut joint_tau = tau.clone();
         joint_tau.rows_mut(0, 6).fill(0.0);
-        let ddu = DVector::from_column_slice(aba(
-            model,
-            &mut self.data,
-            &q,
-            &s.u,
-            joint_tau.as_slice(),
-        ));
+        let ddu =
+            DVector::from_column_slice(aba(model, &mut self.data, &q, &s.u, joint_tau.as_slice()));
         let com = center_of_mass(model, &mut self.data, &q);
         let jcom = self.data.com_jacobian.clone();
         self.feet.update(self.robot, &mut self.data, &q, &s.u);

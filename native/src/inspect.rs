@@ -21,12 +21,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let robot_arg = robot_arg.ok_or("inspect: name a URDF file or `default`")?;
     let (robot, is_default) = load_robot(&robot_arg)?;
     let report = report(&robot, is_default);
-    if as_json {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+    let text = if as_json {
+        serde_json::to_string_pretty(&report).map_err(|e| e.to_string())? + "\n"
     } else {
-        print_text(&report);
-    }
-    Ok(())
+        render_text(&report)
+    };
+    crate::write_stdout(&text)
 }
 
 fn report(robot: &Quadruped, is_default: bool) -> Value {
@@ -102,15 +102,23 @@ fn finite_or_null(x: f64) -> Value {
     }
 }
 
-fn print_text(r: &Value) {
-    println!("robot        {}", r["name"].as_str().unwrap_or(""));
-    println!(
+fn render_text(r: &Value) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "robot        {}", r["name"].as_str().unwrap_or(""));
+    let _ = writeln!(
+        s,
         "base link    {} ({:.3} kg with fixed links)",
         r["base_link"].as_str().unwrap_or(""),
         r["base_mass"].as_f64().unwrap_or(0.0)
     );
-    println!("total mass   {:.3} kg", r["total_mass"].as_f64().unwrap_or(0.0));
-    println!(
+    let _ = writeln!(
+        s,
+        "total mass   {:.3} kg",
+        r["total_mass"].as_f64().unwrap_or(0.0)
+    );
+    let _ = writeln!(
+        s,
         "standing     {:.4} m base height at zero joints{}",
         r["standing_height_zero_joints"].as_f64().unwrap_or(0.0),
         r.get("standing_height")
@@ -120,7 +128,8 @@ fn print_text(r: &Value) {
     );
     for leg in r["legs"].as_array().into_iter().flatten() {
         let foot = &leg["foot"];
-        println!(
+        let _ = writeln!(
+            s,
             "leg {}       hip at {}   foot: {} ({}, r = {} m)",
             leg["leg"].as_str().unwrap_or(""),
             fmt_vec(&leg["hip_in_base"]),
@@ -134,7 +143,8 @@ fn print_text(r: &Value) {
                     .map(|x| format!("{x:+.3}"))
                     .unwrap_or_else(|| "inf".into())
             };
-            println!(
+            let _ = writeln!(
+                s,
                 "  {}  {:<24} [{}, {}] rad, {} N m, {} rad/s",
                 j["role"].as_str().unwrap_or(""),
                 j["name"].as_str().unwrap_or(""),
@@ -145,15 +155,17 @@ fn print_text(r: &Value) {
             );
         }
     }
-    println!("links");
+    let _ = writeln!(s, "links");
     for l in r["links"].as_array().into_iter().flatten() {
-        println!(
+        let _ = writeln!(
+            s,
             "  {:<40} {:>8.4} kg  (on body {})",
             l["name"].as_str().unwrap_or(""),
             l["mass"].as_f64().unwrap_or(0.0),
             l["body_link"].as_str().unwrap_or("")
         );
     }
+    s
 }
 
 fn fmt_vec(v: &Value) -> String {

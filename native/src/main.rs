@@ -18,6 +18,15 @@ Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF 
 u = [base linear velocity in the world frame (3), angular velocity in the base frame (3), 12 joint rates].
 ";
 
+/// Writes to stdout; a closed pipe (`quadctl inspect | head`) is not an error.
+pub(crate) fn write_stdout(text: &str) -> Result<(), String> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("writing stdout: {e}")),
+        _ => Ok(()),
+    }
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {

@@ -44,19 +44,18 @@ pub fn aba<'a>(model: &Model, data: &'a mut Data, q: &[f64], u: &[f64], tau: &[f
         let ia_art: Matrix6<f64> = ia - uu * uu.transpose() * d_inv;
         let pa_art: Vector6<f64> =
             data.pa[i].as_vector6() + ia_art * data.c[i].as_vector6() + uu * (uj * d_inv);
-        let x = data.x_parent[i].motion_matrix_to_child();
         let p = model.bodies[i].parent;
-        data.ia[p] += x.transpose() * ia_art * x;
+        let moved = data.x_parent[i].inertia6_to_parent(&ia_art);
+        data.ia[p] += moved;
         let moved = data.x_parent[i].force_to_parent(&Force::from_vector6(&pa_art));
         data.pa[p] += moved;
     }
     // Fictitious base acceleration (gravity offset), the articulated inertia is SPD.
     let a0 = match data.ia[BASE].cholesky() {
         Some(ch) => -ch.solve(&data.pa[BASE].as_vector6()),
-        None => -data.ia[BASE]
-            .try_inverse()
-            .unwrap_or_else(Matrix6::zeros)
-            * data.pa[BASE].as_vector6(),
+        None => {
+            -data.ia[BASE].try_inverse().unwrap_or_else(Matrix6::zeros) * data.pa[BASE].as_vector6()
+        }
     };
     data.a[BASE] = Motion::from_vector6(&a0);
     for i in 1..n {

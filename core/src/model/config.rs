@@ -1,7 +1,7 @@
 //! Generalized coordinates on SE(3) x R^n: `q = [r_IB; q_IB (w,x,y,z); q_j]`,
 //! `u = [I_v_B; B_omega_IB; dq_j]` (ALGORITHMS.md section 0).
 
-use nalgebra::{DVector, UnitQuaternion, Quaternion};
+use nalgebra::{DVector, Quaternion, UnitQuaternion};
 
 use super::error::ModelError;
 use super::robot::Model;
@@ -40,7 +40,9 @@ pub fn check_state(model: &Model, q: &[f64], u: Option<&[f64]>) -> Result<(), Mo
     }
     let n = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
     if n < 1e-9 {
-        return Err(ModelError::State("the base quaternion q[3..7] is zero".into()));
+        return Err(ModelError::State(
+            "the base quaternion q[3..7] is zero".into(),
+        ));
     }
     if let Some(u) = u {
         check_vector(model, "u", u)?;

@@ -123,7 +123,8 @@ pub fn point_jacobian(
             JointKind::Prismatic => axis,
             JointKind::Floating => Vec3::zeros(),
         };
-        out.fixed_view_mut::<3, 1>(0, model.dof_of(j)).copy_from(&col);
+        out.fixed_view_mut::<3, 1>(0, model.dof_of(j))
+            .copy_from(&col);
         j = b.parent;
     }
 }

@@ -224,7 +224,12 @@ fn find_foot(model: &Model, body: usize) -> (Vec3, f64, String) {
         .frames
         .iter()
         .filter(|f| f.body == body)
-        .max_by(|a, b| a.placement.trans.norm().total_cmp(&b.placement.trans.norm()));
+        .max_by(|a, b| {
+            a.placement
+                .trans
+                .norm()
+                .total_cmp(&b.placement.trans.norm())
+        });
     match frame {
         Some(f) => (f.placement.trans, 0.0, format!("frame '{}'", f.name)),
         None => (Vec3::zeros(), 0.0, "body origin".into()),

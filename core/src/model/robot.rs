@@ -65,12 +65,25 @@ pub struct Frame {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Shape {
-    Box { size: [f64; 3] },
-    Cylinder { radius: f64, length: f64 },
-    Capsule { radius: f64, length: f64 },
-    Sphere { radius: f64 },
+    Box {
+        size: [f64; 3],
+    },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// A mesh reference (often `package://...`), kept for renderers that can load it.
-    Mesh { filename: String, scale: [f64; 3] },
+    Mesh {
+        filename: String,
+        scale: [f64; 3],
+    },
 }
 
 /// A visual or collision element attached to a body.

@@ -249,6 +249,33 @@ impl Pose {
     }
 }
 
+impl Pose {
+    /// `X^T I X` for a symmetric 6x6 (articulated) inertia `I` in child
+    /// coordinates, X the motion transform parent -> child: the same inertia in
+    /// parent coordinates, computed blockwise (about half the work of two 6x6 products).
+    pub fn inertia6_to_parent(&self, ia: &Matrix6<f64>) -> Matrix6<f64> {
+        let r = &self.rot;
+        let rt = r.transpose();
+        let a: Mat3 = ia.fixed_view::<3, 3>(0, 0).into_owned();
+        let b: Mat3 = ia.fixed_view::<3, 3>(0, 3).into_owned();
+        let c: Mat3 = ia.fixed_view::<3, 3>(3, 3).into_owned();
+        let a1 = r * a * rt;
+        let b1 = r * b * rt;
+        let c1 = r * c * rt;
+        let s = skew(&self.trans);
+        let b1s = b1 * s;
+        let sc = s * c1;
+        let a2 = a1 - b1s - b1s.transpose() - sc * s;
+        let b2 = b1 + sc;
+        let mut out = Matrix6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&a2);
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&b2);
+        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&b2.transpose());
+        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&c1);
+        out
+    }
+}
+
 /// Rotation matrix from URDF roll-pitch-yaw.
 pub fn rpy_to_matrix(rpy: [f64; 3]) -> Mat3 {
     let (sr, cr) = rpy[0].sin_cos();
@@ -436,9 +463,30 @@ mod tests {
         let x = p.motion_matrix_to_child();
         let expected = x.transpose() * i.as_matrix6() * x;
         let got = i.to_parent(&p).as_matrix6();
-        assert!((expected - got).norm() < 1e-12, "{}", (expected - got).norm());
+        assert!(
+            (expected - got).norm() < 1e-12,
+            "{}",
+            (expected - got).norm()
+        );
         let v = Motion::new(Vec3::new(0.2, 0.1, 0.3), Vec3::new(0.5, -0.2, 0.1));
         assert!((i.mul_motion(&v).as_vector6() - i.as_matrix6() * v.as_vector6()).norm() < 1e-13);
+    }
+
+    #[test]
+    fn blockwise_inertia6_transform_matches_matrix_congruence() {
+        let p = sample_pose();
+        let mut ia = RigidInertia::from_com(
+            1.5,
+            Vec3::new(-0.2, 0.1, 0.05),
+            Mat3::new(0.2, 0.01, 0.0, 0.01, 0.3, -0.02, 0.0, -0.02, 0.1),
+        )
+        .as_matrix6();
+        // A rank-one update like the articulated-body one: no longer a rigid inertia.
+        let u = nalgebra::Vector6::new(0.3, -0.1, 0.2, 0.5, 0.4, -0.6);
+        ia -= u * u.transpose() * 0.7;
+        let x = p.motion_matrix_to_child();
+        let expected = x.transpose() * ia * x;
+        assert!((p.inertia6_to_parent(&ia) - expected).norm() < 1e-12);
     }
 
     #[test]

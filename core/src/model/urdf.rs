@@ -5,9 +5,7 @@
 use std::collections::HashMap;
 
 use super::error::ModelError;
-use super::robot::{
-    Body, Frame, Geometry, JointKind, JointLimits, Model, Shape, BASE, NO_PARENT,
-};
+use super::robot::{Body, Frame, Geometry, JointKind, JointLimits, Model, Shape, BASE, NO_PARENT};
 use super::spatial::{Mat3, Pose, RigidInertia, Vec3};
 
 const GRAVITY: Vec3 = Vec3::new(0.0, 0.0, -9.81);
@@ -49,7 +47,9 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<RigidInertia, ModelError> {
             i.mass.value
         )));
     }
-    let i_frame = Mat3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+    let i_frame = Mat3::new(
+        t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz,
+    );
     let eig = i_frame.symmetric_eigenvalues();
     let scale = eig.iter().map(|e| e.abs()).fold(1e-12, f64::max);
     if eig.iter().any(|&e| e < -1e-6 * scale) {

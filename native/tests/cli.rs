@@ -1,0 +1,129 @@
+//! `quadctl` as a user runs it: real process, real stdin and stdout.
+
+use std::io::Write;
+use std::process::{Command, Stdio};
+
+fn quadctl(args: &[&str], stdin: &str) -> (i32, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("quadctl starts");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(stdin.as_bytes())
+        .expect("write stdin");
+    let out = child.wait_with_output().expect("quadctl ends");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn neutral_line() -> String {
+    let mut q = vec![0.0; 19];
+    q[3] = 1.0;
+    serde_json::json!({"q": q, "u": vec![0.0; 18]}).to_string()
+}
+
+#[test]
+fn inspect_default_reports_the_embedded_robot() {
+    let (code, out, err) = quadctl(&["inspect", "default", "--json"], "");
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let mass = v["total_mass"].as_f64().expect("mass");
+    assert!((45.0..55.0).contains(&mass), "{mass}");
+    let legs = v["legs"].as_array().expect("legs");
+    let ids: Vec<&str> = legs
+        .iter()
+        .map(|l| l["leg"].as_str().unwrap_or(""))
+        .collect();
+    assert_eq!(ids, ["LF", "RF", "LH", "RH"]);
+    assert_eq!(v["joint_names"][1], "LF_HFE");
+    assert_eq!(legs[0]["foot"]["radius"], 0.03);
+    let h = v["standing_height"].as_f64().expect("height");
+    assert!((0.45..0.65).contains(&h), "{h}");
+}
+
+#[test]
+fn inspect_text_names_legs_and_limits() {
+    let (code, out, _) = quadctl(&["inspect", "default"], "");
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("leg RH") && out.contains("RH_KFE") && out.contains("80.0 N m"),
+        "{out}"
+    );
+}
+
+#[test]
+fn dynamics_at_rest_holds_the_weight() {
+    let (code, out, err) = quadctl(&["dynamics", "default"], &format!("{}\n", neutral_line()));
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON line");
+    let h: Vec<f64> = serde_json::from_value(v["h"].clone()).expect("h");
+    let (_, info, _) = quadctl(&["inspect", "default", "--json"], "");
+    let mass = serde_json::from_str::<serde_json::Value>(&info).expect("json")["total_mass"]
+        .as_f64()
+        .expect("mass");
+    assert!((h[2] - mass * 9.81).abs() < 1e-9, "{}", h[2]);
+    assert_eq!(v["M"].as_array().map(|m| m.len()), Some(18));
+    assert_eq!(v["feet"].as_array().map(|f| f.len()), Some(4));
+}
+
+#[test]
+fn dynamics_reports_bad_lines_and_goes_on() {
+    let input = [
+        r#"{"q": [NaN], "u": []}"#.to_string(),
+        r#"{"q": [1, 2, 3], "u": []}"#.to_string(),
+        serde_json::json!({"q": [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0,0,0,0,0,0,0,0,0,0,0,0], "u": vec![0.0; 18]}).to_string(),
+        r#"{"q": [0,0,0,1,0,0,0,0,0,0,0,0,0,0,0,0,0,0,1e999], "u": []}"#.to_string(),
+        neutral_line(),
+    ]
+    .join("\n");
+    let (code, out, err) = quadctl(&["dynamics", "default"], &input);
+    assert_ne!(code, 0, "bad lines must make the exit status non-zero");
+    assert!(err.contains("4 line(s)"), "{err}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("every output line is JSON"))
+        .collect();
+    assert_eq!(lines.len(), 5);
+    let e0 = lines[0]["error"].as_str().expect("error");
+    assert!(e0.starts_with("line 1: bad JSON"), "{e0}");
+    assert!(lines[1]["error"]
+        .as_str()
+        .expect("e")
+        .contains("q has 3 numbers"));
+    assert!(lines[2]["error"]
+        .as_str()
+        .expect("e")
+        .contains("quaternion"));
+    assert!(lines[3]["error"].as_str().is_some());
+    assert!(
+        lines[4].get("M").is_some(),
+        "a good line after bad ones is still evaluated"
+    );
+}
+
+#[test]
+fn a_broken_urdf_file_gets_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("quadctl-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let path = dir.join("broken.urdf");
+    std::fs::write(&path, "<robot name=\"x\"><link name=\"base\"></robot>").expect("write");
+    let (code, _, err) = quadctl(&["inspect", path.to_str().expect("utf8")], "");
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("broken.urdf") && err.contains("could not be parsed"),
+        "{err}"
+    );
+    let (code, _, err) = quadctl(&["inspect", "/nonexistent/robot.urdf"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("cannot read robot file"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
