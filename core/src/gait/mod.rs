@@ -1,0 +1,1 @@
+//! Gait patterns, contact schedules and support polygon sequences (ALGORITHMS.md section 2).

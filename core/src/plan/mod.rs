@@ -1,0 +1,1 @@
+//! Motion planning: CoM spline SQP, footholds, swing legs (ALGORITHMS.md sections 3 to 5).
