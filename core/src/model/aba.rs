@@ -4,14 +4,14 @@
 use nalgebra::{Matrix6, Vector6};
 
 use super::data::Data;
-use super::kinematics::{base_twist, forward_kinematics};
+use super::kinematics::{base_twist, update_joint_placements};
 use super::robot::{Model, BASE};
 use super::spatial::{Force, Motion, Vec3};
 
 /// Generalized accelerations for generalized forces `tau` (base rows: force in
 /// I, moment in B; joint rows: joint torques), written to `data.ddu`.
 pub fn aba<'a>(model: &Model, data: &'a mut Data, q: &[f64], u: &[f64], tau: &[f64]) -> &'a [f64] {
-    forward_kinematics(model, data, q);
+    update_joint_placements(model, data, q);
     let n = model.bodies.len();
     let rot0 = data.x_world[BASE].rot;
     let v0 = base_twist(&rot0, u);

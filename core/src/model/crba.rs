@@ -1,14 +1,14 @@
 //! Composite rigid-body algorithm: the joint-space mass matrix `M(q)` [1-1].
 
 use super::data::Data;
-use super::kinematics::forward_kinematics;
+use super::kinematics::update_joint_placements;
 use super::robot::{Model, BASE};
 use super::spatial::skew;
 
 /// Writes `M(q)` (nv x nv, symmetric) to `data.mass_matrix`. Rows and columns
 /// follow `u`: base linear velocity in I, base angular velocity in B, joints.
 pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &[f64]) -> &'a nalgebra::DMatrix<f64> {
-    forward_kinematics(model, data, q);
+    update_joint_placements(model, data, q);
     let n = model.bodies.len();
     for i in 0..n {
         data.ic[i] = model.bodies[i].inertia;

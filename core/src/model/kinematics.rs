@@ -6,16 +6,25 @@ use nalgebra::DMatrix;
 use super::config::{base_position, base_rotation};
 use super::data::Data;
 use super::robot::{Body, JointKind, Model, BASE};
-use super::spatial::{axis_angle, skew, Motion, Pose, Vec3};
+use super::spatial::{axis_angle, skew, Mat3, Motion, Pose, Vec3};
 
 /// Pose of a body in its parent at joint position `qi`.
 #[inline]
 pub(crate) fn joint_pose(body: &Body, qi: f64) -> Pose {
     match body.kind {
-        JointKind::Revolute => Pose {
-            rot: body.placement.rot * axis_angle(&body.axis, qi),
-            trans: body.placement.trans,
-        },
+        JointKind::Revolute => {
+            let r = axis_angle(&body.axis, qi);
+            // Most URDF joint origins have no rotation: skip the product then.
+            let rot = if body.placement.rot == Mat3::identity() {
+                r
+            } else {
+                body.placement.rot * r
+            };
+            Pose {
+                rot,
+                trans: body.placement.trans,
+            }
+        }
         JointKind::Prismatic => Pose {
             rot: body.placement.rot,
             trans: body.placement.trans + body.placement.rot * body.axis * qi,
@@ -43,17 +52,25 @@ pub(crate) fn base_twist(rot0: &nalgebra::Matrix3<f64>, u: &[f64]) -> Motion {
     )
 }
 
-/// Body poses (`x_parent`, `x_world`) and joint subspaces at `q`.
-pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
+/// Joint placements (`x_parent`), joint subspaces and the base pose
+/// (`x_world[BASE]`) at `q`: all the recursive dynamics algorithms need.
+pub fn update_joint_placements(model: &Model, data: &mut Data, q: &[f64]) {
     let base = Pose::new(base_rotation(q), base_position(q));
     data.x_parent[BASE] = base;
     data.x_world[BASE] = base;
     for i in 1..model.bodies.len() {
         let b = &model.bodies[i];
-        let xp = joint_pose(b, q[7 + i - 1]);
-        data.x_parent[i] = xp;
-        data.x_world[i] = data.x_world[b.parent].compose(&xp);
+        data.x_parent[i] = joint_pose(b, q[7 + i - 1]);
         data.s[i] = joint_subspace(b);
+    }
+}
+
+/// Body poses (`x_parent`, `x_world`) and joint subspaces at `q`.
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
+    update_joint_placements(model, data, q);
+    for i in 1..model.bodies.len() {
+        let p = model.bodies[i].parent;
+        data.x_world[i] = data.x_world[p].compose(&data.x_parent[i]);
     }
 }
 

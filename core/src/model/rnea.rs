@@ -1,14 +1,14 @@
 //! Recursive Newton-Euler: inverse dynamics `tau = M(q) du + h(q, u)` [1-1].
 
 use super::data::Data;
-use super::kinematics::{base_twist, forward_kinematics};
+use super::kinematics::{base_twist, update_joint_placements};
 use super::robot::{Model, BASE};
 use super::spatial::{Motion, Vec3};
 
 /// Generalized forces that produce `du` at `(q, u)` with no contact forces,
 /// written to `data.tau`. Base rows: force in I, then moment in B.
 pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], u: &[f64], du: &[f64]) -> &'a [f64] {
-    forward_kinematics(model, data, q);
+    update_joint_placements(model, data, q);
     let rot0 = data.x_world[BASE].rot;
     let v0 = base_twist(&rot0, u);
     // Base spatial acceleration in B with gravity as a fictitious upward acceleration:

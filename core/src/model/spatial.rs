@@ -294,12 +294,23 @@ pub fn rpy_to_matrix(rpy: [f64; 3]) -> Mat3 {
     )
 }
 
-/// Rotation by `angle` about the unit `axis` (Rodrigues).
+/// Rotation by `angle` about the unit `axis` (Rodrigues, written out: no matrix products).
 #[inline]
 pub fn axis_angle(axis: &Vec3, angle: f64) -> Mat3 {
     let (s, c) = angle.sin_cos();
-    let k = skew(axis);
-    Mat3::identity() + k * s + (k * k) * (1.0 - c)
+    let t = 1.0 - c;
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    Mat3::new(
+        t * x * x + c,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        t * y * y + c,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        t * z * z + c,
+    )
 }
 
 /// Rotation matrix of a unit quaternion stored (w, x, y, z).
@@ -376,15 +387,17 @@ impl RigidInertia {
     #[inline]
     pub fn to_parent(&self, pose: &Pose) -> RigidInertia {
         let rh = pose.rot * self.h;
-        let sp = skew(&pose.trans);
-        let srh = skew(&rh);
+        let p = &pose.trans;
+        // -S(Rh)S(p) - S(p)S(Rh) - m S(p)S(p), with S(a)S(b) = b a^T - (a.b) I.
+        let outer = p * rh.transpose();
+        let shift = Mat3::identity() * (2.0 * rh.dot(p) + self.m * p.dot(p))
+            - outer
+            - outer.transpose()
+            - p * p.transpose() * self.m;
         RigidInertia {
             m: self.m,
-            h: rh + pose.trans * self.m,
-            ibar: pose.rot * self.ibar * pose.rot.transpose()
-                - srh * sp
-                - sp * srh
-                - sp * sp * self.m,
+            h: rh + p * self.m,
+            ibar: pose.rot * self.ibar * pose.rot.transpose() + shift,
         }
     }
 
@@ -487,6 +500,15 @@ mod tests {
         let x = p.motion_matrix_to_child();
         let expected = x.transpose() * ia * x;
         assert!((p.inertia6_to_parent(&ia) - expected).norm() < 1e-12);
+    }
+
+    #[test]
+    fn axis_angle_matches_exponential_map() {
+        let axis = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let r = axis_angle(&axis, 0.7);
+        let expected =
+            nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), 0.7);
+        assert!((r - expected.matrix()).norm() < 1e-14);
     }
 
     #[test]
