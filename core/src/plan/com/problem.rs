@@ -1,0 +1,386 @@
+//! The CoM QP stated piece by piece: variables, costs, equality constraints,
+//! linearized ZMP inequalities (TOWR style: each piece adds its own rows).
+
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+
+use super::spline::{acceleration_cost, ddeta, deta, eta, ComSpline};
+use super::zmp::{edge_constraint, edge_gradient};
+use super::{ComOptions, ComSegment, ComState, PathReference};
+use crate::qp::DenseQp;
+
+/// Where each piece lives in the decision vector `xi = [alpha; eps_z; xi_ineq]`.
+#[derive(Clone, Debug)]
+pub struct Variables {
+    /// Offset of each segment's 18 coefficients (x, y, z blocks of 6); `None` in flight.
+    pub block: Vec<Option<usize>>,
+    pub segment_start: Vec<f64>,
+    pub eps_z: usize,
+    /// Slack index of each softened sample.
+    pub soft: Vec<usize>,
+    pub n: usize,
+}
+
+/// One ZMP / path sample: segment, local time, horizon time, slack index if softened.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    pub segment: usize,
+    pub t: f64,
+    pub time: f64,
+    pub slack: Option<usize>,
+}
+
+pub fn layout(
+    segments: &[ComSegment],
+    options: &ComOptions,
+    all_soft: bool,
+) -> (Variables, Vec<Sample>) {
+    let mut block = Vec::with_capacity(segments.len());
+    let mut segment_start = Vec::with_capacity(segments.len());
+    let mut n = 0;
+    let mut t0 = 0.0;
+    for s in segments {
+        segment_start.push(t0);
+        t0 += s.duration;
+        if s.is_flight() {
+            block.push(None);
+        } else {
+            block.push(Some(n));
+            n += 18;
+        }
+    }
+    let horizon = t0;
+    let eps_z = n;
+    n += 1;
+    let ns = options.samples_per_segment.max(1);
+    let mut samples = Vec::new();
+    for (k, s) in segments.iter().enumerate() {
+        if s.is_flight() {
+            continue;
+        }
+        for j in 0..=ns {
+            let t = s.duration * j as f64 / ns as f64;
+            samples.push(Sample {
+                segment: k,
+                t,
+                time: segment_start[k] + t,
+                slack: None,
+            });
+        }
+    }
+    let n_soft = if all_soft {
+        samples.len()
+    } else {
+        let by_time = samples
+            .iter()
+            .filter(|s| s.time < options.soft_fraction * horizon)
+            .count();
+        by_time.max(2).min(samples.len())
+    };
+    let mut soft = Vec::with_capacity(n_soft);
+    for s in samples.iter_mut().take(n_soft) {
+        s.slack = Some(n);
+        soft.push(n);
+        n += 1;
+    }
+    (
+        Variables {
+            block,
+            segment_start,
+            eps_z,
+            soft,
+            n,
+        },
+        samples,
+    )
+}
+
+/// A row over one segment's coefficients: `basis . alpha_axis`.
+fn put(row: &mut [f64], block: usize, axis: usize, basis: &[f64; 6], scale: f64) {
+    for i in 0..6 {
+        row[block + 6 * axis + i] += scale * basis[i];
+    }
+}
+
+/// Path regularizer `pi(t)` and its rate: a quintic Hermite arc from the start
+/// with the commanded velocity to [2-2]'s end point, zero end accelerations.
+pub fn path_reference(r: &PathReference, horizon: f64, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let rot = |a: f64, v: &Vector2<f64>| {
+        let (s, c) = a.sin_cos();
+        Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+    };
+    let v0 = rot(r.yaw, &r.v_ref);
+    let v1 = rot(r.yaw + horizon * r.omega_z, &r.v_ref);
+    let p1 = r.start + v1 * horizon;
+    let big_t = horizon.max(1e-6);
+    let s = (t / big_t).clamp(0.0, 1.0);
+    let (s2, s3) = (s * s, s * s * s);
+    let (s4, s5) = (s3 * s, s3 * s2);
+    let h0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
+    let h1 = s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5;
+    let h4 = -4.0 * s3 + 7.0 * s4 - 3.0 * s5;
+    let h5 = 1.0 - h0;
+    let d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4;
+    let d1 = 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4;
+    let d4 = -12.0 * s2 + 28.0 * s3 - 15.0 * s4;
+    let d5 = -d0;
+    let p = r.start * h0 + v0 * (h1 * big_t) + v1 * (h4 * big_t) + p1 * h5;
+    let v = (r.start * d0 + v0 * (d1 * big_t) + v1 * (d4 * big_t) + p1 * d5) / big_t;
+    (
+        Vector3::new(p.x, p.y, r.height),
+        Vector3::new(v.x, v.y, 0.0),
+    )
+}
+
+/// Costs and equality constraints: everything but the ZMP rows, which change per SQP iteration.
+#[allow(clippy::too_many_arguments)]
+pub fn base_problem(
+    segments: &[ComSegment],
+    vars: &Variables,
+    samples: &[Sample],
+    initial: &ComState,
+    reference: &PathReference,
+    options: &ComOptions,
+) -> DenseQp {
+    let n = vars.n;
+    let mut qp = DenseQp::new(n);
+    let g = Vector3::new(0.0, 0.0, -options.gravity);
+    let horizon: f64 = segments.iter().map(|s| s.duration).sum();
+    // Acceleration cost [2-1]: Hessian 2 w Q_k per axis.
+    for (k, s) in segments.iter().enumerate() {
+        if let Some(b) = vars.block[k] {
+            let q = acceleration_cost(s.duration) * (2.0 * options.w_acceleration);
+            for ax in 0..3 {
+                let o = b + 6 * ax;
+                let mut view = qp.hessian.view_mut((o, o), (6, 6));
+                view += q;
+            }
+        }
+    }
+    // Path regularizer on x, y; height band |z - pi_z| <= eps_z [2-3..2-5].
+    let mut band_rows: Vec<(Vec<f64>, f64)> = Vec::new();
+    for smp in samples {
+        let b = vars.block[smp.segment].unwrap_or(0);
+        let (pi, dpi) = path_reference(reference, horizon, smp.time);
+        let (e, de) = (eta(smp.t), deta(smp.t));
+        for ax in 0..2 {
+            for (basis, target, w) in [
+                (&e, pi[ax], options.w_path_position),
+                (&de, dpi[ax], options.w_path_velocity),
+            ] {
+                let o = b + 6 * ax;
+                for i in 0..6 {
+                    qp.gradient[o + i] -= 2.0 * w * target * basis[i];
+                    for j in 0..6 {
+                        qp.hessian[(o + i, o + j)] += 2.0 * w * basis[i] * basis[j];
+                    }
+                }
+            }
+        }
+        let mut up = vec![0.0; n];
+        put(&mut up, b, 2, &e, 1.0);
+        up[vars.eps_z] = -1.0;
+        let mut down = vec![0.0; n];
+        put(&mut down, b, 2, &e, -1.0);
+        down[vars.eps_z] = -1.0;
+        band_rows.push((up, pi.z));
+        band_rows.push((down, -pi.z));
+    }
+    let mut eps_row = vec![0.0; n];
+    eps_row[vars.eps_z] = -1.0;
+    band_rows.push((eps_row, 0.0));
+    qp.hessian[(vars.eps_z, vars.eps_z)] += 2.0 * options.lambda_height_quad;
+    qp.gradient[vars.eps_z] += options.lambda_height_lin;
+    for &s in &vars.soft {
+        qp.hessian[(s, s)] += 2.0 * options.lambda_quad;
+        qp.gradient[s] += options.lambda_lin;
+        let mut row = vec![0.0; n];
+        row[s] = -1.0;
+        band_rows.push((row, 0.0));
+    }
+    // A whisper of Tikhonov regularization keeps every KKT system regular.
+    for i in 0..n {
+        qp.hessian[(i, i)] += 1e-9;
+    }
+    qp.a_in = DMatrix::from_fn(band_rows.len(), n, |r, c| band_rows[r].0[c]);
+    qp.b_in = DVector::from_iterator(band_rows.len(), band_rows.iter().map(|r| r.1));
+
+    // Equalities: initial state, junctions, ballistic flights [2-6..2-11].
+    let mut eq: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut add = |terms: &[(usize, usize, [f64; 6], f64)], rhs: f64| {
+        let mut row = vec![0.0; n];
+        for (b, ax, basis, scale) in terms {
+            put(&mut row, *b, *ax, basis, *scale);
+        }
+        eq.push((row, rhs));
+    };
+    let first_stance = vars.block.iter().position(|b| b.is_some());
+    if let Some(j) = first_stance {
+        let b = vars.block[j].unwrap_or(0);
+        let tf: f64 = segments[..j].iter().map(|s| s.duration).sum();
+        let (p0, v0, a0) = if j == 0 {
+            (initial.p, initial.v, initial.a)
+        } else {
+            (
+                initial.p + initial.v * tf + g * (0.5 * tf * tf),
+                initial.v + g * tf,
+                g,
+            )
+        };
+        for ax in 0..3 {
+            add(&[(b, ax, eta(0.0), 1.0)], p0[ax]);
+            add(&[(b, ax, deta(0.0), 1.0)], v0[ax]);
+            add(&[(b, ax, ddeta(0.0), 1.0)], a0[ax]);
+        }
+    }
+    let stance: Vec<usize> = (0..segments.len())
+        .filter(|&k| vars.block[k].is_some())
+        .collect();
+    for w in stance.windows(2) {
+        let (i, j) = (w[0], w[1]);
+        let (bi, bj) = (vars.block[i].unwrap_or(0), vars.block[j].unwrap_or(0));
+        let dt = segments[i].duration;
+        let tf: f64 = segments[i + 1..j].iter().map(|s| s.duration).sum();
+        for ax in 0..3 {
+            if j == i + 1 {
+                add(&[(bi, ax, eta(dt), 1.0), (bj, ax, eta(0.0), -1.0)], 0.0);
+                add(&[(bi, ax, deta(dt), 1.0), (bj, ax, deta(0.0), -1.0)], 0.0);
+                if !segments[i].acceleration_may_jump {
+                    add(&[(bi, ax, ddeta(dt), 1.0), (bj, ax, ddeta(0.0), -1.0)], 0.0);
+                }
+            } else {
+                // Flight of duration tf between stance i and j.
+                add(&[(bi, ax, ddeta(dt), 1.0)], g[ax]);
+                add(&[(bj, ax, ddeta(0.0), 1.0)], g[ax]);
+                add(
+                    &[(bj, ax, deta(0.0), 1.0), (bi, ax, deta(dt), -1.0)],
+                    g[ax] * tf,
+                );
+                add(
+                    &[
+                        (bj, ax, eta(0.0), 1.0),
+                        (bi, ax, eta(dt), -1.0),
+                        (bi, ax, deta(dt), -tf),
+                    ],
+                    0.5 * g[ax] * tf * tf,
+                );
+            }
+        }
+    }
+    if let Some(&last) = stance.last() {
+        if last + 1 < segments.len() {
+            let b = vars.block[last].unwrap_or(0);
+            for ax in 0..3 {
+                add(&[(b, ax, ddeta(segments[last].duration), 1.0)], g[ax]);
+            }
+        }
+    }
+    qp.a_eq = DMatrix::from_fn(eq.len(), n, |r, c| eq[r].0[c]);
+    qp.b_eq = DVector::from_iterator(eq.len(), eq.iter().map(|r| r.1));
+    qp
+}
+
+/// CoM position and acceleration of segment `seg` at local time `t` for the coefficients `x`.
+pub fn sample_state(x: &DVector<f64>, block: usize, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let (e, dde) = (eta(t), ddeta(t));
+    let mut p = Vector3::zeros();
+    let mut a = Vector3::zeros();
+    for ax in 0..3 {
+        for i in 0..6 {
+            let c = x[block + 6 * ax + i];
+            p[ax] += e[i] * c;
+            a[ax] += dde[i] * c;
+        }
+    }
+    (p, a)
+}
+
+/// Linearized ZMP rows [2-16, 2-17] in `A x <= b` form: `-grad h . x - g0 xi <= h(x0) - grad h . x0`.
+/// Without an iterate the first QP uses the linear-inverted-pendulum form
+/// (height fixed at the reference, vertical acceleration zero).
+pub fn zmp_rows(
+    segments: &[ComSegment],
+    vars: &Variables,
+    samples: &[Sample],
+    iterate: Option<&DVector<f64>>,
+    height: f64,
+    g0: f64,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let rows: usize = samples
+        .iter()
+        .map(|s| segments[s.segment].edges.len())
+        .sum();
+    let mut a = DMatrix::zeros(rows, vars.n);
+    let mut b = DVector::zeros(rows);
+    let mut r = 0;
+    for smp in samples {
+        let blk = vars.block[smp.segment].unwrap_or(0);
+        let (e, dde) = (eta(smp.t), ddeta(smp.t));
+        for (d, off) in &segments[smp.segment].edges {
+            let (gp, ga, rhs) = match iterate {
+                Some(x) => {
+                    let (p, acc) = sample_state(x, blk, smp.t);
+                    let (gp, ga) = edge_gradient(d, *off, &p, &acc, g0);
+                    let h = edge_constraint(d, *off, &p, &acc, g0);
+                    (gp, ga, h - gp.dot(&p) - ga.dot(&acc))
+                }
+                None => (
+                    Vector3::new(g0 * d.x, g0 * d.y, 0.0),
+                    Vector3::new(-height * d.x, -height * d.y, 0.0),
+                    g0 * off,
+                ),
+            };
+            // h ~ gp . p + ga . a + rhs >= -xi  <=>  -(gp . p + ga . a) - xi <= rhs
+            for ax in 0..3 {
+                for i in 0..6 {
+                    a[(r, blk + 6 * ax + i)] = -(gp[ax] * e[i] + ga[ax] * dde[i]);
+                }
+            }
+            // Slack in metres of polygon growth: h is (g0 + a_z) times the edge distance.
+            if let Some(s) = smp.slack {
+                a[(r, s)] = -g0;
+            }
+            b[r] = rhs;
+            r += 1;
+        }
+    }
+    (a, b)
+}
+
+/// Splines of the whole horizon from a solution (ballistic arcs filled in).
+pub fn splines_from(
+    segments: &[ComSegment],
+    vars: &Variables,
+    x: &DVector<f64>,
+    initial: &ComState,
+    g0: f64,
+) -> Vec<ComSpline> {
+    let g = Vector3::new(0.0, 0.0, -g0);
+    let mut out: Vec<ComSpline> = Vec::with_capacity(segments.len());
+    for (k, s) in segments.iter().enumerate() {
+        let start = vars.segment_start[k];
+        match vars.block[k] {
+            Some(b) => {
+                let mut coeffs = [[0.0; 6]; 3];
+                for (ax, c) in coeffs.iter_mut().enumerate() {
+                    for (i, v) in c.iter_mut().enumerate() {
+                        *v = x[b + 6 * ax + i];
+                    }
+                }
+                out.push(ComSpline {
+                    start,
+                    duration: s.duration,
+                    coeffs,
+                    ballistic: false,
+                });
+            }
+            None => {
+                let (p0, v0) = match out.last() {
+                    Some(prev) => (prev.position(prev.duration), prev.velocity(prev.duration)),
+                    None => (initial.p, initial.v),
+                };
+                out.push(ComSpline::ballistic(start, s.duration, p0, v0, g));
+            }
+        }
+    }
+    out
+}
