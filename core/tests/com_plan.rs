@@ -171,8 +171,16 @@ fn pronk_flight_is_ballistic() {
     // The CoM rises into the flight and stays near the reference height.
     assert!(plan.position(0.4).z > 0.52, "{}", plan.position(0.4));
     assert!(plan.height_slack < 0.1, "{}", plan.height_slack);
-    assert!((0..=16)
-        .all(|i| (plan.position(0.05 * i as f64).z - 0.5).abs() <= plan.height_slack + 1e-3));
+    // The height band holds on the stance samples (flight is ballistic, outside the band).
+    let stance_times = (0..=6).chain(10..=16).map(|i| 0.05 * i as f64);
+    for t in stance_times {
+        let dz = (plan.position(t).z - 0.5).abs();
+        assert!(
+            dz <= plan.height_slack + 1e-6,
+            "t {t}: {dz} vs {}",
+            plan.height_slack
+        );
+    }
     let a = plan.acceleration(0.4);
     assert!((a - Vector3::new(0.0, 0.0, -9.81)).amax() < 1e-9, "{a}");
     let (jp, jv) = continuity(&plan);
