@@ -1,1 +1,32 @@
 //! Gait patterns, contact schedules and support polygon sequences (ALGORITHMS.md section 2).
+//!
+//! - [`pattern`]: [`Gait`] (cycle and per-leg touchdown / liftoff phases), the presets of
+//!   sections 2 and 3.6, and the versioned JSON gait file;
+//! - [`schedule`]: the [`ContactSchedule`] of a gait over a horizon, with short segments
+//!   merged away;
+//! - [`polygon`]: [`SupportPolygon`], the convex support region as half-planes [2-15],
+//!   including the line, point and flight cases;
+//! - [`sequence`]: the [`SupportSequence`], one polygon per contact segment, for the CoM motion
+//!   optimization of section 3.
+//!
+//! Legs are indexed 0..4 in the order LF, RF, LH, RH (see [`crate::model::LegId`]).
+
+pub mod error;
+pub mod pattern;
+pub mod polygon;
+pub mod schedule;
+pub mod sequence;
+
+pub use error::{leg_name, GaitError};
+pub use pattern::{
+    Gait, GaitPreset, LegPhases, GAIT_FORMAT, GAIT_FORMAT_VERSION, MAX_CYCLE, PHASE_TOLERANCE,
+};
+pub use polygon::{
+    Edge, PolygonOptions, SupportKind, SupportPolygon, GEOMETRY_TOLERANCE,
+    MAX_MARGIN_FRACTION_OF_INRADIUS, MAX_POINT_SIDES,
+};
+pub use schedule::{
+    ContactEvent, ContactSchedule, ContactSegment, EventKind, DEFAULT_MIN_SEGMENT,
+    MAX_CYCLES_IN_HORIZON, MIN_SEGMENT_FLOOR,
+};
+pub use sequence::{SupportSegment, SupportSequence};
