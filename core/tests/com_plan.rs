@@ -189,3 +189,132 @@ fn pronk_flight_is_ballistic() {
     assert!((plan.splines[0].acceleration(0.3) - Vector3::new(0.0, 0.0, -9.81)).amax() < 1e-6);
     assert!((plan.splines[2].acceleration(0.0) - Vector3::new(0.0, 0.0, -9.81)).amax() < 1e-6);
 }
+
+/// The linearized ZMP rows are the exact first-order expansion of the nonlinear
+/// constraint in the spline coefficients (checked against finite differences).
+#[test]
+fn zmp_rows_are_the_gradient_of_the_nonlinear_constraint() {
+    use nalgebra::DVector;
+    use quadcore::plan::com::problem::{layout, sample_state, zmp_rows, Linearization};
+    use quadcore::plan::com::zmp::edge_constraint;
+    let segs = vec![
+        ComSegment {
+            duration: 0.3,
+            edges: square(),
+            acceleration_may_jump: false,
+        },
+        ComSegment {
+            duration: 0.25,
+            edges: square(),
+            acceleration_may_jump: false,
+        },
+    ];
+    let opts = ComOptions::default();
+    let (vars, samples) = layout(&segs, &opts, false);
+    let mut seed = 5u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let x0 = DVector::from_fn(vars.n, |_, _| next());
+    let dir = DVector::from_fn(vars.n, |_, _| next());
+    let (a, b) = zmp_rows(
+        &segs,
+        &vars,
+        &samples,
+        Linearization::Iterate(&x0),
+        0.5,
+        9.81,
+    );
+    let eps = 1e-6;
+    let mut row = 0;
+    for smp in &samples {
+        let blk = vars.block[smp.segment].expect("stance");
+        for (d, r) in &segs[smp.segment].edges {
+            let h = |x: &DVector<f64>| {
+                let (p, acc) = sample_state(x, blk, smp.t);
+                edge_constraint(d, *r, &p, &acc, 9.81)
+            };
+            let fd = (h(&(&x0 + &dir * eps)) - h(&(&x0 - &dir * eps))) / (2.0 * eps);
+            let mut lin = -(a.row(row) * &dir)[0];
+            if let Some(s) = smp.slack {
+                lin += a[(row, s)] * dir[s]; // the slack column is not part of h
+            }
+            assert!(
+                (fd - lin).abs() < 1e-5 * fd.abs().max(1.0),
+                "row {row}: {fd} vs {lin}"
+            );
+            let at_x0 = -(a.row(row) * &x0)[0]
+                + smp.slack.map(|s| a[(row, s)] * x0[s]).unwrap_or(0.0)
+                + b[row];
+            assert!((at_x0 - h(&x0)).abs() < 1e-9 * h(&x0).abs().max(1.0));
+            row += 1;
+        }
+    }
+}
+
+#[test]
+fn warm_start_from_the_previous_plan_converges_no_slower() {
+    use quadcore::plan::com::plan_com_warm;
+    let segs = vec![
+        ComSegment {
+            duration: 0.3,
+            edges: square(),
+            acceleration_may_jump: false,
+        },
+        ComSegment {
+            duration: 0.2,
+            edges: vec![],
+            acceleration_may_jump: true,
+        },
+        ComSegment {
+            duration: 0.3,
+            edges: square(),
+            acceleration_may_jump: false,
+        },
+    ];
+    let opts = ComOptions::default();
+    let cold = plan_com(&segs, &standing(0.5), &reference(0.2), &opts).expect("cold");
+    let warm = plan_com_warm(
+        &segs,
+        &standing(0.5),
+        &reference(0.2),
+        &opts,
+        Some((&cold, 0.0)),
+    )
+    .expect("warm");
+    assert!(
+        warm.iterations <= cold.iterations,
+        "{} vs {}",
+        warm.iterations,
+        cold.iterations
+    );
+    assert!((warm.position(0.6) - cold.position(0.6)).amax() < 1e-3);
+}
+
+#[test]
+fn switching_finds_the_closest_point_of_the_new_plan() {
+    use nalgebra::Matrix3;
+    use quadcore::plan::com::switch_time;
+    let segs = vec![ComSegment {
+        duration: 0.8,
+        edges: square(),
+        acceleration_may_jump: false,
+    }];
+    let plan = plan_com(
+        &segs,
+        &standing(0.5),
+        &reference(0.3),
+        &ComOptions::default(),
+    )
+    .expect("plan");
+    let target = plan.position(0.41);
+    let t = switch_time(&plan, &target, 0.05, 0.6, &Matrix3::identity());
+    assert!((t - 0.41).abs() < 1e-4, "{t}");
+    // The search starts at the computation time: a point behind it is not chosen.
+    let early = plan.position(0.02);
+    let t = switch_time(&plan, &early, 0.1, 0.5, &Matrix3::identity());
+    assert!((t - 0.1).abs() < 1e-6, "{t}");
+}

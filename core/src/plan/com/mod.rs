@@ -8,12 +8,14 @@
 pub mod problem;
 pub mod spline;
 pub mod sqp;
+pub mod switch;
 pub mod zmp;
 
 use nalgebra::{Vector2, Vector3};
 
 pub use spline::ComSpline;
-pub use sqp::plan_com;
+pub use sqp::{plan_com, plan_com_warm};
+pub use switch::switch_time;
 
 /// One support segment of the horizon.
 #[derive(Clone, Debug, PartialEq)]

@@ -294,6 +294,16 @@ pub fn sample_state(x: &DVector<f64>, block: usize, t: f64) -> (Vector3<f64>, Ve
     (p, a)
 }
 
+/// Where the ZMP constraints are linearized.
+pub enum Linearization<'a> {
+    /// The linear-inverted-pendulum form: height at the reference, no vertical acceleration.
+    InvertedPendulum,
+    /// The current SQP iterate.
+    Iterate(&'a DVector<f64>),
+    /// A previous plan shifted by the given time (warm start).
+    Plan(&'a super::ComPlan, f64),
+}
+
 /// Linearized ZMP rows [2-16, 2-17] in `A x <= b` form: `-grad h . x - g0 xi <= h(x0) - grad h . x0`.
 /// Without an iterate the first QP uses the linear-inverted-pendulum form
 /// (height fixed at the reference, vertical acceleration zero).
@@ -301,7 +311,7 @@ pub fn zmp_rows(
     segments: &[ComSegment],
     vars: &Variables,
     samples: &[Sample],
-    iterate: Option<&DVector<f64>>,
+    linearize_at: Linearization,
     height: f64,
     g0: f64,
 ) -> (DMatrix<f64>, DVector<f64>) {
@@ -316,9 +326,16 @@ pub fn zmp_rows(
         let blk = vars.block[smp.segment].unwrap_or(0);
         let (e, dde) = (eta(smp.t), ddeta(smp.t));
         for (d, off) in &segments[smp.segment].edges {
-            let (gp, ga, rhs) = match iterate {
-                Some(x) => {
-                    let (p, acc) = sample_state(x, blk, smp.t);
+            let point = match &linearize_at {
+                Linearization::Iterate(x) => Some(sample_state(x, blk, smp.t)),
+                Linearization::Plan(plan, shift) => Some((
+                    plan.position(smp.time + shift),
+                    plan.acceleration(smp.time + shift),
+                )),
+                Linearization::InvertedPendulum => None,
+            };
+            let (gp, ga, rhs) = match point {
+                Some((p, acc)) => {
                     let (gp, ga) = edge_gradient(d, *off, &p, &acc, g0);
                     let h = edge_constraint(d, *off, &p, &acc, g0);
                     (gp, ga, h - gp.dot(&p) - ga.dot(&acc))

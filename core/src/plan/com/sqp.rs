@@ -5,7 +5,7 @@
 use nalgebra::DVector;
 
 use super::problem::{
-    base_problem, layout, sample_state, splines_from, zmp_rows, Sample, Variables,
+    base_problem, layout, sample_state, splines_from, zmp_rows, Linearization, Sample, Variables,
 };
 use super::zmp::edge_constraint;
 use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference};
@@ -105,20 +105,19 @@ fn run_sqp(
     base: &DenseQp,
     options: &ComOptions,
     height: f64,
+    warm: Option<(&ComPlan, f64)>,
 ) -> Result<Solved, QpError> {
     let settings = QpSettings::default();
     let mut iterate: Option<DVector<f64>> = None;
     let mut iterations = 0;
     let mut n_in = 0;
     while iterations < options.max_iterations.max(1) {
-        let (za, zb) = zmp_rows(
-            segments,
-            vars,
-            samples,
-            iterate.as_ref(),
-            height,
-            options.gravity,
-        );
+        let at = match (&iterate, warm) {
+            (Some(x), _) => Linearization::Iterate(x),
+            (None, Some((plan, shift))) => Linearization::Plan(plan, shift),
+            (None, None) => Linearization::InvertedPendulum,
+        };
+        let (za, zb) = zmp_rows(segments, vars, samples, at, height, options.gravity);
         let mut qp = base.clone();
         let m0 = qp.a_in.nrows();
         qp.a_in = qp.a_in.clone().resize_vertically(m0 + za.nrows(), 0.0);
@@ -154,6 +153,19 @@ pub fn plan_com(
     reference: &PathReference,
     options: &ComOptions,
 ) -> Result<ComPlan, ComPlanError> {
+    plan_com_warm(segments, initial, reference, options, None)
+}
+
+/// [`plan_com`] warm-started from a previous plan shifted by `shift` seconds
+/// (its horizon time `t + shift` corresponds to the new plan's `t`): the first
+/// SQP iteration linearizes there instead of at the inverted pendulum.
+pub fn plan_com_warm(
+    segments: &[ComSegment],
+    initial: &ComState,
+    reference: &PathReference,
+    options: &ComOptions,
+    warm: Option<(&ComPlan, f64)>,
+) -> Result<ComPlan, ComPlanError> {
     check_input(segments, initial, reference)?;
     let g0 = options.gravity;
     let mut fully_softened = false;
@@ -161,8 +173,16 @@ pub fn plan_com(
         let (vars, samples) = layout(segments, options, all_soft);
         let base = base_problem(segments, &vars, &samples, initial, reference, options);
         let n_eq = base.a_eq.nrows();
-        run_sqp(segments, &vars, &samples, &base, options, reference.height)
-            .map(|s| (vars, samples, s, n_eq))
+        run_sqp(
+            segments,
+            &vars,
+            &samples,
+            &base,
+            options,
+            reference.height,
+            warm,
+        )
+        .map(|s| (vars, samples, s, n_eq))
     };
     let (vars, samples, solved, n_eq) = match attempt(false) {
         Ok(r) => r,
