@@ -1,1 +1,3 @@
 //! Motion planning: CoM spline SQP, footholds, swing legs (ALGORITHMS.md sections 3 to 5).
+pub mod foothold;
+pub mod swing;

@@ -1,0 +1,503 @@
+//! Foothold optimization (ALGORITHMS.md section 4, QP [2-20]).
+//!
+//! Decision vector: the x, y of the next foothold of each foot (LF, RF, LH,
+//! RH), 8 numbers, on flat ground at `terrain_height`. For conditioning the QP
+//! is written in the offsets `xi_k = p_k - c_k` from each foot's polygon centre
+//! `c_k` (a constant shift: the same problem, but the numbers stay of the order
+//! of a step even far from the origin or with far-away references).
+//!
+//! Cost, per foot `k`, `sum_i w_i ||p_k - ref_i,k||^2` with
+//!
+//! - default foothold `d_k`: the hip's vertical projection at the foot's
+//!   touchdown time `t_k = touchdown_in[k]`, with the base pose predicted
+//!   from the command: the base moves at `v_ref` in its yaw frame while it
+//!   yaws at `omega_ref` (the exact arc, so a turning robot's hips follow a
+//!   circle), its height constant. Weight [`FootholdParams::w_default`].
+//! - velocity tracking `d_k + R(yaw(t_k)) v_ref * stance_duration[k] / 2`:
+//!   the neutral point, where the hip passes over the foot at mid-stance when
+//!   the body moves at the command. Weight [`FootholdParams::w_velocity`].
+//! - previous solution (smoothness) `previous[k]` when given. Weight
+//!   [`FootholdParams::w_previous`].
+//! - inverted-pendulum (capture-point) stabilization: the offset
+//!   `k_ip (v_hip - v_ref_world) sqrt(h / 9.81)` is added to the default and
+//!   to the velocity-tracking references (so the weighted target moves by the
+//!   full offset when no previous solution pulls it back). `v_hip` is the
+//!   measured horizontal base velocity and `v_ref_world` the command rotated
+//!   into the world by the current yaw; the yaw-rate contribution
+//!   `omega x r_hip` is left out of both (the input has no measured yaw rate).
+//!   `h` is the hip height above the terrain.
+//!
+//! That is `Q = 2 blockdiag(W_k I_2)`, `c_k = -2 W_k (r_k - c_k)` with
+//! `W_k = sum_i w_i` and `r_k = sum_i w_i ref_i,k / W_k` (the weighted
+//! average, reported as the unconstrained target [`FootholdPlan::references`]).
+//!
+//! Reachability [2-22]: each foothold stays inside the regular polygon of
+//! `n_p` vertices centred on the hip's projection at touchdown (`c_k = d_k`),
+//! with circumradius `sqrt(l_max^2 - h^2)`, one vertex on the base's heading at
+//! touchdown. If `h >= l_max` (or the hip is below the terrain) the radius is
+//! [`FootholdParams::min_radius`] and [`FootholdPlan::height_warning`] is set.
+//!
+//! [`optimize_footholds`] solves the QP with `quadcore::qp` (clarabel). The
+//! cost is separable per foot and isotropic, so the optimum is also the
+//! Euclidean projection of each `r_k` onto its polygon:
+//! [`optimize_footholds_projection`] computes that in closed form (a fast path
+//! that agrees with the QP to its tolerance).
+
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::qp::{self, DenseQp, QpError, QpSettings};
+
+/// Gravity magnitude, m/s^2.
+pub const GRAVITY: f64 = 9.81;
+/// Largest accepted absolute coordinate, velocity or time; beyond it the
+/// input is absurd.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// Weights and limits of the foothold QP.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FootholdParams {
+    /// Weight of the default foothold (hip projection at touchdown).
+    pub w_default: f64,
+    /// Weight of the velocity-tracking foothold.
+    pub w_velocity: f64,
+    /// Weight of the previous solution. The re-solved plan converges to the
+    /// other terms' weighted average, each solve moving the fraction
+    /// `(w_def + w_vel) / (w_def + w_vel + w_prev)` of the way (here 1/2): a
+    /// low-pass filter on the footholds, not a change of the fixed point.
+    pub w_previous: f64,
+    /// Inverted-pendulum gain (1 = capture point).
+    pub k_ip: f64,
+    /// Largest leg extension from the hip, m (the default robot reaches about
+    /// 0.635 m from the HFE joint; 0.6 keeps a margin from the straight knee).
+    pub l_max: f64,
+    /// Vertices of the reachability polygon (3 to 64).
+    pub n_p: usize,
+    /// Circumradius used when the hip is too high (or below the terrain), m.
+    pub min_radius: f64,
+    /// QP solver tolerance.
+    pub qp_tolerance: f64,
+}
+
+impl Default for FootholdParams {
+    fn default() -> Self {
+        Self {
+            w_default: 1.0,
+            w_velocity: 1.0,
+            w_previous: 2.0,
+            k_ip: 1.0,
+            l_max: 0.6,
+            n_p: 8,
+            min_radius: 0.01,
+            qp_tolerance: 1e-8,
+        }
+    }
+}
+
+/// The state and command the footholds are planned from (world frame I,
+/// z up; flat ground).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FootholdInput {
+    pub base_position: Vector3<f64>,
+    pub base_yaw: f64,
+    /// Measured base linear velocity, world frame.
+    pub base_velocity: Vector3<f64>,
+    /// Commanded horizontal velocity in the yaw frame.
+    pub v_ref: Vector2<f64>,
+    /// Commanded yaw rate, rad/s.
+    pub omega_ref: f64,
+    /// HAA joint positions in the base frame (LF, RF, LH, RH).
+    pub hips_in_base: [Vector3<f64>; 4],
+    /// Time from now until each foot's next touchdown, s (>= 0).
+    pub touchdown_in: [f64; 4],
+    /// Duration of the stance that follows that touchdown, s (>= 0).
+    pub stance_duration: [f64; 4],
+    /// The previous plan's footholds, for the smoothness term. The caller
+    /// passes `None` when the steps being planned are not the same ones.
+    pub previous: Option<[Vector2<f64>; 4]>,
+    pub terrain_height: f64,
+}
+
+/// The optimized footholds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FootholdPlan {
+    pub footholds: [Vector2<f64>; 4],
+    /// The unconstrained target of each foot (the weighted reference average).
+    pub references: [Vector2<f64>; 4],
+    /// The reachability constraint limits this foot (its target is outside
+    /// the polygon).
+    pub reach_active: [bool; 4],
+    /// The hip is at or above `l_max` over the terrain, or below it: the
+    /// polygon was shrunk to `min_radius`.
+    pub height_warning: [bool; 4],
+    /// Polygon centres (hip projections at touchdown).
+    pub centers: [Vector2<f64>; 4],
+    /// Polygon circumradii.
+    pub radii: [f64; 4],
+    /// Base yaw at each touchdown (the polygon's orientation).
+    pub touchdown_yaw: [f64; 4],
+    /// QP iterations (0 for the closed-form path).
+    pub iterations: u32,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum FootholdError {
+    NonFinite(&'static str),
+    /// An absurd or negative number, or bad parameters.
+    OutOfRange(&'static str),
+    Qp(QpError),
+}
+
+impl std::fmt::Display for FootholdError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FootholdError::NonFinite(w) => write!(f, "non-finite foothold input: {w}"),
+            FootholdError::OutOfRange(w) => write!(f, "foothold input out of range: {w}"),
+            FootholdError::Qp(e) => write!(f, "foothold QP: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for FootholdError {}
+
+impl From<QpError> for FootholdError {
+    fn from(e: QpError) -> Self {
+        FootholdError::Qp(e)
+    }
+}
+
+fn rot(yaw: f64, v: Vector2<f64>) -> Vector2<f64> {
+    let (s, c) = yaw.sin_cos();
+    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// Base displacement over `t` in the initial yaw frame when moving at `v`
+/// (yaw frame) while yawing at `omega`: `int_0^t R(omega s) v ds`.
+fn arc_displacement(v: Vector2<f64>, omega: f64, t: f64) -> Vector2<f64> {
+    let th = omega * t;
+    // a = sin(th) / omega, b = (1 - cos(th)) / omega, with series near 0.
+    let (a, b) = if th.abs() < 1e-4 {
+        let th2 = th * th;
+        (t * (1.0 - th2 / 6.0), 0.5 * th * t * (1.0 - th2 / 12.0))
+    } else {
+        (th.sin() / omega, (1.0 - th.cos()) / omega)
+    };
+    Vector2::new(a * v.x - b * v.y, b * v.x + a * v.y)
+}
+
+/// Vertices (counter-clockwise) of the regular `n_p`-gon of circumradius
+/// `radius` centred on `center`, one vertex at angle `yaw`.
+pub fn reach_polygon(center: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) -> Vec<Vector2<f64>> {
+    (0..n_p)
+        .map(|j| {
+            let a = yaw + std::f64::consts::TAU * j as f64 / n_p as f64;
+            center + radius * Vector2::new(a.cos(), a.sin())
+        })
+        .collect()
+}
+
+/// Outward unit normals and the apothem of that polygon's edges:
+/// `n_j . (p - center) <= apothem` for `p` inside.
+fn polygon_normals(yaw: f64, n_p: usize) -> impl Iterator<Item = Vector2<f64>> {
+    (0..n_p).map(move |j| {
+        let a = yaw + std::f64::consts::PI * (2 * j + 1) as f64 / n_p as f64;
+        Vector2::new(a.cos(), a.sin())
+    })
+}
+
+fn apothem(radius: f64, n_p: usize) -> f64 {
+    radius * (std::f64::consts::PI / n_p as f64).cos()
+}
+
+/// Everything the QP and the closed form share: per foot the polygon and the
+/// weighted target.
+struct Setup {
+    centers: [Vector2<f64>; 4],
+    radii: [f64; 4],
+    yaw_td: [f64; 4],
+    targets: [Vector2<f64>; 4],
+    total_weight: f64,
+    height_warning: [bool; 4],
+}
+
+fn check_params(p: &FootholdParams) -> Result<(), FootholdError> {
+    let nums = [
+        p.w_default,
+        p.w_velocity,
+        p.w_previous,
+        p.k_ip,
+        p.l_max,
+        p.min_radius,
+        p.qp_tolerance,
+    ];
+    if nums.iter().any(|v| !v.is_finite()) {
+        return Err(FootholdError::NonFinite("parameters"));
+    }
+    let ok = p.w_default >= 0.0
+        && p.w_velocity >= 0.0
+        && p.w_previous >= 0.0
+        && p.w_default + p.w_velocity > 0.0
+        && p.k_ip.abs() <= 100.0
+        && p.l_max > 0.0
+        && p.l_max <= 100.0
+        && p.min_radius > 0.0
+        && p.min_radius <= p.l_max
+        && (3..=64).contains(&p.n_p)
+        && p.qp_tolerance > 0.0
+        && p.qp_tolerance < 1e-2;
+    if !ok {
+        return Err(FootholdError::OutOfRange("parameters"));
+    }
+    Ok(())
+}
+
+fn check_input(i: &FootholdInput) -> Result<(), FootholdError> {
+    let mut all: Vec<(f64, &'static str)> = Vec::with_capacity(40);
+    all.extend(i.base_position.iter().map(|v| (*v, "base position")));
+    all.push((i.base_yaw, "base yaw"));
+    all.extend(i.base_velocity.iter().map(|v| (*v, "base velocity")));
+    all.extend(i.v_ref.iter().map(|v| (*v, "velocity command")));
+    all.push((i.omega_ref, "yaw-rate command"));
+    for h in &i.hips_in_base {
+        all.extend(h.iter().map(|v| (*v, "hip position")));
+    }
+    all.extend(i.touchdown_in.iter().map(|v| (*v, "touchdown time")));
+    all.extend(i.stance_duration.iter().map(|v| (*v, "stance duration")));
+    if let Some(prev) = &i.previous {
+        for p in prev {
+            all.extend(p.iter().map(|v| (*v, "previous foothold")));
+        }
+    }
+    all.push((i.terrain_height, "terrain height"));
+    for (v, what) in all {
+        if !v.is_finite() {
+            return Err(FootholdError::NonFinite(what));
+        }
+        if v.abs() > MAX_MAGNITUDE {
+            return Err(FootholdError::OutOfRange(what));
+        }
+    }
+    if i.touchdown_in.iter().any(|t| *t < 0.0) {
+        return Err(FootholdError::OutOfRange("touchdown time (negative)"));
+    }
+    if i.stance_duration.iter().any(|t| *t < 0.0) {
+        return Err(FootholdError::OutOfRange("stance duration (negative)"));
+    }
+    Ok(())
+}
+
+fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, FootholdError> {
+    check_params(params)?;
+    check_input(input)?;
+    let base_xy = input.base_position.xy();
+    let v_meas = input.base_velocity.xy();
+    let v_ref_world = rot(input.base_yaw, input.v_ref);
+    let mut s = Setup {
+        centers: [Vector2::zeros(); 4],
+        radii: [0.0; 4],
+        yaw_td: [0.0; 4],
+        targets: [Vector2::zeros(); 4],
+        total_weight: 0.0,
+        height_warning: [false; 4],
+    };
+    let prev_w = if input.previous.is_some() {
+        params.w_previous
+    } else {
+        0.0
+    };
+    s.total_weight = params.w_default + params.w_velocity + prev_w;
+    for k in 0..4 {
+        let hip = input.hips_in_base[k];
+        let t = input.touchdown_in[k];
+        let yaw_td = input.base_yaw + input.omega_ref * t;
+        let base_td = base_xy
+            + rot(
+                input.base_yaw,
+                arc_displacement(input.v_ref, input.omega_ref, t),
+            );
+        let default = base_td + rot(yaw_td, hip.xy());
+        // Hip height above the terrain: the base keeps its height and stays
+        // level (yaw only), so the hip's z offset carries over.
+        let h = input.base_position.z + hip.z - input.terrain_height;
+        let (radius, warn) = if h > 0.0 && h < params.l_max {
+            (
+                (params.l_max * params.l_max - h * h)
+                    .sqrt()
+                    .max(params.min_radius),
+                false,
+            )
+        } else {
+            (params.min_radius, true)
+        };
+        let ip = params.k_ip * (v_meas - v_ref_world) * (h.max(0.0) / GRAVITY).sqrt();
+        let velocity = default + rot(yaw_td, input.v_ref) * (0.5 * input.stance_duration[k]);
+        let mut sum = params.w_default * (default + ip) + params.w_velocity * (velocity + ip);
+        if let Some(prev) = &input.previous {
+            sum += prev_w * prev[k];
+        }
+        s.centers[k] = default;
+        s.radii[k] = radius;
+        s.yaw_td[k] = yaw_td;
+        s.targets[k] = sum / s.total_weight;
+        s.height_warning[k] = warn;
+    }
+    Ok(s)
+}
+
+/// Whether `offset` (from the centre) lies outside the polygon.
+fn outside(offset: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) -> bool {
+    let a = apothem(radius, n_p);
+    polygon_normals(yaw, n_p).any(|n| n.dot(&offset) > a)
+}
+
+/// The foothold QP [2-20] as a [`DenseQp`] in the offsets from the polygon
+/// centres (8 variables, `4 n_p` inequalities). Also returns the centres
+/// (add them to the solution to get world footholds).
+pub fn foothold_qp(
+    input: &FootholdInput,
+    params: &FootholdParams,
+) -> Result<(DenseQp, [Vector2<f64>; 4]), FootholdError> {
+    let s = setup(input, params)?;
+    Ok((build_qp(&s, params), s.centers))
+}
+
+fn build_qp(s: &Setup, params: &FootholdParams) -> DenseQp {
+    let n_p = params.n_p;
+    let mut qp = DenseQp::new(8);
+    qp.a_in = DMatrix::zeros(4 * n_p, 8);
+    qp.b_in = DVector::zeros(4 * n_p);
+    for k in 0..4 {
+        let w = s.total_weight;
+        let r = s.targets[k] - s.centers[k];
+        for d in 0..2 {
+            qp.hessian[(2 * k + d, 2 * k + d)] = 2.0 * w;
+            qp.gradient[2 * k + d] = -2.0 * w * r[d];
+        }
+        let a = apothem(s.radii[k], n_p);
+        for (j, n) in polygon_normals(s.yaw_td[k], n_p).enumerate() {
+            let row = k * n_p + j;
+            qp.a_in[(row, 2 * k)] = n.x;
+            qp.a_in[(row, 2 * k + 1)] = n.y;
+            qp.b_in[row] = a;
+        }
+    }
+    qp
+}
+
+fn plan_from(
+    s: &Setup,
+    params: &FootholdParams,
+    offsets: [Vector2<f64>; 4],
+    iterations: u32,
+) -> FootholdPlan {
+    FootholdPlan {
+        footholds: std::array::from_fn(|k| s.centers[k] + offsets[k]),
+        references: s.targets,
+        reach_active: std::array::from_fn(|k| {
+            outside(
+                s.targets[k] - s.centers[k],
+                s.radii[k],
+                s.yaw_td[k],
+                params.n_p,
+            )
+        }),
+        height_warning: s.height_warning,
+        centers: s.centers,
+        radii: s.radii,
+        touchdown_yaw: s.yaw_td,
+        iterations,
+    }
+}
+
+/// Solves the foothold QP with `quadcore::qp` (clarabel).
+pub fn optimize_footholds(
+    input: &FootholdInput,
+    params: &FootholdParams,
+) -> Result<FootholdPlan, FootholdError> {
+    let s = setup(input, params)?;
+    let qp = build_qp(&s, params);
+    let settings = QpSettings {
+        tolerance: params.qp_tolerance,
+        ..QpSettings::default()
+    };
+    let sol = qp::solve(&qp, &settings)?;
+    let mut offsets = [Vector2::zeros(); 4];
+    for (k, o) in offsets.iter_mut().enumerate() {
+        *o = Vector2::new(sol.x[2 * k], sol.x[2 * k + 1]);
+    }
+    Ok(plan_from(&s, params, offsets, sol.iterations))
+}
+
+/// Euclidean projection of `offset` onto the regular polygon (centred at the
+/// origin): itself if inside, else the nearest point of the nearest edge.
+fn project_onto_polygon(offset: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) -> Vector2<f64> {
+    if !outside(offset, radius, yaw, n_p) {
+        return offset;
+    }
+    let verts = reach_polygon(Vector2::zeros(), radius, yaw, n_p);
+    let mut best = verts[0];
+    let mut best_d = f64::INFINITY;
+    for j in 0..n_p {
+        let (a, b) = (verts[j], verts[(j + 1) % n_p]);
+        let e = b - a;
+        let u = ((offset - a).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
+        let q = a + e * u;
+        let d = (offset - q).norm_squared();
+        if d < best_d {
+            best_d = d;
+            best = q;
+        }
+    }
+    best
+}
+
+/// The same optimum in closed form: each foot's weighted target projected
+/// onto its reachability polygon (exact for this separable isotropic cost).
+pub fn optimize_footholds_projection(
+    input: &FootholdInput,
+    params: &FootholdParams,
+) -> Result<FootholdPlan, FootholdError> {
+    let s = setup(input, params)?;
+    let mut offsets = [Vector2::zeros(); 4];
+    for (k, o) in offsets.iter_mut().enumerate() {
+        *o = project_onto_polygon(
+            s.targets[k] - s.centers[k],
+            s.radii[k],
+            s.yaw_td[k],
+            params.n_p,
+        );
+    }
+    Ok(plan_from(&s, params, offsets, 0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arc_displacement_series_matches_closed_form() {
+        let v = Vector2::new(0.7, -0.3);
+        for &(om, t) in &[(1e-5, 0.5), (2e-4, 0.5), (1.0, 0.3)] {
+            let exact = {
+                let th: f64 = om * t;
+                let (a, b) = (th.sin() / om, (1.0 - th.cos()) / om);
+                Vector2::new(a * v.x - b * v.y, b * v.x + a * v.y)
+            };
+            assert!((arc_displacement(v, om, t) - exact).norm() < 1e-12);
+        }
+        // Straight line when not turning.
+        assert!((arc_displacement(v, 0.0, 2.0) - 2.0 * v).norm() < 1e-15);
+    }
+
+    #[test]
+    fn projection_onto_polygon_is_nearest_point() {
+        let (r, yaw, n) = (0.3, 0.2, 8);
+        let p = project_onto_polygon(Vector2::new(2.0, 0.5), r, yaw, n);
+        assert!(!outside(p, r + 1e-12, yaw, n));
+        for v in reach_polygon(Vector2::zeros(), r, yaw, n) {
+            assert!((Vector2::new(2.0, 0.5) - p).dot(&(v - p)) <= 1e-12);
+        }
+        let inside = Vector2::new(0.05, -0.1);
+        assert_eq!(project_onto_polygon(inside, r, yaw, n), inside);
+    }
+}

@@ -1,0 +1,534 @@
+//! Swing trajectories (ALGORITHMS.md section 5) and the foothold QP (section 4).
+
+use nalgebra::{Vector2, Vector3};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::foothold::{
+    optimize_footholds, optimize_footholds_projection, reach_polygon, FootholdError, FootholdInput,
+    FootholdParams, FootholdPlan,
+};
+use quadcore::plan::swing::{SwingError, SwingPoint, SwingTrajectory};
+
+/// Deterministic xorshift in [-1, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+    fn vec3(&mut self, s: f64) -> Vector3<f64> {
+        Vector3::new(self.next() * s, self.next() * s, self.next() * s)
+    }
+}
+
+// ---------------------------------------------------------------- swing
+
+fn sample_swing() -> SwingTrajectory {
+    SwingTrajectory::new(
+        Vector3::new(0.35, 0.2, 0.01),
+        2.0,
+        Vector3::new(0.55, 0.25, -0.03),
+        2.36,
+        0.08,
+    )
+    .unwrap()
+}
+
+fn close(a: &SwingPoint, b: &SwingPoint, tol: f64) -> bool {
+    (a.p - b.p).amax() < tol && (a.v - b.v).amax() < tol && (a.a - b.a).amax() < tol
+}
+
+#[test]
+fn swing_boundary_conditions() {
+    let s = sample_swing();
+    let start = s.eval(2.0);
+    let end = s.eval(2.36);
+    assert!((start.p - Vector3::new(0.35, 0.2, 0.01)).amax() < 1e-12);
+    assert!(start.v.amax() < 1e-12 && start.a.amax() < 1e-12);
+    assert!((end.p - Vector3::new(0.55, 0.25, -0.03)).amax() < 1e-12);
+    assert!(end.v.amax() < 1e-12 && end.a.amax() < 1e-12);
+    // Just inside the interval too (the polynomials, not the clamping).
+    let e = 1e-9;
+    let (a, b) = (s.eval(2.0 + e), s.eval(2.36 - e));
+    // (The jerk is about 1e3 m/s^3, so the acceleration 1 ns in is about 1e-6.)
+    assert!((a.p - start.p).amax() < 1e-12 && a.v.amax() < 1e-12 && a.a.amax() < 1e-5);
+    assert!((b.p - end.p).amax() < 1e-12 && b.v.amax() < 1e-12 && b.a.amax() < 1e-5);
+    // Clamped outside.
+    assert_eq!(s.eval(-5.0).p, start.p);
+    assert_eq!(s.eval(10.0).p, end.p);
+    assert_eq!(s.eval(10.0).v, Vector3::zeros());
+}
+
+#[test]
+fn swing_apex_at_mid_swing_and_straight_horizontal_path() {
+    let s = sample_swing();
+    let apex = 0.01f64.max(-0.03) + 0.08;
+    let mid = s.eval(2.18);
+    assert!((mid.p.z - apex).abs() < 1e-12);
+    assert!(mid.v.z.abs() < 1e-12);
+    // Min-jerk horizontal: halfway along the line at mid-swing.
+    assert!((mid.p.xy() - Vector2::new(0.45, 0.225)).norm() < 1e-12);
+    for k in 0..=400 {
+        let t = 2.0 + 0.36 * k as f64 / 400.0;
+        let p = s.eval(t).p;
+        assert!(p.z <= apex + 1e-12);
+        // On the segment from p0 to p1 in the plane.
+        let d = Vector2::new(0.2, 0.05);
+        let rel = p.xy() - Vector2::new(0.35, 0.2);
+        assert!((rel.x * d.y - rel.y * d.x).abs() < 1e-12);
+    }
+}
+
+/// Central differences of position and velocity against velocity and
+/// acceleration. The jerk may jump (apex, re-target), which costs the
+/// acceleration difference O(h * jerk), hence the small step.
+fn check_derivatives(s: &SwingTrajectory, from: f64, to: f64) {
+    let h = 1e-7;
+    for k in 1..200 {
+        let t = from + (to - from) * k as f64 / 200.0;
+        let (m, c, p) = (s.eval(t - h), s.eval(t), s.eval(t + h));
+        let v_fd = (p.p - m.p) / (2.0 * h);
+        let a_fd = (p.v - m.v) / (2.0 * h);
+        assert!((v_fd - c.v).amax() < 1e-6, "v at {t}: {v_fd} vs {}", c.v);
+        assert!((a_fd - c.a).amax() < 1e-4, "a at {t}: {a_fd} vs {}", c.a);
+    }
+}
+
+#[test]
+fn swing_derivatives_match_finite_differences() {
+    let s = sample_swing();
+    check_derivatives(&s, 2.0, 2.36);
+}
+
+#[test]
+fn retarget_is_continuous_and_ends_at_rest() {
+    let mut rng = Rng(0x5eed_1234);
+    for _ in 0..200 {
+        let mut s = sample_swing();
+        let t_now = 2.0 + 0.36 * (0.5 + 0.49 * rng.next());
+        let target = Vector3::new(0.55, 0.25, -0.03) + rng.vec3(0.1);
+        let new_t1 = t_now + 0.02 + 0.2 * (0.5 + 0.5 * rng.next());
+        let before = s.eval(t_now);
+        s.retarget(t_now, target, new_t1).unwrap();
+        let after = s.eval(t_now);
+        assert!(close(&before, &after, 1e-9), "{before:?} vs {after:?}");
+        // Continuity across t_now from both sides (no jump just after).
+        let just = s.eval(t_now + 1e-9);
+        assert!((just.p - before.p - before.v * 1e-9).amax() < 1e-12);
+        assert!((just.v - before.v).amax() < 1e-6);
+        let end = s.eval(new_t1);
+        assert!((end.p - target).amax() < 1e-12);
+        // The polynomials themselves just before the (clamped) end.
+        let near = s.eval(new_t1 - 1e-12);
+        assert!((near.p - target).amax() < 1e-11, "{near:?} {target}");
+        assert!(near.v.amax() < 1e-9 && near.a.amax() < 1e-5, "{near:?}");
+        assert_eq!(s.target(), target);
+        assert_eq!(s.touchdown_time(), new_t1);
+        check_derivatives(&s, t_now + 1e-5, new_t1);
+        // A second re-target keeps continuity too.
+        let t2 = t_now + 0.5 * (new_t1 - t_now);
+        let b2 = s.eval(t2);
+        s.retarget(t2, target + Vector3::new(0.02, -0.01, 0.0), new_t1)
+            .unwrap();
+        assert!(close(&b2, &s.eval(t2), 1e-9));
+    }
+}
+
+#[test]
+fn retarget_while_rising_still_reaches_the_new_apex() {
+    let mut s = sample_swing();
+    let target = Vector3::new(0.6, 0.3, 0.05);
+    s.retarget(2.05, target, 2.4).unwrap();
+    let apex = 0.05 + 0.08;
+    assert!((s.apex_time() - 2.2).abs() < 1e-12);
+    let at = s.eval(2.2);
+    assert!((at.p.z - apex).abs() < 1e-12 && at.v.z.abs() < 1e-12);
+    // The past is unchanged.
+    let fresh = sample_swing();
+    assert!(close(&fresh.eval(2.03), &s.eval(2.03), 1e-15));
+}
+
+#[test]
+fn early_and_late_touchdown() {
+    let mut s = sample_swing();
+    let pc = s.touchdown_early(2.3);
+    assert!(s.is_finished(2.3) && !s.is_finished(2.29));
+    assert_eq!(s.eval(2.5).p, pc);
+    assert_eq!(s.eval(2.5).v, Vector3::zeros());
+    assert_eq!(
+        s.retarget(2.31, Vector3::zeros(), 2.5),
+        Err(SwingError::Finished)
+    );
+
+    let mut late = sample_swing();
+    late.extend_downward(2.36, 0.1, 0.05).unwrap();
+    assert!(!late.is_finished(2.5));
+    let below = late.eval(2.8);
+    assert!(below.p.z < -0.03 - 0.03 && below.v.z < 0.0);
+    assert!((late.eval(20.0).p.z - (-0.03 - 0.05)).abs() < 1e-12);
+    check_derivatives(&late, 2.3, 3.2);
+    let pc = late.touchdown_early(2.8);
+    assert!((pc - below.p).amax() < 1e-15);
+}
+
+#[test]
+fn bad_swing_inputs_are_errors() {
+    let p = Vector3::new(0.1, 0.2, 0.0);
+    let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+    assert!(matches!(
+        SwingTrajectory::new(nan, 0.0, p, 1.0, 0.1),
+        Err(SwingError::NonFinite(_))
+    ));
+    assert!(matches!(
+        SwingTrajectory::new(p, 0.0, p, f64::INFINITY, 0.1),
+        Err(SwingError::NonFinite(_))
+    ));
+    assert!(matches!(
+        SwingTrajectory::new(p, 0.0, p, 0.0005, 0.1),
+        Err(SwingError::TooShort { .. })
+    ));
+    assert!(matches!(
+        SwingTrajectory::new(p, 1.0, p, 0.5, 0.1),
+        Err(SwingError::TooShort { .. })
+    ));
+    assert!(matches!(
+        SwingTrajectory::new(p, 0.0, p, 1.0, -0.1),
+        Err(SwingError::OutOfRange(_))
+    ));
+    assert!(matches!(
+        SwingTrajectory::new(p, 0.0, p * 1e9, 1.0, 0.1),
+        Err(SwingError::OutOfRange(_))
+    ));
+    let mut s = SwingTrajectory::new(p, 0.0, p, 1.0, 0.1).unwrap();
+    let copy = s.clone();
+    assert!(s.retarget(0.5, nan, 1.0).is_err());
+    assert!(s.retarget(f64::NAN, p, 1.0).is_err());
+    assert!(matches!(
+        s.retarget(0.5, p, 0.5),
+        Err(SwingError::TooShort { .. })
+    ));
+    assert_eq!(s.retarget(1.0, p, 2.0), Err(SwingError::Finished));
+    assert!(s.extend_downward(1.0, f64::NAN, 0.1).is_err());
+    assert!(s.extend_downward(1.0, -1.0, 0.1).is_err());
+    // Failed calls leave the trajectory as it was.
+    for k in 0..=10 {
+        let t = k as f64 / 10.0;
+        assert_eq!(s.eval(t), copy.eval(t));
+    }
+}
+
+#[test]
+fn random_swings_never_panic() {
+    let mut rng = Rng(99);
+    for _ in 0..1000 {
+        let scale = 10f64.powf(3.0 * rng.next());
+        let t0 = rng.next() * 100.0;
+        let t1 = t0 + rng.next() * scale;
+        let r = SwingTrajectory::new(rng.vec3(scale), t0, rng.vec3(scale), t1, rng.next());
+        if let Ok(mut s) = r {
+            let t = t0 + (t1 - t0) * rng.next();
+            let pt = s.eval(t);
+            assert!(pt.p.iter().all(|x| x.is_finite()));
+            let _ = s.retarget(t, rng.vec3(scale), t1 + rng.next() * scale);
+            let _ = s.extend_downward(t, rng.next(), rng.next());
+            let _ = s.eval(t + rng.next());
+            s.touchdown_early(t + rng.next());
+        }
+    }
+}
+
+// ---------------------------------------------------------------- footholds
+
+fn robot_input() -> FootholdInput {
+    let robot = default_robot();
+    let height = robot.standing_height(&DEFAULT_STANDING_JOINTS);
+    FootholdInput {
+        base_position: Vector3::new(1.0, -2.0, height),
+        base_yaw: 0.3,
+        base_velocity: Vector3::zeros(),
+        v_ref: Vector2::zeros(),
+        omega_ref: 0.0,
+        hips_in_base: std::array::from_fn(|k| robot.legs[k].hip_in_base),
+        touchdown_in: [0.2, 0.0, 0.0, 0.2],
+        stance_duration: [0.4; 4],
+        previous: None,
+        terrain_height: 0.0,
+    }
+}
+
+fn rot(yaw: f64, v: Vector2<f64>) -> Vector2<f64> {
+    let (s, c) = yaw.sin_cos();
+    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// Inside the polygon of foot k (vertices from `reach_polygon`), to `tol`.
+fn inside(plan: &FootholdPlan, k: usize, n_p: usize, tol: f64) -> bool {
+    let v = reach_polygon(plan.centers[k], plan.radii[k], plan.touchdown_yaw[k], n_p);
+    let p = plan.footholds[k];
+    (0..n_p).all(|j| {
+        let (a, b) = (v[j], v[(j + 1) % n_p]);
+        let e = b - a;
+        // Counter-clockwise: inside is on the left of every edge.
+        (e.x * (p - a).y - e.y * (p - a).x) / e.norm() >= -tol
+    })
+}
+
+/// The projection optimality condition: `p` in the polygon and
+/// `(r - p) . (v - p) <= 0` for every vertex `v` (independent of the solver).
+fn is_projection(plan: &FootholdPlan, k: usize, n_p: usize, tol: f64) -> bool {
+    let v = reach_polygon(plan.centers[k], plan.radii[k], plan.touchdown_yaw[k], n_p);
+    let (p, r) = (plan.footholds[k], plan.references[k]);
+    inside(plan, k, n_p, tol)
+        && v.iter()
+            .all(|v| (r - p).dot(&(v - p)) <= tol * (1.0 + (r - p).norm()))
+}
+
+#[test]
+fn standstill_footholds_are_the_hip_projections() {
+    let input = robot_input();
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    for k in 0..4 {
+        let hip = input.base_position.xy() + rot(input.base_yaw, input.hips_in_base[k].xy());
+        assert!((plan.footholds[k] - hip).norm() < 1e-6, "foot {k}");
+        assert!((plan.references[k] - hip).norm() < 1e-12);
+        assert!(!plan.reach_active[k] && !plan.height_warning[k]);
+    }
+    assert!(plan.iterations > 0);
+}
+
+#[test]
+fn forward_command_moves_footholds_by_the_weighted_average() {
+    let mut input = robot_input();
+    let v = 0.5;
+    input.v_ref = Vector2::new(v, 0.0);
+    // Moving exactly at the command: no inverted-pendulum offset.
+    let vw = rot(input.base_yaw, input.v_ref);
+    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let proj = optimize_footholds_projection(&input, &params).unwrap();
+    for k in 0..4 {
+        let t = input.touchdown_in[k];
+        let ts = input.stance_duration[k];
+        let hip = input.base_position.xy() + rot(input.base_yaw, input.hips_in_base[k].xy());
+        // Default: hip projection after moving v t; velocity tracking: half a
+        // stance further; equal weights: the average.
+        let default = hip + vw * t;
+        let velocity = default + vw * ts / 2.0;
+        let expected = (1.0 * default + 1.0 * velocity) / 2.0;
+        assert!((plan.references[k] - expected).norm() < 1e-12);
+        assert!((plan.footholds[k] - expected).norm() < 1e-6, "foot {k}");
+        assert!((proj.footholds[k] - expected).norm() < 1e-12);
+        assert!(!plan.reach_active[k]);
+    }
+}
+
+#[test]
+fn inverted_pendulum_offset_and_previous_solution() {
+    let mut input = robot_input();
+    input.base_yaw = 0.0;
+    input.base_velocity = Vector3::new(0.3, -0.1, 0.0);
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let h = input.base_position.z + input.hips_in_base[0].z - input.terrain_height;
+    let offset = params.k_ip * Vector2::new(0.3, -0.1) * (h / 9.81).sqrt();
+    let hip = input.base_position.xy() + input.hips_in_base[0].xy();
+    assert!((plan.references[0] - (hip + offset)).norm() < 1e-12);
+
+    // The previous solution pulls with weight w_previous.
+    let prev = [hip + Vector2::new(0.1, 0.0); 4];
+    input.previous = Some(prev);
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let w = params.w_default + params.w_velocity;
+    let expected = (w * (hip + offset) + params.w_previous * prev[0]) / (w + params.w_previous);
+    assert!((plan.references[0] - expected).norm() < 1e-12);
+    assert!((plan.footholds[0] - expected).norm() < 1e-6);
+}
+
+#[test]
+fn turning_command_predicts_the_rotated_hip() {
+    let mut input = robot_input();
+    input.omega_ref = 1.0;
+    input.v_ref = Vector2::new(0.4, 0.1);
+    input.base_velocity = {
+        let vw = rot(input.base_yaw, input.v_ref);
+        Vector3::new(vw.x, vw.y, 0.0)
+    };
+    let params = FootholdParams {
+        w_velocity: 0.0,
+        ..FootholdParams::default()
+    };
+    let plan = optimize_footholds_projection(&input, &params).unwrap();
+    // Integrate the commanded motion numerically.
+    let k = 0;
+    let t = input.touchdown_in[k];
+    let steps = 100_000;
+    let dt = t / steps as f64;
+    let mut p = input.base_position.xy();
+    let mut yaw = input.base_yaw;
+    for _ in 0..steps {
+        let mid = yaw + 0.5 * dt * input.omega_ref;
+        p += rot(mid, input.v_ref) * dt;
+        yaw += input.omega_ref * dt;
+    }
+    let expected = p + rot(yaw, input.hips_in_base[k].xy());
+    assert!((plan.references[k] - expected).norm() < 1e-9);
+    assert!((plan.touchdown_yaw[k] - yaw).abs() < 1e-9);
+}
+
+#[test]
+fn reachability_holds_for_far_references() {
+    let mut input = robot_input();
+    input.v_ref = Vector2::new(30.0, -12.0);
+    input.touchdown_in = [0.3, 0.1, 0.1, 0.3];
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let proj = optimize_footholds_projection(&input, &params).unwrap();
+    for k in 0..4 {
+        assert!(plan.reach_active[k], "foot {k}");
+        assert!(inside(&plan, k, params.n_p, 1e-6), "foot {k}");
+        assert!(is_projection(&plan, k, params.n_p, 1e-6), "foot {k}");
+        assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-5);
+        // On the boundary: at least the apothem away from the centre.
+        let d = (plan.footholds[k] - plan.centers[k]).norm();
+        let apothem = plan.radii[k] * (std::f64::consts::PI / 8.0).cos();
+        assert!(d >= apothem - 1e-6 && d <= plan.radii[k] + 1e-6);
+    }
+    // Radius from the right triangle.
+    let h = input.base_position.z + input.hips_in_base[0].z;
+    assert!((plan.radii[0] - (params.l_max.powi(2) - h * h).sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn hip_too_high_gives_a_tiny_polygon_and_a_warning() {
+    let mut input = robot_input();
+    input.base_position.z = 2.0;
+    input.v_ref = Vector2::new(1.0, 0.0);
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    for k in 0..4 {
+        assert!(plan.height_warning[k]);
+        assert_eq!(plan.radii[k], params.min_radius);
+        assert!(inside(&plan, k, params.n_p, 1e-6));
+    }
+}
+
+#[test]
+fn qp_agrees_with_projection_on_random_inputs() {
+    let mut rng = Rng(2024);
+    let params = FootholdParams::default();
+    for _ in 0..300 {
+        let mut input = robot_input();
+        input.base_position += rng.vec3(5.0).component_mul(&Vector3::new(1.0, 1.0, 0.0));
+        input.base_position.z += 0.1 * rng.next();
+        input.base_yaw = 3.0 * rng.next();
+        input.base_velocity = rng.vec3(2.0);
+        input.v_ref = rng.vec3(3.0).xy();
+        input.omega_ref = 1.5 * rng.next();
+        input.touchdown_in = std::array::from_fn(|_| 0.3 * (1.0 + rng.next()));
+        input.stance_duration = std::array::from_fn(|_| 0.3 * (1.0 + rng.next()));
+        if rng.next() > 0.0 {
+            input.previous = Some(std::array::from_fn(|_| rng.vec3(5.0).xy()));
+        }
+        let plan = optimize_footholds(&input, &params).unwrap();
+        let proj = optimize_footholds_projection(&input, &params).unwrap();
+        assert_eq!(plan.reach_active, proj.reach_active);
+        for k in 0..4 {
+            assert!(inside(&plan, k, params.n_p, 1e-6));
+            assert!(is_projection(&proj, k, params.n_p, 1e-9));
+            assert!(
+                (plan.footholds[k] - proj.footholds[k]).norm() < 1e-5,
+                "{:?} vs {:?}",
+                plan.footholds[k],
+                proj.footholds[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_foothold_inputs_are_errors() {
+    let params = FootholdParams::default();
+    let mut input = robot_input();
+    input.v_ref.x = f64::NAN;
+    assert!(matches!(
+        optimize_footholds(&input, &params),
+        Err(FootholdError::NonFinite(_))
+    ));
+    let mut input = robot_input();
+    input.hips_in_base[2].y = f64::INFINITY;
+    assert!(matches!(
+        optimize_footholds(&input, &params),
+        Err(FootholdError::NonFinite(_))
+    ));
+    let mut input = robot_input();
+    input.previous = Some([Vector2::new(f64::NAN, 0.0); 4]);
+    assert!(optimize_footholds(&input, &params).is_err());
+    let mut input = robot_input();
+    input.touchdown_in[1] = -0.1;
+    assert!(matches!(
+        optimize_footholds(&input, &params),
+        Err(FootholdError::OutOfRange(_))
+    ));
+    let mut input = robot_input();
+    input.base_position.x = 1e12;
+    assert!(optimize_footholds(&input, &params).is_err());
+    let input = robot_input();
+    for bad in [
+        FootholdParams { n_p: 2, ..params },
+        FootholdParams {
+            l_max: -1.0,
+            ..params
+        },
+        FootholdParams {
+            w_default: 0.0,
+            w_velocity: 0.0,
+            ..params
+        },
+        FootholdParams {
+            k_ip: f64::NAN,
+            ..params
+        },
+    ] {
+        assert!(optimize_footholds(&input, &bad).is_err());
+        assert!(optimize_footholds_projection(&input, &bad).is_err());
+    }
+}
+
+#[test]
+fn random_foothold_inputs_never_panic() {
+    let mut rng = Rng(7);
+    let params = FootholdParams::default();
+    let mut solved = 0;
+    for _ in 0..1000 {
+        let scale = 10f64.powf(2.0 * rng.next());
+        let input = FootholdInput {
+            base_position: rng.vec3(scale),
+            base_yaw: 10.0 * rng.next(),
+            base_velocity: rng.vec3(scale),
+            v_ref: rng.vec3(scale).xy(),
+            omega_ref: scale * rng.next(),
+            hips_in_base: std::array::from_fn(|_| rng.vec3(0.5)),
+            touchdown_in: std::array::from_fn(|_| rng.next().abs() * scale),
+            stance_duration: std::array::from_fn(|_| rng.next().abs() * scale),
+            previous: if rng.next() > 0.0 {
+                Some(std::array::from_fn(|_| rng.vec3(scale).xy()))
+            } else {
+                None
+            },
+            terrain_height: rng.next(),
+        };
+        if let Ok(plan) = optimize_footholds(&input, &params) {
+            solved += 1;
+            for k in 0..4 {
+                assert!(plan.footholds[k].iter().all(|v| v.is_finite()));
+                assert!(inside(&plan, k, params.n_p, 1e-6));
+            }
+        }
+    }
+    // Bounded inputs all solve.
+    assert_eq!(solved, 1000);
+}
