@@ -1,3 +1,4 @@
 //! Motion planning: CoM spline SQP, footholds, swing legs (ALGORITHMS.md sections 3 to 5).
 pub mod foothold;
 pub mod swing;
+pub mod com;
