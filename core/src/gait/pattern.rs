@@ -354,7 +354,7 @@ impl Gait {
             Some(Value::String(s)) if s == GAIT_FORMAT => {}
             Some(other) => {
                 return Err(GaitError::UnknownFormat {
-                    found: describe(other),
+                    found: short_json(other),
                 })
             }
         }
@@ -367,7 +367,7 @@ impl Gait {
             Some(Value::Number(n)) if n.as_u64() == Some(GAIT_FORMAT_VERSION) => {}
             Some(other) => {
                 return Err(GaitError::UnsupportedVersion {
-                    found: describe(other),
+                    found: short_json(other),
                 })
             }
         }
@@ -411,6 +411,23 @@ impl Gait {
     }
 }
 
+/// The JSON text of a value, cut to 80 characters, for error messages.
+fn short_json(v: &Value) -> String {
+    cut(v.to_string())
+}
+
+fn cut(s: String) -> String {
+    if s.len() > 80 {
+        let mut end = 77;
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        format!("{}...", &s[..end])
+    } else {
+        s
+    }
+}
+
 /// A short description of a JSON value for error messages.
 fn describe(v: &Value) -> String {
     let s = match v {
@@ -421,15 +438,7 @@ fn describe(v: &Value) -> String {
         Value::Array(_) => "an array".to_string(),
         Value::Object(_) => "an object".to_string(),
     };
-    if s.len() > 80 {
-        let mut cut = 77;
-        while !s.is_char_boundary(cut) {
-            cut -= 1;
-        }
-        format!("{}...", &s[..cut])
-    } else {
-        s
-    }
+    cut(s)
 }
 
 fn as_object<'a>(v: &'a Value, field: &str) -> Result<&'a Map<String, Value>, GaitError> {

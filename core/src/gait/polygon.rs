@@ -149,6 +149,10 @@ fn cross(o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
 /// Convex hull, counter-clockwise, without duplicate or collinear vertices (monotone chain).
 fn convex_hull(points: &mut [Vector2<f64>]) -> Vec<Vector2<f64>> {
     points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    if points.len() < 2 {
+        // Each chain's closing pop would leave a single foot with an empty hull.
+        return points.to_vec();
+    }
     let mut hull: Vec<Vector2<f64>> = Vec::with_capacity(points.len() + 1);
     let turns_left = |o: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>| {
         let tol = 1e-12 * (a - o).norm() * (b - o).norm();
@@ -305,7 +309,7 @@ impl SupportPolygon {
                 }
             }
         }
-        if !(diam > GEOMETRY_TOLERANCE) {
+        if diam <= GEOMETRY_TOLERANCE {
             let c = pts.iter().sum::<Vector2<f64>>() / pts.len() as f64;
             return SupportPolygon::point(c, opt.point_radius, opt.point_sides);
         }
@@ -313,7 +317,7 @@ impl SupportPolygon {
             .iter()
             .map(|v| cross(&a, &b, v).abs() / diam)
             .fold(0.0, f64::max);
-        if !(thickness > GEOMETRY_TOLERANCE) || hull.len() < 3 {
+        if thickness <= GEOMETRY_TOLERANCE || hull.len() < 3 {
             return SupportPolygon::line(a, b, opt.line_half_width);
         }
 
@@ -426,7 +430,7 @@ impl SupportPolygon {
         }
         let mean = v.iter().sum::<Vector2<f64>>() / v.len() as f64;
         let a = shoelace(v);
-        if !(a.abs() > 1e-18) {
+        if a.abs() <= 1e-18 || !a.is_finite() {
             return Some(mean);
         }
         // Relative to the mean, for accuracy far from the origin.
