@@ -157,7 +157,8 @@ impl ContactSchedule {
             ] {
                 let first = wrap01(phase - s);
                 let mut n = 0.0;
-                loop {
+                // The cap is redundant with the horizon check above; it only guards the loop.
+                while n <= MAX_CYCLES_IN_HORIZON + 1.0 {
                     let t = (first + n) * cycle;
                     if t >= horizon {
                         break;
