@@ -9,6 +9,8 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector};
 
+pub mod active_set;
+
 /// A dense convex QP.
 #[derive(Clone, Debug)]
 pub struct DenseQp {
