@@ -1,4 +1,5 @@
 //! Motion planning: CoM spline SQP, footholds, swing legs (ALGORITHMS.md sections 3 to 5).
-pub mod foothold;
-pub mod swing;
 pub mod com;
+pub mod foothold;
+pub mod motion;
+pub mod swing;

@@ -61,8 +61,10 @@ pub struct PathReference {
 /// Weights and tolerances; the defaults follow the ANYmal figures of ALGORITHMS.md 3.6.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ComOptions {
-    /// ZMP and path samples per spline, plus its end point.
+    /// ZMP and path samples per spline, plus its end point (at least).
     pub samples_per_segment: usize,
+    /// Longest time between two samples of a spline (s): long segments get more.
+    pub max_sample_spacing: f64,
     pub w_acceleration: f64,
     pub w_path_position: f64,
     pub w_path_velocity: f64,
@@ -79,6 +81,11 @@ pub struct ComOptions {
     pub max_iterations: usize,
     /// SQP stops when no sample moves by more than this (m).
     pub step_tolerance: f64,
+    /// After convergence the ZMP is checked on a grid eight times finer than the
+    /// samples; where it leaves its polygon by more than `dense_tolerance` (m)
+    /// the time becomes a new constraint sample, at most `max_refinements` rounds.
+    pub dense_tolerance: f64,
+    pub max_refinements: usize,
     /// Gravity magnitude (m/s^2).
     pub gravity: f64,
 }
@@ -87,6 +94,7 @@ impl Default for ComOptions {
     fn default() -> Self {
         Self {
             samples_per_segment: 6,
+            max_sample_spacing: 0.04,
             w_acceleration: 4.0,
             w_path_position: 50.0,
             w_path_velocity: 100.0,
@@ -97,6 +105,8 @@ impl Default for ComOptions {
             soft_fraction: 0.04,
             max_iterations: 8,
             step_tolerance: 1e-4,
+            dense_tolerance: 1e-3,
+            max_refinements: 3,
             gravity: 9.81,
         }
     }
@@ -108,7 +118,9 @@ pub struct ComPlan {
     pub splines: Vec<ComSpline>,
     pub gravity: f64,
     pub iterations: usize,
-    /// Largest ZMP softening used, as a distance outside the polygon (m).
+    /// Largest ZMP softening used at the samples, as a distance outside the
+    /// polygon (m; where the normal force is below a tenth of the weight the
+    /// distance is measured as if it were a tenth, see [`zmp::outside_distance`]).
     pub zmp_slack: f64,
     /// Height band slack `eps_z` (m).
     pub height_slack: f64,

@@ -51,12 +51,17 @@ pub fn layout(
     let horizon = t0;
     let eps_z = n;
     n += 1;
-    let ns = options.samples_per_segment.max(1);
     let mut samples = Vec::new();
     for (k, s) in segments.iter().enumerate() {
         if s.is_flight() {
             continue;
         }
+        let by_spacing = if options.max_sample_spacing > 0.0 {
+            (s.duration / options.max_sample_spacing).ceil() as usize
+        } else {
+            0
+        };
+        let ns = options.samples_per_segment.max(1).max(by_spacing.min(200));
         for j in 0..=ns {
             let t = s.duration * j as f64 / ns as f64;
             samples.push(Sample {
@@ -184,6 +189,10 @@ pub fn base_problem(
         down[vars.eps_z] = -1.0;
         band_rows.push((up, pi.z));
         band_rows.push((down, -pi.z));
+        // Unilateral contact: the feet can push, not pull (g0 + a_z >= 0).
+        let mut push = vec![0.0; n];
+        put(&mut push, b, 2, &ddeta(smp.t), -1.0);
+        band_rows.push((push, options.gravity));
     }
     let mut eps_row = vec![0.0; n];
     eps_row[vars.eps_z] = -1.0;

@@ -7,7 +7,7 @@ use nalgebra::DVector;
 use super::problem::{
     base_problem, layout, sample_state, splines_from, zmp_rows, Linearization, Sample, Variables,
 };
-use super::zmp::edge_constraint;
+use super::zmp::outside_distance;
 use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference};
 use crate::qp::{self, DenseQp, QpError, QpSettings};
 
@@ -69,7 +69,9 @@ fn step_size(vars: &Variables, samples: &[Sample], a: &DVector<f64>, b: &DVector
         .fold(0.0, f64::max)
 }
 
-/// Largest softening used, as distance outside the polygon (m), at the samples.
+/// Largest softening used, as distance outside the polygon (m): at the samples,
+/// and between them in the softened start of the horizon, where the dense
+/// refinement adds no hard samples (on a grid eight times finer than the samples).
 fn zmp_slack(
     segments: &[ComSegment],
     vars: &Variables,
@@ -78,24 +80,108 @@ fn zmp_slack(
     g0: f64,
 ) -> f64 {
     let mut worst: f64 = 0.0;
-    for s in samples {
+    let soft_until = samples
+        .iter()
+        .filter(|s| s.slack.is_some())
+        .map(|s| s.time)
+        .fold(f64::NEG_INFINITY, f64::max);
+    for (i, s) in samples.iter().enumerate() {
         let blk = vars.block[s.segment].unwrap_or(0);
-        let (p, a) = sample_state(x, blk, s.t);
-        let w = (g0 + a.z).max(1e-6);
-        for (d, r) in &segments[s.segment].edges {
-            let h = edge_constraint(d, *r, &p, &a, g0);
-            if h < 0.0 {
-                worst = worst.max(-h / w);
+        let mut check = |t: f64| {
+            let (p, a) = sample_state(x, blk, t);
+            for (d, r) in &segments[s.segment].edges {
+                worst = worst.max(outside_distance(d, *r, &p, &a, g0));
+            }
+        };
+        check(s.t);
+        let next = samples.get(i + 1).filter(|n| n.segment == s.segment);
+        if let Some(n) = next {
+            if s.time < soft_until {
+                for j in 1..8 {
+                    check(s.t + (n.t - s.t) * j as f64 / 8.0);
+                }
             }
         }
     }
     worst
 }
 
+/// `x - A^+ (A x - b)`: the nearest point that meets `A x = b` exactly (to rounding).
+fn project_onto_equalities(
+    a: &nalgebra::DMatrix<f64>,
+    b: &DVector<f64>,
+    x: &DVector<f64>,
+) -> DVector<f64> {
+    if a.nrows() == 0 {
+        return x.clone();
+    }
+    let r = a * x - b;
+    let gram = a * a.transpose();
+    match gram.clone().cholesky() {
+        Some(ch) => x - a.transpose() * ch.solve(&r),
+        None => match gram.svd(true, true).solve(&r, 1e-12) {
+            Ok(y) => x - a.transpose() * y,
+            Err(_) => x.clone(),
+        },
+    }
+}
+
 struct Solved {
     x: DVector<f64>,
     iterations: usize,
     n_in: usize,
+}
+
+/// Times between the samples where the ZMP leaves its polygon by more than
+/// `tol` (local maxima of the violation on a grid `density` times finer),
+/// outside the softened start of the horizon.
+fn dense_violations(
+    segments: &[ComSegment],
+    vars: &Variables,
+    samples: &[Sample],
+    x: &DVector<f64>,
+    g0: f64,
+    density: usize,
+    tol: f64,
+) -> Vec<Sample> {
+    let soft_until = samples
+        .iter()
+        .filter(|s| s.slack.is_some())
+        .map(|s| s.time)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut out = Vec::new();
+    for (k, seg) in segments.iter().enumerate() {
+        let Some(blk) = vars.block[k] else { continue };
+        let per_seg = samples.iter().filter(|s| s.segment == k).count().max(2) - 1;
+        let n = per_seg * density;
+        let viol = |t: f64| {
+            let (p, a) = sample_state(x, blk, t);
+            seg.edges
+                .iter()
+                .map(|(d, r)| outside_distance(d, *r, &p, &a, g0))
+                .fold(0.0, f64::max)
+        };
+        let values: Vec<f64> = (0..=n)
+            .map(|j| viol(seg.duration * j as f64 / n as f64))
+            .collect();
+        for j in 1..n {
+            let t = seg.duration * j as f64 / n as f64;
+            let time = vars.segment_start[k] + t;
+            if values[j] > tol
+                && values[j] >= values[j - 1]
+                && values[j] >= values[j + 1]
+                && time > soft_until
+            {
+                out.push(Sample {
+                    segment: k,
+                    t,
+                    time,
+                    slack: None,
+                });
+            }
+        }
+    }
+    out
 }
 
 fn run_sqp(
@@ -111,13 +197,17 @@ fn run_sqp(
     let mut iterate: Option<DVector<f64>> = None;
     let mut iterations = 0;
     let mut n_in = 0;
-    while iterations < options.max_iterations.max(1) {
+    // ZMP rows at the samples, plus the times the dense check adds.
+    let mut zmp_samples = samples.to_vec();
+    let mut refinements = 0;
+    let cap = options.max_iterations.max(1) + options.max_refinements;
+    while iterations < cap {
         let at = match (&iterate, warm) {
             (Some(x), _) => Linearization::Iterate(x),
             (None, Some((plan, shift))) => Linearization::Plan(plan, shift),
             (None, None) => Linearization::InvertedPendulum,
         };
-        let (za, zb) = zmp_rows(segments, vars, samples, at, height, options.gravity);
+        let (za, zb) = zmp_rows(segments, vars, &zmp_samples, at, height, options.gravity);
         let mut qp = base.clone();
         let m0 = qp.a_in.nrows();
         qp.a_in = qp.a_in.clone().resize_vertically(m0 + za.nrows(), 0.0);
@@ -127,13 +217,33 @@ fn run_sqp(
         n_in = qp.a_in.nrows();
         let sol = qp::solve(&qp, &settings)?;
         iterations += 1;
-        let done = iterate
+        let converged = iterate
             .as_ref()
             .map(|prev| step_size(vars, samples, prev, &sol.x) < options.step_tolerance)
             .unwrap_or(false);
         iterate = Some(sol.x);
-        if done {
-            break;
+        if converged || iterations >= options.max_iterations.max(1) + refinements {
+            if refinements >= options.max_refinements {
+                break;
+            }
+            let x = iterate
+                .as_ref()
+                .map(|x| x.clone_owned())
+                .unwrap_or_else(|| DVector::zeros(vars.n));
+            let extra = dense_violations(
+                segments,
+                vars,
+                samples,
+                &x,
+                options.gravity,
+                8,
+                options.dense_tolerance,
+            );
+            if extra.is_empty() {
+                break;
+            }
+            zmp_samples.extend(extra);
+            refinements += 1;
         }
     }
     Ok(Solved {
@@ -172,7 +282,7 @@ pub fn plan_com_warm(
     let attempt = |all_soft: bool| {
         let (vars, samples) = layout(segments, options, all_soft);
         let base = base_problem(segments, &vars, &samples, initial, reference, options);
-        let n_eq = base.a_eq.nrows();
+        let n_eq = (base.a_eq.clone(), base.b_eq.clone());
         run_sqp(
             segments,
             &vars,
@@ -184,7 +294,7 @@ pub fn plan_com_warm(
         )
         .map(|s| (vars, samples, s, n_eq))
     };
-    let (vars, samples, solved, n_eq) = match attempt(false) {
+    let (vars, samples, solved, base_eq) = match attempt(false) {
         Ok(r) => r,
         Err(QpError::Infeasible) | Err(QpError::Failed(_)) => {
             fully_softened = true;
@@ -192,7 +302,9 @@ pub fn plan_com_warm(
         }
         Err(e) => return Err(ComPlanError::Solver(e.to_string())),
     };
-    let x = &solved.x;
+    // The QP meets the equalities to its tolerance; junctions must hold to
+    // rounding, so project onto them (a least-norm correction of ~1e-9).
+    let x = &project_onto_equalities(&base_eq.0, &base_eq.1, &solved.x);
     let splines = splines_from(segments, &vars, x, initial, g0);
     if splines
         .iter()
@@ -208,7 +320,7 @@ pub fn plan_com_warm(
         height_slack: x[vars.eps_z].max(0.0),
         fully_softened,
         n_variables: vars.n,
-        n_equalities: n_eq,
+        n_equalities: base_eq.0.nrows(),
         n_inequalities: solved.n_in,
     })
 }

@@ -30,6 +30,21 @@ pub fn edge_constraint(
     (g0 + a.z) * (d.x * p.x + d.y * p.y + r) - p.z * (d.x * a.x + d.y * a.y)
 }
 
+/// How far the ZMP lies outside the edge (m, 0 inside), from the edge constraint:
+/// `-h / (g0 + a_z)`. Near liftoff the normal force vanishes and the ZMP is
+/// undefined, so the divisor is kept at least a tenth of `g0`: the figure stays
+/// finite and bounds the true distance wherever the force is a tenth of the weight or more.
+pub fn outside_distance(
+    d: &Vector2<f64>,
+    r: f64,
+    p: &Vector3<f64>,
+    a: &Vector3<f64>,
+    g0: f64,
+) -> f64 {
+    let h = edge_constraint(d, r, p, a, g0);
+    (-h / (g0 + a.z).max(0.1 * g0)).max(0.0)
+}
+
 /// Gradient of [`edge_constraint`] with respect to `p` and `a` [2-17].
 #[inline]
 pub fn edge_gradient(

@@ -1,0 +1,469 @@
+//! The whole planner of one horizon: contact schedule -> footholds -> support
+//! polygons -> CoM SQP -> swing trajectories, bundled as the [`MotionPlan`] the
+//! controller and the page both read.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::com::{
+    plan_com_warm, ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference,
+};
+use super::foothold::{optimize_footholds, FootholdError, FootholdInput, FootholdParams};
+use super::swing::{SwingError, SwingPoint, SwingTrajectory};
+use crate::gait::{
+    ContactSchedule, EventKind, Gait, GaitError, PolygonOptions, SupportSequence,
+    DEFAULT_MIN_SEGMENT,
+};
+use crate::model::Quadruped;
+
+/// Everything the planner is tuned by.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerSettings {
+    pub com: ComOptions,
+    pub footholds: FootholdParams,
+    pub polygon: PolygonOptions,
+    /// Swing apex above the higher end point (m).
+    pub swing_apex: f64,
+    /// CoM height above the ground the plan keeps (m).
+    pub com_height: f64,
+    /// Contact segments shorter than this are merged (s).
+    pub min_segment: f64,
+    /// Horizon length in gait cycles.
+    pub horizon_cycles: f64,
+    /// Where each foot stands under its hip in the nominal stance, in the base
+    /// frame (x, y of the foot; z of the hip): the "hip projection" of the
+    /// default foothold and the centre of the reachability polygon.
+    pub nominal_feet: [Vector3<f64>; 4],
+}
+
+impl PlannerSettings {
+    /// Defaults for `robot` standing with joint angles `joints`: the CoM height
+    /// and the nominal foot positions come from its kinematics.
+    pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        let start = PlanStart::standing(robot, joints);
+        let nominal_feet = std::array::from_fn(|k| {
+            let f = start.feet[k] - start.base_position;
+            Vector3::new(f.x, f.y, robot.legs[k].hip_in_base.z)
+        });
+        Self {
+            com: ComOptions::default(),
+            footholds: FootholdParams::default(),
+            polygon: PolygonOptions::default(),
+            swing_apex: 0.08,
+            com_height: start.com.p.z,
+            min_segment: DEFAULT_MIN_SEGMENT,
+            horizon_cycles: 1.0,
+            nominal_feet,
+        }
+    }
+}
+
+/// The state a plan starts from (inertial frame, flat ground at z = 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanStart {
+    pub base_position: Vector3<f64>,
+    pub base_yaw: f64,
+    pub base_velocity: Vector3<f64>,
+    pub com: ComState,
+    /// Foot contact points.
+    pub feet: [Vector3<f64>; 4],
+    /// Gait phase at the start of the horizon.
+    pub phase: f64,
+}
+
+/// High-level velocity command in the torso's yaw frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VelocityCommand {
+    pub v: Vector2<f64>,
+    pub omega_z: f64,
+}
+
+/// One planned swing of one leg.
+#[derive(Clone, Debug)]
+pub struct Swing {
+    pub leg: usize,
+    pub trajectory: SwingTrajectory,
+}
+
+/// The planned motion over one horizon.
+#[derive(Clone, Debug)]
+pub struct MotionPlan {
+    pub gait: Gait,
+    pub start: PlanStart,
+    pub command: VelocityCommand,
+    pub schedule: ContactSchedule,
+    pub support: SupportSequence,
+    pub com: ComPlan,
+    /// Footholds of every touchdown of each leg in the horizon, then the first one after it.
+    pub footholds: [Vec<Vector3<f64>>; 4],
+    pub touchdown_times: [Vec<f64>; 4],
+    /// Reachability polygon of each foothold [2-22]: centre, circumradius, heading.
+    pub reach: [Vec<(Vector2<f64>, f64, f64)>; 4],
+    pub swings: Vec<Swing>,
+}
+
+/// Why a horizon could not be planned; each part says what was wrong.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlanError {
+    Gait(GaitError),
+    Footholds(FootholdError),
+    Com(ComPlanError),
+    Swing(SwingError),
+    InvalidInput(String),
+}
+
+impl std::fmt::Display for PlanError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlanError::Gait(e) => write!(f, "gait: {e}"),
+            PlanError::Footholds(e) => write!(f, "footholds: {e}"),
+            PlanError::Com(e) => write!(f, "{e}"),
+            PlanError::Swing(e) => write!(f, "swing legs: {e}"),
+            PlanError::InvalidInput(m) => write!(f, "invalid planner input: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
+
+impl From<GaitError> for PlanError {
+    fn from(e: GaitError) -> Self {
+        PlanError::Gait(e)
+    }
+}
+impl From<FootholdError> for PlanError {
+    fn from(e: FootholdError) -> Self {
+        PlanError::Footholds(e)
+    }
+}
+impl From<ComPlanError> for PlanError {
+    fn from(e: ComPlanError) -> Self {
+        PlanError::Com(e)
+    }
+}
+impl From<SwingError> for PlanError {
+    fn from(e: SwingError) -> Self {
+        PlanError::Swing(e)
+    }
+}
+
+/// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).
+fn next_touchdown(gait: &Gait, start_phase: f64, leg: usize, t: f64) -> f64 {
+    let phase = (start_phase + t / gait.cycle).rem_euclid(1.0);
+    let mut d = gait.legs[leg].touchdown - phase;
+    if d < 1e-9 {
+        d += 1.0;
+    }
+    t + d * gait.cycle
+}
+
+fn finite3(v: &Vector3<f64>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn check_start(start: &PlanStart, command: &VelocityCommand) -> Result<(), PlanError> {
+    let ok = finite3(&start.base_position)
+        && finite3(&start.base_velocity)
+        && start.base_yaw.is_finite()
+        && finite3(&start.com.p)
+        && finite3(&start.com.v)
+        && finite3(&start.com.a)
+        && start.feet.iter().all(finite3)
+        && start.phase.is_finite()
+        && command.v.iter().all(|x| x.is_finite())
+        && command.omega_z.is_finite();
+    if ok {
+        Ok(())
+    } else {
+        Err(PlanError::InvalidInput(
+            "the start state or the command holds a non-finite number".into(),
+        ))
+    }
+}
+
+/// Plans one horizon from `start` (ALGORITHMS.md sections 2 to 5).
+///
+/// `warm` is a previous plan and its time shift (its time `t + shift` is the
+/// new plan's `t`), used to start the SQP.
+pub fn plan_motion(
+    robot: &Quadruped,
+    gait: &Gait,
+    start: &PlanStart,
+    command: &VelocityCommand,
+    settings: &PlannerSettings,
+    warm: Option<(&MotionPlan, f64)>,
+) -> Result<MotionPlan, PlanError> {
+    check_start(start, command)?;
+    if !(settings.com_height.is_finite() && settings.com_height > 0.0) {
+        return Err(PlanError::InvalidInput(format!(
+            "CoM height {} m",
+            settings.com_height
+        )));
+    }
+    let horizon = settings.horizon_cycles * gait.cycle;
+    let schedule = ContactSchedule::new(gait, start.phase, horizon, settings.min_segment)?;
+
+    // Touchdown times: those in the horizon (after merging) and the next one after it.
+    let touchdown_times: [Vec<f64>; 4] = std::array::from_fn(|leg| {
+        let mut t = schedule.touchdown_times(leg).to_vec();
+        t.push(next_touchdown(gait, schedule.start_phase(), leg, horizon));
+        t
+    });
+
+    // A leg counts as down at the start unless its first event is a touchdown after t = 0.
+    let start_in_stance = |leg: usize| {
+        schedule
+            .events()
+            .iter()
+            .find(|e| e.leg == leg)
+            .map(|e| e.kind == EventKind::Liftoff || e.time < 1e-9)
+            .unwrap_or(true)
+    };
+    // Footholds, one QP round per touchdown index [2-20].
+    let rounds = touchdown_times.iter().map(Vec::len).max().unwrap_or(0);
+    let mut footholds: [Vec<Vector3<f64>>; 4] = Default::default();
+    let mut reach: [Vec<(Vector2<f64>, f64, f64)>; 4] = Default::default();
+    let hips = settings.nominal_feet;
+    let stance_duration = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
+    for k in 0..rounds {
+        let touchdown_in = std::array::from_fn(|leg| {
+            let t = &touchdown_times[leg];
+            t[k.min(t.len() - 1)]
+        });
+        let input = FootholdInput {
+            base_position: start.base_position,
+            base_yaw: start.base_yaw,
+            base_velocity: if k == 0 {
+                start.base_velocity
+            } else {
+                let (s, c) = start.base_yaw.sin_cos();
+                Vector3::new(
+                    c * command.v.x - s * command.v.y,
+                    s * command.v.x + c * command.v.y,
+                    0.0,
+                )
+            },
+            v_ref: command.v,
+            omega_ref: command.omega_z,
+            hips_in_base: hips,
+            touchdown_in,
+            stance_duration,
+            previous: None,
+            terrain_height: 0.0,
+        };
+        let plan = optimize_footholds(&input, &settings.footholds)?;
+        for leg in 0..4 {
+            if k < touchdown_times[leg].len() {
+                // A foot already down that "touches down" at the very start stays where it is.
+                let p = if k == 0 && touchdown_times[leg][0] < 1e-9 && start_in_stance(leg) {
+                    start.feet[leg].xy()
+                } else {
+                    plan.footholds[leg]
+                };
+                footholds[leg].push(Vector3::new(p.x, p.y, robot.legs[leg].foot_radius));
+                reach[leg].push((plan.centers[leg], plan.radii[leg], plan.touchdown_yaw[leg]));
+            }
+        }
+    }
+
+    // Support polygons of every segment.
+    let current_xy = std::array::from_fn(|leg| start.feet[leg].xy());
+    let in_horizon: [Vec<Vector2<f64>>; 4] = std::array::from_fn(|leg| {
+        let n = schedule.touchdown_times(leg).len();
+        footholds[leg][..n].iter().map(|p| p.xy()).collect()
+    });
+    let support = SupportSequence::new(&schedule, current_xy, &in_horizon, &settings.polygon)?;
+
+    // CoM motion.
+    let segments: Vec<ComSegment> = support
+        .segments()
+        .iter()
+        .enumerate()
+        .map(|(k, s)| ComSegment {
+            duration: s.duration,
+            edges: s
+                .polygon
+                .edges
+                .iter()
+                .map(|e| (e.normal, e.offset))
+                .collect(),
+            acceleration_may_jump: support.acceleration_may_jump(k),
+        })
+        .collect();
+    let reference = path_reference(&support, start, command, settings, horizon);
+    let com = plan_com_warm(
+        &segments,
+        &start.com,
+        &reference,
+        &settings.com,
+        warm.map(|(p, shift)| (&p.com, shift)),
+    )?;
+
+    // Swing legs: from each liftoff (or from now, for a leg already in the air).
+    let mut swings = Vec::new();
+    for leg in 0..4 {
+        let first_stance = schedule
+            .segments()
+            .first()
+            .map(|s| s.stance[leg])
+            .unwrap_or(true);
+        let mut lifts: Vec<f64> = schedule
+            .events()
+            .iter()
+            .filter(|e| e.leg == leg && e.kind == EventKind::Liftoff)
+            .map(|e| e.time)
+            .collect();
+        if !first_stance {
+            lifts.insert(0, 0.0);
+        }
+        for t0 in lifts {
+            let td_index = touchdown_times[leg].iter().position(|&t| t > t0 + 1e-9);
+            let Some(k) = td_index else { continue };
+            let t1 = touchdown_times[leg][k];
+            let p0 = if k == 0 {
+                start.feet[leg]
+            } else {
+                footholds[leg][k - 1]
+            };
+            let trajectory =
+                SwingTrajectory::new(p0, t0, footholds[leg][k], t1, settings.swing_apex)?;
+            swings.push(Swing { leg, trajectory });
+        }
+    }
+
+    Ok(MotionPlan {
+        gait: gait.clone(),
+        start: *start,
+        command: *command,
+        schedule,
+        support,
+        com,
+        footholds,
+        touchdown_times,
+        reach,
+        swings,
+    })
+}
+
+/// The path regularizer [2-2]: it passes the time-averaged footprint centre at
+/// mid-horizon (the spec's "average of the footprint centres"), moving with the command.
+fn path_reference(
+    support: &SupportSequence,
+    start: &PlanStart,
+    command: &VelocityCommand,
+    settings: &PlannerSettings,
+    horizon: f64,
+) -> PathReference {
+    let mut sum = Vector2::zeros();
+    let mut weight = 0.0;
+    for s in support.segments() {
+        let feet: Vec<Vector2<f64>> = s.feet.iter().flatten().copied().collect();
+        if feet.is_empty() {
+            continue;
+        }
+        let c = feet.iter().fold(Vector2::zeros(), |a, p| a + p) / feet.len() as f64;
+        sum += c * s.duration;
+        weight += s.duration;
+    }
+    let centre = if weight > 0.0 {
+        sum / weight
+    } else {
+        start.com.p.xy()
+    };
+    let (s, c) = start.base_yaw.sin_cos();
+    let v_world = Vector2::new(
+        c * command.v.x - s * command.v.y,
+        s * command.v.x + c * command.v.y,
+    );
+    PathReference {
+        start: centre - v_world * (0.5 * horizon),
+        yaw: start.base_yaw,
+        v_ref: command.v,
+        omega_z: command.omega_z,
+        height: settings.com_height,
+    }
+}
+
+impl PlanStart {
+    /// The robot standing still on flat ground with joint angles `joints`
+    /// (canonical order), base level at yaw 0, gait phase 0.
+    pub fn standing(robot: &Quadruped, joints: &[f64; 12]) -> PlanStart {
+        use crate::model::{center_of_mass, config, forward_kinematics, point_position, Data};
+        let model = &robot.model;
+        let height = robot.standing_height(joints);
+        let mut q = config::neutral(model);
+        q[2] = height;
+        q.as_mut_slice()[7..19].copy_from_slice(joints);
+        let mut data = Data::new(model);
+        let com = center_of_mass(model, &mut data, q.as_slice());
+        forward_kinematics(model, &mut data, q.as_slice());
+        let feet = std::array::from_fn(|k| {
+            let leg = &robot.legs[k];
+            point_position(&data, leg.foot_body, &leg.foot_offset)
+        });
+        PlanStart {
+            base_position: Vector3::new(0.0, 0.0, height),
+            base_yaw: 0.0,
+            base_velocity: Vector3::zeros(),
+            com: ComState {
+                p: com,
+                v: Vector3::zeros(),
+                a: Vector3::zeros(),
+            },
+            feet,
+            phase: 0.0,
+        }
+    }
+}
+
+impl MotionPlan {
+    pub fn horizon(&self) -> f64 {
+        self.schedule.horizon()
+    }
+
+    pub fn com_position(&self, t: f64) -> Vector3<f64> {
+        self.com.position(t)
+    }
+
+    pub fn com_velocity(&self, t: f64) -> Vector3<f64> {
+        self.com.velocity(t)
+    }
+
+    pub fn com_acceleration(&self, t: f64) -> Vector3<f64> {
+        self.com.acceleration(t)
+    }
+
+    /// Planned ZMP (`None` in flight).
+    pub fn zmp(&self, t: f64) -> Option<Vector2<f64>> {
+        self.com.zmp(t)
+    }
+
+    /// Whether `leg` is planned in contact at `t`.
+    pub fn in_stance(&self, leg: usize, t: f64) -> bool {
+        match self.schedule.stance_at(t) {
+            Some(s) => s[leg],
+            None => self.gait.in_stance(
+                leg,
+                (self.schedule.start_phase() + t / self.gait.cycle).rem_euclid(1.0),
+            ),
+        }
+    }
+
+    /// Planned foot position, velocity and acceleration at `t`.
+    pub fn foot(&self, leg: usize, t: f64) -> SwingPoint {
+        if let Some(s) = self.swings.iter().find(|s| {
+            s.leg == leg && t >= s.trajectory.liftoff_time() && t <= s.trajectory.touchdown_time()
+        }) {
+            return s.trajectory.eval(t);
+        }
+        let landed = self.touchdown_times[leg].iter().rposition(|&td| td <= t);
+        let p = match landed {
+            Some(k) => self.footholds[leg][k],
+            None => self.start.feet[leg],
+        };
+        SwingPoint {
+            p,
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+        }
+    }
+}

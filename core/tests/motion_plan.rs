@@ -1,0 +1,292 @@
+//! The whole planner over every preset and the commands.
+
+use nalgebra::Vector2;
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::com::zmp::outside_distance;
+use quadcore::plan::foothold::reach_polygon;
+use quadcore::plan::motion::{
+    plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
+};
+
+fn commands() -> [(&'static str, VelocityCommand); 4] {
+    [
+        ("standstill", VelocityCommand::default()),
+        (
+            "forward 0.5",
+            VelocityCommand {
+                v: Vector2::new(0.5, 0.0),
+                omega_z: 0.0,
+            },
+        ),
+        (
+            "lateral 0.3",
+            VelocityCommand {
+                v: Vector2::new(0.0, 0.3),
+                omega_z: 0.0,
+            },
+        ),
+        (
+            "yaw 0.5",
+            VelocityCommand {
+                v: Vector2::zeros(),
+                omega_z: 0.5,
+            },
+        ),
+    ]
+}
+
+/// Largest distance of the ZMP outside each segment's nominal polygon, sampled
+/// `factor` times denser than the constraints.
+fn dense_zmp_violation(plan: &MotionPlan, factor: usize) -> f64 {
+    let n = plan_samples() * factor;
+    let mut worst: f64 = 0.0;
+    for seg in plan.support.segments() {
+        if seg.polygon.is_flight() {
+            continue;
+        }
+        for j in 0..=n {
+            let t = seg.start + seg.duration * (j as f64 / n as f64).clamp(1e-9, 1.0 - 1e-9);
+            let (p, a) = (plan.com_position(t), plan.com_acceleration(t));
+            for e in &seg.polygon.edges {
+                worst = worst.max(outside_distance(&e.normal, e.offset, &p, &a, 9.81));
+            }
+        }
+    }
+    worst
+}
+
+fn plan_samples() -> usize {
+    quadcore::plan::com::ComOptions::default().samples_per_segment
+}
+
+fn continuity(plan: &MotionPlan) -> (f64, f64) {
+    let mut jp: f64 = 0.0;
+    let mut jv: f64 = 0.0;
+    for w in plan.com.splines.windows(2) {
+        jp = jp.max((w[0].position(w[0].duration) - w[1].position(0.0)).amax());
+        jv = jv.max((w[0].velocity(w[0].duration) - w[1].velocity(0.0)).amax());
+    }
+    (jp, jv)
+}
+
+/// Every foothold inside its reachability polygon [2-22].
+fn reach_violation(plan: &MotionPlan, n_p: usize) -> f64 {
+    let mut worst: f64 = 0.0;
+    for leg in 0..4 {
+        for (p, (c, r, yaw)) in plan.footholds[leg].iter().zip(&plan.reach[leg]) {
+            let poly = reach_polygon(*c, *r, *yaw, n_p);
+            for i in 0..poly.len() {
+                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                let e = (b - a).normalize();
+                let inward = Vector2::new(-e.y, e.x);
+                worst = worst.max(-(inward.dot(&(p.xy() - a))));
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn every_preset_plans_for_every_command() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut report = Vec::new();
+    for preset in GaitPreset::ALL {
+        let gait = Gait::preset(preset);
+        for (name, cmd) in commands() {
+            let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, None)
+                .unwrap_or_else(|e| panic!("{} {name}: {e}", preset.name()));
+            let what = format!("{} {name}", preset.name());
+            // ZMP at 4x the constraint samples: inside the nominal polygons but for the
+            // reported slack and the dense tolerance (1 mm) plus the coarser grid (1 mm).
+            let v = dense_zmp_violation(&plan, 4);
+            assert!(
+                v <= plan.com.zmp_slack + 2e-3,
+                "{what}: dense {v} vs slack {}",
+                plan.com.zmp_slack
+            );
+            let (jp, jv) = continuity(&plan);
+            assert!(jp < 1e-9 && jv < 1e-9, "{what}: junction jumps {jp} {jv}");
+            for (k, seg) in plan.support.segments().iter().enumerate() {
+                let spline = &plan.com.splines[k];
+                assert_eq!(spline.ballistic, seg.polygon.is_flight(), "{what}");
+                if spline.ballistic {
+                    let a = spline.acceleration(0.5 * spline.duration);
+                    assert!(
+                        (a.z + 9.81).abs() < 1e-12 && a.x.abs() < 1e-12,
+                        "{what}: flight not ballistic"
+                    );
+                }
+            }
+            let r = reach_violation(&plan, settings.footholds.n_p);
+            assert!(r < 1e-6, "{what}: foothold outside reach by {r}");
+            for k in 0..=40 {
+                let t = plan.horizon() * k as f64 / 40.0;
+                assert!(plan.com_position(t).iter().all(|x| x.is_finite()));
+                for leg in 0..4 {
+                    assert!(plan.foot(leg, t).p.iter().all(|x| x.is_finite()));
+                }
+            }
+            report.push(format!(
+                "{:12} {:12} iterations {:2}  zmp slack {:.4} m  dense {:.4} m  height slack {:.3} m",
+                preset.name(), name, plan.com.iterations, plan.com.zmp_slack, v, plan.com.height_slack
+            ));
+        }
+    }
+    println!("{}", report.join("\n"));
+}
+
+#[test]
+fn flying_gaits_really_fly() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    for preset in [GaitPreset::Pronk, GaitPreset::FlyingTrot] {
+        let plan = plan_motion(
+            &robot,
+            &Gait::preset(preset),
+            &start,
+            &commands()[1].1,
+            &settings,
+            None,
+        )
+        .expect("plan");
+        let flights = plan.com.splines.iter().filter(|s| s.ballistic).count();
+        assert!(flights >= 1, "{} has no flight", preset.name());
+    }
+}
+
+#[test]
+fn swing_feet_land_on_their_footholds() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let plan = plan_motion(
+        &robot,
+        &Gait::preset(GaitPreset::Trot),
+        &start,
+        &commands()[1].1,
+        &settings,
+        None,
+    )
+    .expect("plan");
+    assert!(!plan.swings.is_empty());
+    for s in &plan.swings {
+        let td = s.trajectory.touchdown_time();
+        let k = plan.touchdown_times[s.leg]
+            .iter()
+            .position(|&t| (t - td).abs() < 1e-9)
+            .expect("touchdown");
+        assert!((plan.foot(s.leg, td).p - plan.footholds[s.leg][k]).amax() < 1e-9);
+        let mid = 0.5 * (s.trajectory.liftoff_time() + td);
+        assert!(plan.foot(s.leg, mid).p.z > plan.footholds[s.leg][k].z + 0.05);
+    }
+    // Forward command: the first swing (RF) lands forward of where it stood; LF,
+    // down at the start, stays put.
+    assert!(
+        plan.footholds[1][0].x > start.feet[1].x + 0.05,
+        "{}",
+        plan.footholds[1][0]
+    );
+    assert!((plan.footholds[0][0] - start.feet[0]).amax() < 1e-12);
+}
+
+/// A new plan from a perturbed measured state starts exactly there and joins the
+/// old motion smoothly: within 3 cm and 0.3 m/s of it over the next 0.1 s.
+#[test]
+fn replanning_from_a_perturbed_state_joins_smoothly() {
+    use quadcore::plan::com::ComState;
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let gait = Gait::preset(GaitPreset::Trot);
+    let cmd = commands()[1].1;
+    let first = plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("first plan");
+    let t = 0.2;
+    let mut next_start = start;
+    next_start.phase = t / gait.cycle;
+    next_start.com = ComState {
+        p: first.com_position(t) + nalgebra::Vector3::new(0.01, -0.01, 0.0),
+        v: first.com_velocity(t) + nalgebra::Vector3::new(0.05, 0.0, 0.0),
+        a: first.com_acceleration(t),
+    };
+    for leg in 0..4 {
+        next_start.feet[leg] = first.foot(leg, t).p;
+    }
+    let second = plan_motion(
+        &robot,
+        &gait,
+        &next_start,
+        &cmd,
+        &settings,
+        Some((&first, t)),
+    )
+    .expect("second plan");
+    assert!((second.com_position(0.0) - next_start.com.p).amax() < 1e-9);
+    assert!((second.com_velocity(0.0) - next_start.com.v).amax() < 1e-9);
+    for k in 0..=10 {
+        let dt = 0.01 * k as f64;
+        let dp = (second.com_position(dt) - first.com_position(t + dt)).amax();
+        let dv = (second.com_velocity(dt) - first.com_velocity(t + dt)).amax();
+        assert!(dp < 0.03 && dv < 0.3, "at {dt}: {dp} m, {dv} m/s");
+    }
+}
+
+/// Random hand-edited gaits and commands: never a panic, a plan or a clear error, never NaN.
+#[test]
+fn random_gaits_and_commands_never_panic() {
+    use quadcore::gait::LegPhases;
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut seed = 77u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut planned, mut refused) = (0, 0);
+    for _ in 0..1000 {
+        let mut gait = Gait::preset(GaitPreset::ALL[(next() * 7.0) as usize % 7]);
+        match (next() * 4.0) as usize {
+            0 => gait.cycle = next() * 2.5 - 0.2,
+            1 => {
+                let leg = (next() * 4.0) as usize % 4;
+                gait.legs[leg] = LegPhases::new(next() * 1.2 - 0.1, next() * 1.2 - 0.1);
+            }
+            2 => gait.legs[(next() * 4.0) as usize % 4].liftoff = gait.legs[0].touchdown,
+            _ => {
+                for leg in 0..4 {
+                    gait.legs[leg] = LegPhases::new(next(), next());
+                }
+            }
+        }
+        let cmd = VelocityCommand {
+            v: Vector2::new(next() * 3.0 - 1.5, next() * 2.0 - 1.0),
+            omega_z: next() * 3.0 - 1.5,
+        };
+        match plan_motion(&robot, &gait, &start, &cmd, &settings, None) {
+            Ok(plan) => {
+                planned += 1;
+                for k in 0..=20 {
+                    let t = plan.horizon() * k as f64 / 20.0;
+                    assert!(
+                        plan.com_position(t).iter().all(|x| x.is_finite()),
+                        "NaN in a plan of {gait:?}"
+                    );
+                }
+            }
+            Err(e) => {
+                refused += 1;
+                assert!(!e.to_string().is_empty());
+            }
+        }
+    }
+    assert!(
+        planned > 100 && refused > 10,
+        "planned {planned}, refused {refused}"
+    );
+}
