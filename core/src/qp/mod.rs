@@ -149,7 +149,9 @@ fn check(p: &DenseQp) -> Result<(), QpError> {
         && finite(p.a_in.as_slice())
         && finite(p.b_in.as_slice()))
     {
-        return Err(QpError::InvalidInput("non-finite number in the problem".into()));
+        return Err(QpError::InvalidInput(
+            "non-finite number in the problem".into(),
+        ));
     }
     Ok(())
 }
@@ -262,8 +264,14 @@ mod tests {
         // x <= 1 and -x <= -2 cannot both hold.
         qp.a_in = DMatrix::from_row_slice(2, 1, &[1.0, -1.0]);
         qp.b_in = DVector::from_column_slice(&[1.0, -2.0]);
-        assert_eq!(solve(&qp, &QpSettings::default()).err(), Some(QpError::Infeasible));
+        assert_eq!(
+            solve(&qp, &QpSettings::default()).err(),
+            Some(QpError::Infeasible)
+        );
         qp.b_in[0] = f64::NAN;
-        assert!(matches!(solve(&qp, &QpSettings::default()), Err(QpError::InvalidInput(_))));
+        assert!(matches!(
+            solve(&qp, &QpSettings::default()),
+            Err(QpError::InvalidInput(_))
+        ));
     }
 }
