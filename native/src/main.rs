@@ -2,6 +2,7 @@
 
 mod dynamics;
 mod inspect;
+mod plan;
 mod robot_arg;
 
 use std::process::ExitCode;
@@ -12,6 +13,8 @@ quadctl: quadruped gait design and control
 USAGE:
     quadctl inspect ROBOT [--json]    legs, joints, limits, masses, feet, standing height
     quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
+    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--json]
+                                      one planned horizon: segments, polygons, CoM splines, footholds
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
@@ -32,6 +35,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("inspect") => inspect::run(&args[1..]),
         Some("dynamics") => dynamics::run(&args[1..]),
+        Some("plan") => plan::run(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             Ok(())

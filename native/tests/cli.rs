@@ -127,3 +127,57 @@ fn a_broken_urdf_file_gets_a_clear_error() {
     assert!(err.contains("cannot read robot file"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn plan_prints_segments_splines_and_footholds() {
+    let (code, out, err) = quadctl(&["plan", "--gait", "pronk", "--vx", "0.5", "--json"], "");
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let segs = v["segments"].as_array().expect("segments");
+    assert!(segs
+        .iter()
+        .any(|s| s["flight"] == true && s["ballistic"] == true && s.get("spline").is_none()));
+    let stance = segs
+        .iter()
+        .find(|s| s["flight"] == false)
+        .expect("a stance segment");
+    assert_eq!(stance["spline"]["x"].as_array().map(|c| c.len()), Some(6));
+    // Polygon vertices counter-clockwise: positive shoelace area.
+    let poly: Vec<(f64, f64)> = stance["polygon"]
+        .as_array()
+        .expect("polygon")
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap_or(0.0), p[1].as_f64().unwrap_or(0.0)))
+        .collect();
+    let area: f64 = (0..poly.len())
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            a.0 * b.1 - b.0 * a.1
+        })
+        .sum();
+    assert!(area > 0.0, "{poly:?}");
+    assert_eq!(v["footholds"].as_array().map(|f| f.len()), Some(4));
+    assert!(v["sqp_iterations"].as_u64().unwrap_or(0) >= 1);
+}
+
+#[test]
+fn plan_refuses_a_bad_gait_clearly() {
+    let dir = std::env::temp_dir().join(format!("quadctl-gait-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let path = dir.join("bad.json");
+    std::fs::write(
+        &path,
+        r#"{"format": "quadcore-gait", "version": 1, "name": "x", "cycle_s": 0.0, "legs": {}}"#,
+    )
+    .expect("write");
+    let (code, _, err) = quadctl(&["plan", "--gait", path.to_str().expect("utf8")], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("bad.json"), "{err}");
+    let (code, _, err) = quadctl(&["plan", "--gait", "moonwalk"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("trot"), "the error lists the presets: {err}");
+    let (code, _, err) = quadctl(&["plan", "--vx", "NaN"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("finite"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -150,7 +150,9 @@ impl From<SwingError> for PlanError {
 fn next_touchdown(gait: &Gait, start_phase: f64, leg: usize, t: f64) -> f64 {
     let phase = (start_phase + t / gait.cycle).rem_euclid(1.0);
     let mut d = gait.legs[leg].touchdown - phase;
-    if d < 1e-9 {
+    if d.abs() < 1e-9 {
+        d = 0.0;
+    } else if d < 0.0 {
         d += 1.0;
     }
     t + d * gait.cycle

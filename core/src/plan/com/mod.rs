@@ -58,6 +58,16 @@ pub struct PathReference {
     pub height: f64,
 }
 
+/// Which QP solver the SQP uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpBackend {
+    /// The dense Goldfarb-Idnani active-set solver ([`crate::qp::active_set`]), falling back
+    /// to clarabel should it fail numerically.
+    ActiveSet,
+    /// clarabel's interior-point method only.
+    Clarabel,
+}
+
 /// Weights and tolerances; the defaults follow the ANYmal figures of ALGORITHMS.md 3.6.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ComOptions {
@@ -88,6 +98,7 @@ pub struct ComOptions {
     pub max_refinements: usize,
     /// Gravity magnitude (m/s^2).
     pub gravity: f64,
+    pub backend: QpBackend,
 }
 
 impl Default for ComOptions {
@@ -108,6 +119,7 @@ impl Default for ComOptions {
             dense_tolerance: 1e-3,
             max_refinements: 3,
             gravity: 9.81,
+            backend: QpBackend::Clarabel,
         }
     }
 }

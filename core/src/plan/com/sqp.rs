@@ -8,8 +8,8 @@ use super::problem::{
     base_problem, layout, sample_state, splines_from, zmp_rows, Linearization, Sample, Variables,
 };
 use super::zmp::outside_distance;
-use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference};
-use crate::qp::{self, DenseQp, QpError, QpSettings};
+use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference, QpBackend};
+use crate::qp::{self, active_set, DenseQp, QpError, QpSettings};
 
 fn check_input(
     segments: &[ComSegment],
@@ -215,7 +215,16 @@ fn run_sqp(
         qp.b_in = qp.b_in.clone().resize_vertically(m0 + zb.len(), 0.0);
         qp.b_in.rows_mut(m0, zb.len()).copy_from(&zb);
         n_in = qp.a_in.nrows();
-        let sol = qp::solve(&qp, &settings)?;
+        let sol = match options.backend {
+            QpBackend::ActiveSet => match active_set::solve_dense(&qp) {
+                Ok(s) => s,
+                Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
+                    qp::solve(&qp, &settings)?
+                }
+                Err(e) => return Err(e),
+            },
+            QpBackend::Clarabel => qp::solve(&qp, &settings)?,
+        };
         iterations += 1;
         let converged = iterate
             .as_ref()

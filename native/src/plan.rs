@@ -1,0 +1,266 @@
+//! `quadctl plan`: one planned horizon from the robot standing (or a given state).
+
+use std::time::Instant;
+
+use nalgebra::{Vector2, Vector3};
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::plan::motion::{
+    plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
+};
+use serde::Deserialize;
+use serde_json::{json, Value};
+
+use crate::robot_arg::load_robot;
+
+/// Optional start state; missing fields keep the standing robot's values.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct StateFile {
+    base_position: Option<[f64; 3]>,
+    base_yaw: Option<f64>,
+    base_velocity: Option<[f64; 3]>,
+    com_position: Option<[f64; 3]>,
+    com_velocity: Option<[f64; 3]>,
+    com_acceleration: Option<[f64; 3]>,
+    feet: Option<[[f64; 3]; 4]>,
+    phase: Option<f64>,
+}
+
+struct Args {
+    robot: String,
+    gait: String,
+    vx: f64,
+    vy: f64,
+    wz: f64,
+    json: bool,
+    state: Option<String>,
+}
+
+fn parse(args: &[String]) -> Result<Args, String> {
+    let mut a = Args {
+        robot: "default".into(),
+        gait: "trot".into(),
+        vx: 0.0,
+        vy: 0.0,
+        wz: 0.0,
+        json: false,
+        state: None,
+    };
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = |name: &str| {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("plan: {name} needs a value"))
+        };
+        let number = |name: &str, v: String| {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("plan: {name} must be a finite number, not '{v}'"))
+        };
+        match flag.as_str() {
+            "--robot" => a.robot = value("--robot")?,
+            "--gait" => a.gait = value("--gait")?,
+            "--vx" => a.vx = number("--vx", value("--vx")?)?,
+            "--vy" => a.vy = number("--vy", value("--vy")?)?,
+            "--wz" => a.wz = number("--wz", value("--wz")?)?,
+            "--state" => a.state = Some(value("--state")?),
+            "--json" => a.json = true,
+            other => return Err(format!("plan: unknown option '{other}'")),
+        }
+    }
+    Ok(a)
+}
+
+fn load_gait(arg: &str) -> Result<Gait, String> {
+    if let Ok(p) = arg.parse::<GaitPreset>() {
+        return Ok(Gait::preset(p));
+    }
+    let text = std::fs::read_to_string(arg).map_err(|e| {
+        format!(
+            "'{arg}' is neither a gait preset ({}) nor a readable gait file: {e}",
+            GaitPreset::ALL
+                .iter()
+                .map(|p| p.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })?;
+    Gait::from_json(&text).map_err(|e| format!("{arg}: {e}"))
+}
+
+fn v3(x: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(x[0], x[1], x[2])
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let a = parse(args)?;
+    let (robot, is_default) = load_robot(&a.robot)?;
+    let gait = load_gait(&a.gait)?;
+    let joints = if is_default {
+        DEFAULT_STANDING_JOINTS
+    } else {
+        [0.0; 12]
+    };
+    let settings = PlannerSettings::for_robot(&robot, &joints);
+    let mut start = PlanStart::standing(&robot, &joints);
+    if let Some(path) = &a.state {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read state file '{path}': {e}"))?;
+        let s: StateFile = serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
+        if let Some(p) = s.base_position {
+            start.base_position = v3(p)
+        }
+        if let Some(y) = s.base_yaw {
+            start.base_yaw = y
+        }
+        if let Some(v) = s.base_velocity {
+            start.base_velocity = v3(v)
+        }
+        if let Some(p) = s.com_position {
+            start.com.p = v3(p)
+        }
+        if let Some(v) = s.com_velocity {
+            start.com.v = v3(v)
+        }
+        if let Some(acc) = s.com_acceleration {
+            start.com.a = v3(acc)
+        }
+        if let Some(f) = s.feet {
+            start.feet = f.map(v3)
+        }
+        if let Some(ph) = s.phase {
+            start.phase = ph
+        }
+    }
+    let command = VelocityCommand {
+        v: Vector2::new(a.vx, a.vy),
+        omega_z: a.wz,
+    };
+    let t0 = Instant::now();
+    let plan =
+        plan_motion(&robot, &gait, &start, &command, &settings, None).map_err(|e| e.to_string())?;
+    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let report = report(&plan, solve_ms);
+    let text = if a.json {
+        serde_json::to_string_pretty(&report).map_err(|e| e.to_string())? + "\n"
+    } else {
+        render_text(&report)
+    };
+    crate::write_stdout(&text)
+}
+
+const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
+
+fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
+    let segments: Vec<Value> = plan
+        .support
+        .segments()
+        .iter()
+        .zip(&plan.com.splines)
+        .map(|(seg, spline)| {
+            let stance: Vec<&str> = (0..4).filter(|&l| seg.stance[l]).map(|l| LEGS[l]).collect();
+            let mut v = json!({
+                "start": seg.start,
+                "duration": seg.duration,
+                "stance": stance,
+                "flight": seg.polygon.is_flight(),
+                "support": format!("{:?}", seg.polygon.kind).to_lowercase(),
+                "polygon": seg.polygon.vertices.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+                "ballistic": spline.ballistic,
+            });
+            if !spline.ballistic {
+                v["spline"] =
+                    json!({"x": spline.coeffs[0], "y": spline.coeffs[1], "z": spline.coeffs[2]});
+            }
+            v
+        })
+        .collect();
+    let footholds: Vec<Value> = (0..4)
+        .map(|l| {
+            json!({
+                "leg": LEGS[l],
+                "touchdowns": plan.touchdown_times[l].iter().zip(&plan.footholds[l])
+                    .map(|(t, p)| json!({"time": t, "position": [p.x, p.y, p.z]}))
+                    .collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    json!({
+        "format": "quadcore-plan",
+        "version": 1,
+        "gait": plan.gait.name,
+        "command": {"vx": plan.command.v.x, "vy": plan.command.v.y, "wz": plan.command.omega_z},
+        "horizon": plan.horizon(),
+        "coefficient_order": "a5 a4 a3 a2 a1 a0, local time from the segment start",
+        "segments": segments,
+        "footholds": footholds,
+        "zmp_slack": plan.com.zmp_slack,
+        "height_slack": plan.com.height_slack,
+        "fully_softened": plan.com.fully_softened,
+        "sqp_iterations": plan.com.iterations,
+        "qp_size": {"variables": plan.com.n_variables, "equalities": plan.com.n_equalities, "inequalities": plan.com.n_inequalities},
+        "solve_time_ms": solve_ms,
+    })
+}
+
+fn render_text(r: &Value) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} over {:.3} s: {} SQP iterations, solved in {:.2} ms; ZMP slack {:.4} m, height slack {:.4} m{}",
+        r["gait"].as_str().unwrap_or(""),
+        r["horizon"].as_f64().unwrap_or(0.0),
+        r["sqp_iterations"],
+        r["solve_time_ms"].as_f64().unwrap_or(0.0),
+        r["zmp_slack"].as_f64().unwrap_or(0.0),
+        r["height_slack"].as_f64().unwrap_or(0.0),
+        if r["fully_softened"].as_bool() == Some(true) { " (every ZMP sample had to be softened)" } else { "" }
+    );
+    for seg in r["segments"].as_array().into_iter().flatten() {
+        let stance: Vec<&str> = seg["stance"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(Value::as_str)
+            .collect();
+        let _ = writeln!(
+            s,
+            "  {:6.3} s +{:5.3} s  {:8} {}",
+            seg["start"].as_f64().unwrap_or(0.0),
+            seg["duration"].as_f64().unwrap_or(0.0),
+            seg["support"].as_str().unwrap_or(""),
+            if stance.is_empty() {
+                "(flight, ballistic)".to_string()
+            } else {
+                stance.join(" ")
+            }
+        );
+    }
+    for f in r["footholds"].as_array().into_iter().flatten() {
+        let steps: Vec<String> = f["touchdowns"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|t| {
+                let p = &t["position"];
+                format!(
+                    "{:.3} s ({:+.3}, {:+.3})",
+                    t["time"].as_f64().unwrap_or(0.0),
+                    p[0].as_f64().unwrap_or(0.0),
+                    p[1].as_f64().unwrap_or(0.0)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "  foothold {}: {}",
+            f["leg"].as_str().unwrap_or(""),
+            steps.join(", ")
+        );
+    }
+    s
+}
