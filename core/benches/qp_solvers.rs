@@ -14,7 +14,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector};
-use quadcore::qp::active_set::ActiveSetSolver;
+use quadcore::qp::active_set::{ActiveSetSolver, HessianFactor};
 use quadcore::qp::{self, DenseQp, QpSettings};
 use serde_json::json;
 
@@ -171,6 +171,36 @@ fn main() {
             );
         });
         print(name, "active_set_warm", warm, warm_it as f64 / k);
+        // The WBC use: H constant across levels, factored once.
+        let factors: Vec<HessianFactor> = pairs
+            .iter()
+            .map(|(_, next)| {
+                HessianFactor::from_hessian(&next.hessian, solver.settings()).expect("SPD")
+            })
+            .collect();
+        let mut scratch = HessianFactor::new(n);
+        let settings_as = *solver.settings();
+        let factor = time(20_000, |i| {
+            black_box(
+                scratch
+                    .factor(black_box(&pairs[i].1.hessian), &settings_as)
+                    .is_ok(),
+            );
+        });
+        print(name, "hessian_factor_only", factor, 0.0);
+        let factored = time(20_000, |i| {
+            black_box(
+                solver
+                    .solve_with_factor(black_box(&pairs[i].1), &factors[i], &[])
+                    .is_ok(),
+            );
+        });
+        print(
+            name,
+            "active_set_cold_given_factor",
+            factored,
+            cold_it as f64 / k,
+        );
         let mut c_it = 0.0;
         let settings = QpSettings::default();
         for (_, next) in &pairs {

@@ -97,6 +97,8 @@ pub struct HessianFactor {
     j0: Vec<f64>,
     /// Cholesky scratch.
     l: Vec<f64>,
+    /// Substitution scratch.
+    y: Vec<f64>,
     rho: f64,
 }
 
@@ -107,6 +109,7 @@ impl HessianFactor {
             n: 0,
             j0: vec![0.0; n * n],
             l: vec![0.0; n * n],
+            y: vec![0.0; n],
             rho: 0.0,
         }
     }
@@ -136,9 +139,10 @@ impl HessianFactor {
                 "non-finite number in the Hessian".into(),
             ));
         }
-        if self.j0.len() < n * n {
+        if self.j0.len() < n * n || self.y.len() < n {
             self.j0.resize(n * n, 0.0);
             self.l.resize(n * n, 0.0);
+            self.y.resize(n, 0.0);
         }
         self.n = n;
         let max_diag = (0..n).fold(0.0f64, |m, i| m.max(hessian[(i, i)].abs()));
@@ -157,7 +161,7 @@ impl HessianFactor {
                 ));
             }
         }
-        inverse_transpose(&self.l[..n * n], n, &mut self.j0[..n * n]);
+        inverse_transpose(&self.l[..n * n], n, &mut self.j0[..n * n], &mut self.y);
         Ok(())
     }
 
@@ -207,22 +211,27 @@ fn cholesky(h: &DMatrix<f64>, rho: f64, pivot_min: f64, l: &mut [f64]) -> bool {
     true
 }
 
-/// `j = L^-T` (upper triangular) from the lower factor `l`.
-fn inverse_transpose(l: &[f64], n: usize, j: &mut [f64]) {
+/// `j = L^-T` (upper triangular) from the lower factor `l`: the columns of `L^-1`
+/// by column-oriented forward substitution (contiguous axpys), written as rows.
+fn inverse_transpose(l: &[f64], n: usize, j: &mut [f64], y: &mut [f64]) {
     for c in 0..n {
-        let col = &mut j[c * n..(c + 1) * n];
-        for v in &mut col[c + 1..] {
-            *v = 0.0;
+        let y = &mut y[..n];
+        y.fill(0.0);
+        y[c] = 1.0;
+        for k in c..n {
+            let lk = &l[k * n..(k + 1) * n];
+            let v = y[k] / lk[k];
+            y[k] = v;
+            if v != 0.0 {
+                axpy(-v, &lk[k + 1..], &mut y[k + 1..]);
+            }
         }
-        col[c] = 1.0 / l[c + c * n];
-        for i in (0..c).rev() {
-            let li = &l[i * n..(i + 1) * n];
-            let s: f64 = li[i + 1..=c]
-                .iter()
-                .zip(&col[i + 1..=c])
-                .map(|(a, b)| a * b)
-                .sum();
-            col[i] = -s / li[i];
+        // Row c of J = column c of L^-1 (zero above the diagonal of L^-1).
+        for k in 0..c {
+            j[c + k * n] = 0.0;
+        }
+        for k in c..n {
+            j[c + k * n] = y[k];
         }
     }
 }
@@ -284,9 +293,11 @@ struct Workspace {
     rv: Vec<f64>,
     np: Vec<f64>,
     w: Vec<f64>,
+    hw: Vec<f64>,
     u: Vec<f64>,
     active: Vec<usize>,
     active_flag: Vec<bool>,
+    /// Inverse row norms of `a_in` (0 for a zero row).
     row_norm: Vec<f64>,
     b_eq_eff: Vec<f64>,
     b_in_eff: Vec<f64>,
@@ -315,6 +326,7 @@ impl Workspace {
                 &mut self.rv,
                 &mut self.np,
                 &mut self.w,
+                &mut self.hw,
             ] {
                 v.resize(n, 0.0);
             }
@@ -405,31 +417,50 @@ impl Workspace {
     fn compute_r(&mut self) {
         let n = self.n;
         let q = self.active.len();
-        for i in (0..q).rev() {
-            let mut s = self.d[i];
-            for k in i + 1..q {
-                s -= self.r[i + k * n] * self.rv[k];
+        // Column-oriented back substitution (contiguous columns of R).
+        let rv = &mut self.rv[..q];
+        rv.copy_from_slice(&self.d[..q]);
+        for k in (0..q).rev() {
+            let col = &self.r[k * n..k * n + k + 1];
+            let v = rv[k] / col[k];
+            rv[k] = v;
+            if v != 0.0 {
+                axpy(-v, &col[..k], &mut rv[..k]);
             }
-            self.rv[i] = s / self.r[i + i * n];
         }
     }
 
-    /// Adds constraint `c` (with `d = J^T n_c` computed) to the working set.
+    /// Adds constraint `c` (with `d = J^T n_c` computed) to the working set: one
+    /// Householder reflection of the free columns `J[:, q..]` maps `d[q..]` onto
+    /// its first entry (the orthogonal update Givens rotations would make, in
+    /// fewer flops).
     fn add(&mut self, c: usize, multiplier: f64) {
         let n = self.n;
         let q = self.active.len();
-        for k in (q + 1..n).rev() {
-            let b = self.d[k];
-            if b == 0.0 {
-                continue;
+        if q + 1 < n {
+            let d2 = &mut self.d[q..n];
+            let tail: f64 = d2[1..].iter().map(|v| v * v).sum();
+            if tail > 0.0 {
+                let norm = (d2[0] * d2[0] + tail).sqrt();
+                let alpha = if d2[0] >= 0.0 { -norm } else { norm };
+                let v0 = d2[0] - alpha;
+                d2[0] = v0;
+                let beta = 2.0 / (v0 * v0 + tail);
+                let hw = &mut self.hw[..n];
+                hw.fill(0.0);
+                for (k, &vk) in d2.iter().enumerate() {
+                    if vk != 0.0 {
+                        axpy(vk, &self.j[(q + k) * n..(q + k + 1) * n], hw);
+                    }
+                }
+                for (k, &vk) in d2.iter().enumerate() {
+                    if vk != 0.0 {
+                        axpy(-beta * vk, hw, &mut self.j[(q + k) * n..(q + k + 1) * n]);
+                    }
+                }
+                d2.fill(0.0);
+                d2[0] = alpha;
             }
-            let a = self.d[k - 1];
-            let h = a.hypot(b);
-            let (cs, sn) = (a / h, b / h);
-            self.d[k - 1] = h;
-            self.d[k] = 0.0;
-            let (left, right) = self.j.split_at_mut(k * n);
-            rotate(&mut left[(k - 1) * n..k * n], &mut right[..n], cs, sn);
         }
         for i in 0..=q {
             self.r[i + q * n] = self.d[i];
@@ -471,6 +502,10 @@ impl Workspace {
             }
             let (left, right) = self.j.split_at_mut((k + 1) * n);
             rotate(&mut left[k * n..(k + 1) * n], &mut right[..n], cs, sn);
+            // Keeps d = J^T n of the constraint being added current.
+            let (x, y) = (self.d[k], self.d[k + 1]);
+            self.d[k] = cs * x + sn * y;
+            self.d[k + 1] = cs * y - sn * x;
         }
         self.active.remove(pos);
         self.u.remove(pos);
@@ -616,14 +651,14 @@ impl Workspace {
                 if self.active_flag[i] {
                     continue;
                 }
-                let nrm = self.row_norm[i];
-                if nrm == 0.0 {
+                let inv_norm = self.row_norm[i];
+                if inv_norm == 0.0 {
                     if self.s[i] > st.feasibility_tolerance {
                         return Err(QpError::Infeasible);
                     }
                     continue;
                 }
-                let v = self.s[i] / nrm;
+                let v = self.s[i] * inv_norm;
                 if v > best_v {
                     best_v = v;
                     best = i;
@@ -637,9 +672,11 @@ impl Workspace {
             self.load_normal(p, c);
             let bp = self.rhs(c);
             let mut u_plus = 0.0;
+            let (all, _) = self.compute_d();
             loop {
-                let (all, free) = self.compute_d();
+                // d stays J^T n_p through drops (drop_at rotates it with J).
                 let q = self.active.len();
+                let free: f64 = self.d[q..n].iter().map(|v| v * v).sum();
                 self.compute_r();
                 let mut t1 = f64::INFINITY;
                 let mut l = usize::MAX;
@@ -711,7 +748,8 @@ impl Workspace {
                 }
             }
             for v in norms.iter_mut() {
-                *v = v.sqrt();
+                // Stored as inverse norms (0 for a zero row).
+                *v = if *v > 0.0 { 1.0 / v.sqrt() } else { 0.0 };
             }
         }
         self.g_eff[..n].copy_from_slice(p.gradient.as_slice());
@@ -888,9 +926,10 @@ impl ActiveSetSolver {
     /// Grows the buffers (never shrinks); solves of problems that fit allocate nothing.
     pub fn reserve(&mut self, n: usize, m_eq: usize, m_in: usize) {
         self.ws.reserve(n, m_eq, m_in);
-        if self.factor.j0.len() < n * n {
+        if self.factor.j0.len() < n * n || self.factor.y.len() < n {
             self.factor.j0.resize(n * n, 0.0);
             self.factor.l.resize(n * n, 0.0);
+            self.factor.y.resize(n, 0.0);
         }
     }
 
