@@ -108,4 +108,11 @@ setup-bench-cpp:
 
 bench: setup-python setup-bench-cpp
 	$(CARGO) build --release -p quadctl
+	@echo "== rigid-body dynamics: quadcore beside Pinocchio (C++), same run"
 	$(PY) tests/reference/bench_dynamics.py --quadctl target/release/quadctl
+	@echo "== planner: one horizon per gait preset, 0.5 m/s from standing (ms)"
+	$(CARGO) bench -q -p quadcore --bench plan
+	@echo "== foothold QP and swing evaluation (us)"
+	$(CARGO) bench -q -p quadcore --bench plan_small
+	@echo "== QP solvers: dense active set vs clarabel (us)"
+	$(CARGO) bench -q -p quadcore --bench qp_solvers

@@ -1,0 +1,61 @@
+//! One planned horizon per gait preset (0.5 m/s forward from standing): the
+//! whole planner and its CoM SQP, cold and warm-started from the previous plan.
+//! Prints one JSON line per preset and mode: median and p99 in milliseconds.
+
+use std::time::Instant;
+
+use nalgebra::Vector2;
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::com::QpBackend;
+use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
+
+fn stats(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (
+        v[v.len() / 2],
+        v[((v.len() - 1) as f64 * 0.99).round() as usize],
+    )
+}
+
+fn main() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
+        let mut settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+        settings.com.backend = backend;
+        for preset in GaitPreset::ALL {
+            let gait = Gait::preset(preset);
+            let Ok(first) = plan_motion(&robot, &gait, &start, &cmd, &settings, None) else {
+                println!("{{\"gait\":\"{}\",\"error\":true}}", preset.name());
+                continue;
+            };
+            let runs = 30;
+            for warm in [false, true] {
+                let mut times = Vec::with_capacity(runs);
+                let mut iterations = 0;
+                for _ in 0..runs {
+                    let t = Instant::now();
+                    let w = if warm { Some((&first, 0.0)) } else { None };
+                    let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, w)
+                        .expect("plans once, plans again");
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                    iterations = plan.com.iterations;
+                }
+                let (median, p99) = stats(times);
+                println!(
+                    "{{\"gait\":\"{}\",\"backend\":\"{backend:?}\",\"start\":\"{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"sqp_iterations\":{iterations},\"variables\":{},\"equalities\":{},\"inequalities\":{}}}",
+                    preset.name(),
+                    if warm { "warm" } else { "cold" },
+                    first.com.n_variables,
+                    first.com.n_equalities,
+                    first.com.n_inequalities
+                );
+            }
+        }
+    }
+}
