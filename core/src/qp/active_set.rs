@@ -285,6 +285,8 @@ struct Workspace {
     j: Vec<f64>,
     /// `R`, upper triangular, column-major, stride n.
     r: Vec<f64>,
+    /// `1 / R_kk`.
+    r_inv_diag: Vec<f64>,
     x: Vec<f64>,
     x_total: Vec<f64>,
     g_eff: Vec<f64>,
@@ -327,6 +329,7 @@ impl Workspace {
                 &mut self.np,
                 &mut self.w,
                 &mut self.hw,
+                &mut self.r_inv_diag,
             ] {
                 v.resize(n, 0.0);
             }
@@ -422,7 +425,7 @@ impl Workspace {
         rv.copy_from_slice(&self.d[..q]);
         for k in (0..q).rev() {
             let col = &self.r[k * n..k * n + k + 1];
-            let v = rv[k] / col[k];
+            let v = rv[k] * self.r_inv_diag[k];
             rv[k] = v;
             if v != 0.0 {
                 axpy(-v, &col[..k], &mut rv[..k]);
@@ -465,6 +468,7 @@ impl Workspace {
         for i in 0..=q {
             self.r[i + q * n] = self.d[i];
         }
+        self.r_inv_diag[q] = 1.0 / self.d[q];
         self.active.push(c);
         self.u.push(multiplier);
         if c >= self.m_eq {
@@ -507,6 +511,9 @@ impl Workspace {
             self.d[k] = cs * x + sn * y;
             self.d[k + 1] = cs * y - sn * x;
         }
+        for k in pos..q - 1 {
+            self.r_inv_diag[k] = 1.0 / self.r[k + k * n];
+        }
         self.active.remove(pos);
         self.u.remove(pos);
     }
@@ -525,7 +532,7 @@ impl Workspace {
             for k in 0..i {
                 s -= self.r[k + i * n] * self.rv[k];
             }
-            self.rv[i] = s / self.r[i + i * n];
+            self.rv[i] = s * self.r_inv_diag[i];
         }
         let x = &mut self.x[..n];
         x.fill(0.0);
@@ -892,7 +899,8 @@ fn check(p: &DenseQp) -> Result<(), QpError> {
     if !shapes_ok {
         return Err(QpError::InvalidInput("dimensions do not match".into()));
     }
-    let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
+    // v * 0 is NaN exactly for non-finite v: a vectorizable test.
+    let finite = |s: &[f64]| s.iter().fold(0.0, |a, v| a + v * 0.0) == 0.0;
     if !(finite(p.hessian.as_slice())
         && finite(p.gradient.as_slice())
         && finite(p.a_eq.as_slice())
