@@ -1,0 +1,118 @@
+//! The hierarchical controller on its own: priorities, standing statics.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use quadcore::control::{solve_hierarchy, Level, MotionReference, WbcSettings, WholeBodyController};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::motion::PlanStart;
+use quadcore::plan::swing::SwingPoint;
+
+/// A lower-priority task that conflicts with a higher one is met only in the
+/// higher one's null space; the higher one is met exactly.
+#[test]
+fn higher_priority_wins_and_lower_lives_in_its_null_space() {
+    let n = 3;
+    // Level 1: x0 + x1 = 1. Level 2: x0 = 5, x1 = 5 (conflicts), and x2 = 2.
+    let mut l1 = Level::new(n);
+    l1.a_task = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, 0.0]);
+    l1.b_task = DVector::from_column_slice(&[1.0]);
+    let mut l2 = Level::new(n);
+    l2.a_task = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
+    l2.b_task = DVector::from_column_slice(&[5.0, 5.0, 2.0]);
+    let sol = solve_hierarchy(&[l1.clone(), l2.clone()], n, 1e-12).expect("solved");
+    let x = &sol.x;
+    assert!((x[0] + x[1] - 1.0).abs() < 1e-9, "higher level violated: {x}");
+    // In the null space (1, -1, 0) and (0, 0, 1): the best compromise is x0 = x1 = 0.5, x2 = 2.
+    assert!((x[0] - 0.5).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6 && (x[2] - 2.0).abs() < 1e-6, "{x}");
+    // Swapping the priorities swaps who wins.
+    let sol = solve_hierarchy(&[l2, l1], n, 1e-12).expect("solved");
+    assert!((sol.x[0] - 5.0).abs() < 1e-6 && (sol.x[1] - 5.0).abs() < 1e-6);
+    assert_eq!(sol.null_dims, vec![0, 0]);
+}
+
+/// An inequality of a higher level binds the lower level's task.
+#[test]
+fn higher_inequalities_bound_lower_tasks() {
+    let n = 2;
+    let mut l1 = Level::new(n);
+    l1.d = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+    l1.f = DVector::from_column_slice(&[1.0]); // x0 <= 1
+    let mut l2 = Level::new(n);
+    l2.a_task = DMatrix::identity(2, 2);
+    l2.b_task = DVector::from_column_slice(&[3.0, -2.0]);
+    let sol = solve_hierarchy(&[l1, l2], n, 1e-12).expect("solved");
+    assert!((sol.x[0] - 1.0).abs() < 1e-6 && (sol.x[1] + 2.0).abs() < 1e-6, "{}", sol.x);
+}
+
+fn standing_reference(start: &PlanStart, robot: &quadcore::model::Quadruped) -> MotionReference {
+    let _ = robot;
+    MotionReference {
+        com_position: start.com.p,
+        com_velocity: Vector3::zeros(),
+        com_acceleration: Vector3::zeros(),
+        base_orientation: Matrix3::identity(),
+        base_angular_velocity: Vector3::zeros(),
+        base_angular_acceleration: Vector3::zeros(),
+        feet: std::array::from_fn(|k| SwingPoint { p: start.feet[k], v: Vector3::zeros(), a: Vector3::zeros() }),
+        contacts: [true; 4],
+    }
+}
+
+#[test]
+fn standing_still_the_feet_carry_the_weight() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut q = vec![0.0; 19];
+    q[2] = start.base_position.z;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let u = vec![0.0; 18];
+    let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
+    let out = wbc.compute(&robot, &q, &u, &standing_reference(&start, &robot)).expect("controls");
+    let total: Vector3<f64> = out.forces.iter().sum();
+    let weight = robot.model.total_mass() * 9.81;
+    assert!((total.z - weight).abs() < 1e-6 * weight, "{total} vs {weight}");
+    assert!(total.xy().norm() < 1e-6);
+    assert!(out.du.amax() < 1e-4, "standing still needs no acceleration: {}", out.du.amax());
+    // Torques are gravity compensation: the same as inverse dynamics with these forces.
+    let mut data = quadcore::model::Data::new(&robot.model);
+    let mut feet = quadcore::model::FootKinematics::new(&robot.model);
+    feet.update(&robot, &mut data, &q, &u);
+    let h = quadcore::model::nonlinear_effects(&robot.model, &mut data, &q, &u).to_vec();
+    for j in 0..12 {
+        let mut expected = h[6 + j];
+        for leg in 0..4 {
+            for k in 0..3 {
+                expected -= feet.jacobian[leg][(k, 6 + j)] * out.forces[leg][k];
+            }
+        }
+        assert!((out.tau[j] - expected).abs() < 1e-3, "joint {j}: {} vs {expected}", out.tau[j]);
+        assert!(out.tau[j].abs() < 80.0);
+    }
+    assert!(out.friction_use.iter().all(|f| *f <= 1.0 + 1e-9));
+}
+
+#[test]
+fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut q = vec![0.0; 19];
+    q[2] = start.base_position.z;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let u = vec![0.0; 18];
+    let mut reference = standing_reference(&start, &robot);
+    reference.contacts = [false, true, true, true];
+    reference.feet[0].p += Vector3::new(0.0, 0.0, 0.05);
+    let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
+    let out = wbc.compute(&robot, &q, &u, &reference).expect("controls");
+    let mut data = quadcore::model::Data::new(&robot.model);
+    let mut feet = quadcore::model::FootKinematics::new(&robot.model);
+    feet.update(&robot, &mut data, &q, &u);
+    let acc = &feet.jacobian[0] * &out.du;
+    assert!(acc[2] > 1.0, "the LF foot should accelerate up, got {acc}");
+    assert_eq!(out.forces[0], Vector3::zeros());
+    // The stance feet do not move.
+    for leg in 1..4 {
+        assert!((&feet.jacobian[leg] * &out.du + feet.bias[leg]).amax() < 1e-6);
+    }
+}
