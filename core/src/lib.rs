@@ -2,6 +2,7 @@
 //! no threads required), built natively and for wasm32.
 
 pub mod control;
+pub mod estimate;
 pub mod gait;
 pub mod model;
 pub mod plan;
