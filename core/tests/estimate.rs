@@ -347,8 +347,26 @@ struct RunStats {
 }
 
 fn run(samples: &[Sample], noise: SensorNoise, seed: u64, check_spd: bool, after: f64) -> RunStats {
+    run_with(
+        samples,
+        EstimatorParams::default(),
+        noise,
+        seed,
+        check_spd,
+        after,
+    )
+}
+
+fn run_with(
+    samples: &[Sample],
+    params: EstimatorParams,
+    noise: SensorNoise,
+    seed: u64,
+    check_spd: bool,
+    after: f64,
+) -> RunStats {
     let robot = default_robot();
-    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let mut est = Estimator::new(&robot, params);
     let s0 = &samples[0];
     let mut j0 = [0.0; 12];
     j0.copy_from_slice(&s0.q[7..]);
@@ -485,6 +503,18 @@ fn slipping_foot_does_not_diverge() {
         );
         assert!(st.spd_ok);
     }
+    // For comparison: without the gate the slipping foot drags the base along.
+    let ungated = EstimatorParams {
+        velocity_gate: f64::INFINITY,
+        ..EstimatorParams::default()
+    };
+    let st = run_with(&samples, ungated, NO_NOISE, 3, true, 2.5);
+    report("slip_noiseless_no_gate", &st);
+    assert!(
+        st.pos_max < 0.05,
+        "position error max without the gate {}",
+        st.pos_max
+    );
 }
 
 fn started() -> (Estimator, EstimatorInput) {
