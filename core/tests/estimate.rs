@@ -270,6 +270,10 @@ fn generate(slip: Option<Slip>) -> Vec<Sample> {
                 u[6 + 3 * k + d] = dq[d];
             }
         }
+        // Warm start of the next IK: one step along the joint rates.
+        for j in 0..12 {
+            joints[j] += u[6 + j] * DT;
+        }
         out.push(Sample {
             q,
             u,
@@ -308,18 +312,22 @@ struct SensorNoise {
     accel: f64,
     encoder: f64,
     joint_velocity: f64,
+    /// White noise on the IMU's attitude estimate, rad per axis.
+    attitude: f64,
 }
 const NO_NOISE: SensorNoise = SensorNoise {
     gyro: 0.0,
     accel: 0.0,
     encoder: 0.0,
     joint_velocity: 0.0,
+    attitude: 0.0,
 };
 const REALISTIC: SensorNoise = SensorNoise {
     gyro: 0.01,
     accel: 0.1,
     encoder: 1e-3,
     joint_velocity: 0.05,
+    attitude: 0.0,
 };
 
 fn sensors(s: &Sample, noise: SensorNoise, rng: &mut Noise) -> EstimatorInput {
@@ -331,6 +339,13 @@ fn sensors(s: &Sample, noise: SensorNoise, rng: &mut Noise) -> EstimatorInput {
     for j in 0..12 {
         input.joint_positions[j] += noise.encoder * rng.gauss();
         input.joint_velocities[j] += noise.joint_velocity * rng.gauss();
+    }
+    if noise.attitude > 0.0 {
+        let [w, x, y, z] = input.imu_orientation;
+        let e = V3::new(rng.gauss(), rng.gauss(), rng.gauss()) * noise.attitude;
+        let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+            * UnitQuaternion::from_scaled_axis(e);
+        input.imu_orientation = [r.w, r.i, r.j, r.k];
     }
     input
 }
@@ -464,6 +479,53 @@ fn realistic_noise_within_bounds_and_covariance_spd() {
         assert!(st.pos_final < 0.05, "position drift {}", st.pos_final);
         assert!(st.pos_max < 0.05, "position error max {}", st.pos_max);
         assert!(st.spd_ok, "covariance lost symmetry or definiteness");
+    }
+}
+
+#[test]
+fn attitude_noise_degrades_gracefully() {
+    // The IMU's attitude estimate with 0.3 degree white noise per axis on top
+    // of the realistic sensor noise.
+    let noise = SensorNoise {
+        attitude: 0.005,
+        ..REALISTIC
+    };
+    let st = run(truth(), noise, 11, true, 0.0);
+    report("noisy_attitude_0.005rad", &st);
+    assert!(st.vel_rms < 0.06, "velocity RMS {}", st.vel_rms);
+    assert!(st.pos_max < 0.05, "position error max {}", st.pos_max);
+    assert!(st.spd_ok);
+}
+
+#[test]
+fn recovers_from_a_wrong_initial_state() {
+    // Reset 0.5 m/s and 3 cm off; the legs pull the velocity back within
+    // 0.1 s, the height within 0.5 s (horizontal position is unobservable: its
+    // offset stays).
+    let t = truth();
+    let robot = default_robot();
+    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let s0 = &t[0];
+    let mut j0 = [0.0; 12];
+    j0.copy_from_slice(&s0.q[7..]);
+    est.reset(
+        &(V3::new(s0.q[0], s0.q[1], s0.q[2]) + V3::new(0.03, 0.0, 0.03)),
+        &(V3::new(s0.u[0], s0.u[1], s0.u[2]) + V3::new(-0.4, 0.3, 0.0)),
+        [s0.q[3], s0.q[4], s0.q[5], s0.q[6]],
+        &j0,
+    )
+    .unwrap();
+    let mut rng = Noise(5);
+    for (i, s) in t.iter().enumerate().skip(1).take(400) {
+        let e = est.update(&sensors(s, REALISTIC, &mut rng)).unwrap();
+        let ev = (e.velocity - V3::new(s.u[0], s.u[1], s.u[2])).norm();
+        let ez = (e.position.z - s.q[2]).abs();
+        if i >= 40 {
+            assert!(ev < 0.1, "velocity error {ev} at step {i}");
+        }
+        if i >= 200 {
+            assert!(ez < 0.01, "height error {ez} at step {i}");
+        }
     }
 }
 

@@ -271,14 +271,9 @@ impl Estimator {
         // Relative foot positions (every foot).
         let r_kin = pr.kinematics_noise.powi(2);
         for k in 0..4 {
-            let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
-            for d in 0..3 {
-                h[(d, IP + d)] = -1.0;
-                h[(d, state_foot(k) + d)] = 1.0;
-            }
             let z = rot * kin.pos[k];
             let pred = self.x.fixed_rows::<3>(state_foot(k)) - self.x.fixed_rows::<3>(IP);
-            self.update_block(&h, &(z - pred), r_kin)?;
+            self.update_rows(state_foot(k), Some(IP), &(z - pred), r_kin)?;
         }
 
         // Flat ground under the stance feet.
@@ -288,11 +283,9 @@ impl Estimator {
                 if !input.contacts[k] || slip {
                     continue;
                 }
-                let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
                 let i = state_foot(k) + 2;
-                h[(0, i)] = 1.0;
                 let y = ground + self.robot.legs[k].foot_radius - self.x[i];
-                self.update_block(&h, &SVector::<f64, 1>::new(y), r_h)?;
+                self.update_rows(i, None, &SVector::<f64, 1>::new(y), r_h)?;
             }
         }
 
@@ -302,12 +295,8 @@ impl Estimator {
             if !pass[k] || !input.contacts[k] {
                 continue;
             }
-            let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
-            for d in 0..3 {
-                h[(d, IV + d)] = 1.0;
-            }
             let y = z_vel[k] - self.x.fixed_rows::<3>(IV);
-            self.update_block(&h, &y, r_vel)?;
+            self.update_rows(IV, None, &y, r_vel)?;
         }
 
         // Keep P symmetric; undo the step on any numerical trouble.
@@ -371,16 +360,35 @@ impl Estimator {
         }
     }
 
-    /// Kalman update with an `M`-row measurement `H`, innovation `y` and
-    /// isotropic noise variance `r`.
-    fn update_block<const M: usize>(
+    /// Kalman update of a measurement whose row `d` (of `M`) reads state
+    /// `plus + d` minus state `minus + d` (if any): every measurement of this
+    /// filter has that form, so `P H^T` is a difference of columns of `P`.
+    /// `y` is the innovation, `r` the isotropic noise variance.
+    fn update_rows<const M: usize>(
         &mut self,
-        h: &SMatrix<f64, M, STATE_DIM>,
+        plus: usize,
+        minus: Option<usize>,
         y: &SVector<f64, M>,
         r: f64,
     ) -> Result<(), EstimateError> {
-        let pht: SMatrix<f64, STATE_DIM, M> = self.p * h.transpose();
-        let s = h * pht + SMatrix::<f64, M, M>::identity() * r;
+        let mut pht = SMatrix::<f64, STATE_DIM, M>::zeros();
+        for d in 0..M {
+            let mut col = self.p.column(plus + d).into_owned();
+            if let Some(m) = minus {
+                col -= self.p.column(m + d);
+            }
+            pht.set_column(d, &col);
+        }
+        let mut s = SMatrix::<f64, M, M>::identity() * r;
+        for d in 0..M {
+            let mut row = pht.row(plus + d).into_owned();
+            if let Some(m) = minus {
+                row -= pht.row(m + d);
+            }
+            for e in 0..M {
+                s[(d, e)] += row[e];
+            }
+        }
         let chol = Cholesky::new(s).ok_or(EstimateError::Numerical)?;
         // K^T = S^-1 H P.
         let kt: SMatrix<f64, M, STATE_DIM> = chol.solve(&pht.transpose());
