@@ -65,6 +65,6 @@ mod types;
 
 pub use filter::Estimator;
 pub use types::{
-    state_foot, BaseEstimate, EstimateError, EstimatorInput, EstimatorParams, STATE_DIM,
+    state_foot, BaseEstimate, EstimateError, EstimatorInput, EstimatorParams, GRAVITY, STATE_DIM,
     STATE_POSITION, STATE_VELOCITY,
 };
