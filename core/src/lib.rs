@@ -7,3 +7,4 @@ pub mod gait;
 pub mod model;
 pub mod plan;
 pub mod qp;
+pub mod sim;

@@ -1,0 +1,695 @@
+//! The rapier world of one robot and its conversion to and from the model's
+//! generalized coordinates.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rapier3d_f64::math::{Matrix as GMat, Pose as GPose, Rotation as GQuat, Vector as GVec};
+use rapier3d_f64::prelude::{
+    ColliderBuilder, ColliderHandle, Group, InteractionGroups, InteractionTestMode, MultibodyIndex,
+    PhysicsWorld, RevoluteJointBuilder, RigidBodyBuilder, RigidBodyHandle,
+};
+use rapier3d_f64::prelude::{MassProperties, Multibody};
+
+use super::noise::NoiseRng;
+use super::{PlantSettings, PlantState, Sensors, SimError, StepReport};
+use crate::model::spatial::{Mat3, Vec3};
+use crate::model::{forward_kinematics, Data, JointKind, Quadruped};
+
+/// Number of actuated joints the plant drives.
+const NJ: usize = 12;
+/// Smallest foot sphere radius (m) used where the model gives none.
+const MIN_FOOT_RADIUS: f64 = 0.005;
+/// Half extents of the ground box (m); its top face is z = 0.
+const GROUND_HALF: [f64; 3] = [200.0, 200.0, 1.0];
+
+#[inline]
+fn gv(v: &Vec3) -> GVec {
+    GVec::new(v.x, v.y, v.z)
+}
+
+#[inline]
+fn nv(v: GVec) -> Vec3 {
+    Vec3::new(v.x, v.y, v.z)
+}
+
+fn gmat(m: &Mat3) -> GMat {
+    GMat::from_cols(
+        GVec::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
+        GVec::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]),
+        GVec::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]),
+    )
+}
+
+fn gquat(m: &Mat3) -> GQuat {
+    GQuat::from_mat3(&gmat(m)).normalize()
+}
+
+/// The simulated robot: a rapier multibody on flat ground.
+pub struct Plant {
+    settings: PlantSettings,
+    world: PhysicsWorld,
+    multibody: MultibodyIndex,
+    /// Rigid body of each model body (index 0 = base).
+    bodies: Vec<RigidBodyHandle>,
+    /// Multibody link id of each model body.
+    links: Vec<usize>,
+    /// Index in rapier's generalized velocity of each joint (model order).
+    dofs: [usize; NJ],
+    parents: [usize; NJ],
+    /// Joint axis in the child body frame.
+    axes: [Vec3; NJ],
+    effort: [f64; NJ],
+    /// Base centre of mass in the base frame.
+    base_com: Vec3,
+    feet: [ColliderHandle; 4],
+    time: f64,
+    prev_base_velocity: Vec3,
+    base_acceleration: Vec3,
+    foot_forces: [Vector3<f64>; 4],
+    push_force: Vec3,
+    push_remaining: f64,
+    applied: [f64; NJ],
+    non_finite_count: u64,
+    rng: NoiseRng,
+}
+
+impl Plant {
+    /// Builds the plant for `robot` and puts it at rest with the base level
+    /// 1 m above the ground and all joints at zero (clamped into their limits);
+    /// call [`Plant::reset`] to start somewhere else.
+    pub fn new(robot: &Quadruped, settings: PlantSettings) -> Result<Plant, SimError> {
+        check_settings(&settings)?;
+        let model = &robot.model;
+        if model.n_joints() != NJ || model.bodies.len() != NJ + 1 {
+            return Err(SimError::Model(format!(
+                "the plant drives {NJ} joints, the model has {}",
+                model.n_joints()
+            )));
+        }
+        for b in &model.bodies[1..] {
+            if b.kind != JointKind::Revolute {
+                return Err(SimError::Model(format!(
+                    "joint '{}' is {:?}; the plant supports revolute joints only",
+                    b.joint_name, b.kind
+                )));
+            }
+            if !b.axis.iter().all(|x| x.is_finite()) || b.axis.norm() <= 1e-9 {
+                return Err(SimError::Model(format!(
+                    "joint '{}' has no valid axis",
+                    b.joint_name
+                )));
+            }
+        }
+        for b in &model.bodies {
+            let m = b.inertia.m;
+            if !(m > 0.0 && m.is_finite()) {
+                return Err(SimError::Model(format!(
+                    "body '{}' has mass {m}; every simulated body needs a positive mass",
+                    b.name
+                )));
+            }
+        }
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = gv(&model.gravity);
+        world.integration_parameters.dt = settings.dt;
+        world.integration_parameters.num_solver_iterations = settings.solver_iterations;
+
+        // Ground: a fixed box whose top face is z = 0, meeting only the feet.
+        let ground_groups =
+            InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+        let foot_groups =
+            InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+        let ground = world
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(GVec::new(0.0, 0.0, -GROUND_HALF[2])));
+        let ground_collider =
+            ColliderBuilder::cuboid(GROUND_HALF[0], GROUND_HALF[1], GROUND_HALF[2])
+                .friction(settings.ground_friction)
+                .restitution(settings.restitution)
+                .collision_groups(ground_groups);
+        world
+            .colliders
+            .insert_with_parent(ground_collider, ground, &mut world.bodies);
+
+        // Bodies at the initial configuration.
+        let mut q0 = crate::model::config::neutral(model);
+        q0[2] = 1.0;
+        for (j, b) in model.bodies[1..].iter().enumerate() {
+            q0[7 + j] = 0.0_f64.clamp(b.limits.lower.min(0.0), b.limits.upper.max(0.0));
+            if b.limits.lower <= b.limits.upper {
+                q0[7 + j] = q0[7 + j].clamp(b.limits.lower, b.limits.upper);
+            }
+        }
+        let mut data = Data::new(model);
+        forward_kinematics(model, &mut data, q0.as_slice());
+        let mut bodies = Vec::with_capacity(model.bodies.len());
+        for (i, b) in model.bodies.iter().enumerate() {
+            let x = &data.x_world[i];
+            let mprops = mass_properties(
+                &b.name,
+                b.inertia.m,
+                &b.inertia.com(),
+                &b.inertia.inertia_about_com(),
+            )?;
+            let rb = RigidBodyBuilder::dynamic()
+                .pose(GPose::from_parts(gv(&x.trans), gquat(&x.rot)))
+                .additional_mass_properties(mprops)
+                .can_sleep(false);
+            bodies.push(world.bodies.insert(rb));
+        }
+
+        // Joints: frame 1 in the parent at the joint placement, frame 2 at the
+        // child origin, both with x along the joint axis, so the joint's angle
+        // is the model's joint position.
+        let mut parents = [0usize; NJ];
+        let mut axes = [Vec3::zeros(); NJ];
+        let mut effort = [f64::INFINITY; NJ];
+        for (j, b) in model.bodies[1..].iter().enumerate() {
+            let i = j + 1;
+            let axis = b.axis.normalize();
+            let align = GQuat::from_rotation_arc(GVec::X, gv(&axis));
+            let frame1 = GPose::from_parts(gv(&b.placement.trans), gquat(&b.placement.rot) * align);
+            let frame2 = GPose::from_parts(GVec::ZERO, align);
+            let mut builder = RevoluteJointBuilder::new(GVec::X).contacts_enabled(false);
+            let (lo, hi) = (b.limits.lower, b.limits.upper);
+            if lo.is_finite() && hi.is_finite() && lo <= hi {
+                builder = builder.limits([lo, hi]);
+            }
+            let mut joint = builder.build();
+            joint.data.local_frame1 = frame1;
+            joint.data.local_frame2 = frame2;
+            world
+                .multibody_joints
+                .insert(bodies[b.parent], bodies[i], joint, true)
+                .ok_or_else(|| {
+                    SimError::Model(format!(
+                        "rapier refused the multibody joint '{}'",
+                        b.joint_name
+                    ))
+                })?;
+            parents[j] = b.parent;
+            axes[j] = axis;
+            let e = b.limits.effort;
+            effort[j] = if e > 0.0 && e.is_finite() {
+                e
+            } else {
+                f64::INFINITY
+            };
+        }
+
+        let base_link = world
+            .multibody_joints
+            .rigid_body_link(bodies[0])
+            .copied()
+            .ok_or_else(|| SimError::Model("the base is not part of a multibody".into()))?;
+        let mut links = Vec::with_capacity(bodies.len());
+        for h in &bodies {
+            let l = world
+                .multibody_joints
+                .rigid_body_link(*h)
+                .copied()
+                .ok_or_else(|| SimError::Model("a body is not part of the multibody".into()))?;
+            if l.multibody != base_link.multibody {
+                return Err(SimError::Model(
+                    "the robot did not become one multibody".into(),
+                ));
+            }
+            links.push(l.id);
+        }
+        let multibody = base_link.multibody;
+        let mut dofs = [0usize; NJ];
+        {
+            let PhysicsWorld {
+                bodies: rb_set,
+                multibody_joints,
+                ..
+            } = &mut world;
+            let mb = multibody_joints
+                .get_multibody_mut(multibody)
+                .ok_or_else(|| SimError::Model("multibody missing".into()))?;
+            mb.set_self_contacts_enabled(false);
+            // Makes the dynamic root a free joint (6 DoFs first).
+            mb.forward_kinematics(rb_set, true);
+            if mb.ndofs() != 6 + NJ {
+                return Err(SimError::Model(format!(
+                    "the multibody has {} degrees of freedom, expected {}",
+                    mb.ndofs(),
+                    6 + NJ
+                )));
+            }
+            for j in 0..NJ {
+                let link = mb
+                    .link(links[j + 1])
+                    .ok_or_else(|| SimError::Model("multibody link missing".into()))?;
+                dofs[j] = link.assembly_id();
+            }
+            let damping = mb.damping_mut();
+            damping.fill(0.0);
+            for d in dofs {
+                damping[d] = settings.joint_damping;
+            }
+        }
+
+        // Feet: spheres at the foot points, massless, meeting only the ground.
+        let mut feet = Vec::with_capacity(4);
+        for leg in &robot.legs {
+            let r = if leg.foot_radius > 0.0 && leg.foot_radius.is_finite() {
+                leg.foot_radius
+            } else {
+                MIN_FOOT_RADIUS
+            };
+            let c = ColliderBuilder::ball(r)
+                .translation(gv(&leg.foot_offset))
+                .density(0.0)
+                .friction(settings.ground_friction)
+                .restitution(settings.restitution)
+                .collision_groups(foot_groups);
+            feet.push(world.colliders.insert_with_parent(
+                c,
+                bodies[leg.foot_body],
+                &mut world.bodies,
+            ));
+        }
+        let feet = [feet[0], feet[1], feet[2], feet[3]];
+
+        let base_com = model.bodies[0].inertia.com();
+        let mut plant = Plant {
+            settings,
+            world,
+            multibody,
+            bodies,
+            links,
+            dofs,
+            parents,
+            axes,
+            effort,
+            base_com,
+            feet,
+            time: 0.0,
+            prev_base_velocity: Vec3::zeros(),
+            base_acceleration: Vec3::zeros(),
+            foot_forces: [Vector3::zeros(); 4],
+            push_force: Vec3::zeros(),
+            push_remaining: 0.0,
+            applied: [0.0; NJ],
+            non_finite_count: 0,
+            rng: NoiseRng::new(settings.noise.seed),
+        };
+        let u0 = [0.0; 6 + NJ];
+        plant.reset(q0.as_slice(), &u0)?;
+        Ok(plant)
+    }
+
+    pub fn settings(&self) -> &PlantSettings {
+        &self.settings
+    }
+
+    /// Simulated time since the last reset (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Physics time step (s).
+    pub fn dt(&self) -> f64 {
+        self.settings.dt
+    }
+
+    /// Effort limits used to clamp torques (infinite where the URDF gives none).
+    pub fn effort_limits(&self) -> &[f64; NJ] {
+        &self.effort
+    }
+
+    /// Torques applied in the last step, after clamping and NaN removal.
+    pub fn applied_torques(&self) -> &[f64; NJ] {
+        &self.applied
+    }
+
+    /// Non-finite torques met since the plant was built.
+    pub fn non_finite_torque_count(&self) -> u64 {
+        self.non_finite_count
+    }
+
+    /// Puts the robot at generalized position `q` (19) with velocity `u` (18),
+    /// resets time, pushes and the IMU's acceleration memory, and reseeds the
+    /// noise generator. The quaternion is normalized; joints outside their
+    /// limits are accepted (the limit constraints push them back).
+    pub fn reset(&mut self, q: &[f64], u: &[f64]) -> Result<(), SimError> {
+        if q.len() != 7 + NJ {
+            return Err(SimError::State(format!(
+                "q has {} numbers, the plant needs {}",
+                q.len(),
+                7 + NJ
+            )));
+        }
+        if u.len() != 6 + NJ {
+            return Err(SimError::State(format!(
+                "u has {} numbers, the plant needs {}",
+                u.len(),
+                6 + NJ
+            )));
+        }
+        if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+            return Err(SimError::State(format!("q[{i}] is not finite")));
+        }
+        if let Some(i) = u.iter().position(|x| !x.is_finite()) {
+            return Err(SimError::State(format!("u[{i}] is not finite")));
+        }
+        let qn = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
+        if qn < 1e-9 {
+            return Err(SimError::State("the base quaternion is zero".into()));
+        }
+        let rot = GQuat::from_xyzw(q[4] / qn, q[5] / qn, q[6] / qn, q[3] / qn);
+        let pos = GVec::new(q[0], q[1], q[2]);
+
+        let PhysicsWorld {
+            bodies: rb_set,
+            multibody_joints,
+            ..
+        } = &mut self.world;
+        for h in &self.bodies {
+            if let Some(rb) = rb_set.get_mut(*h) {
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+            }
+        }
+        if let Some(base) = rb_set.get_mut(self.bodies[0]) {
+            base.set_position(GPose::from_parts(pos, rot), true);
+        }
+        let mb = multibody_joints
+            .get_multibody_mut(self.multibody)
+            .ok_or_else(|| SimError::Model("multibody missing".into()))?;
+        let mut disp = [0.0; 6 + NJ];
+        for j in 0..NJ {
+            let cur = joint_angle(mb, self.links[j + 1]);
+            disp[self.dofs[j]] = q[7 + j] - cur;
+        }
+        mb.apply_displacements(&disp[..mb.ndofs()]);
+        mb.forward_kinematics(rb_set, true);
+        mb.update_rigid_bodies(rb_set, true);
+
+        // Velocities: rapier's free root moves with the velocity of the base's
+        // centre of mass and the angular velocity in I.
+        let w_world = rot * GVec::new(u[3], u[4], u[5]);
+        let v_origin = GVec::new(u[0], u[1], u[2]);
+        let v_com = v_origin + w_world.cross(rot * gv(&self.base_com));
+        {
+            let mut gv_mut = mb.generalized_velocity_mut();
+            for k in 0..3 {
+                gv_mut[k] = v_com[k];
+                gv_mut[3 + k] = w_world[k];
+            }
+            for j in 0..NJ {
+                gv_mut[self.dofs[j]] = u[6 + j];
+            }
+        }
+        for (h, rbv) in [(self.bodies[0], (v_com, w_world))] {
+            if let Some(rb) = rb_set.get_mut(h) {
+                rb.set_linvel(rbv.0, true);
+                rb.set_angvel(rbv.1, true);
+            }
+        }
+
+        self.time = 0.0;
+        self.prev_base_velocity = Vec3::new(u[0], u[1], u[2]);
+        self.base_acceleration = Vec3::zeros();
+        self.foot_forces = [Vector3::zeros(); 4];
+        self.push_force = Vec3::zeros();
+        self.push_remaining = 0.0;
+        self.applied = [0.0; NJ];
+        self.rng = NoiseRng::new(self.settings.noise.seed);
+        Ok(())
+    }
+
+    /// Applies `force_world` (N, in I) at the base's centre of mass for
+    /// `duration` seconds from the next step on (rounded to whole steps),
+    /// replacing any push in progress. A non-finite force or duration is an
+    /// error and changes nothing.
+    pub fn push(&mut self, force_world: Vector3<f64>, duration: f64) -> Result<(), SimError> {
+        if !force_world.iter().all(|x| x.is_finite()) || !duration.is_finite() {
+            return Err(SimError::State(
+                "push force and duration must be finite".into(),
+            ));
+        }
+        self.push_force = force_world;
+        self.push_remaining = duration.max(0.0);
+        Ok(())
+    }
+
+    /// Advances the plant by one time step with joint torques `tau`
+    /// (canonical order, N m). Non-finite torques are applied as 0 and counted;
+    /// torques beyond the effort limit are clamped to it.
+    pub fn step(&mut self, tau: &[f64; NJ]) -> StepReport {
+        let mut report = StepReport::default();
+        for (j, t) in tau.iter().enumerate() {
+            let mut t = *t;
+            if !t.is_finite() {
+                t = 0.0;
+                report.non_finite_torques += 1;
+            }
+            let lim = self.effort[j];
+            if t.abs() > lim {
+                t = t.clamp(-lim, lim);
+                report.clamped_torques += 1;
+            }
+            self.applied[j] = t;
+        }
+        self.non_finite_count += report.non_finite_torques as u64;
+
+        let rb_set = &mut self.world.bodies;
+        for h in &self.bodies {
+            if let Some(rb) = rb_set.get_mut(*h) {
+                rb.reset_forces(false);
+                rb.reset_torques(false);
+            }
+        }
+        for j in 0..NJ {
+            let t = self.applied[j];
+            if t == 0.0 {
+                continue;
+            }
+            let child = self.bodies[j + 1];
+            let parent = self.bodies[self.parents[j]];
+            let axis_world = match rb_set.get(child) {
+                Some(rb) => rb.position().rotation * gv(&self.axes[j]),
+                None => continue,
+            };
+            if let Some(rb) = rb_set.get_mut(child) {
+                rb.add_torque(axis_world * t, false);
+            }
+            if let Some(rb) = rb_set.get_mut(parent) {
+                rb.add_torque(axis_world * -t, false);
+            }
+        }
+        let dt = self.settings.dt;
+        if self.push_remaining > 0.5 * dt {
+            if let Some(rb) = rb_set.get_mut(self.bodies[0]) {
+                rb.add_force(gv(&self.push_force), false);
+            }
+            self.push_remaining -= dt;
+        }
+
+        self.world.step();
+        self.time += dt;
+
+        let state = self.state();
+        let v = Vec3::new(state.u[0], state.u[1], state.u[2]);
+        self.base_acceleration = (v - self.prev_base_velocity) / dt;
+        self.prev_base_velocity = v;
+        self.update_foot_forces();
+        report.state_finite = state.is_finite();
+        report
+    }
+
+    fn update_foot_forces(&mut self) {
+        let dt = self.settings.dt;
+        for (k, foot) in self.feet.iter().enumerate() {
+            let mut f = GVec::ZERO;
+            for pair in self.world.narrow_phase.contact_pairs_with(*foot) {
+                // Impulses are those applied to collider 1's body.
+                let sign = if pair.collider1 == *foot { 1.0 } else { -1.0 };
+                for m in pair.solver_manifolds() {
+                    for pt in &m.points {
+                        let on1 =
+                            m.data.normal * -pt.data.impulse + pt.data.warmstart_tangent_world;
+                        f += on1 * sign;
+                    }
+                }
+            }
+            self.foot_forces[k] = nv(f / dt);
+        }
+    }
+
+    /// Ground-truth state in the model's conventions.
+    pub fn state(&self) -> PlantState {
+        let mut out = PlantState {
+            q: [0.0; 7 + NJ],
+            u: [0.0; 6 + NJ],
+            time: self.time,
+        };
+        let Some(base) = self.world.bodies.get(self.bodies[0]) else {
+            return out;
+        };
+        let pose = base.position();
+        let rot = pose.rotation;
+        out.q[0] = pose.translation.x;
+        out.q[1] = pose.translation.y;
+        out.q[2] = pose.translation.z;
+        out.q[3] = rot.w;
+        out.q[4] = rot.x;
+        out.q[5] = rot.y;
+        out.q[6] = rot.z;
+        let Some(mb) = self.world.multibody_joints.get_multibody(self.multibody) else {
+            return out;
+        };
+        let vel = mb.generalized_velocity();
+        let v_com = GVec::new(vel[0], vel[1], vel[2]);
+        let w_world = GVec::new(vel[3], vel[4], vel[5]);
+        let v_origin = v_com - w_world.cross(rot * gv(&self.base_com));
+        let w_body = rot.inverse() * w_world;
+        for k in 0..3 {
+            out.u[k] = v_origin[k];
+            out.u[3 + k] = w_body[k];
+        }
+        for j in 0..NJ {
+            out.q[7 + j] = joint_angle(mb, self.links[j + 1]);
+            out.u[6 + j] = vel[self.dofs[j]];
+        }
+        out
+    }
+
+    /// Ground force on each foot in I (N) from the last step, normal and friction.
+    pub fn foot_forces(&self) -> &[Vector3<f64>; 4] {
+        &self.foot_forces
+    }
+
+    /// Sensor readings, with the configured noise (advances the noise generator).
+    pub fn sensors(&mut self) -> Sensors {
+        let s = self.state();
+        let n = self.settings.noise;
+        let mut joint_positions = [0.0; NJ];
+        let mut joint_velocities = [0.0; NJ];
+        for j in 0..NJ {
+            joint_positions[j] = s.q[7 + j] + self.rng.normal(n.encoder_position_std);
+            joint_velocities[j] = s.u[6 + j] + self.rng.normal(n.encoder_velocity_std);
+        }
+        let rot = UnitQuaternion::from_quaternion(Quaternion::new(s.q[3], s.q[4], s.q[5], s.q[6]));
+        let rot_noisy = if n.orientation_std > 0.0 {
+            let e = Vec3::new(
+                self.rng.normal(n.orientation_std),
+                self.rng.normal(n.orientation_std),
+                self.rng.normal(n.orientation_std),
+            );
+            rot * UnitQuaternion::from_scaled_axis(e)
+        } else {
+            rot
+        };
+        let mut gyro = [0.0; 3];
+        for (k, g) in gyro.iter_mut().enumerate() {
+            *g = s.u[3 + k] + self.rng.normal(n.gyro_std);
+        }
+        let gravity = self.world.gravity;
+        let specific = rot.inverse() * (self.base_acceleration - nv(gravity));
+        let mut accel = [0.0; 3];
+        for (k, a) in accel.iter_mut().enumerate() {
+            *a = specific[k] + self.rng.normal(n.accel_std);
+        }
+        let threshold = self.settings.contact_force_threshold;
+        let foot_contacts = self.foot_forces.map(|f| f.z > threshold);
+        Sensors {
+            joint_positions,
+            joint_velocities,
+            imu_orientation: [rot_noisy.w, rot_noisy.i, rot_noisy.j, rot_noisy.k],
+            imu_angular_velocity: gyro,
+            imu_linear_acceleration: accel,
+            foot_contacts,
+            foot_forces: self.foot_forces,
+            time: self.time,
+        }
+    }
+}
+
+/// rapier mass properties from the model's mass, centre of mass and inertia
+/// about the centre of mass (body frame), by the principal decomposition.
+///
+/// rapier's own `MassProperties::with_inertia_matrix` (parry3d 0.31) is not
+/// used: for diag(0.0036, 0.003467, 0.003467) it returns a frame that swaps
+/// two principal moments (it swaps eigenvector columns to fix the handedness).
+/// Here the handedness is fixed by negating a column, and the result is
+/// checked by reconstructing the matrix.
+fn mass_properties(
+    name: &str,
+    m: f64,
+    com: &Vec3,
+    inertia: &Mat3,
+) -> Result<MassProperties, SimError> {
+    let sym = (inertia + inertia.transpose()) * 0.5;
+    let eig = nalgebra::SymmetricEigen::new(sym);
+    let mut frame = eig.eigenvectors;
+    if frame.determinant() < 0.0 {
+        let c = -frame.column(2);
+        frame.set_column(2, &c);
+    }
+    let p = eig.eigenvalues;
+    if !(p.iter().all(|x| *x > 0.0 && x.is_finite())) {
+        return Err(SimError::Model(format!(
+            "body '{name}' has a singular or invalid inertia (principal moments {:.3e}, {:.3e}, {:.3e})",
+            p[0], p[1], p[2]
+        )));
+    }
+    let mprops = MassProperties::with_principal_inertia_frame(
+        gv(com),
+        m,
+        GVec::new(p[0], p[1], p[2]),
+        gquat(&frame),
+    );
+    let rec = mprops.reconstruct_inertia_matrix();
+    let scale = p.max();
+    for r in 0..3 {
+        for c in 0..3 {
+            let err = (rec.col(c)[r] - sym[(r, c)]).abs();
+            if err.is_nan() || err > 1e-9 * scale {
+                return Err(SimError::Model(format!(
+                    "body '{name}': the inertia could not be represented (error {err:.2e})"
+                )));
+            }
+        }
+    }
+    Ok(mprops)
+}
+
+/// Angle of the revolute joint that moves multibody link `link`.
+fn joint_angle(mb: &Multibody, link: usize) -> f64 {
+    mb.link(link).map_or(0.0, |l| l.joint().coords()[3])
+}
+
+fn check_settings(s: &PlantSettings) -> Result<(), SimError> {
+    let bad = |name: &str, v: f64| SimError::Settings(format!("{name} = {v} is out of range"));
+    if !(s.dt > 0.0 && s.dt <= 0.1) {
+        return Err(bad("dt", s.dt));
+    }
+    if s.solver_iterations == 0 || s.solver_iterations > 1000 {
+        return Err(SimError::Settings(format!(
+            "solver_iterations = {} must be in 1..=1000",
+            s.solver_iterations
+        )));
+    }
+    for (name, v) in [
+        ("ground_friction", s.ground_friction),
+        ("restitution", s.restitution),
+        ("joint_damping", s.joint_damping),
+        ("contact_force_threshold", s.contact_force_threshold),
+        ("noise.encoder_position_std", s.noise.encoder_position_std),
+        ("noise.encoder_velocity_std", s.noise.encoder_velocity_std),
+        ("noise.gyro_std", s.noise.gyro_std),
+        ("noise.accel_std", s.noise.accel_std),
+        ("noise.orientation_std", s.noise.orientation_std),
+    ] {
+        if !(v >= 0.0 && v.is_finite()) {
+            return Err(bad(name, v));
+        }
+    }
+    if s.restitution > 1.0 {
+        return Err(bad("restitution", s.restitution));
+    }
+    Ok(())
+}
