@@ -442,13 +442,20 @@ fn bad_input_is_an_error() {
     let mut u = [0.0; 18];
     u[4] = f64::INFINITY;
     assert!(plant.reset(&q, &u).is_err());
+    let mut fast = [0.0; 18];
+    fast[7] = 1e4;
+    assert!(plant.reset(&q, &fast).is_err());
+    let mut far = q.clone();
+    far[0] = 1e7;
+    assert!(plant.reset(&far, &[0.0; 18]).is_err());
     assert!(plant.push(Vector3::new(f64::NAN, 0.0, 0.0), 1.0).is_err());
     assert!(plant
         .push(Vector3::new(1.0, 0.0, 0.0), f64::INFINITY)
         .is_err());
     // A failed reset leaves a usable plant.
     plant.reset(&q, &[0.0; 18]).unwrap();
-    plant.step(&[0.0; 12]);
+    let r = plant.step(&[0.0; 12]);
+    assert!(r.state_finite && !plant.diverged());
     assert!(plant.state().is_finite());
     // Massless bodies cannot be simulated.
     let mut light = robot.clone();

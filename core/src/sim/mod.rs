@@ -24,7 +24,10 @@
 //! Bad input never panics: wrong lengths or non-finite states are
 //! [`SimError`]s; a non-finite torque is applied as 0 and counted
 //! ([`StepReport::non_finite_torques`], [`Plant::non_finite_torque_count`]);
-//! torques beyond the URDF effort limit are clamped to it.
+//! torques beyond the URDF effort limit are clamped to it. Should a step
+//! ever leave a non-finite state, the plant marks itself diverged
+//! ([`Plant::diverged`]) and ignores steps until the next reset, so rapier is
+//! never handed a non-finite world.
 //!
 //! Determinism: the plant uses rapier's `enhanced-determinism` feature and a
 //! seeded xorshift/SplitMix generator for sensor noise, so two plants built
@@ -178,7 +181,7 @@ pub struct StepReport {
     pub non_finite_torques: usize,
     /// Torques clamped to the effort limit.
     pub clamped_torques: usize,
-    /// False if the state is no longer finite after the step (the plant
-    /// diverged; reset it).
+    /// False if the state is not finite after the step (the plant diverged:
+    /// it skips steps until [`Plant::reset`]).
     pub state_finite: bool,
 }

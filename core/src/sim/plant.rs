@@ -20,6 +20,10 @@ const NJ: usize = 12;
 const MIN_FOOT_RADIUS: f64 = 0.005;
 /// Half extents of the ground box (m); its top face is z = 0.
 const GROUND_HALF: [f64; 3] = [200.0, 200.0, 1.0];
+/// Largest base coordinate (m) [`Plant::reset`] accepts.
+const MAX_POSITION: f64 = 1e4;
+/// Largest velocity entry (m/s, rad/s) [`Plant::reset`] accepts.
+const MAX_SPEED: f64 = 1e3;
 
 #[inline]
 fn gv(v: &Vec3) -> GVec {
@@ -69,6 +73,8 @@ pub struct Plant {
     push_remaining: f64,
     applied: [f64; NJ],
     non_finite_count: u64,
+    /// Set when a step left a non-finite state; steps are skipped until a reset.
+    diverged: bool,
     rng: NoiseRng,
 }
 
@@ -135,10 +141,8 @@ impl Plant {
         let mut q0 = crate::model::config::neutral(model);
         q0[2] = 1.0;
         for (j, b) in model.bodies[1..].iter().enumerate() {
-            q0[7 + j] = 0.0_f64.clamp(b.limits.lower.min(0.0), b.limits.upper.max(0.0));
-            if b.limits.lower <= b.limits.upper {
-                q0[7 + j] = q0[7 + j].clamp(b.limits.lower, b.limits.upper);
-            }
+            let (lo, hi) = (b.limits.lower, b.limits.upper);
+            q0[7 + j] = if lo <= hi { 0.0_f64.clamp(lo, hi) } else { 0.0 };
         }
         let mut data = Data::new(model);
         forward_kinematics(model, &mut data, q0.as_slice());
@@ -293,6 +297,7 @@ impl Plant {
             push_remaining: 0.0,
             applied: [0.0; NJ],
             non_finite_count: 0,
+            diverged: false,
             rng: NoiseRng::new(settings.noise.seed),
         };
         let u0 = [0.0; 6 + NJ];
@@ -324,6 +329,12 @@ impl Plant {
         &self.applied
     }
 
+    /// True when a step left a non-finite state: further steps do nothing until
+    /// [`Plant::reset`].
+    pub fn diverged(&self) -> bool {
+        self.diverged
+    }
+
     /// Non-finite torques met since the plant was built.
     pub fn non_finite_torque_count(&self) -> u64 {
         self.non_finite_count
@@ -332,7 +343,9 @@ impl Plant {
     /// Puts the robot at generalized position `q` (19) with velocity `u` (18),
     /// resets time, pushes and the IMU's acceleration memory, and reseeds the
     /// noise generator. The quaternion is normalized; joints outside their
-    /// limits are accepted (the limit constraints push them back).
+    /// limits are accepted (the limit constraints push them back). Wrong
+    /// lengths, non-finite numbers, a zero quaternion, base coordinates beyond
+    /// 1e4 m or velocity entries beyond 1e3 are errors and change nothing.
     pub fn reset(&mut self, q: &[f64], u: &[f64]) -> Result<(), SimError> {
         if q.len() != 7 + NJ {
             return Err(SimError::State(format!(
@@ -353,6 +366,18 @@ impl Plant {
         }
         if let Some(i) = u.iter().position(|x| !x.is_finite()) {
             return Err(SimError::State(format!("u[{i}] is not finite")));
+        }
+        if let Some(i) = q[..3].iter().position(|x| x.abs() > MAX_POSITION) {
+            return Err(SimError::State(format!(
+                "q[{i}] = {} is farther than {MAX_POSITION} m from the origin",
+                q[i]
+            )));
+        }
+        if let Some(i) = u.iter().position(|x| x.abs() > MAX_SPEED) {
+            return Err(SimError::State(format!(
+                "|u[{i}]| = {} exceeds {MAX_SPEED}",
+                u[i].abs()
+            )));
         }
         let qn = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
         if qn < 1e-9 {
@@ -402,11 +427,9 @@ impl Plant {
                 gv_mut[self.dofs[j]] = u[6 + j];
             }
         }
-        for (h, rbv) in [(self.bodies[0], (v_com, w_world))] {
-            if let Some(rb) = rb_set.get_mut(h) {
-                rb.set_linvel(rbv.0, true);
-                rb.set_angvel(rbv.1, true);
-            }
+        if let Some(rb) = rb_set.get_mut(self.bodies[0]) {
+            rb.set_linvel(v_com, true);
+            rb.set_angvel(w_world, true);
         }
 
         self.time = 0.0;
@@ -417,6 +440,7 @@ impl Plant {
         self.push_remaining = 0.0;
         self.applied = [0.0; NJ];
         self.rng = NoiseRng::new(self.settings.noise.seed);
+        self.diverged = false;
         Ok(())
     }
 
@@ -454,6 +478,10 @@ impl Plant {
             self.applied[j] = t;
         }
         self.non_finite_count += report.non_finite_torques as u64;
+        if self.diverged {
+            // Never hand rapier a non-finite world; time stands still too.
+            return report;
+        }
 
         let rb_set = &mut self.world.bodies;
         for h in &self.bodies {
@@ -497,6 +525,7 @@ impl Plant {
         self.prev_base_velocity = v;
         self.update_foot_forces();
         report.state_finite = state.is_finite();
+        self.diverged = !report.state_finite;
         report
     }
 
