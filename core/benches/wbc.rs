@@ -20,7 +20,10 @@ fn main() {
     u[0] = 0.3;
     u[5] = 0.1;
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
-    for (name, contacts) in [("stand_4_contacts", [true; 4]), ("trot_2_contacts", [true, false, false, true])] {
+    for (name, contacts) in [
+        ("stand_4_contacts", [true; 4]),
+        ("trot_2_contacts", [true, false, false, true]),
+    ] {
         let reference = MotionReference {
             com_position: start.com.p + Vector3::new(0.01, 0.0, 0.0),
             com_velocity: Vector3::new(0.3, 0.0, 0.0),

@@ -1,7 +1,9 @@
 //! The hierarchical controller on its own: priorities, standing statics.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use quadcore::control::{solve_hierarchy, Level, MotionReference, WbcSettings, WholeBodyController};
+use quadcore::control::{
+    solve_hierarchy, Level, MotionReference, WbcSettings, WholeBodyController,
+};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::motion::PlanStart;
 use quadcore::plan::swing::SwingPoint;
@@ -20,9 +22,15 @@ fn higher_priority_wins_and_lower_lives_in_its_null_space() {
     l2.b_task = DVector::from_column_slice(&[5.0, 5.0, 2.0]);
     let sol = solve_hierarchy(&[l1.clone(), l2.clone()], n, 1e-12).expect("solved");
     let x = &sol.x;
-    assert!((x[0] + x[1] - 1.0).abs() < 1e-9, "higher level violated: {x}");
+    assert!(
+        (x[0] + x[1] - 1.0).abs() < 1e-9,
+        "higher level violated: {x}"
+    );
     // In the null space (1, -1, 0) and (0, 0, 1): the best compromise is x0 = x1 = 0.5, x2 = 2.
-    assert!((x[0] - 0.5).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6 && (x[2] - 2.0).abs() < 1e-6, "{x}");
+    assert!(
+        (x[0] - 0.5).abs() < 1e-6 && (x[1] - 0.5).abs() < 1e-6 && (x[2] - 2.0).abs() < 1e-6,
+        "{x}"
+    );
     // Swapping the priorities swaps who wins.
     let sol = solve_hierarchy(&[l2, l1], n, 1e-12).expect("solved");
     assert!((sol.x[0] - 5.0).abs() < 1e-6 && (sol.x[1] - 5.0).abs() < 1e-6);
@@ -40,7 +48,11 @@ fn higher_inequalities_bound_lower_tasks() {
     l2.a_task = DMatrix::identity(2, 2);
     l2.b_task = DVector::from_column_slice(&[3.0, -2.0]);
     let sol = solve_hierarchy(&[l1, l2], n, 1e-12).expect("solved");
-    assert!((sol.x[0] - 1.0).abs() < 1e-6 && (sol.x[1] + 2.0).abs() < 1e-6, "{}", sol.x);
+    assert!(
+        (sol.x[0] - 1.0).abs() < 1e-6 && (sol.x[1] + 2.0).abs() < 1e-6,
+        "{}",
+        sol.x
+    );
 }
 
 fn standing_reference(start: &PlanStart, robot: &quadcore::model::Quadruped) -> MotionReference {
@@ -52,7 +64,11 @@ fn standing_reference(start: &PlanStart, robot: &quadcore::model::Quadruped) -> 
         base_orientation: Matrix3::identity(),
         base_angular_velocity: Vector3::zeros(),
         base_angular_acceleration: Vector3::zeros(),
-        feet: std::array::from_fn(|k| SwingPoint { p: start.feet[k], v: Vector3::zeros(), a: Vector3::zeros() }),
+        feet: std::array::from_fn(|k| SwingPoint {
+            p: start.feet[k],
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+        }),
         contacts: [true; 4],
     }
 }
@@ -67,12 +83,21 @@ fn standing_still_the_feet_carry_the_weight() {
     q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
     let u = vec![0.0; 18];
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
-    let out = wbc.compute(&robot, &q, &u, &standing_reference(&start, &robot)).expect("controls");
+    let out = wbc
+        .compute(&robot, &q, &u, &standing_reference(&start, &robot))
+        .expect("controls");
     let total: Vector3<f64> = out.forces.iter().sum();
     let weight = robot.model.total_mass() * 9.81;
-    assert!((total.z - weight).abs() < 1e-6 * weight, "{total} vs {weight}");
+    assert!(
+        (total.z - weight).abs() < 1e-6 * weight,
+        "{total} vs {weight}"
+    );
     assert!(total.xy().norm() < 1e-6);
-    assert!(out.du.amax() < 1e-4, "standing still needs no acceleration: {}", out.du.amax());
+    assert!(
+        out.du.amax() < 1e-4,
+        "standing still needs no acceleration: {}",
+        out.du.amax()
+    );
     // Torques are gravity compensation: the same as inverse dynamics with these forces.
     let mut data = quadcore::model::Data::new(&robot.model);
     let mut feet = quadcore::model::FootKinematics::new(&robot.model);
@@ -85,7 +110,11 @@ fn standing_still_the_feet_carry_the_weight() {
                 expected -= feet.jacobian[leg][(k, 6 + j)] * out.forces[leg][k];
             }
         }
-        assert!((out.tau[j] - expected).abs() < 1e-3, "joint {j}: {} vs {expected}", out.tau[j]);
+        assert!(
+            (out.tau[j] - expected).abs() < 1e-3,
+            "joint {j}: {} vs {expected}",
+            out.tau[j]
+        );
         assert!(out.tau[j].abs() < 80.0);
     }
     assert!(out.friction_use.iter().all(|f| *f <= 1.0 + 1e-9));

@@ -4,6 +4,7 @@ mod dynamics;
 mod inspect;
 mod plan;
 mod robot_arg;
+mod sim;
 
 use std::process::ExitCode;
 
@@ -15,6 +16,9 @@ USAGE:
     quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
     quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--json]
                                       one planned horizon: segments, polygons, CoM splines, footholds
+    quadctl sim [--robot ROBOT] [--gait G] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
+                [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
+                                      the closed loop in the physics plant (400 Hz control, 1 kHz physics)
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
@@ -36,6 +40,7 @@ fn main() -> ExitCode {
         Some("inspect") => inspect::run(&args[1..]),
         Some("dynamics") => dynamics::run(&args[1..]),
         Some("plan") => plan::run(&args[1..]),
+        Some("sim") => sim::run(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             Ok(())

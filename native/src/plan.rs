@@ -74,7 +74,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
     Ok(a)
 }
 
-fn load_gait(arg: &str) -> Result<Gait, String> {
+pub fn load_gait(arg: &str) -> Result<Gait, String> {
     if let Ok(p) = arg.parse::<GaitPreset>() {
         return Ok(Gait::preset(p));
     }

@@ -41,6 +41,8 @@ pub struct HierarchySolution {
     pub x: DVector<f64>,
     pub null_dims: Vec<usize>,
     pub slacks: Vec<f64>,
+    /// A lower level could not be solved and was left out.
+    pub truncated: bool,
 }
 
 /// Orthonormal basis of the null space of `a` (rows x k), by a full QR of `a^T`.
@@ -70,7 +72,11 @@ pub fn null_space(a: &DMatrix<f64>, tol: f64) -> DMatrix<f64> {
 }
 
 /// Solves the levels in priority order.
-pub fn solve_hierarchy(levels: &[Level], n: usize, regularization: f64) -> Result<HierarchySolution, QpError> {
+pub fn solve_hierarchy(
+    levels: &[Level],
+    n: usize,
+    regularization: f64,
+) -> Result<HierarchySolution, QpError> {
     let mut x = DVector::zeros(n);
     let mut z = DMatrix::<f64>::identity(n, n);
     // Inequalities of the levels above, with their frozen slacks.
@@ -78,6 +84,7 @@ pub fn solve_hierarchy(levels: &[Level], n: usize, regularization: f64) -> Resul
     let mut f_all = DVector::<f64>::zeros(0);
     let mut null_dims = Vec::with_capacity(levels.len());
     let mut slacks = Vec::with_capacity(levels.len());
+    let mut truncated = false;
     for level in levels {
         let k = z.ncols();
         if k == 0 {
@@ -111,7 +118,9 @@ pub fn solve_hierarchy(levels: &[Level], n: usize, regularization: f64) -> Resul
         if m_old > 0 {
             let dz = &d_all * &z;
             qp.a_in.view_mut((0, 0), (m_old, k)).copy_from(&dz);
-            qp.b_in.rows_mut(0, m_old).copy_from(&(&f_all - &d_all * &x));
+            qp.b_in
+                .rows_mut(0, m_old)
+                .copy_from(&(&f_all - &d_all * &x));
         }
         if m_new > 0 {
             let dz = &level.d * &z;
@@ -119,9 +128,20 @@ pub fn solve_hierarchy(levels: &[Level], n: usize, regularization: f64) -> Resul
             for i in 0..m_new {
                 qp.a_in[(m_old + i, k + i)] = -1.0;
             }
-            qp.b_in.rows_mut(m_old, m_new).copy_from(&(&level.f - &level.d * &x));
+            qp.b_in
+                .rows_mut(m_old, m_new)
+                .copy_from(&(&level.f - &level.d * &x));
         }
-        let sol = active_set::solve_dense(&qp)?;
+        let sol = match active_set::solve_dense(&qp) {
+            Ok(sol) => sol,
+            // A lower level that cannot be solved (numerically infeasible against the
+            // frozen higher constraints) keeps the higher levels' solution.
+            Err(e) if null_dims.is_empty() => return Err(e),
+            Err(_) => {
+                truncated = true;
+                break;
+            }
+        };
         let zs = sol.x.rows(0, k).into_owned();
         x += &z * &zs;
         let mut worst: f64 = 0.0;
@@ -132,18 +152,28 @@ pub fn solve_hierarchy(levels: &[Level], n: usize, regularization: f64) -> Resul
             d_all = d_all.resize_vertically(m_old + m_new, 0.0);
             d_all.rows_mut(m_old, m_new).copy_from(&level.d);
             f_all = f_all.resize_vertically(m_old + m_new, 0.0);
-            f_all.rows_mut(m_old, m_new).copy_from(&(&level.f + frozen));
+            // The frozen slack gets a hair of room so rounding in the null-space
+            // projection cannot make the next level infeasible.
+            let room = frozen.map(|v| v + 1e-7);
+            f_all.rows_mut(m_old, m_new).copy_from(&(&level.f + room));
         }
         slacks.push(worst);
         // Lower levels may not disturb this level's equalities and task.
         let mut stacked = DMatrix::zeros(aeq_z.nrows() + az.nrows(), k);
         stacked.view_mut((0, 0), aeq_z.shape()).copy_from(&aeq_z);
-        stacked.view_mut((aeq_z.nrows(), 0), az.shape()).copy_from(&az);
+        stacked
+            .view_mut((aeq_z.nrows(), 0), az.shape())
+            .copy_from(&az);
         let nz = null_space(&stacked, 1e-9);
         z = &z * nz;
         null_dims.push(z.ncols());
     }
-    Ok(HierarchySolution { x, null_dims, slacks })
+    Ok(HierarchySolution {
+        x,
+        null_dims,
+        slacks,
+        truncated,
+    })
 }
 
 #[cfg(test)]

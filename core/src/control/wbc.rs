@@ -6,8 +6,8 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use super::hierarchy::{solve_hierarchy, Level};
 use crate::model::config::base_rotation;
 use crate::model::{
-    center_of_mass, crba, forward_kinematics_velocity, nonlinear_effects, point_bias_acceleration, Data,
-    FootKinematics, Quadruped,
+    center_of_mass, crba, forward_kinematics_velocity, nonlinear_effects, point_bias_acceleration,
+    Data, FootKinematics, Quadruped,
 };
 use crate::plan::swing::SwingPoint;
 use crate::qp::QpError;
@@ -25,7 +25,8 @@ pub struct WbcGains {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WbcSettings {
-    /// Friction coefficient of the pyramid [3-3..3-6] (below the ground's, for margin).
+    /// Friction coefficient of the pyramid [3-3..3-6]. The pyramid's corners reach
+    /// `sqrt(2) mu`, so 0.55 keeps the whole pyramid inside a 0.8 friction cone.
     pub mu: f64,
     pub gains: WbcGains,
     /// Weight of `du` against `lambda` in the last level (makes the solution unique).
@@ -37,7 +38,7 @@ pub struct WbcSettings {
 impl Default for WbcSettings {
     fn default() -> Self {
         Self {
-            mu: 0.6,
+            mu: 0.55,
             gains: WbcGains {
                 kp_com: 100.0,
                 kd_com: 20.0,
@@ -75,7 +76,8 @@ pub struct WbcOutput {
     pub du: DVector<f64>,
     /// Contact forces in the world frame (zero for feet not in contact).
     pub forces: [Vector3<f64>; 4],
-    /// `|lambda_t| / (mu lambda_n)` per contact foot: 1 is the edge of the pyramid.
+    /// `max(|lambda_x|, |lambda_y|) / (mu lambda_n)` per contact foot: 1 is the
+    /// edge of the friction pyramid the controller enforces.
     pub friction_use: [f64; 4],
     /// Inequality slack needed per level (0 when the limits could all be met).
     pub slacks: Vec<f64>,
@@ -131,7 +133,8 @@ impl WholeBodyController {
         reference: &MotionReference,
     ) -> Result<WbcOutput, WbcError> {
         let model = &robot.model;
-        crate::model::config::check_state(model, q, Some(u)).map_err(|e| WbcError::InvalidState(e.to_string()))?;
+        crate::model::config::check_state(model, q, Some(u))
+            .map_err(|e| WbcError::InvalidState(e.to_string()))?;
         let nv = model.nv();
         let contacts: Vec<usize> = (0..4).filter(|&k| reference.contacts[k]).collect();
         let nc = contacts.len();
@@ -191,7 +194,11 @@ impl WholeBodyController {
         for jn in 0..nj {
             let row = 6 + jn;
             let limit = model.bodies[jn + 1].limits.effort * self.settings.torque_limit_scale;
-            let limit = if limit.is_finite() && limit > 0.0 { limit } else { 1e6 };
+            let limit = if limit.is_finite() && limit > 0.0 {
+                limit
+            } else {
+                1e6
+            };
             let r0 = 4 * nc + 2 * jn;
             for col in 0..nv {
                 l1.d[(r0, col)] = m[(row, col)];
@@ -217,7 +224,8 @@ impl WholeBodyController {
         l2.b_task = DVector::zeros(rows2);
         l2.a_task.view_mut((0, 0), (3, nv)).copy_from(&jcom);
         let com_acc = reference.com_acceleration
-            + (reference.com_velocity - Vector3::new(com_vel[0], com_vel[1], com_vel[2])) * g.kd_com
+            + (reference.com_velocity - Vector3::new(com_vel[0], com_vel[1], com_vel[2]))
+                * g.kd_com
             + (reference.com_position - com) * g.kp_com
             - com_bias;
         l2.b_task.rows_mut(0, 3).copy_from(&com_acc);
@@ -232,7 +240,9 @@ impl WholeBodyController {
         l2.b_task.rows_mut(3, 3).copy_from(&ang_acc);
         for (s, &leg) in swing.iter().enumerate() {
             let r = 6 + 3 * s;
-            l2.a_task.view_mut((r, 0), (3, nv)).copy_from(&self.feet.jacobian[leg]);
+            l2.a_task
+                .view_mut((r, 0), (3, nv))
+                .copy_from(&self.feet.jacobian[leg]);
             let vel = &self.feet.jacobian[leg] * &uvec;
             let d = &reference.feet[leg];
             let acc = d.a
@@ -262,7 +272,11 @@ impl WholeBodyController {
         for (c, &leg) in contacts.iter().enumerate() {
             let f = Vector3::new(x[nv + 3 * c], x[nv + 3 * c + 1], x[nv + 3 * c + 2]);
             forces[leg] = f;
-            friction_use[leg] = if f.z > 1e-9 { f.xy().norm() / (mu * f.z) } else { 0.0 };
+            friction_use[leg] = if f.z > 1e-9 {
+                f.x.abs().max(f.y.abs()) / (mu * f.z)
+            } else {
+                0.0
+            };
         }
         // Joint torques [3-11]: tau = M_j du - J_s,j^T lambda + h_j.
         let mut tau = [0.0; 12];

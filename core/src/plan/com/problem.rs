@@ -189,10 +189,13 @@ pub fn base_problem(
         down[vars.eps_z] = -1.0;
         band_rows.push((up, pi.z));
         band_rows.push((down, -pi.z));
-        // Unilateral contact: the feet can push, not pull (g0 + a_z >= 0).
-        let mut push = vec![0.0; n];
-        put(&mut push, b, 2, &ddeta(smp.t), -1.0);
-        band_rows.push((push, options.gravity));
+        // Unilateral contact: the feet can push, not pull (g0 + a_z >= 0); the
+        // softened start may need to, when the measured state asks for it.
+        if smp.slack.is_none() {
+            let mut push = vec![0.0; n];
+            put(&mut push, b, 2, &ddeta(smp.t), -1.0);
+            band_rows.push((push, options.gravity));
+        }
     }
     let mut eps_row = vec![0.0; n];
     eps_row[vars.eps_z] = -1.0;

@@ -1,0 +1,122 @@
+//! The control loop and the physics plant stepped together: the controller at
+//! its rate (default 400 Hz), the plant at its own (1 kHz), the last joint
+//! command held between control ticks. Shared by the closed-loop tests,
+//! `quadctl sim` and the page.
+
+use nalgebra::Vector3;
+
+use super::locomotion::{JointCommand, Locomotion, LocomotionError, Measurement};
+use crate::plan::motion::VelocityCommand;
+use crate::sim::Plant;
+
+/// One control tick as logged.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TickLog {
+    pub time: f64,
+    pub base_position: [f64; 3],
+    pub base_orientation: [f64; 4],
+    pub base_linear_velocity: [f64; 3],
+    pub base_angular_velocity: [f64; 3],
+    pub joint_positions: [f64; 12],
+    pub joint_torques: [f64; 12],
+    pub contacts: [bool; 4],
+}
+
+pub struct ClosedLoop {
+    pub plant: Plant,
+    pub control: Locomotion,
+    pub control_period: f64,
+    next_control: f64,
+    command: JointCommand,
+    /// The largest absolute torque applied to each joint so far.
+    pub peak_torque: [f64; 12],
+    /// Torques the plant had to clamp to the limits.
+    pub clamped: u64,
+}
+
+/// Base tilt from vertical (rad).
+pub fn tilt(q: &[f64]) -> f64 {
+    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
+    // z axis of the base in the world: third column of R.
+    let zz = 1.0 - 2.0 * (x * x + y * y);
+    let _ = (w, z);
+    zz.clamp(-1.0, 1.0).acos()
+}
+
+impl ClosedLoop {
+    pub fn new(plant: Plant, control: Locomotion, control_period: f64) -> Self {
+        Self {
+            plant,
+            control,
+            control_period,
+            next_control: 0.0,
+            command: JointCommand {
+                tau: [0.0; 12],
+                q: [0.0; 12],
+                qd: [0.0; 12],
+                kp: [0.0; 12],
+                kd: [0.0; 12],
+            },
+            peak_torque: [0.0; 12],
+            clamped: 0,
+        }
+    }
+
+    pub fn measurement(&mut self) -> Measurement {
+        let s = self.plant.state();
+        let contacts = self.plant.sensors().foot_contacts;
+        Measurement {
+            time: s.time,
+            q: s.q,
+            u: s.u,
+            contacts,
+        }
+    }
+
+    /// Runs until the plant time reaches `until`; calls `on_tick` after every control tick.
+    pub fn run_until<F: FnMut(&ClosedLoop, &TickLog)>(
+        &mut self,
+        until: f64,
+        velocity: &VelocityCommand,
+        mut on_tick: F,
+    ) -> Result<(), LocomotionError> {
+        while self.plant.time() < until - 1e-12 {
+            if self.plant.time() >= self.next_control - 1e-12 {
+                let m = self.measurement();
+                self.command = self.control.step(&m, velocity)?;
+                self.next_control += self.control_period;
+                let torques = self.command.torque(&m.q[7..19], &m.u[6..18]);
+                let log = TickLog {
+                    time: m.time,
+                    base_position: [m.q[0], m.q[1], m.q[2]],
+                    base_orientation: [m.q[3], m.q[4], m.q[5], m.q[6]],
+                    base_linear_velocity: [m.u[0], m.u[1], m.u[2]],
+                    base_angular_velocity: [m.u[3], m.u[4], m.u[5]],
+                    joint_positions: std::array::from_fn(|j| m.q[7 + j]),
+                    joint_torques: torques,
+                    contacts: self.control.last.contacts,
+                };
+                on_tick(self, &log);
+            }
+            // The drives apply the command's PD on their own measurement, every physics step.
+            let s = self.plant.state();
+            let tau = self.command.torque(&s.q[7..19], &s.u[6..18]);
+            for (p, t) in self.peak_torque.iter_mut().zip(&tau) {
+                *p = p.max(t.abs());
+            }
+            let report = self.plant.step(&tau);
+            self.clamped += report.clamped_torques as u64;
+            if !report.state_finite {
+                return Err(LocomotionError::InvalidMeasurement(
+                    "the plant diverged".into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// External push on the base (world frame, N) for `duration` s.
+    pub fn push(&mut self, force: Vector3<f64>, duration: f64) {
+        let _ = self.plant.push(force, duration);
+    }
+}

@@ -1,0 +1,488 @@
+//! The one control-loop type the page and the bridge both run: gait clock,
+//! planner (re-planned every `replan_period`), swing legs with early and late
+//! touchdown handling, and the whole-body controller.
+//!
+//! `step(measurement, command)` -> joint command. Time is passed in; nothing
+//! here reads a clock, starts a thread or allocates per tick beyond the planner.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
+use crate::gait::Gait;
+use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
+use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
+use crate::plan::com::ComState;
+use crate::plan::motion::{
+    plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, VelocityCommand,
+};
+use crate::plan::swing::{SwingPoint, SwingTrajectory};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocomotionSettings {
+    pub planner: PlannerSettings,
+    pub wbc: WbcSettings,
+    /// A new horizon is planned this often (s).
+    pub replan_period: f64,
+    /// Stand-up: joint-space PD from the initial pose to the nominal one over this time (s).
+    pub stand_up_duration: f64,
+    pub stand_up_kp: f64,
+    pub stand_up_kd: f64,
+    /// How far below its target a late foot searches for the ground (m).
+    pub late_touchdown_depth: f64,
+    /// Swing progress after which a measured contact counts as an early touchdown.
+    pub early_touchdown_progress: f64,
+}
+
+impl LocomotionSettings {
+    pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        Self {
+            planner: PlannerSettings::for_robot(robot, joints),
+            wbc: WbcSettings::default(),
+            replan_period: 0.05,
+            stand_up_duration: 1.5,
+            stand_up_kp: 300.0,
+            stand_up_kd: 8.0,
+            late_touchdown_depth: 0.04,
+            early_touchdown_progress: 0.6,
+        }
+    }
+}
+
+/// What the loop reads each tick: the (estimated or simulated) state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    pub time: f64,
+    pub q: [f64; 19],
+    pub u: [f64; 18],
+    /// Foot contact sensing (or the plant's contact flags).
+    pub contacts: [bool; 4],
+}
+
+/// Per-joint command: feed-forward torque plus an optional PD around a
+/// position and velocity (the form the robot's drives take).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointCommand {
+    pub tau: [f64; 12],
+    pub q: [f64; 12],
+    pub qd: [f64; 12],
+    pub kp: [f64; 12],
+    pub kd: [f64; 12],
+}
+
+impl JointCommand {
+    /// The torque the drive applies for the measured joint state.
+    pub fn torque(&self, q: &[f64], qd: &[f64]) -> [f64; 12] {
+        std::array::from_fn(|j| {
+            self.tau[j] + self.kp[j] * (self.q[j] - q[j]) + self.kd[j] * (self.qd[j] - qd[j])
+        })
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    StandUp,
+    Stand,
+    Walk,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum LocomotionError {
+    Plan(PlanError),
+    Control(WbcError),
+    InvalidMeasurement(String),
+}
+
+impl std::fmt::Display for LocomotionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LocomotionError::Plan(e) => write!(f, "planning failed: {e}"),
+            LocomotionError::Control(e) => write!(f, "{e}"),
+            LocomotionError::InvalidMeasurement(m) => write!(f, "invalid measurement: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for LocomotionError {}
+
+/// What the last tick did, for logs, plots and the page.
+#[derive(Clone, Debug, Default)]
+pub struct TickReport {
+    pub replanned: bool,
+    pub contacts: [bool; 4],
+    pub forces: [Vector3<f64>; 4],
+    pub friction_use: [f64; 4],
+    pub com_reference: Vector3<f64>,
+    pub zmp_reference: Option<nalgebra::Vector2<f64>>,
+    pub plan_slack: f64,
+    /// The last re-plan failed (the previous plan is still tracked).
+    pub plan_error: Option<String>,
+}
+
+pub struct Locomotion {
+    pub robot: Quadruped,
+    pub gait: Gait,
+    pub settings: LocomotionSettings,
+    wbc: WholeBodyController,
+    data: Data,
+    feet: FootKinematics,
+    mode: Mode,
+    mode_start: f64,
+    stand_from: [f64; 12],
+    gait_start: f64,
+    plan: Option<(MotionPlan, f64)>,
+    swings: [Option<SwingTrajectory>; 4],
+    in_contact: [bool; 4],
+    yaw_reference: f64,
+    last_time: Option<f64>,
+    pub last: TickReport,
+}
+
+fn yaw_of(q: &[f64]) -> f64 {
+    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+impl Locomotion {
+    pub fn new(robot: Quadruped, gait: Gait, settings: LocomotionSettings) -> Self {
+        let wbc = WholeBodyController::new(&robot, settings.wbc);
+        let data = Data::new(&robot.model);
+        let feet = FootKinematics::new(&robot.model);
+        Self {
+            robot,
+            gait,
+            settings,
+            wbc,
+            data,
+            feet,
+            mode: Mode::Stand,
+            mode_start: 0.0,
+            stand_from: DEFAULT_STANDING_JOINTS,
+            gait_start: 0.0,
+            plan: None,
+            swings: [None, None, None, None],
+            in_contact: [true; 4],
+            yaw_reference: 0.0,
+            last_time: None,
+            last: TickReport::default(),
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    pub fn plan(&self) -> Option<&MotionPlan> {
+        self.plan.as_ref().map(|(p, _)| p)
+    }
+
+    /// Start with the joint-space stand-up from the measured pose.
+    pub fn stand_up(&mut self, m: &Measurement) {
+        self.mode = Mode::StandUp;
+        self.mode_start = m.time;
+        self.stand_from.copy_from_slice(&m.q[7..19]);
+    }
+
+    /// Walk with the gait from the next tick on (the gait clock starts at phase 0).
+    pub fn walk(&mut self, m: &Measurement) {
+        if self.mode != Mode::Walk {
+            self.mode = Mode::Walk;
+            self.gait_start = m.time;
+            self.plan = None;
+            self.yaw_reference = yaw_of(&m.q);
+        }
+    }
+
+    /// Stop walking: back to standing on four feet (at the next tick).
+    pub fn stand(&mut self, m: &Measurement) {
+        self.mode = Mode::Stand;
+        self.mode_start = m.time;
+        self.plan = None;
+        self.swings = [None, None, None, None];
+        self.yaw_reference = yaw_of(&m.q);
+    }
+
+    /// Replaces the gait; the phase of the clock is kept.
+    pub fn set_gait(&mut self, gait: Gait, m: &Measurement) {
+        let phase = self.phase(m.time);
+        self.gait = gait;
+        self.gait_start = m.time - phase * self.gait.cycle;
+        self.plan = None;
+    }
+
+    pub fn phase(&self, t: f64) -> f64 {
+        ((t - self.gait_start) / self.gait.cycle).rem_euclid(1.0)
+    }
+
+    fn check(m: &Measurement) -> Result<(), LocomotionError> {
+        if m.time.is_finite() && m.q.iter().chain(m.u.iter()).all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(LocomotionError::InvalidMeasurement(
+                "a non-finite number in the state".into(),
+            ))
+        }
+    }
+
+    /// One control tick.
+    pub fn step(
+        &mut self,
+        m: &Measurement,
+        command: &VelocityCommand,
+    ) -> Result<JointCommand, LocomotionError> {
+        Self::check(m)?;
+        let dt = self
+            .last_time
+            .map(|t| (m.time - t).clamp(0.0, 0.1))
+            .unwrap_or(0.0);
+        self.last_time = Some(m.time);
+        self.feet.update(&self.robot, &mut self.data, &m.q, &m.u);
+        match self.mode {
+            Mode::StandUp => Ok(self.stand_up_tick(m)),
+            Mode::Stand => self.stand_tick(m),
+            Mode::Walk => self.walk_tick(m, command, dt),
+        }
+    }
+
+    fn stand_up_tick(&mut self, m: &Measurement) -> JointCommand {
+        let s = ((m.time - self.mode_start) / self.settings.stand_up_duration).clamp(0.0, 1.0);
+        // Smooth (quintic) blend from the initial pose to the nominal stance.
+        let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let q = std::array::from_fn(|j| {
+            self.stand_from[j] + blend * (DEFAULT_STANDING_JOINTS[j] - self.stand_from[j])
+        });
+        if s >= 1.0 {
+            self.mode = Mode::Stand;
+            self.mode_start = m.time;
+            self.yaw_reference = yaw_of(&m.q);
+        }
+        JointCommand {
+            tau: [0.0; 12],
+            q,
+            qd: [0.0; 12],
+            kp: [self.settings.stand_up_kp; 12],
+            kd: [self.settings.stand_up_kd; 12],
+        }
+    }
+
+    fn torque_command(&mut self, out: &WbcOutput, m: &Measurement) -> JointCommand {
+        self.last.forces = out.forces;
+        self.last.friction_use = out.friction_use;
+        // The limits are a level-1 task; where even that needed slack, the drive limit holds.
+        let bodies = &self.robot.model.bodies;
+        let tau = std::array::from_fn(|j| {
+            let limit = bodies[j + 1].limits.effort;
+            if limit.is_finite() && limit > 0.0 {
+                out.tau[j].clamp(-limit, limit)
+            } else {
+                out.tau[j]
+            }
+        });
+        JointCommand {
+            tau,
+            q: std::array::from_fn(|j| m.q[7 + j]),
+            qd: std::array::from_fn(|j| m.u[6 + j]),
+            kp: [0.0; 12],
+            kd: [0.0; 12],
+        }
+    }
+
+    fn orientation_reference(&self) -> Matrix3<f64> {
+        *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw_reference).matrix()
+    }
+
+    fn stand_tick(&mut self, m: &Measurement) -> Result<JointCommand, LocomotionError> {
+        let centre = self
+            .feet
+            .position
+            .iter()
+            .fold(Vector3::zeros(), |a, p| a + p)
+            / 4.0;
+        let target = Vector3::new(centre.x, centre.y, self.settings.planner.com_height);
+        let reference = MotionReference {
+            com_position: target,
+            com_velocity: Vector3::zeros(),
+            com_acceleration: Vector3::zeros(),
+            base_orientation: self.orientation_reference(),
+            base_angular_velocity: Vector3::zeros(),
+            base_angular_acceleration: Vector3::zeros(),
+            feet: std::array::from_fn(|k| SwingPoint {
+                p: self.feet.position[k],
+                v: Vector3::zeros(),
+                a: Vector3::zeros(),
+            }),
+            contacts: [true; 4],
+        };
+        self.last.contacts = [true; 4];
+        self.last.com_reference = target;
+        self.last.replanned = false;
+        let out = self
+            .wbc
+            .compute(&self.robot, &m.q, &m.u, &reference)
+            .map_err(LocomotionError::Control)?;
+        Ok(self.torque_command(&out, m))
+    }
+
+    fn replan(
+        &mut self,
+        m: &Measurement,
+        command: &VelocityCommand,
+    ) -> Result<(), LocomotionError> {
+        let model = &self.robot.model;
+        let com = center_of_mass(model, &mut self.data, &m.q);
+        let jcom = self.data.com_jacobian.clone();
+        let v = &jcom * nalgebra::DVector::from_column_slice(&m.u);
+        let a = self
+            .plan
+            .as_ref()
+            .map(|(p, t0)| p.com_acceleration(m.time - t0))
+            .unwrap_or_else(Vector3::zeros);
+        let start = PlanStart {
+            base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
+            base_yaw: yaw_of(&m.q),
+            base_velocity: Vector3::new(m.u[0], m.u[1], m.u[2]),
+            com: ComState {
+                p: com,
+                v: Vector3::new(v[0], v[1], v[2]),
+                a,
+            },
+            feet: self.feet.position,
+            phase: self.phase(m.time),
+        };
+        let warm = self.plan.as_ref().map(|(p, t0)| (p, m.time - t0));
+        let plan = plan_motion(
+            &self.robot,
+            &self.gait,
+            &start,
+            command,
+            &self.settings.planner,
+            warm,
+        )
+        .map_err(LocomotionError::Plan)?;
+        // Active swings keep flying; they only re-aim at the new footholds.
+        for leg in 0..4 {
+            if plan.in_stance(leg, 0.0) {
+                continue;
+            }
+            if let Some(sw) = &mut self.swings[leg] {
+                if let Some(k) = plan.touchdown_times[leg].first() {
+                    let target = plan.footholds[leg][0];
+                    let _ = sw.retarget(m.time, target, m.time + k.max(0.02));
+                }
+            }
+        }
+        self.plan = Some((plan, m.time));
+        Ok(())
+    }
+
+    #[allow(clippy::needless_range_loop)] // four legs, each touching several per-leg arrays
+    fn walk_tick(
+        &mut self,
+        m: &Measurement,
+        command: &VelocityCommand,
+        dt: f64,
+    ) -> Result<JointCommand, LocomotionError> {
+        self.yaw_reference += command.omega_z * dt;
+        let due = match &self.plan {
+            None => true,
+            Some((_, t0)) => m.time - t0 >= self.settings.replan_period,
+        };
+        // A failed re-plan keeps the previous plan (and says so); no plan at all is an error.
+        let mut replanned = false;
+        if due {
+            match self.replan(m, command) {
+                Ok(()) => replanned = true,
+                Err(e) if self.plan.is_none() => return Err(e),
+                Err(e) => self.last.plan_error = Some(e.to_string()),
+            }
+        }
+        if replanned {
+            self.last.plan_error = None;
+        }
+        self.last.replanned = replanned;
+        let (plan, t0) = match &self.plan {
+            Some((p, t0)) => (p, *t0),
+            None => return Err(LocomotionError::InvalidMeasurement("no plan".into())),
+        };
+        let t = m.time - t0;
+        // Contact state: the plan, corrected by what the feet feel.
+        let mut contacts = [false; 4];
+        for leg in 0..4 {
+            let planned = plan.in_stance(leg, t);
+            // A foot within a centimetre of the ground counts as down (contact sensing flickers).
+            let near_ground = self.feet.position[leg].z < self.robot.legs[leg].foot_radius + 0.01;
+            let c = if planned {
+                // Late touchdown: a foot planned down that feels nothing and is still
+                // in the air keeps searching downward.
+                match (&mut self.swings[leg], m.contacts[leg] || near_ground) {
+                    (Some(sw), false) if m.time < sw.touchdown_time() + 0.15 => {
+                        let _ = sw.extend_downward(m.time, 0.3, self.settings.late_touchdown_depth);
+                        false
+                    }
+                    _ => true,
+                }
+            } else {
+                match &self.swings[leg] {
+                    // Early touchdown: late in the swing, a felt contact is a contact.
+                    Some(sw) if m.contacts[leg] => {
+                        let progress = (m.time - sw.liftoff_time())
+                            / (sw.touchdown_time() - sw.liftoff_time()).max(1e-6);
+                        progress > self.settings.early_touchdown_progress
+                    }
+                    _ => false,
+                }
+            };
+            if c {
+                if let Some(sw) = &mut self.swings[leg] {
+                    sw.touchdown_early(m.time);
+                }
+                self.swings[leg] = None;
+            } else if self.swings[leg].is_none() && self.in_contact[leg] {
+                // Liftoff: a new swing from where the foot is to the planned foothold.
+                let k = plan.touchdown_times[leg]
+                    .iter()
+                    .position(|&td| td > t + 1e-6);
+                if let Some(k) = k {
+                    let td = t0 + plan.touchdown_times[leg][k];
+                    if let Ok(sw) = SwingTrajectory::new(
+                        self.feet.position[leg],
+                        m.time,
+                        plan.footholds[leg][k],
+                        td.max(m.time + 0.02),
+                        self.settings.planner.swing_apex,
+                    ) {
+                        self.swings[leg] = Some(sw);
+                    }
+                }
+            }
+            contacts[leg] = c;
+        }
+        self.in_contact = contacts;
+        let feet = std::array::from_fn(|leg| match &self.swings[leg] {
+            Some(sw) => sw.eval(m.time),
+            None => SwingPoint {
+                p: self.feet.position[leg],
+                v: Vector3::zeros(),
+                a: Vector3::zeros(),
+            },
+        });
+        let reference = MotionReference {
+            com_position: plan.com_position(t),
+            com_velocity: plan.com_velocity(t),
+            com_acceleration: plan.com_acceleration(t),
+            base_orientation: self.orientation_reference(),
+            base_angular_velocity: Vector3::new(0.0, 0.0, command.omega_z),
+            base_angular_acceleration: Vector3::zeros(),
+            feet,
+            contacts,
+        };
+        self.last.contacts = contacts;
+        self.last.com_reference = reference.com_position;
+        self.last.zmp_reference = plan.zmp(t);
+        self.last.plan_slack = plan.com.zmp_slack;
+        let out = self
+            .wbc
+            .compute(&self.robot, &m.q, &m.u, &reference)
+            .map_err(LocomotionError::Control)?;
+        Ok(self.torque_command(&out, m))
+    }
+}

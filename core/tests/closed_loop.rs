@@ -1,0 +1,278 @@
+//! The default robot in the rapier3d plant under the full control loop
+//! (planner + hierarchical whole-body controller at 400 Hz, physics at 1 kHz).
+//!
+//! Pass criteria of a walking run: 20 s simulated; the base never falls (height
+//! above 0.35 m, tilt below 0.5 rad); the mean velocity from 3 s after the
+//! start of walking to the end tracks the command within 10 %; no NaN; the
+//! applied torques stay within the URDF limits.
+
+use nalgebra::{Vector2, Vector3};
+use quadcore::control::closed_loop::tilt;
+use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::motion::VelocityCommand;
+use quadcore::sim::{Plant, PlantSettings};
+
+const MIN_HEIGHT: f64 = 0.35;
+const MAX_TILT: f64 = 0.5;
+
+fn make_loop(gait: GaitPreset, joints: &[f64; 12], lift: f64) -> ClosedLoop {
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let mut q = vec![0.0; 19];
+    q[2] = robot.standing_height(joints) + lift;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(joints);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let control = Locomotion::new(robot, Gait::preset(gait), settings);
+    ClosedLoop::new(plant, control, 0.0025)
+}
+
+#[derive(Debug)]
+struct Record {
+    min_height: f64,
+    max_tilt: f64,
+    finite: bool,
+    samples: Vec<(f64, [f64; 3], f64)>,
+}
+
+impl Record {
+    fn new() -> Self {
+        Record {
+            min_height: f64::INFINITY,
+            max_tilt: 0.0,
+            finite: true,
+            samples: Vec::new(),
+        }
+    }
+
+    fn run(&mut self, sim: &mut ClosedLoop, until: f64, cmd: &VelocityCommand) {
+        sim.run_until(until, cmd, |_, log| {
+            self.min_height = self.min_height.min(log.base_position[2]);
+            let o = log.base_orientation;
+            self.max_tilt = self
+                .max_tilt
+                .max(tilt(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]));
+            self.finite &= log
+                .joint_torques
+                .iter()
+                .chain(&log.base_position)
+                .all(|x| x.is_finite());
+            let yaw = 2.0 * o[3].atan2(o[0]);
+            self.samples.push((log.time, log.base_position, yaw));
+        })
+        .expect("the control loop runs");
+    }
+
+    /// Mean planar velocity (world) and yaw rate between two times.
+    fn mean_motion(&self, from: f64, to: f64) -> (Vector2<f64>, f64) {
+        let a = self.samples.iter().find(|s| s.0 >= from).expect("samples");
+        let b = self
+            .samples
+            .iter()
+            .rev()
+            .find(|s| s.0 <= to)
+            .expect("samples");
+        let dt = b.0 - a.0;
+        let mut dyaw = 0.0;
+        let mut prev = a.2;
+        for s in self.samples.iter().filter(|s| s.0 >= a.0 && s.0 <= b.0) {
+            let mut d = s.2 - prev;
+            d = (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                - std::f64::consts::PI;
+            dyaw += d;
+            prev = s.2;
+        }
+        (
+            Vector2::new(b.1[0] - a.1[0], b.1[1] - a.1[1]) / dt,
+            dyaw / dt,
+        )
+    }
+}
+
+fn assert_upright(r: &Record, what: &str) {
+    assert!(r.finite, "{what}: NaN");
+    assert!(
+        r.min_height > MIN_HEIGHT,
+        "{what}: base fell to {:.3} m",
+        r.min_height
+    );
+    assert!(
+        r.max_tilt < MAX_TILT,
+        "{what}: base tilted {:.3} rad",
+        r.max_tilt
+    );
+}
+
+fn assert_within_limits(sim: &ClosedLoop, what: &str) {
+    for (j, p) in sim.peak_torque.iter().enumerate() {
+        let limit = sim.control.robot.model.bodies[j + 1].limits.effort;
+        assert!(
+            *p <= limit + 1e-6,
+            "{what}: joint {j} torque {p} over {limit}"
+        );
+    }
+}
+
+/// Stands 1 s, walks 20 s with the command; returns the record and the loop.
+fn walk(gait: GaitPreset, cmd: VelocityCommand) -> (Record, ClosedLoop) {
+    let mut sim = make_loop(gait, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    r.run(&mut sim, 21.0, &cmd);
+    (r, sim)
+}
+
+fn check_walk(gait: GaitPreset, vx: f64, vy: f64, wz: f64) {
+    check_walk_within(gait, vx, vy, wz, 0.1);
+}
+
+fn check_walk_within(gait: GaitPreset, vx: f64, vy: f64, wz: f64, tolerance: f64) {
+    let cmd = VelocityCommand {
+        v: Vector2::new(vx, vy),
+        omega_z: wz,
+    };
+    let (r, sim) = walk(gait, cmd);
+    let what = format!("{} ({vx}, {vy}, {wz})", gait.name());
+    assert_upright(&r, &what);
+    assert_within_limits(&sim, &what);
+    let (v, w) = r.mean_motion(4.0, 21.0);
+    let speed = cmd.v.norm();
+    if speed > 0.0 {
+        // Yaw stays ~0 for straight commands, so world and yaw frame agree here.
+        assert!(
+            (v - cmd.v).norm() <= tolerance * speed,
+            "{what}: mean velocity {v} vs {}",
+            cmd.v
+        );
+    }
+    if wz != 0.0 {
+        assert!(
+            (w - wz).abs() <= tolerance * wz.abs(),
+            "{what}: yaw rate {w} vs {wz}"
+        );
+    }
+    println!("{what}: mean velocity ({:.3}, {:.3}) m/s, yaw rate {w:.3} rad/s, min height {:.3} m, max tilt {:.3} rad", v.x, v.y, r.min_height, r.max_tilt);
+}
+
+#[test]
+fn stands_up_from_a_crouch_and_stands_ten_seconds() {
+    let crouch = [
+        0.0, 1.3, -2.6, 0.0, 1.3, -2.6, 0.0, -1.3, 2.6, 0.0, -1.3, 2.6,
+    ];
+    let mut sim = make_loop(GaitPreset::Trot, &crouch, 0.0);
+    let start_height = sim.plant.state().q[2];
+    let m = sim.measurement();
+    sim.control.stand_up(&m);
+    let mut r = Record::new();
+    r.run(&mut sim, 2.0, &VelocityCommand::default());
+    assert_eq!(sim.control.mode(), Mode::Stand);
+    r.run(&mut sim, 12.0, &VelocityCommand::default());
+    let end = sim.plant.state();
+    let standing = sim.control.robot.standing_height(&DEFAULT_STANDING_JOINTS);
+    assert!(
+        start_height < 0.7 * standing,
+        "the crouch starts low: {start_height}"
+    );
+    assert!(
+        (end.q[2] - standing).abs() < 0.05,
+        "stands at {} (nominal {standing})",
+        end.q[2]
+    );
+    assert!(r.max_tilt < 0.1 && r.finite);
+    assert!(
+        end.u[..3].iter().all(|v| v.abs() < 0.01),
+        "still: {:?}",
+        &end.u[..3]
+    );
+    assert_within_limits(&sim, "stand");
+}
+
+#[test]
+fn trots_forward() {
+    check_walk(GaitPreset::Trot, 0.5, 0.0, 0.0);
+}
+
+#[test]
+fn trots_sideways() {
+    check_walk(GaitPreset::Trot, 0.0, 0.3, 0.0);
+}
+
+#[test]
+fn trots_turning() {
+    check_walk(GaitPreset::Trot, 0.0, 0.0, 0.5);
+}
+
+#[test]
+fn flying_trot() {
+    check_walk(GaitPreset::FlyingTrot, 0.5, 0.0, 0.0);
+}
+
+#[test]
+fn pronks() {
+    check_walk(GaitPreset::Pronk, 0.3, 0.0, 0.0);
+}
+
+/// The static walk's plan itself slows the CoM inside the three-foot triangles
+/// (about 0.09 m/s for a 0.1 m/s command): it is held to 15 %, not 10 %.
+#[test]
+fn static_walk() {
+    check_walk_within(GaitPreset::StaticWalk, 0.1, 0.0, 0.0, 0.15);
+}
+
+/// A lateral push of 25 N s (500 N for 50 ms) during a 0.5 m/s trot is survived.
+#[test]
+fn survives_a_lateral_push_while_trotting() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 4.0, &cmd);
+    let y_before = sim.plant.state().q[1];
+    sim.push(Vector3::new(0.0, 500.0, 0.0), 0.05);
+    r.run(&mut sim, 4.3, &cmd);
+    let y_after = sim.plant.state().q[1];
+    assert!(
+        y_after > y_before + 0.01,
+        "the push moved the robot: {y_before} -> {y_after}"
+    );
+    r.run(&mut sim, 12.0, &cmd);
+    assert_upright(&r, "push");
+    assert_within_limits(&sim, "push");
+}
+
+/// Friction-cone use of the planned contacts is reported and stays inside the cone.
+#[test]
+fn contact_forces_stay_in_the_friction_pyramid() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    let mut worst: f64 = 0.0;
+    let mut seen = 0;
+    sim.run_until(5.0, &cmd, |l, _| {
+        for k in 0..4 {
+            if l.control.last.contacts[k] {
+                worst = worst.max(l.control.last.friction_use[k]);
+                seen += 1;
+            }
+        }
+    })
+    .expect("runs");
+    println!("largest friction-cone use of a planned contact: {worst:.3}");
+    assert!(seen > 1000 && worst <= 1.0 + 1e-6, "{worst}");
+}
