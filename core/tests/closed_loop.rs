@@ -276,3 +276,61 @@ fn contact_forces_stay_in_the_friction_pyramid() {
     println!("largest friction-cone use of a planned contact: {worst:.3}");
     assert!(seen > 1000 && worst <= 1.0 + 1e-6, "{worst}");
 }
+
+/// The real robot's data path in the plant: the controller sees only the state
+/// estimator fed by noisy encoders and IMU, and still trots; the estimate stays
+/// close to the ground truth.
+#[test]
+fn trots_on_the_state_estimate_with_sensor_noise() {
+    use quadcore::estimate::{Estimator, EstimatorParams};
+    use quadcore::sim::NoiseSettings;
+    let robot = default_robot();
+    let settings = PlantSettings {
+        noise: NoiseSettings {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed: 11,
+        },
+        ..PlantSettings::default()
+    };
+    let mut plant = Plant::new(&robot, settings).expect("plant");
+    let mut q = vec![0.0; 19];
+    q[2] = robot.standing_height(&DEFAULT_STANDING_JOINTS) + 0.005;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let control = Locomotion::new(
+        robot.clone(),
+        Gait::preset(GaitPreset::Trot),
+        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
+    );
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
+        .expect("estimator");
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 11.0, &cmd);
+    assert_upright(&r, "trot on the estimate");
+    assert_within_limits(&sim, "trot on the estimate");
+    let (v, _) = r.mean_motion(4.0, 11.0);
+    println!(
+        "on the estimate: mean velocity ({:.3}, {:.3}) m/s, worst estimate error {:.3} m, {:.3} m/s",
+        v.x, v.y, sim.estimate_error.0, sim.estimate_error.1
+    );
+    // The noisy loop walks rougher: velocity held to 15 %; position drift over 10 s below 10 cm.
+    assert!((v - cmd.v).norm() <= 0.15 * 0.5, "mean velocity {v}");
+    assert!(
+        sim.estimate_error.0 < 0.1,
+        "position error {}",
+        sim.estimate_error.0
+    );
+}

@@ -362,14 +362,7 @@ struct RunStats {
 }
 
 fn run(samples: &[Sample], noise: SensorNoise, seed: u64, check_spd: bool, after: f64) -> RunStats {
-    run_with(
-        samples,
-        EstimatorParams::default(),
-        noise,
-        seed,
-        check_spd,
-        after,
-    )
+    run_with(samples, point_feet(), noise, seed, check_spd, after)
 }
 
 fn run_with(
@@ -504,7 +497,7 @@ fn recovers_from_a_wrong_initial_state() {
     // offset stays).
     let t = truth();
     let robot = default_robot();
-    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let mut est = Estimator::new(&robot, point_feet());
     let s0 = &t[0];
     let mut j0 = [0.0; 12];
     j0.copy_from_slice(&s0.q[7..]);
@@ -568,7 +561,7 @@ fn slipping_foot_does_not_diverge() {
     // For comparison: without the gate the slipping foot drags the base along.
     let ungated = EstimatorParams {
         velocity_gate: f64::INFINITY,
-        ..EstimatorParams::default()
+        ..point_feet()
     };
     let st = run_with(&samples, ungated, NO_NOISE, 3, true, 2.5);
     report("slip_noiseless_no_gate", &st);
@@ -582,7 +575,7 @@ fn slipping_foot_does_not_diverge() {
 fn started() -> (Estimator, EstimatorInput) {
     let t = truth();
     let robot = default_robot();
-    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let mut est = Estimator::new(&robot, point_feet());
     let first = EstimatorInput::from_generalized(DT, &t[0].q, &t[0].u, &t[0].acc, t[0].contacts);
     est.reset_on_ground(&first).unwrap();
     let mut last = first;
@@ -649,7 +642,7 @@ fn bad_input_is_rejected_and_the_estimate_kept() {
 #[test]
 fn reset_and_params_are_checked() {
     let robot = default_robot();
-    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let mut est = Estimator::new(&robot, point_feet());
     let input = EstimatorInput {
         dt: DT,
         joint_positions: DEFAULT_STANDING_JOINTS,
@@ -668,7 +661,7 @@ fn reset_and_params_are_checked() {
     assert!(!est.is_reset());
     let bad = EstimatorParams {
         velocity_noise: -1.0,
-        ..EstimatorParams::default()
+        ..point_feet()
     };
     assert_eq!(est.set_params(bad), Err(EstimateError::BadParams));
     // Standing still on flat ground: reset_on_ground puts the feet on it and
@@ -713,7 +706,7 @@ fn q_and_u_follow_the_project_conventions() {
 fn update_does_not_allocate() {
     let t = truth();
     let robot = default_robot();
-    let mut est = Estimator::new(&robot, EstimatorParams::default());
+    let mut est = Estimator::new(&robot, point_feet());
     let inputs: Vec<EstimatorInput> = t[..400]
         .iter()
         .map(|s| EstimatorInput::from_generalized(DT, &s.q, &s.u, &s.acc, s.contacts))
@@ -733,4 +726,13 @@ fn update_does_not_allocate() {
     assert_eq!(n, 0, "update allocated {n} times");
     assert_eq!(est.estimate().updates, 399);
     assert_eq!(est.estimate().rejected_updates, 399);
+}
+
+/// The synthetic truth holds each stance foot's contact point fixed (point feet):
+/// no rolling correction.
+fn point_feet() -> EstimatorParams {
+    EstimatorParams {
+        foot_rolling: false,
+        ..EstimatorParams::default()
+    }
 }

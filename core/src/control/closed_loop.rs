@@ -6,6 +6,7 @@
 use nalgebra::Vector3;
 
 use super::locomotion::{JointCommand, Locomotion, LocomotionError, Measurement};
+use crate::estimate::{Estimator, EstimatorInput};
 use crate::plan::motion::VelocityCommand;
 use crate::sim::Plant;
 
@@ -32,6 +33,11 @@ pub struct ClosedLoop {
     pub peak_torque: [f64; 12],
     /// Torques the plant had to clamp to the limits.
     pub clamped: u64,
+    /// When set, the controller sees the estimator's state built from the plant's
+    /// (noisy) sensors instead of the ground truth: the real robot's data path.
+    pub estimator: Option<Estimator>,
+    /// Largest estimation errors so far: base position (m) and velocity (m/s).
+    pub estimate_error: (f64, f64),
 }
 
 /// Base tilt from vertical (rad).
@@ -59,16 +65,66 @@ impl ClosedLoop {
             },
             peak_torque: [0.0; 12],
             clamped: 0,
+            estimator: None,
+            estimate_error: (0.0, 0.0),
         }
     }
 
-    pub fn measurement(&mut self) -> Measurement {
+    /// Closes the loop on the state estimator, started at the plant's true state.
+    pub fn use_estimator(
+        &mut self,
+        mut estimator: Estimator,
+    ) -> Result<(), crate::estimate::EstimateError> {
         let s = self.plant.state();
-        let contacts = self.plant.sensors().foot_contacts;
+        let joints: [f64; 12] = std::array::from_fn(|j| s.q[7 + j]);
+        estimator.reset(
+            &Vector3::new(s.q[0], s.q[1], s.q[2]),
+            &Vector3::new(s.u[0], s.u[1], s.u[2]),
+            [s.q[3], s.q[4], s.q[5], s.q[6]],
+            &joints,
+        )?;
+        self.estimator = Some(estimator);
+        Ok(())
+    }
+
+    pub fn measurement(&mut self) -> Measurement {
+        let truth = self.plant.state();
+        let sensors = self.plant.sensors();
+        let contacts = sensors.foot_contacts;
+        let dt = self.control_period;
+        if let Some(est) = self.estimator.as_mut() {
+            let input = EstimatorInput {
+                dt,
+                imu_orientation: sensors.imu_orientation,
+                imu_angular_velocity: Vector3::from(sensors.imu_angular_velocity),
+                imu_linear_acceleration: Vector3::from(sensors.imu_linear_acceleration),
+                joint_positions: sensors.joint_positions,
+                joint_velocities: sensors.joint_velocities,
+                contacts,
+            };
+            // A rejected sample keeps the last estimate (the filter says so in its counters).
+            let _ = est.update(&input);
+            let q = est.q(&sensors.joint_positions);
+            let u = est.u(&sensors.joint_velocities);
+            let ep = (0..3)
+                .map(|i| (q[i] - truth.q[i]).abs())
+                .fold(0.0, f64::max);
+            let ev = (0..3)
+                .map(|i| (u[i] - truth.u[i]).abs())
+                .fold(0.0, f64::max);
+            self.estimate_error.0 = self.estimate_error.0.max(ep);
+            self.estimate_error.1 = self.estimate_error.1.max(ev);
+            return Measurement {
+                time: truth.time,
+                q,
+                u,
+                contacts,
+            };
+        }
         Measurement {
-            time: s.time,
-            q: s.q,
-            u: s.u,
+            time: truth.time,
+            q: truth.q,
+            u: truth.u,
             contacts,
         }
     }

@@ -33,6 +33,8 @@ pub struct Estimator {
 struct LegKinematics {
     pos: [Vec3; 4],
     vel: [Vec3; 4],
+    /// Angular velocity of each foot body relative to the base, base frame.
+    omega: [Vec3; 4],
 }
 
 impl Estimator {
@@ -245,7 +247,15 @@ impl Estimator {
             if !input.contacts[k] {
                 continue;
             }
-            z_vel[k] = -(rot * (kin.vel[k] + omega.cross(&kin.pos[k])));
+            // A sphere foot rolls: its centre moves over the ground at
+            // omega_foot x (r e_z), about r / leg length of the body speed.
+            let radius = if pr.foot_rolling {
+                self.robot.legs[k].foot_radius
+            } else {
+                0.0
+            };
+            let rolling = (rot * (omega + kin.omega[k])).cross(&Vec3::new(0.0, 0.0, radius));
+            z_vel[k] = rolling - rot * (kin.vel[k] + omega.cross(&kin.pos[k]));
             let y = z_vel[k] - v_pred;
             pass[k] = match &s_inv {
                 Some(si) => y.dot(&(si * y)) <= pr.velocity_gate,
@@ -422,10 +432,12 @@ impl Estimator {
         let mut out = LegKinematics {
             pos: [Vec3::zeros(); 4],
             vel: [Vec3::zeros(); 4],
+            omega: [Vec3::zeros(); 4],
         };
         for (k, leg) in self.robot.legs.iter().enumerate() {
             out.pos[k] = point_position(&self.data, leg.foot_body, &leg.foot_offset);
             out.vel[k] = point_velocity(&self.data, leg.foot_body, &leg.foot_offset);
+            out.omega[k] = self.data.x_world[leg.foot_body].rot * self.data.v[leg.foot_body].w;
         }
         out
     }

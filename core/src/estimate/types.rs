@@ -163,6 +163,11 @@ pub struct EstimatorParams {
     /// Largest accepted time step, s; a longer gap is rejected (reset instead).
     /// Default 0.1.
     pub max_dt: f64,
+    /// Sphere feet roll on the ground: a stance foot's centre moves at
+    /// `omega_foot x (r e_z)`, which the leg-odometry velocity accounts for
+    /// (without it the base speed reads low by about r / leg length). Default
+    /// true; false for point feet.
+    pub foot_rolling: bool,
 }
 
 impl Default for EstimatorParams {
@@ -181,6 +186,7 @@ impl Default for EstimatorParams {
             initial_velocity_std: 0.1,
             initial_foot_std: 0.01,
             max_dt: 0.1,
+            foot_rolling: true,
         }
     }
 }
