@@ -1,101 +1,416 @@
-// quadcore viewer page: creates the wasm Viewer on the full-window canvas.
-// URL parameter ?backend=webgpu|webgl|auto picks the graphics backend.
-import init, { Viewer, default_robot_urdf } from './pkg/web.js';
+// quadcore gait designer page: the wasm GaitDesigner (closed-loop simulation +
+// renderer) on the full-window canvas, with the DOM panels around it.
+// URL parameters: backend=webgpu|webgl|auto picks the graphics backend;
+// gait=<base64url gait JSON>, vx=, vy=, wz= set the gait and the command.
+import init, { GaitDesigner, default_robot_urdf, gait_presets } from './pkg/web.js';
+import { createTimeline, LEGS } from './timeline.js';
+import { createPlots } from './plots.js';
 
 const $ = (id) => document.getElementById(id);
 const canvas = $('view');
 const errorBox = $('error');
+const PUSH_N = 300;
+const PUSH_S = 0.1;
+// Keyboard command magnitudes.
+const KEY_VX = 0.4;
+const KEY_VY = 0.25;
+const KEY_WZ = 0.6;
+const DEADZONE = 0.15;
 
 function showError(message) {
   errorBox.textContent = message;
 }
 
-function showRobot(viewer) {
-  $('robot-name').textContent = viewer.robot_name();
-  $('robot-mass').textContent = `${viewer.mass().toFixed(2)} kg`;
+const errText = (err) => String(err && err.message ? err.message : err);
+
+function showRobot(designer) {
+  $('robot-name').textContent = designer.robot_name();
+  $('robot-mass').textContent = `${designer.mass().toFixed(2)} kg`;
 }
 
-function fitCanvas(viewer) {
+function fitCanvas(designer) {
   const dpr = window.devicePixelRatio || 1;
   const w = Math.max(1, Math.round(canvas.clientWidth * dpr));
   const h = Math.max(1, Math.round(canvas.clientHeight * dpr));
-  viewer.resize(w, h);
+  designer.resize(w, h);
 }
 
-function bindInput(viewer) {
-  let drag = null;
+// ---------------------------------------------------------------- base64url
+
+export function encodeGait(text) {
+  const bytes = new TextEncoder().encode(JSON.stringify(JSON.parse(text)));
+  let bin = '';
+  for (const b of bytes) bin += String.fromCharCode(b);
+  return btoa(bin).replace(/\+/g, '-').replace(/\//g, '_').replace(/=+$/, '');
+}
+
+export function decodeGait(b64) {
+  const s = b64.replace(/-/g, '+').replace(/_/g, '/');
+  const bin = atob(s + '='.repeat((4 - (s.length % 4)) % 4));
+  return new TextDecoder().decode(Uint8Array.from(bin, (c) => c.charCodeAt(0)));
+}
+
+// ---------------------------------------------------------------- camera input
+
+function bindCamera(designer) {
+  const pointers = new Map();
+  let pinch = null;
+  canvas.addEventListener('contextmenu', (e) => e.preventDefault());
   canvas.addEventListener('pointerdown', (e) => {
-    drag = { x: e.clientX, y: e.clientY, id: e.pointerId };
+    pointers.set(e.pointerId, { x: e.clientX, y: e.clientY, button: e.button, shift: e.shiftKey });
     canvas.setPointerCapture(e.pointerId);
     canvas.classList.add('dragging');
+    pinch = null;
   });
   canvas.addEventListener('pointermove', (e) => {
-    if (!drag || e.pointerId !== drag.id) return;
-    viewer.orbit(e.clientX - drag.x, e.clientY - drag.y);
-    drag.x = e.clientX;
-    drag.y = e.clientY;
+    const p = pointers.get(e.pointerId);
+    if (!p) return;
+    const dx = e.clientX - p.x;
+    const dy = e.clientY - p.y;
+    if (pointers.size >= 2) {
+      // Two fingers: pinch to zoom, move together to pan.
+      const pts = [...pointers.values()];
+      p.x = e.clientX;
+      p.y = e.clientY;
+      const [a, b] = pts;
+      const dist = Math.hypot(a.x - b.x, a.y - b.y);
+      const mid = { x: 0.5 * (a.x + b.x), y: 0.5 * (a.y + b.y) };
+      if (pinch) {
+        if (dist > 1 && pinch.dist > 1) designer.zoom(pinch.dist / dist);
+        designer.pan(mid.x - pinch.mid.x, mid.y - pinch.mid.y);
+      }
+      pinch = { dist, mid };
+      return;
+    }
+    if (p.button === 2 || p.button === 1 || p.shift || e.shiftKey) designer.pan(dx, dy);
+    else designer.orbit(dx, dy);
+    p.x = e.clientX;
+    p.y = e.clientY;
   });
   const end = (e) => {
-    if (drag && e.pointerId === drag.id) {
-      drag = null;
-      canvas.classList.remove('dragging');
-    }
+    pointers.delete(e.pointerId);
+    pinch = null;
+    if (!pointers.size) canvas.classList.remove('dragging');
   };
   canvas.addEventListener('pointerup', end);
   canvas.addEventListener('pointercancel', end);
   canvas.addEventListener('wheel', (e) => {
     e.preventDefault();
-    viewer.zoom(Math.exp(e.deltaY * 0.001));
+    designer.zoom(Math.exp(e.deltaY * 0.001));
   }, { passive: false });
+}
 
+// ---------------------------------------------------------------- the page
+
+async function main() {
+  const t0 = performance.now();
+  const params = new URLSearchParams(window.location.search);
+  const backend = params.get('backend') || 'auto';
+  await init();
+  const designer = await GaitDesigner.new(canvas, backend);
+  fitCanvas(designer);
+  designer.render();
+  const firstFrameMs = performance.now() - t0;
+
+  $('backend').textContent = designer.backend() === 'webgpu' ? 'WebGPU' : 'WebGL2';
+  showRobot(designer);
+  bindCamera(designer);
+  window.addEventListener('resize', () => fitCanvas(designer));
+
+  // --- gait: presets, cycle, timeline
+  const presetSel = $('preset');
+  const presets = gait_presets();
+  const presetJson = Object.fromEntries(presets.map((p) => [p, designer.preset_json(p)]));
+  for (const p of [...presets, 'custom']) {
+    const o = document.createElement('option');
+    o.value = p;
+    o.textContent = p === 'custom' ? 'custom (edited)' : p.replace(/_/g, ' ');
+    if (p === 'custom') o.disabled = true;
+    presetSel.appendChild(o);
+  }
+  const timeline = createTimeline($('timeline'), (leg, which, phase) => {
+    const g = JSON.parse(designer.gait_json());
+    g.legs[leg][which] = phase;
+    return applyGait(JSON.stringify(g, null, 2), 'edit');
+  });
+  function showGait() {
+    const text = designer.gait_json();
+    const g = JSON.parse(text);
+    timeline.show(g);
+    const match = presets.find((p) => presetJson[p] === text);
+    presetSel.value = match || 'custom';
+    if (document.activeElement !== $('cycle')) $('cycle').value = String(g.cycle_s);
+  }
+  /// Uses the gait in `text`; false (and a message) when the core refuses it.
+  function applyGait(text, what) {
+    try {
+      designer.set_gait_json(text);
+      showError('');
+      showGait();
+      return true;
+    } catch (err) {
+      showError(`${what === 'edit' ? 'That edit was refused' : `Could not use the gait (${what})`}: ${errText(err)}`);
+      console.warn(`quadcore: gait refused: ${errText(err)}`);
+      showGait();
+      return false;
+    }
+  }
+  presetSel.addEventListener('change', () => {
+    if (presetSel.value === 'custom') return;
+    try {
+      designer.set_preset(presetSel.value);
+      showError('');
+    } catch (err) {
+      showError(errText(err));
+    }
+    showGait();
+  });
+  $('cycle').addEventListener('change', () => {
+    const g = JSON.parse(designer.gait_json());
+    g.cycle_s = Number($('cycle').value);
+    applyGait(JSON.stringify(g, null, 2), 'edit');
+  });
+
+  // --- velocity command: sliders, keys, gamepad
+  const sliders = ['vx', 'vy', 'wz'].map((id) => $(id));
+  const updateOutputs = () => sliders.forEach((s) => { $(`${s.id}-out`).textContent = Number(s.value).toFixed(2); });
+  sliders.forEach((s) => s.addEventListener('input', updateOutputs));
+  $('stop').addEventListener('click', () => { sliders.forEach((s) => { s.value = '0'; }); updateOutputs(); });
+  const keys = new Set();
+  const typing = (el) => el && (el.tagName === 'TEXTAREA' || el.tagName === 'SELECT' ||
+    (el.tagName === 'INPUT' && !['range', 'checkbox', 'button', 'file'].includes(el.type)));
+  window.addEventListener('keydown', (e) => {
+    const k = e.key.toLowerCase();
+    if (!'wasdqe'.includes(k) || k.length !== 1 || typing(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;
+    keys.add(k);
+    e.preventDefault();
+  });
+  window.addEventListener('keyup', (e) => keys.delete(e.key.toLowerCase()));
+  window.addEventListener('blur', () => keys.clear());
+  let source = 'sliders';
+  function command() {
+    let [vx, vy, wz] = sliders.map((s) => Number(s.value));
+    let src = 'sliders';
+    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    for (const pad of pads) {
+      const a = pad.axes || [];
+      const dz = (v) => (Math.abs(v || 0) > DEADZONE ? v : 0);
+      const [lx, ly, rx] = [dz(a[0]), dz(a[1]), dz(a[2])];
+      if (lx || ly || rx) {
+        vx = -ly * 0.6;
+        vy = -lx * 0.4;
+        wz = -rx * 1.0;
+        src = `gamepad (${pad.id.slice(0, 24)})`;
+        break;
+      }
+    }
+    if (keys.size) {
+      const has = (k) => (keys.has(k) ? 1 : 0);
+      if (keys.has('w') || keys.has('s')) vx = KEY_VX * (has('w') - has('s'));
+      if (keys.has('a') || keys.has('d')) vy = KEY_VY * (has('a') - has('d'));
+      if (keys.has('q') || keys.has('e')) wz = KEY_WZ * (has('q') - has('e'));
+      src = 'keyboard';
+    }
+    if (src !== source) {
+      source = src;
+      $('input-source').textContent = src === 'sliders' ? 'keys: W A S D, Q E; gamepad sticks' : `command from the ${src}`;
+    }
+    return [vx, vy, wz];
+  }
+
+  // --- simulation controls
+  const pauseBtn = $('pause');
+  const showPaused = () => {
+    const p = designer.paused();
+    pauseBtn.textContent = p ? 'Resume' : 'Pause';
+    pauseBtn.setAttribute('aria-pressed', String(p));
+  };
+  pauseBtn.addEventListener('click', () => { if (designer.paused()) designer.resume(); else designer.pause(); showPaused(); });
+  $('step').addEventListener('click', () => {
+    if (!designer.paused()) { designer.pause(); showPaused(); }
+    const [vx, vy, wz] = command();
+    designer.set_command(vx, vy, wz);
+    designer.step();
+  });
+  $('reset').addEventListener('click', () => {
+    try { designer.reset(); showError(''); } catch (err) { showError(errText(err)); }
+  });
+  $('speed').addEventListener('change', () => designer.set_speed(Number($('speed').value)));
+  const pushRobot = (fwd, left) => {
+    const yaw = designer.state().yaw;
+    const [c, s] = [Math.cos(yaw), Math.sin(yaw)];
+    designer.push(PUSH_N * (c * fwd - s * left), PUSH_N * (s * fwd + c * left), PUSH_S);
+  };
+  $('push-front').addEventListener('click', () => pushRobot(1, 0));
+  $('push-back').addEventListener('click', () => pushRobot(-1, 0));
+  $('push-left').addEventListener('click', () => pushRobot(0, 1));
+  $('push-right').addEventListener('click', () => pushRobot(0, -1));
+  $('follow').addEventListener('change', () => designer.set_follow($('follow').checked));
+  $('overlays').addEventListener('change', () => designer.set_overlays($('overlays').checked));
+
+  // --- files and the share link
+  $('save-gait').addEventListener('click', () => {
+    const text = designer.gait_json();
+    const name = (JSON.parse(text).name || 'gait').replace(/[^A-Za-z0-9_-]+/g, '_');
+    const url = URL.createObjectURL(new Blob([text], { type: 'application/json' }));
+    const a = document.createElement('a');
+    a.href = url;
+    a.download = `${name}.gait.json`;
+    document.body.appendChild(a);
+    a.click();
+    a.remove();
+    setTimeout(() => URL.revokeObjectURL(url), 10_000);
+  });
+  $('gait-file').addEventListener('change', async (e) => {
+    const file = e.target.files && e.target.files[0];
+    if (!file) return;
+    try {
+      applyGait(await file.text(), file.name);
+    } finally {
+      e.target.value = '';
+    }
+  });
+  function shareUrl() {
+    const [vx, vy, wz] = sliders.map((s) => Number(s.value));
+    const u = new URL(window.location.href);
+    u.search = '';
+    const keep = params.get('backend');
+    if (keep) u.searchParams.set('backend', keep);
+    u.searchParams.set('gait', encodeGait(designer.gait_json()));
+    u.searchParams.set('vx', String(vx));
+    u.searchParams.set('vy', String(vy));
+    u.searchParams.set('wz', String(wz));
+    return u.toString();
+  }
+  $('share').addEventListener('click', async () => {
+    const url = shareUrl();
+    $('share-url').value = url;
+    $('share-url').select();
+    try { await navigator.clipboard.writeText(url); } catch { /* clipboard not allowed: the text box has it */ }
+  });
   $('urdf-file').addEventListener('change', async (e) => {
     const file = e.target.files && e.target.files[0];
     if (!file) return;
     try {
-      viewer.load_urdf(await file.text());
+      designer.load_urdf(await file.text());
       showError('');
-      showRobot(viewer);
+      showRobot(designer);
     } catch (err) {
-      const message = `Could not load ${file.name}: ${err && err.message ? err.message : err}`;
+      const message = `Could not load ${file.name}: ${errText(err)} (the robot stays as it was)`;
       showError(message);
       console.warn(message);
     } finally {
       e.target.value = '';
     }
   });
-}
 
-async function main() {
-  const t0 = performance.now();
-  const backend = new URLSearchParams(window.location.search).get('backend') || 'auto';
-  await init();
-  const viewer = await Viewer.new(canvas, backend);
-  fitCanvas(viewer);
-  viewer.render();
-  const firstFrameMs = performance.now() - t0;
+  // --- URL parameters
+  for (const id of ['vx', 'vy', 'wz']) {
+    const v = params.get(id);
+    if (v !== null && Number.isFinite(Number(v))) $(id).value = v;
+  }
+  updateOutputs();
+  if (params.get('gait')) {
+    let text = null;
+    try { text = decodeGait(params.get('gait')); } catch (err) { showError(`The gait in the link is not valid base64url: ${errText(err)}`); }
+    if (text !== null) applyGait(text, 'from the link');
+  }
+  showGait();
+  showPaused();
 
-  $('backend').textContent = viewer.backend() === 'webgpu' ? 'WebGPU' : 'WebGL2';
-  showRobot(viewer);
-  bindInput(viewer);
-  window.addEventListener('resize', () => fitCanvas(viewer));
-
-  const frame = () => {
+  // --- status, plots, frame loop
+  const plots = createPlots($('plots'));
+  const statusBox = $('status');
+  let fps = 0;
+  let frames = 0;
+  let fpsT0 = performance.now();
+  let lastStatus = 0;
+  function statusText(s) {
+    const lines = [];
+    const modeWords = { walk: `Walking (${s.gait_name})`, stand: 'Standing', stand_up: 'Standing up', stopped: 'Stopped' };
+    let head = modeWords[s.mode] || s.mode;
+    if (s.paused) head += ', paused';
+    lines.push(`${head} · sim time ${s.time.toFixed(2)} s`);
+    const rtf = s.real_time_factor;
+    const slow = !s.paused && rtf < 0.95 * s.speed;
+    lines.push(`<span class="${slow ? 'warn' : ''}">Real-time factor ${rtf.toFixed(2)}×${s.speed < 1 ? ` (slow motion ${s.speed}×)` : ''}${slow ? ' — this browser cannot simulate in real time' : ''} · ${fps.toFixed(0)} fps</span>`);
+    if (s.plan_solve_ms != null) {
+      lines.push(`Planner ≈ ${s.plan_solve_ms.toFixed(1)} ms per plan (re-plan tick ${s.plan_tick_ms.toFixed(1)} ms, plain tick ${s.tick_ms.toFixed(2)} ms)`);
+    } else if (s.mode === 'walk') {
+      lines.push('Planner: no plan yet');
+    }
+    if (s.mode === 'walk') {
+      lines.push(s.plan_slack > 1e-6
+        ? `<span class="warn">Slack used: the plan had to let the ZMP leave its support polygon by up to ${(100 * s.plan_slack).toFixed(1)} cm</span>`
+        : 'Slack used: none, the plan keeps the ZMP inside every support polygon');
+    }
+    if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
+    if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
+    if (s.base_position[2] < 0.3) lines.push('<span class="bad">The robot has fallen (base below 0.30 m). Press Reset.</span>');
+    return lines.join('\n');
+  }
+  let lastT = performance.now();
+  let failed = false;
+  const frame = (now) => {
     try {
-      viewer.render();
+      const dt = Math.max(0, (now - lastT) / 1000);
+      lastT = now;
+      const [vx, vy, wz] = command();
+      designer.set_command(vx, vy, wz);
+      designer.advance(dt);
+      designer.render();
+      frames++;
+      if (now - fpsT0 > 1000) {
+        fps = (1000 * frames) / (now - fpsT0);
+        frames = 0;
+        fpsT0 = now;
+      }
+      const s = designer.state();
+      plots.push(s);
+      timeline.setPhase(s.phase);
+      if (now - lastStatus > 200) {
+        lastStatus = now;
+        statusBox.innerHTML = statusText(s);
+        const p = s.base_position;
+        $('robot-pos').textContent = `${p[0].toFixed(2)}, ${p[1].toFixed(2)}, ${p[2].toFixed(2)} m`;
+        plots.draw();
+      }
     } catch (err) {
-      console.error('quadcore: render failed', err);
+      if (!failed) console.error('quadcore: frame failed', err);
+      failed = true;
       return;
     }
     requestAnimationFrame(frame);
   };
   requestAnimationFrame(frame);
 
-  window.quadcore = { viewer, ready: true, backend: viewer.backend(), firstFrameMs, defaultUrdf: default_robot_urdf, showRobot: () => showRobot(viewer) };
+  window.quadcore = {
+    ready: true,
+    designer,
+    viewer: designer,
+    backend: designer.backend(),
+    firstFrameMs,
+    defaultUrdf: default_robot_urdf,
+    showRobot: () => showRobot(designer),
+    state: () => designer.state(),
+    gaitJson: () => designer.gait_json(),
+    presets,
+    shareUrl,
+    encodeGait,
+    decodeGait,
+    fps: () => fps,
+    legs: LEGS,
+    plotSamples: () => plots.samples(),
+  };
+}
+
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
 }
 
 main().catch((err) => {
   console.error('quadcore: start failed', err);
   $('backend').textContent = 'unavailable';
-  showError(`The viewer could not start: ${err && err.message ? err.message : err}`);
-  window.quadcore = { ready: false, error: String(err && err.message ? err.message : err) };
+  showError(`The designer could not start: ${errText(err)}`);
+  window.quadcore = { ready: false, error: errText(err) };
 });

@@ -1,24 +1,29 @@
-//! Browser viewer of the quadruped: `quadcore` for the robot model and
-//! kinematics, wgpu for drawing (WebGPU where the browser has it, WebGL2
-//! otherwise), wasm-bindgen for the JavaScript API.
+//! Browser gait designer for the quadruped: `quadcore`'s closed loop (physics
+//! plant + planner + whole-body controller) running in the tab, wgpu for
+//! drawing (WebGPU where the browser has it, WebGL2 otherwise), wasm-bindgen
+//! for the JavaScript API.
 //!
-//! [`scene`] (meshes, grid, camera, robot geometry) is platform independent
-//! and tested natively; the renderer and the exported [`Viewer`] exist on
-//! wasm32 only.
+//! [`scene`] (meshes, grid, camera, robot geometry, ribbons) and [`designer`]
+//! (the simulation under a frame budget and the planner's overlays) are
+//! platform independent and tested natively; the renderer and the exported
+//! [`GaitDesigner`] exist on wasm32 only.
 
+pub mod designer;
 pub mod scene;
 
 #[cfg(target_arch = "wasm32")]
 mod render;
 
 #[cfg(target_arch = "wasm32")]
-pub use wasm::{default_robot_urdf, Viewer};
+pub use wasm::{default_robot_urdf, gait_presets, GaitDesigner};
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
+    use crate::designer::{Designer, Segment};
     use crate::render::{BackendChoice, Renderer};
-    use crate::scene::{MeshVertex, OrbitCamera, RobotScene};
-    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+    use crate::scene::{LineVertex, MeshVertex, OrbitCamera, RobotScene};
+    use quadcore::gait::{Gait, GaitPreset};
+    use quadcore::model::default_robot::default_robot;
     use quadcore::model::Quadruped;
     use wasm_bindgen::prelude::*;
     use web_sys::HtmlCanvasElement;
@@ -34,41 +39,80 @@ mod wasm {
         quadcore::model::default_robot::DEFAULT_ROBOT_URDF.to_string()
     }
 
+    /// Names of the gait presets, in the core's order.
+    #[wasm_bindgen]
+    pub fn gait_presets() -> Vec<String> {
+        GaitPreset::ALL
+            .iter()
+            .map(|p| p.name().to_string())
+            .collect()
+    }
+
     fn js_err(msg: impl std::fmt::Display) -> JsValue {
         js_sys::Error::new(&msg.to_string()).into()
     }
 
-    /// The robot viewer bound to one canvas.
+    fn now_ms() -> f64 {
+        thread_local! {
+            static PERF: Option<web_sys::Performance> =
+                web_sys::window().and_then(|w| w.performance());
+        }
+        PERF.with(|p| {
+            p.as_ref()
+                .map(|p| p.now())
+                .unwrap_or_else(js_sys::Date::now)
+        })
+    }
+
+    /// Screen width of an overlay line per metre of distance from the eye.
+    const LINE_WIDTH: f32 = 0.0032;
+
+    /// The live gait designer bound to one canvas: the closed-loop simulation,
+    /// the robot drawn from the plant's state and the planner's overlays.
     #[wasm_bindgen]
-    pub struct Viewer {
+    pub struct GaitDesigner {
         renderer: Renderer,
         scene: RobotScene,
         camera: OrbitCamera,
+        designer: Designer,
         vertices: Vec<MeshVertex>,
-        dirty: bool,
+        segments: Vec<Segment>,
+        ribbons: Vec<LineVertex>,
+        follow: bool,
+        overlays: bool,
+        /// Camera target relative to the robot when following.
+        offset: glam::Vec3,
     }
 
     #[wasm_bindgen]
-    impl Viewer {
-        /// Creates a viewer drawing into `canvas` (`await Viewer.new(canvas)`).
+    impl GaitDesigner {
+        /// Creates the designer drawing into `canvas` (`await GaitDesigner.new(canvas)`).
         /// `backend`: "auto" (default: WebGPU if available, else WebGL2),
         /// "webgpu" (error without it) or "webgl".
         pub async fn new(
             canvas: HtmlCanvasElement,
             backend: Option<String>,
-        ) -> Result<Viewer, JsValue> {
+        ) -> Result<GaitDesigner, JsValue> {
             let choice = BackendChoice::parse(backend.as_deref()).map_err(js_err)?;
             let renderer = Renderer::new(canvas, choice).await?;
-            let scene = RobotScene::new(default_robot(), Some(&DEFAULT_STANDING_JOINTS));
-            let mut viewer = Viewer {
+            let robot = default_robot();
+            let designer =
+                Designer::new(robot.clone(), Gait::preset(GaitPreset::Trot)).map_err(js_err)?;
+            let scene = RobotScene::new(robot, Some(&designer.joints()[..]));
+            let mut d = GaitDesigner {
                 renderer,
                 scene,
                 camera: OrbitCamera::default(),
+                designer,
                 vertices: Vec::new(),
-                dirty: true,
+                segments: Vec::new(),
+                ribbons: Vec::new(),
+                follow: true,
+                overlays: true,
+                offset: glam::Vec3::ZERO,
             };
-            viewer.frame_robot();
-            Ok(viewer)
+            d.frame_robot();
+            Ok(d)
         }
 
         /// "webgpu" or "webgl2".
@@ -76,19 +120,40 @@ mod wasm {
             self.renderer.backend().to_string()
         }
 
-        /// Draws one frame.
+        /// Advances the simulation by one frame of `wall_dt` seconds (times the
+        /// speed factor, capped per frame and by a compute budget). Returns the
+        /// simulated seconds advanced.
+        pub fn advance(&mut self, wall_dt: f64) -> f64 {
+            self.designer.advance(wall_dt, &now_ms)
+        }
+
+        /// Runs `sim_seconds` of simulation at once, without a budget (tests, tools).
+        pub fn run_for(&mut self, sim_seconds: f64) {
+            self.designer.run_for(sim_seconds, &now_ms);
+        }
+
+        /// Draws one frame: the robot at the plant's state and the overlays.
         pub fn render(&mut self) {
-            if self.dirty {
-                self.scene.build_vertices(&mut self.vertices);
-                self.renderer.upload_mesh(&self.vertices);
-                self.dirty = false;
-            }
-            let (w, h) = self.renderer.size();
+            let s = self.designer.sim.plant.state();
+            self.scene.q.copy_from_slice(&s.q);
+            self.scene.build_vertices(&mut self.vertices);
+            self.renderer.upload_mesh(&self.vertices);
             let base = self.scene.base_position();
-            self.camera.target.x = base.x;
-            self.camera.target.y = base.y;
+            if self.follow {
+                self.camera.target.x = base.x + self.offset.x;
+                self.camera.target.y = base.y + self.offset.y;
+            }
+            let eye = self.camera.eye();
+            if self.overlays {
+                self.designer.overlay_segments(&mut self.segments);
+            } else {
+                self.segments.clear();
+            }
+            crate::scene::ribbons(&self.segments, eye, LINE_WIDTH, &mut self.ribbons);
+            self.renderer.upload_overlay(&self.ribbons);
+            let (w, h) = self.renderer.size();
             let vp = self.camera.view_projection(w as f32 / h.max(1) as f32);
-            self.renderer.render(vp, self.camera.eye());
+            self.renderer.render(vp, eye);
         }
 
         /// Sets the drawing-buffer size in device pixels.
@@ -96,30 +161,108 @@ mod wasm {
             self.renderer.resize(width, height);
         }
 
-        /// Sets the joint positions (radians, canonical order LF, RF, LH, RH x HAA, HFE, KFE).
-        pub fn set_joint_positions(&mut self, joints: &[f64]) -> Result<(), JsValue> {
-            self.scene.set_joints(joints).map_err(js_err)?;
-            self.dirty = true;
-            Ok(())
+        /// Velocity command in the robot's yaw frame: forward and lateral (m/s), yaw rate (rad/s).
+        pub fn set_command(&mut self, vx: f64, vy: f64, wz: f64) {
+            self.designer.set_command(vx, vy, wz);
         }
 
-        /// Sets the base position (m) and orientation quaternion (w, x, y, z).
-        #[allow(clippy::too_many_arguments)]
-        pub fn set_base_pose(
-            &mut self,
-            x: f64,
-            y: f64,
-            z: f64,
-            qw: f64,
-            qx: f64,
-            qy: f64,
-            qz: f64,
-        ) -> Result<(), JsValue> {
-            self.scene
-                .set_base_pose([x, y, z, qw, qx, qy, qz])
-                .map_err(js_err)?;
-            self.dirty = true;
-            Ok(())
+        /// Uses the gait in `text` (a gait file) from now on. A bad gait is
+        /// refused with the core's message and the current gait stays.
+        pub fn set_gait_json(&mut self, text: &str) -> Result<(), JsValue> {
+            self.designer
+                .set_gait_json(text)
+                .map_err(|e| js_err(format!("gait: {e}")))
+        }
+
+        /// The gait in use, as a gait file.
+        pub fn gait_json(&self) -> String {
+            self.designer.gait().to_json()
+        }
+
+        /// The preset gait `name` (static_walk, trot, flying_trot, pace, bound, pronk, gallop).
+        pub fn set_preset(&mut self, name: &str) -> Result<(), JsValue> {
+            self.designer
+                .set_preset(name)
+                .map_err(|e| js_err(format!("gait: {e}")))
+        }
+
+        /// The preset gait `name` as a gait file (without using it).
+        pub fn preset_json(&self, name: &str) -> Result<String, JsValue> {
+            GaitPreset::from_name(name)
+                .map(|p| Gait::preset(p).to_json())
+                .map_err(js_err)
+        }
+
+        pub fn pause(&mut self) {
+            self.designer.pause();
+        }
+
+        pub fn resume(&mut self) {
+            self.designer.resume();
+        }
+
+        pub fn paused(&self) -> bool {
+            self.designer.paused()
+        }
+
+        /// One control tick (2.5 ms of simulated time), also while paused.
+        pub fn step(&mut self) {
+            self.designer.tick(&now_ms);
+        }
+
+        /// Restarts from standing with the same robot, gait and command.
+        pub fn reset(&mut self) -> Result<(), JsValue> {
+            self.designer.reset().map_err(js_err)
+        }
+
+        /// Slow motion: simulated seconds per wall second (0.05..1).
+        pub fn set_speed(&mut self, factor: f64) {
+            self.designer.set_speed(factor);
+        }
+
+        /// Pushes the base with a horizontal world-frame force (N) for `duration` s (default 0.1).
+        pub fn push(&mut self, fx: f64, fy: f64, duration: Option<f64>) {
+            self.designer.push(fx, fy, duration.unwrap_or(0.1));
+        }
+
+        /// Everything the panels show, as a plain object.
+        pub fn state(&self) -> Result<JsValue, JsValue> {
+            serde_wasm_bindgen::to_value(&self.designer.state()).map_err(js_err)
+        }
+
+        /// Base position [x, y, z] in metres.
+        pub fn robot_position(&self) -> Vec<f64> {
+            let s = self.designer.sim.plant.state();
+            vec![s.q[0], s.q[1], s.q[2]]
+        }
+
+        /// Simulated time in seconds.
+        pub fn sim_time(&self) -> f64 {
+            self.designer.time()
+        }
+
+        /// Whether the camera follows the robot.
+        pub fn set_follow(&mut self, on: bool) {
+            if on && !self.follow {
+                let base = self.scene.base_position();
+                self.offset = self.camera.target - base;
+                self.offset.z = 0.0;
+            }
+            self.follow = on;
+        }
+
+        pub fn follow(&self) -> bool {
+            self.follow
+        }
+
+        /// Shows or hides the planner's overlays.
+        pub fn set_overlays(&mut self, on: bool) {
+            self.overlays = on;
+        }
+
+        /// Number of overlay segments drawn in the last frame.
+        pub fn overlay_segment_count(&self) -> u32 {
+            self.segments.len() as u32
         }
 
         /// Orbits the camera by a drag of `dx, dy` pixels.
@@ -127,19 +270,37 @@ mod wasm {
             self.camera.orbit(dx, dy);
         }
 
+        /// Pans the camera by a drag of `dx, dy` pixels.
+        pub fn pan(&mut self, dx: f32, dy: f32) {
+            let (_, h) = self.renderer.size();
+            let o = self.camera.pan_offset(dx, dy, h as f32);
+            self.camera.target += o;
+            self.offset += o;
+        }
+
         /// Multiplies the camera distance by `factor` (> 1 zooms out).
         pub fn zoom(&mut self, factor: f32) {
             self.camera.zoom(factor);
         }
 
-        /// Replaces the robot with one parsed from URDF text. On error the
-        /// current robot stays and the error carries the model's message.
+        /// Replaces the robot with one parsed from URDF text and restarts the
+        /// simulation. On error the current robot stays and the error carries
+        /// the model's message.
         pub fn load_urdf(&mut self, text: &str) -> Result<(), JsValue> {
-            let robot = Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?;
-            self.scene = RobotScene::new(robot, None);
-            self.dirty = true;
+            let robot: Quadruped =
+                Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?;
+            self.designer
+                .set_robot(robot.clone())
+                .map_err(|e| js_err(format!("URDF: {e}")))?;
+            self.scene = RobotScene::new(robot, Some(&self.designer.joints()[..]));
             self.frame_robot();
             Ok(())
+        }
+
+        /// Sets the joint positions shown (radians, canonical order LF, RF, LH,
+        /// RH x HAA, HFE, KFE); the next frame shows the plant's state again.
+        pub fn set_joint_positions(&mut self, joints: &[f64]) -> Result<(), JsValue> {
+            self.scene.set_joints(joints).map_err(js_err)
         }
 
         pub fn robot_name(&self) -> String {
@@ -151,21 +312,19 @@ mod wasm {
             self.scene.mass()
         }
 
-        /// Joint names in the order `set_joint_positions` expects.
+        /// Joint names in the canonical order.
         pub fn joint_names(&self) -> Vec<String> {
             self.scene.robot.joint_names()
         }
 
         /// Number of triangles drawn for the robot.
         pub fn triangle_count(&mut self) -> u32 {
-            if self.dirty {
-                self.scene.build_vertices(&mut self.vertices);
-            }
+            self.scene.build_vertices(&mut self.vertices);
             (self.vertices.len() / 3) as u32
         }
     }
 
-    impl Viewer {
+    impl GaitDesigner {
         /// Points the camera at the robot and backs off to see all of it.
         fn frame_robot(&mut self) {
             self.scene.build_vertices(&mut self.vertices);
@@ -177,8 +336,8 @@ mod wasm {
                     .clamp(OrbitCamera::MIN_DISTANCE, OrbitCamera::MAX_DISTANCE),
                 ..OrbitCamera::default()
             };
+            self.offset = glam::Vec3::ZERO;
             self.renderer.upload_mesh(&self.vertices);
-            self.dirty = false;
         }
     }
 }

@@ -1,6 +1,6 @@
 //! wgpu renderer for the browser (wasm32 only): WebGPU when the browser has
 //! it, WebGL2 otherwise. Draws the ground grid and the robot's triangles
-//! that [`crate::scene`] builds on the CPU.
+//! that [`crate::scene`] builds on the CPU, and the planner's overlays.
 
 use crate::scene::{as_bytes, LineVertex, MeshVertex};
 use glam::{Mat4, Vec3};
@@ -56,6 +56,9 @@ pub struct Renderer {
     depth_view: wgpu::TextureView,
     mesh_pipeline: wgpu::RenderPipeline,
     grid_pipeline: wgpu::RenderPipeline,
+    overlay_pipeline: wgpu::RenderPipeline,
+    overlay_buf: wgpu::Buffer,
+    overlay_count: u32,
     globals_buf: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     mesh_buf: wgpu::Buffer,
@@ -129,6 +132,7 @@ fn pipeline(
     stride: usize,
     topology: wgpu::PrimitiveTopology,
     format: wgpu::TextureFormat,
+    depth_test: bool,
 ) -> wgpu::RenderPipeline {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
@@ -154,8 +158,12 @@ fn pipeline(
         },
         depth_stencil: Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            depth_write_enabled: Some(depth_test),
+            depth_compare: Some(if depth_test {
+                wgpu::CompareFunction::LessEqual
+            } else {
+                wgpu::CompareFunction::Always
+            }),
             stencil: Default::default(),
             bias: Default::default(),
         }),
@@ -306,6 +314,7 @@ impl Renderer {
             MeshVertex::SIZE,
             wgpu::PrimitiveTopology::TriangleList,
             format,
+            true,
         );
         let grid_pipeline = pipeline(
             &device,
@@ -316,7 +325,26 @@ impl Renderer {
             LineVertex::SIZE,
             wgpu::PrimitiveTopology::LineList,
             format,
+            true,
         );
+        // Overlays: flat-coloured camera-facing ribbons drawn over the scene.
+        let overlay_pipeline = pipeline(
+            &device,
+            &layout,
+            "overlay",
+            include_str!("../../shaders/grid.wgsl"),
+            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
+            LineVertex::SIZE,
+            wgpu::PrimitiveTopology::TriangleList,
+            format,
+            false,
+        );
+        let overlay_buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("overlay"),
+            size: (LineVertex::SIZE * 8192) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
 
         let grid = crate::scene::grid_lines(10.0, 0.25, 4);
         let grid_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -341,6 +369,9 @@ impl Renderer {
             depth_view,
             mesh_pipeline,
             grid_pipeline,
+            overlay_pipeline,
+            overlay_buf,
+            overlay_count: 0,
             globals_buf,
             bind_group,
             mesh_buf,
@@ -391,6 +422,23 @@ impl Renderer {
             self.queue.write_buffer(&self.mesh_buf, 0, bytes);
         }
         self.mesh_count = vertices.len() as u32;
+    }
+
+    /// Replaces the overlay triangles (flat colour, drawn over the scene).
+    pub fn upload_overlay(&mut self, vertices: &[LineVertex]) {
+        let bytes = as_bytes(vertices);
+        if bytes.len() as u64 > self.overlay_buf.size() {
+            self.overlay_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("overlay"),
+                size: (bytes.len() as u64).next_power_of_two(),
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+        }
+        if !bytes.is_empty() {
+            self.queue.write_buffer(&self.overlay_buf, 0, bytes);
+        }
+        self.overlay_count = vertices.len() as u32;
     }
 
     /// Draws one frame with the given camera.
@@ -467,6 +515,11 @@ impl Renderer {
                 pass.set_pipeline(&self.mesh_pipeline);
                 pass.set_vertex_buffer(0, self.mesh_buf.slice(..));
                 pass.draw(0..self.mesh_count, 0..1);
+            }
+            if self.overlay_count > 0 {
+                pass.set_pipeline(&self.overlay_pipeline);
+                pass.set_vertex_buffer(0, self.overlay_buf.slice(..));
+                pass.draw(0..self.overlay_count, 0..1);
             }
         }
         self.queue.submit([encoder.finish()]);

@@ -255,6 +255,40 @@ pub fn grid_lines(half: f32, spacing: f32, major: usize) -> Vec<LineVertex> {
     out
 }
 
+/// Turns world-space segments into camera-facing ribbons (two triangles each,
+/// for the flat-coloured overlay pipeline). `width` is the world width of a
+/// segment of relative width 1 at distance 1 from the eye, so lines keep about
+/// the same width on screen at every zoom.
+pub fn ribbons(
+    segments: &[crate::designer::Segment],
+    eye: Vec3,
+    width: f32,
+    out: &mut Vec<LineVertex>,
+) {
+    out.clear();
+    out.reserve(segments.len() * 6);
+    for s in segments {
+        let (a, b) = (Vec3::from(s.a), Vec3::from(s.b));
+        let d = b - a;
+        if d.length_squared() < 1e-12 {
+            continue;
+        }
+        let mid = 0.5 * (a + b);
+        let to_eye = eye - mid;
+        let mut side = d.cross(to_eye).normalize_or_zero();
+        if side == Vec3::ZERO {
+            side = d.any_orthonormal_vector();
+        }
+        let w = 0.5 * width * s.width * to_eye.length().max(0.05);
+        let o = side * w;
+        let v = |p: Vec3| LineVertex {
+            position: p.to_array(),
+            color: s.color,
+        };
+        out.extend([v(a - o), v(a + o), v(b + o), v(a - o), v(b + o), v(b - o)]);
+    }
+}
+
 /// Axis-aligned bounds of `vertices` (both zero when empty).
 pub fn bounds(vertices: &[MeshVertex]) -> (Vec3, Vec3) {
     if vertices.is_empty() {
@@ -333,6 +367,17 @@ impl OrbitCamera {
     pub fn orbit(&mut self, dx: f32, dy: f32) {
         self.yaw -= dx * 0.008;
         self.pitch = (self.pitch + dy * 0.008).clamp(Self::MIN_PITCH, Self::MAX_PITCH);
+    }
+
+    /// Offset of the target for a drag of `dx, dy` pixels on a view `height`
+    /// pixels tall: the ground point under the cursor follows it (in the xy plane).
+    pub fn pan_offset(&self, dx: f32, dy: f32, height: f32) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        // Screen right and screen up projected on the ground.
+        let right = Vec3::new(-sy, cy, 0.0);
+        let forward = Vec3::new(-cy, -sy, 0.0);
+        let metres_per_px = 2.0 * self.distance * (0.5 * self.fov_y).tan() / height.max(1.0);
+        (-dx * right + dy * forward) * metres_per_px
     }
 
     /// Multiplies the distance by `factor` (> 1 moves away).
@@ -546,6 +591,20 @@ mod tests {
     }
 
     #[test]
+    fn pan_moves_the_target_with_the_drag() {
+        let cam = OrbitCamera::default();
+        let o = cam.pan_offset(100.0, 0.0, 640.0);
+        assert!(o.z == 0.0 && o.length() > 0.0);
+        // Dragging right moves the target to the left on screen: towards -screen-x.
+        let vp = cam.view_projection(1.5);
+        let p = vp.project_point3(cam.target + o);
+        assert!(p.x < 0.0, "{p:?}");
+        let up = cam.pan_offset(0.0, 100.0, 640.0);
+        let q = vp.project_point3(cam.target + up);
+        assert!(q.y > 0.0, "{q:?}");
+    }
+
+    #[test]
     fn grid_has_axes_and_lies_on_ground() {
         let g = grid_lines(5.0, 0.5, 2);
         // 21 lines each way, 20 pieces per line, 2 vertices per piece.
@@ -604,6 +663,42 @@ mod tests {
             .set_base_pose([1.0, 2.0, 0.5, 2.0, 0.0, 0.0, 0.0])
             .unwrap();
         assert_eq!(&scene.q[..7], &[1.0, 2.0, 0.5, 1.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn ribbons_face_the_camera() {
+        use crate::designer::Segment;
+        let segs = [
+            Segment {
+                a: [0.0, 0.0, 0.0],
+                b: [1.0, 0.0, 0.0],
+                color: [1.0; 4],
+                width: 1.0,
+            },
+            Segment {
+                a: [0.0, 0.0, 0.0],
+                b: [0.0, 0.0, 0.0],
+                color: [1.0; 4],
+                width: 1.0,
+            },
+        ];
+        let eye = Vec3::new(0.5, 0.0, 2.0);
+        let mut out = Vec::new();
+        ribbons(&segs, eye, 0.01, &mut out);
+        // The zero-length segment is dropped; the other is two triangles.
+        assert_eq!(out.len(), 6);
+        for t in out.chunks(3) {
+            let (p0, p1, p2) = (
+                Vec3::from(t[0].position),
+                Vec3::from(t[1].position),
+                Vec3::from(t[2].position),
+            );
+            let n = (p1 - p0).cross(p2 - p0).normalize();
+            assert!(n.dot((eye - p0).normalize()).abs() > 0.9, "{n:?}");
+        }
+        // Width: 0.01 per metre of distance (2 m here, 2 cm).
+        let w = (Vec3::from(out[0].position) - Vec3::from(out[1].position)).length();
+        assert!((w - 0.02).abs() < 2e-3, "{w}");
     }
 
     #[test]

@@ -207,10 +207,10 @@ async function runCase(browserPath, baseUrl, c, results) {
     }));
     await frames();
     await page.screenshot({ path: path.join(SCREENSHOT_DIR, `${c.name}-page.png`) });
-    await page.evaluate(() => { document.getElementById('panel').style.visibility = 'hidden'; });
+    await page.evaluate(() => { for (const el of document.querySelectorAll('.panel')) el.style.visibility = 'hidden'; });
     await frames();
     const shot = await page.locator('#view').screenshot({ path: path.join(SCREENSHOT_DIR, `${c.name}-canvas.png`) });
-    await page.evaluate(() => { document.getElementById('panel').style.visibility = ''; });
+    await page.evaluate(() => { for (const el of document.querySelectorAll('.panel')) el.style.visibility = ''; });
     const stats = analyse(PNG.sync.read(shot));
     const cornerText = Object.entries(stats.corners).map(([k, v]) => `${k} ${(100 * v).toFixed(0)}%`).join(', ');
     console.log(`  ${c.name}: ${stats.width}x${stats.height}, ${stats.distinctColours} colours, orange px ${stats.orangeCentre} centre / ${stats.orangeAll} all, background in corners: ${cornerText}`);

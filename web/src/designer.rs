@@ -1,0 +1,731 @@
+//! The live gait designer's model, platform independent (tested natively): the
+//! closed loop (plant + locomotion controller) advanced under a per-frame
+//! budget, the gait and command the page edits, and the planner's overlays as
+//! world-space line geometry for the renderer.
+
+#![allow(clippy::needless_range_loop)] // four legs indexing several per-leg arrays
+
+use nalgebra::{Vector2, Vector3};
+use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::model::Quadruped;
+use quadcore::plan::motion::VelocityCommand;
+use quadcore::sim::{Plant, PlantSettings};
+
+/// Control period of the loop (400 Hz).
+pub const CONTROL_PERIOD: f64 = 0.0025;
+/// Simulated time standing before walking starts (s).
+pub const STAND_BEFORE_WALK: f64 = 0.5;
+/// The most simulated time one frame advances (s).
+pub const MAX_SIM_PER_FRAME: f64 = 0.03;
+/// The most wall time one frame spends simulating (ms); past it the frame
+/// stops early and the real-time factor drops below the speed asked for.
+pub const FRAME_COMPUTE_BUDGET_MS: f64 = 22.0;
+/// Lift of the base above its standing height at a (re)start (m).
+pub const START_LIFT: f64 = 0.005;
+
+/// Everything `state()` reports to the page.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct DesignerState {
+    pub time: f64,
+    pub base_position: [f64; 3],
+    pub base_velocity: [f64; 3],
+    pub yaw: f64,
+    pub mode: String,
+    pub contacts: [bool; 4],
+    pub plan_slack: f64,
+    pub plan_error: Option<String>,
+    /// The loop stopped on an error (reset to go on).
+    pub sim_error: Option<String>,
+    pub paused: bool,
+    pub speed: f64,
+    /// Simulated seconds per wall second over the last frames.
+    pub real_time_factor: f64,
+    /// Wall time of the last control tick that re-planned, minus a plain tick (ms).
+    pub plan_solve_ms: Option<f64>,
+    /// Wall time of the last re-planning tick as a whole (planner + controller + physics, ms).
+    pub plan_tick_ms: Option<f64>,
+    /// Mean wall time of a control tick without re-planning (ms, with its physics steps).
+    pub tick_ms: f64,
+    pub command: [f64; 3],
+    pub gait_name: String,
+    pub cycle: f64,
+    pub phase: f64,
+    pub zmp_measured: Option<[f64; 2]>,
+    pub zmp_planned: Option<[f64; 2]>,
+    pub com_reference: [f64; 3],
+    /// Ground forces on the feet (world, N), from the plant.
+    pub foot_forces: [[f64; 3]; 4],
+    pub joint_torques: [f64; 12],
+    pub torque_limits: [f64; 12],
+    /// Distance of the measured ZMP inside the active support polygon (m, negative outside).
+    pub zmp_margin: Option<f64>,
+    pub plans: u64,
+}
+
+/// One coloured world-space segment of an overlay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub a: [f32; 3],
+    pub b: [f32; 3],
+    pub color: [f32; 4],
+    /// Width relative to a normal line (1.0).
+    pub width: f32,
+}
+
+pub mod colors {
+    pub const POLYGON: [f32; 4] = [0.35, 0.50, 0.85, 1.0];
+    pub const POLYGON_ACTIVE: [f32; 4] = [0.05, 0.60, 0.25, 1.0];
+    pub const COM_PATH: [f32; 4] = [0.75, 0.15, 0.70, 1.0];
+    pub const ZMP_PLANNED: [f32; 4] = [0.85, 0.10, 0.10, 1.0];
+    pub const ZMP_MEASURED: [f32; 4] = [0.95, 0.80, 0.05, 1.0];
+    pub const FOOTHOLD: [f32; 4] = [0.10, 0.20, 0.45, 1.0];
+    pub const SWING: [f32; 4] = [0.10, 0.65, 0.75, 1.0];
+    pub const FORCE: [f32; 4] = [0.15, 0.15, 0.15, 1.0];
+}
+
+/// Chooses the standing joints for a robot: the default robot's when they are
+/// inside its limits, else zero clamped to the limits.
+pub fn standing_joints(robot: &Quadruped) -> [f64; 12] {
+    let bodies = &robot.model.bodies;
+    let inside = |j: usize, x: f64| {
+        let l = &bodies[j + 1].limits;
+        l.lower > l.upper || (x >= l.lower && x <= l.upper)
+    };
+    if bodies.len() == 13 && (0..12).all(|j| inside(j, DEFAULT_STANDING_JOINTS[j])) {
+        return DEFAULT_STANDING_JOINTS;
+    }
+    std::array::from_fn(|j| {
+        let l = bodies.get(j + 1).map(|b| b.limits);
+        match l {
+            Some(l) if l.lower <= l.upper => 0f64.clamp(l.lower, l.upper),
+            _ => 0.0,
+        }
+    })
+}
+
+fn yaw_of(q: &[f64]) -> f64 {
+    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+fn f3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+/// Signed distance of `p` inside a convex CCW polygon (negative outside).
+pub fn polygon_margin(vertices: &[Vector2<f64>], p: Vector2<f64>) -> Option<f64> {
+    if vertices.len() < 3 {
+        return None;
+    }
+    let mut m = f64::INFINITY;
+    for k in 0..vertices.len() {
+        let a = vertices[k];
+        let b = vertices[(k + 1) % vertices.len()];
+        let e = b - a;
+        let len = e.norm();
+        if len < 1e-12 {
+            continue;
+        }
+        // Inward normal of a CCW edge: rotate the edge by +90 degrees.
+        let n = Vector2::new(-e.y, e.x) / len;
+        m = m.min(n.dot(&(p - a)));
+    }
+    m.is_finite().then_some(m)
+}
+
+pub struct Designer {
+    pub sim: ClosedLoop,
+    robot: Quadruped,
+    joints: [f64; 12],
+    pub command: VelocityCommand,
+    paused: bool,
+    speed: f64,
+    walking: bool,
+    /// Plant time at which the current plan starts (plan times are relative to it).
+    plan_t0: Option<f64>,
+    plans: u64,
+    plan_tick_ms: Option<f64>,
+    tick_ms: f64,
+    rtf: f64,
+    sim_error: Option<String>,
+    /// Feet positions at the last `foot_positions` update (world).
+    feet: [Vector3<f64>; 4],
+}
+
+impl Designer {
+    /// A designer standing the robot on flat ground with `gait`.
+    pub fn new(robot: Quadruped, gait: Gait) -> Result<Designer, String> {
+        gait.validate().map_err(|e| e.to_string())?;
+        let joints = standing_joints(&robot);
+        let sim = Self::make_loop(&robot, &joints, gait)?;
+        let mut d = Designer {
+            sim,
+            robot,
+            joints,
+            command: VelocityCommand::default(),
+            paused: false,
+            speed: 1.0,
+            walking: false,
+            plan_t0: None,
+            plans: 0,
+            plan_tick_ms: None,
+            tick_ms: 0.0,
+            rtf: 0.0,
+            sim_error: None,
+            feet: [Vector3::zeros(); 4],
+        };
+        d.update_feet();
+        Ok(d)
+    }
+
+    fn make_loop(robot: &Quadruped, joints: &[f64; 12], gait: Gait) -> Result<ClosedLoop, String> {
+        let mut plant = Plant::new(robot, PlantSettings::default())
+            .map_err(|e| format!("the physics plant refused the robot: {e}"))?;
+        let height = robot.standing_height(joints);
+        if !height.is_finite() || height <= 0.0 {
+            return Err(format!(
+                "the robot cannot stand: standing height {height} m"
+            ));
+        }
+        let mut q = [0.0; 19];
+        q[2] = height + START_LIFT;
+        q[3] = 1.0;
+        q[7..].copy_from_slice(joints);
+        plant
+            .reset(&q, &[0.0; 18])
+            .map_err(|e| format!("the physics plant refused the start pose: {e}"))?;
+        let settings = LocomotionSettings::for_robot(robot, joints);
+        let control = Locomotion::new(robot.clone(), gait, settings);
+        Ok(ClosedLoop::new(plant, control, CONTROL_PERIOD))
+    }
+
+    /// Replaces the robot (and restarts); on error nothing changes.
+    pub fn set_robot(&mut self, robot: Quadruped) -> Result<(), String> {
+        let joints = standing_joints(&robot);
+        let sim = Self::make_loop(&robot, &joints, self.gait().clone())?;
+        self.robot = robot;
+        self.joints = joints;
+        self.install(sim);
+        Ok(())
+    }
+
+    fn install(&mut self, sim: ClosedLoop) {
+        self.sim = sim;
+        self.walking = false;
+        self.plan_t0 = None;
+        self.plan_tick_ms = None;
+        self.sim_error = None;
+        self.update_feet();
+    }
+
+    /// Restarts the simulation from standing, keeping robot, gait and command.
+    pub fn reset(&mut self) -> Result<(), String> {
+        let sim = Self::make_loop(&self.robot, &self.joints, self.gait().clone())?;
+        self.install(sim);
+        Ok(())
+    }
+
+    pub fn robot(&self) -> &Quadruped {
+        &self.robot
+    }
+
+    pub fn joints(&self) -> &[f64; 12] {
+        &self.joints
+    }
+
+    pub fn gait(&self) -> &Gait {
+        &self.sim.control.gait
+    }
+
+    /// Uses `gait` from now on (the phase of the clock is kept); an invalid
+    /// gait is refused with its message and the current one stays.
+    pub fn set_gait(&mut self, gait: Gait) -> Result<(), String> {
+        gait.validate().map_err(|e| e.to_string())?;
+        let m = self.sim.measurement();
+        self.sim.control.set_gait(gait, &m);
+        self.plan_t0 = None;
+        Ok(())
+    }
+
+    pub fn set_gait_json(&mut self, text: &str) -> Result<(), String> {
+        let gait = Gait::from_json(text).map_err(|e| e.to_string())?;
+        self.set_gait(gait)
+    }
+
+    pub fn set_preset(&mut self, name: &str) -> Result<(), String> {
+        let p = GaitPreset::from_name(name).map_err(|e| e.to_string())?;
+        self.set_gait(Gait::preset(p))
+    }
+
+    pub fn set_command(&mut self, vx: f64, vy: f64, wz: f64) {
+        let ok = |x: f64, lim: f64| {
+            if x.is_finite() {
+                x.clamp(-lim, lim)
+            } else {
+                0.0
+            }
+        };
+        self.command = VelocityCommand {
+            v: Vector2::new(ok(vx, 1.5), ok(vy, 1.0)),
+            omega_z: ok(wz, 2.0),
+        };
+    }
+
+    pub fn pause(&mut self) {
+        self.paused = true;
+    }
+
+    pub fn resume(&mut self) {
+        self.paused = false;
+    }
+
+    pub fn paused(&self) -> bool {
+        self.paused
+    }
+
+    /// Slow motion: the factor of simulated to wall time asked for (0.05..1).
+    pub fn set_speed(&mut self, factor: f64) {
+        if factor.is_finite() {
+            self.speed = factor.clamp(0.05, 1.0);
+        }
+    }
+
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// A push on the base (world frame, N) for `duration` s.
+    pub fn push(&mut self, fx: f64, fy: f64, duration: f64) {
+        if fx.is_finite() && fy.is_finite() && duration.is_finite() {
+            self.sim
+                .push(Vector3::new(fx, fy, 0.0), duration.clamp(0.0, 1.0));
+        }
+    }
+
+    pub fn time(&self) -> f64 {
+        self.sim.plant.time()
+    }
+
+    /// One control tick (and the physics steps up to the next one).
+    /// `now_ms` is a wall clock in milliseconds, for the timings reported.
+    pub fn tick(&mut self, now_ms: &dyn Fn() -> f64) -> bool {
+        if self.sim_error.is_some() {
+            return false;
+        }
+        if !self.walking && self.time() >= STAND_BEFORE_WALK - 1e-9 {
+            let m = self.sim.measurement();
+            self.sim.control.walk(&m);
+            self.walking = true;
+            self.plan_t0 = None;
+        }
+        let until = self.time() + CONTROL_PERIOD;
+        let mut replanned_at = None;
+        let t0 = now_ms();
+        let r = self.sim.run_until(until, &self.command, |l, log| {
+            if l.control.last.replanned {
+                replanned_at = Some(log.time);
+            }
+        });
+        let dt_ms = (now_ms() - t0).max(0.0);
+        if let Err(e) = r {
+            self.sim_error = Some(e.to_string());
+            return false;
+        }
+        if let Some(t) = replanned_at {
+            self.plan_t0 = Some(t);
+            self.plans += 1;
+            self.plan_tick_ms = Some(dt_ms);
+        } else {
+            self.tick_ms = if self.tick_ms == 0.0 {
+                dt_ms
+            } else {
+                0.95 * self.tick_ms + 0.05 * dt_ms
+            };
+        }
+        true
+    }
+
+    /// Simulated seconds `dt` forward without a wall-clock budget (tests, tools).
+    pub fn run_for(&mut self, dt: f64, now_ms: &dyn Fn() -> f64) {
+        let until = self.time() + dt.clamp(0.0, 60.0);
+        while self.time() < until - 1e-9 && self.tick(now_ms) {}
+        self.update_feet();
+    }
+
+    /// Advances by a frame of `wall_dt` seconds: `wall_dt x speed` of simulated
+    /// time, at most [`MAX_SIM_PER_FRAME`] and at most
+    /// [`FRAME_COMPUTE_BUDGET_MS`] of computing. Returns the simulated time advanced.
+    pub fn advance(&mut self, wall_dt: f64, now_ms: &dyn Fn() -> f64) -> f64 {
+        let wall_dt = if wall_dt.is_finite() {
+            wall_dt.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        if self.paused || self.sim_error.is_some() || wall_dt <= 0.0 {
+            self.rtf = if self.paused || self.sim_error.is_some() {
+                0.0
+            } else {
+                self.rtf
+            };
+            return 0.0;
+        }
+        let want = (wall_dt * self.speed).min(MAX_SIM_PER_FRAME);
+        let start = self.time();
+        let until = start + want;
+        let t0 = now_ms();
+        while self.time() < until - 0.5 * CONTROL_PERIOD {
+            if !self.tick(now_ms) || now_ms() - t0 > FRAME_COMPUTE_BUDGET_MS {
+                break;
+            }
+        }
+        self.update_feet();
+        let done = self.time() - start;
+        let inst = done / wall_dt;
+        self.rtf = if self.rtf == 0.0 {
+            inst
+        } else {
+            0.9 * self.rtf + 0.1 * inst
+        };
+        done
+    }
+
+    fn update_feet(&mut self) {
+        use quadcore::model::{forward_kinematics, quadruped::foot_pose, Data};
+        let s = self.sim.plant.state();
+        let mut data = Data::new(&self.robot.model);
+        forward_kinematics(&self.robot.model, &mut data, &s.q);
+        for (k, leg) in self.robot.legs.iter().enumerate() {
+            self.feet[k] = foot_pose(&data, leg).trans;
+        }
+    }
+
+    /// World positions of the feet (foot sphere centres) at the last frame.
+    pub fn feet(&self) -> &[Vector3<f64>; 4] {
+        &self.feet
+    }
+
+    /// Measured ZMP: the centre of pressure of the plant's foot forces.
+    pub fn measured_zmp(&self) -> Option<Vector2<f64>> {
+        let f = self.sim.plant.foot_forces();
+        let fz: f64 = f.iter().map(|f| f.z.max(0.0)).sum();
+        if fz < 1.0 {
+            return None;
+        }
+        let mut p = Vector2::zeros();
+        for k in 0..4 {
+            p += f[k].z.max(0.0) * self.feet[k].xy();
+        }
+        Some(p / fz)
+    }
+
+    /// Time since the current plan's start, when there is one.
+    fn plan_time(&self) -> Option<f64> {
+        match (self.sim.control.plan(), self.plan_t0) {
+            (Some(_), Some(t0)) => Some(self.time() - t0),
+            _ => None,
+        }
+    }
+
+    pub fn state(&self) -> DesignerState {
+        let s = self.sim.plant.state();
+        let c = &self.sim.control;
+        let last = &c.last;
+        let mode = if self.sim_error.is_some() {
+            "stopped"
+        } else {
+            match c.mode() {
+                Mode::StandUp => "stand_up",
+                Mode::Stand => "stand",
+                Mode::Walk => "walk",
+            }
+        };
+        let zmp_measured = self.measured_zmp();
+        let zmp_margin = match (c.plan(), self.plan_time(), zmp_measured) {
+            (Some(p), Some(t), Some(z)) => p
+                .support
+                .segment_at(t)
+                .and_then(|seg| polygon_margin(&seg.polygon.vertices, z)),
+            _ => None,
+        };
+        let f = self.sim.plant.foot_forces();
+        DesignerState {
+            time: s.time,
+            base_position: [s.q[0], s.q[1], s.q[2]],
+            base_velocity: [s.u[0], s.u[1], s.u[2]],
+            yaw: yaw_of(&s.q),
+            mode: mode.into(),
+            contacts: last.contacts,
+            plan_slack: last.plan_slack,
+            plan_error: last.plan_error.clone(),
+            sim_error: self.sim_error.clone(),
+            paused: self.paused,
+            speed: self.speed,
+            real_time_factor: self.rtf,
+            plan_solve_ms: self.plan_tick_ms.map(|t| (t - self.tick_ms).max(0.0)),
+            plan_tick_ms: self.plan_tick_ms,
+            tick_ms: self.tick_ms,
+            command: [self.command.v.x, self.command.v.y, self.command.omega_z],
+            gait_name: c.gait.name.clone(),
+            cycle: c.gait.cycle,
+            phase: c.phase(s.time),
+            zmp_measured: zmp_measured.map(|z| [z.x, z.y]),
+            zmp_planned: last.zmp_reference.map(|z| [z.x, z.y]),
+            com_reference: [
+                last.com_reference.x,
+                last.com_reference.y,
+                last.com_reference.z,
+            ],
+            foot_forces: std::array::from_fn(|k| [f[k].x, f[k].y, f[k].z]),
+            joint_torques: *self.sim.plant.applied_torques(),
+            torque_limits: *self.sim.plant.effort_limits(),
+            zmp_margin,
+            plans: self.plans,
+        }
+    }
+
+    /// The planner's overlays and the contact forces as coloured segments.
+    pub fn overlay_segments(&self, out: &mut Vec<Segment>) {
+        out.clear();
+        let z_ground = 0.004f32;
+        let seg = |out: &mut Vec<Segment>, a: [f32; 3], b: [f32; 3], color, width| {
+            out.push(Segment { a, b, color, width });
+        };
+        let ground = |p: Vector2<f64>, z: f32| [p.x as f32, p.y as f32, z];
+        if let (Some(plan), Some(t)) = (self.sim.control.plan(), self.plan_time()) {
+            let horizon = plan.horizon();
+            // Support polygons of the segments still ahead; the active one highlighted.
+            for s in plan.support.segments() {
+                if s.start + s.duration < t {
+                    continue;
+                }
+                let active = s.start <= t && t < s.start + s.duration;
+                let v = &s.polygon.vertices;
+                if v.len() < 2 {
+                    continue;
+                }
+                let (color, width, z) = if active {
+                    (colors::POLYGON_ACTIVE, 2.2, z_ground + 0.002)
+                } else {
+                    (colors::POLYGON, 0.8, z_ground)
+                };
+                let n = if v.len() == 2 { 1 } else { v.len() };
+                for k in 0..n {
+                    seg(
+                        out,
+                        ground(v[k], z),
+                        ground(v[(k + 1) % v.len()], z),
+                        color,
+                        width,
+                    );
+                }
+            }
+            // Planned CoM path over the rest of the horizon, and its ground shadow.
+            let steps = 80;
+            let dt = (horizon - t).max(0.0) / steps as f64;
+            if dt > 0.0 {
+                let mut prev = plan.com_position(t);
+                let mut prev_zmp = plan.zmp(t);
+                for i in 1..=steps {
+                    let s = t + dt * i as f64;
+                    let p = plan.com_position(s);
+                    seg(out, f3(&prev), f3(&p), colors::COM_PATH, 1.4);
+                    let mut sa = prev;
+                    let mut sb = p;
+                    sa.z = 0.0;
+                    sb.z = 0.0;
+                    seg(
+                        out,
+                        [sa.x as f32, sa.y as f32, z_ground],
+                        [sb.x as f32, sb.y as f32, z_ground],
+                        [0.85, 0.60, 0.85, 1.0],
+                        0.7,
+                    );
+                    let z = plan.zmp(s);
+                    if let (Some(a), Some(b)) = (prev_zmp, z) {
+                        seg(
+                            out,
+                            ground(a, z_ground + 0.001),
+                            ground(b, z_ground + 0.001),
+                            colors::ZMP_PLANNED,
+                            1.2,
+                        );
+                    }
+                    prev = p;
+                    prev_zmp = z;
+                }
+            }
+            // Footholds: small squares.
+            for leg in 0..4 {
+                for p in &plan.footholds[leg] {
+                    let c = [p.x as f32, p.y as f32, z_ground + 0.003];
+                    let r = 0.018f32;
+                    let corners = [
+                        [c[0] - r, c[1] - r, c[2]],
+                        [c[0] + r, c[1] - r, c[2]],
+                        [c[0] + r, c[1] + r, c[2]],
+                        [c[0] - r, c[1] + r, c[2]],
+                    ];
+                    for k in 0..4 {
+                        seg(out, corners[k], corners[(k + 1) % 4], colors::FOOTHOLD, 1.3);
+                    }
+                }
+            }
+            // Swing paths still to fly.
+            for sw in &plan.swings {
+                let (t0, t1) = (sw.trajectory.liftoff_time(), sw.trajectory.touchdown_time());
+                if t1 < t || t1 <= t0 {
+                    continue;
+                }
+                let n = 16;
+                let mut prev = sw.trajectory.eval(t0).p;
+                for i in 1..=n {
+                    let p = sw.trajectory.eval(t0 + (t1 - t0) * i as f64 / n as f64).p;
+                    seg(out, f3(&prev), f3(&p), colors::SWING, 1.1);
+                    prev = p;
+                }
+            }
+        }
+        // Planned ZMP now (a cross) and the measured one (a diamond).
+        let cross = |out: &mut Vec<Segment>, c: Vector2<f64>, r: f32, color, diamond: bool| {
+            let (x, y, z) = (c.x as f32, c.y as f32, z_ground + 0.004);
+            if diamond {
+                let p = [[x + r, y, z], [x, y + r, z], [x - r, y, z], [x, y - r, z]];
+                for k in 0..4 {
+                    out.push(Segment {
+                        a: p[k],
+                        b: p[(k + 1) % 4],
+                        color,
+                        width: 2.0,
+                    });
+                }
+            } else {
+                out.push(Segment {
+                    a: [x - r, y - r, z],
+                    b: [x + r, y + r, z],
+                    color,
+                    width: 2.0,
+                });
+                out.push(Segment {
+                    a: [x - r, y + r, z],
+                    b: [x + r, y - r, z],
+                    color,
+                    width: 2.0,
+                });
+            }
+        };
+        if let Some(z) = self.sim.control.last.zmp_reference {
+            if self.sim.control.plan().is_some() {
+                cross(out, z, 0.025, colors::ZMP_PLANNED, false);
+            }
+        }
+        if let Some(z) = self.measured_zmp() {
+            cross(out, z, 0.03, colors::ZMP_MEASURED, true);
+        }
+        // Contact forces from the plant: arrows of 1 mm per N from the foot.
+        let forces = self.sim.plant.foot_forces();
+        for k in 0..4 {
+            let f = forces[k];
+            if f.norm() < 2.0 {
+                continue;
+            }
+            let mut a = self.feet[k];
+            a.z -= self.robot.legs[k].foot_radius;
+            let b = a + f * 0.001;
+            seg(out, f3(&a), f3(&b), colors::FORCE, 1.6);
+            // Arrow head: two short strokes back from the tip.
+            let d = (b - a).normalize();
+            let side = if d.z.abs() < 0.9 {
+                d.cross(&Vector3::z()).normalize()
+            } else {
+                d.cross(&Vector3::x()).normalize()
+            };
+            let h = 0.025;
+            for s in [1.0, -1.0] {
+                let p = b - d * h + side * (s * 0.5 * h);
+                seg(out, f3(&b), f3(&p), colors::FORCE, 1.6);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quadcore::model::default_robot::default_robot;
+
+    fn clock() -> impl Fn() -> f64 {
+        let t0 = std::time::Instant::now();
+        move || t0.elapsed().as_secs_f64() * 1e3
+    }
+
+    #[test]
+    fn margin_of_a_square() {
+        let sq = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(1.0, 1.0),
+            Vector2::new(0.0, 1.0),
+        ];
+        assert!((polygon_margin(&sq, Vector2::new(0.5, 0.5)).unwrap() - 0.5).abs() < 1e-12);
+        assert!((polygon_margin(&sq, Vector2::new(1.5, 0.5)).unwrap() + 0.5).abs() < 1e-12);
+        assert!(polygon_margin(&sq[..2], Vector2::zeros()).is_none());
+    }
+
+    #[test]
+    fn bad_gait_is_refused_and_the_gait_stays() {
+        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        let before = d.gait().to_json();
+        assert!(d.set_gait_json("{").is_err());
+        let mut bad = Gait::preset(GaitPreset::Trot);
+        bad.cycle = -1.0;
+        let e = d.set_gait(bad).unwrap_err();
+        assert!(e.contains("cycle"), "{e}");
+        assert_eq!(d.gait().to_json(), before);
+        d.set_preset("pace").unwrap();
+        assert_eq!(d.gait().name, "pace");
+        assert!(d.set_preset("moonwalk").is_err());
+        assert_eq!(d.gait().name, "pace");
+        // The gait file round trip is exact.
+        let text = d.gait().to_json();
+        d.set_gait_json(&text).unwrap();
+        assert_eq!(d.gait().to_json(), text);
+    }
+
+    #[test]
+    fn walks_forward_with_overlays_and_budgeted_frames() {
+        let now = clock();
+        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        d.set_command(0.3, 0.0, 0.0);
+        // A frame never simulates more than its cap.
+        let done = d.advance(0.5, &now);
+        assert!(done <= MAX_SIM_PER_FRAME + CONTROL_PERIOD, "{done}");
+        d.run_for(3.0, &now);
+        let s = d.state();
+        assert_eq!(s.mode, "walk");
+        assert!(s.sim_error.is_none(), "{:?}", s.sim_error);
+        assert!(s.base_position[0] > 0.3, "x {}", s.base_position[0]);
+        assert!(s.base_position[2] > 0.35);
+        assert!(s.plans > 10);
+        assert!(s.plan_tick_ms.is_some());
+        let mut segs = Vec::new();
+        d.overlay_segments(&mut segs);
+        let has = |c: [f32; 4]| segs.iter().any(|s| s.color == c);
+        assert!(has(colors::POLYGON_ACTIVE));
+        assert!(has(colors::COM_PATH));
+        assert!(has(colors::FOOTHOLD));
+        assert!(has(colors::FORCE));
+        assert!(segs
+            .iter()
+            .all(|s| s.a.iter().chain(&s.b).all(|x| x.is_finite())));
+        // Paused: time stands still; reset: back to the start.
+        d.pause();
+        let t = d.time();
+        assert_eq!(d.advance(0.016, &now), 0.0);
+        assert_eq!(d.time(), t);
+        d.reset().unwrap();
+        assert!(d.time() < 1e-9);
+        assert!(d.state().base_position[0].abs() < 1e-9);
+    }
+}

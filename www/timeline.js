@@ -1,0 +1,123 @@
+// Gait timeline editor: one track per leg (LF RF LH RH) over the cycle, stance
+// drawn as bars, the touchdown and liftoff edges as draggable sliders
+// (role="slider", arrow keys move them by 0.01 of the cycle).
+
+export const LEGS = ['LF', 'RF', 'LH', 'RH'];
+const STEP = 0.01;
+
+const round = (x) => Math.round(x / STEP) * STEP;
+const wrap = (x) => {
+  const r = ((x % 1) + 1) % 1;
+  return r >= 1 - 1e-12 ? 0 : r;
+};
+const fixed = (x) => Number(x.toFixed(4));
+
+/// Builds the timeline in `root`; `onEdit(leg, which, phase)` is called while an
+/// edge is dragged (return false to refuse the value, the edge then stays).
+export function createTimeline(root, onEdit) {
+  const rows = LEGS.map((leg) => {
+    const row = document.createElement('div');
+    row.className = 'leg';
+    const label = document.createElement('span');
+    label.textContent = leg;
+    label.id = `leg-${leg}`;
+    const track = document.createElement('div');
+    track.className = 'track';
+    track.setAttribute('role', 'group');
+    track.setAttribute('aria-labelledby', label.id);
+    track.dataset.leg = leg;
+    const bars = [document.createElement('div'), document.createElement('div')];
+    bars.forEach((b) => { b.className = 'stance'; track.appendChild(b); });
+    const handles = {};
+    for (const which of ['touchdown', 'liftoff']) {
+      const h = document.createElement('div');
+      h.className = `handle ${which}`;
+      h.tabIndex = 0;
+      h.setAttribute('role', 'slider');
+      h.setAttribute('aria-label', `${leg} ${which}`);
+      h.setAttribute('aria-valuemin', '0');
+      h.setAttribute('aria-valuemax', '1');
+      h.dataset.leg = leg;
+      h.dataset.which = which;
+      track.appendChild(h);
+      handles[which] = h;
+      bindHandle(h, track, leg, which);
+    }
+    const cursor = document.createElement('div');
+    cursor.className = 'cursor';
+    track.appendChild(cursor);
+    row.append(label, track);
+    root.appendChild(row);
+    return { leg, track, bars, handles, cursor };
+  });
+
+  let current = null;
+
+  function bindHandle(h, track, leg, which) {
+    let dragging = false;
+    const at = (e) => {
+      const r = track.getBoundingClientRect();
+      return wrap(round((e.clientX - r.left) / Math.max(1, r.width)));
+    };
+    h.addEventListener('pointerdown', (e) => {
+      dragging = true;
+      h.setPointerCapture(e.pointerId);
+      e.preventDefault();
+    });
+    h.addEventListener('pointermove', (e) => {
+      if (!dragging) return;
+      const p = fixed(at(e));
+      if (current && current.legs[leg][which] !== p) onEdit(leg, which, p);
+    });
+    const end = (e) => {
+      if (!dragging) return;
+      dragging = false;
+      try { h.releasePointerCapture(e.pointerId); } catch { /* already released */ }
+    };
+    h.addEventListener('pointerup', end);
+    h.addEventListener('pointercancel', end);
+    h.addEventListener('keydown', (e) => {
+      if (!current) return;
+      const d = { ArrowLeft: -STEP, ArrowDown: -STEP, ArrowRight: STEP, ArrowUp: STEP }[e.key];
+      if (d === undefined) return;
+      e.preventDefault();
+      e.stopPropagation();
+      onEdit(leg, which, fixed(wrap(round(current.legs[leg][which] + d))));
+    });
+  }
+
+  /// Shows `gait` (the parsed gait file).
+  function show(gait) {
+    current = gait;
+    for (const r of rows) {
+      const { touchdown: td, liftoff: lo } = gait.legs[r.leg];
+      // Stance [td, lo), wrapping past 1 when lo < td.
+      const spans = lo > td ? [[td, lo]] : [[td, 1], [0, lo]];
+      r.bars.forEach((b, k) => {
+        const s = spans[k];
+        b.style.display = s && s[1] > s[0] ? '' : 'none';
+        if (s) {
+          b.style.left = `${100 * s[0]}%`;
+          b.style.width = `${100 * (s[1] - s[0])}%`;
+        }
+      });
+      for (const which of ['touchdown', 'liftoff']) {
+        const h = r.handles[which];
+        const v = gait.legs[r.leg][which];
+        h.style.left = `${100 * v}%`;
+        h.setAttribute('aria-valuenow', String(v));
+        h.setAttribute('aria-valuetext', `${which} at ${(100 * v).toFixed(0)} % of the cycle`);
+      }
+      r.track.dataset.stance = spans.map((s) => `${s[0]}-${s[1]}`).join(',');
+      r.track.setAttribute('aria-description', `stance from ${(100 * td).toFixed(0)} % to ${(100 * lo).toFixed(0)} % of the cycle`);
+    }
+    root.dataset.gait = `${gait.name}:${gait.cycle_s}:` + LEGS.map((l) => `${gait.legs[l].touchdown}/${gait.legs[l].liftoff}`).join(',');
+  }
+
+  /// Moves the phase cursor (0..1).
+  function setPhase(phase) {
+    for (const r of rows) r.cursor.style.left = `${100 * phase}%`;
+  }
+
+  return { show, setPhase, rows };
+}
