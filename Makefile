@@ -72,7 +72,8 @@ lint: setup-wasm
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	$(CARGO) clippy --release --target $(WASM_TARGET) -p quadcore -p web -- -D warnings
 
-test-native:
+# The closed-loop tests also walk a third-party robot from example-robot-data (in the venv).
+test-native: setup-python
 	$(CARGO) test --workspace --release
 
 # Runs the core's tests compiled to wasm; the count of tests that ran is checked,

@@ -260,3 +260,37 @@ fn fuzzed_urdfs_never_panic() {
     // Many mutations hit comments or whitespace; some must survive, else the test tests nothing.
     assert!(accepted > 50, "only {accepted} mutated files were accepted");
 }
+
+/// The generic standing pose puts every foot below its zero-joint position at
+/// the asked depth, inside the joint limits, on the default robot.
+#[test]
+fn nominal_stance_reaches_its_targets() {
+    use quadcore::model::{forward_kinematics, point_position, Data};
+    let robot = quadcore::model::default_robot::default_robot();
+    let joints = robot.nominal_stance(0.85).expect("reachable");
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut q = quadcore::model::config::neutral(model);
+    forward_kinematics(model, &mut data, q.as_slice());
+    let zero: Vec<_> = robot
+        .legs
+        .iter()
+        .map(|l| point_position(&data, l.foot_body, &l.foot_offset))
+        .collect();
+    q.as_mut_slice()[7..].copy_from_slice(&joints);
+    forward_kinematics(model, &mut data, q.as_slice());
+    for (k, leg) in robot.legs.iter().enumerate() {
+        let p = point_position(&data, leg.foot_body, &leg.foot_offset);
+        assert!((p.x - zero[k].x).abs() < 1e-6 && (p.y - zero[k].y).abs() < 1e-6);
+        let depth = leg.hip_in_base.z - zero[k].z;
+        assert!((leg.hip_in_base.z - p.z - 0.85 * depth).abs() < 1e-6);
+        for &b in &leg.bodies {
+            let l = &model.bodies[b].limits;
+            assert!(q[7 + b - 1] >= l.lower - 1e-9 && q[7 + b - 1] <= l.upper + 1e-9);
+        }
+        // Knees bent, front knees back: the front KFE is negative here.
+        if leg.id.is_front() {
+            assert!(joints[3 * k + 2] < -0.1, "{joints:?}");
+        }
+    }
+}

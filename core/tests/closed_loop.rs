@@ -334,3 +334,55 @@ fn trots_on_the_state_estimate_with_sensor_noise() {
         sim.estimate_error.0
     );
 }
+
+/// Where PyPI's example-robot-data keeps its URDFs: `QUADCORE_ERD_ROBOTS`, else
+/// the project's virtual environment that `make setup-python` creates.
+fn erd_robot(relative: &str) -> std::path::PathBuf {
+    let root = std::env::var("QUADCORE_ERD_ROBOTS").map(std::path::PathBuf::from).unwrap_or_else(|_| {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../.venv/lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots")
+    });
+    let path = root.join(relative);
+    assert!(
+        path.exists(),
+        "{} is missing: run `make setup-python` (or set QUADCORE_ERD_ROBOTS)",
+        path.display()
+    );
+    path
+}
+
+/// A third-party URDF (ANYmal C from example-robot-data) stands and trots in the
+/// plant with the same controller, from the generic bent-knee stance.
+#[test]
+fn anymal_c_stands_and_trots() {
+    let text = std::fs::read_to_string(erd_robot("anymal_c_simple_description/urdf/anymal.urdf"))
+        .expect("readable");
+    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
+    let joints = robot.nominal_stance(0.85).expect("a standing pose");
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let mut q = vec![0.0; 19];
+    q[2] = robot.standing_height(&joints) + 0.005;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&joints);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &joints);
+    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut r = Record::new();
+    r.run(&mut sim, 3.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 23.0, &cmd);
+    assert_upright(&r, "ANYmal C");
+    assert_within_limits(&sim, "ANYmal C");
+    let (v, _) = r.mean_motion(6.0, 23.0);
+    println!(
+        "ANYmal C trot: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m",
+        v.x, v.y, r.min_height
+    );
+    assert!((v - cmd.v).norm() <= 0.1 * 0.5, "mean velocity {v}");
+}

@@ -99,10 +99,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = load_gait(&a.gait)?;
+    // Third-party robots stand with the generic bent-knee pose (legs at 85 % depth).
     let joints = if is_default {
         DEFAULT_STANDING_JOINTS
     } else {
-        [0.0; 12]
+        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
     };
     let settings = PlannerSettings::for_robot(&robot, &joints);
     let mut start = PlanStart::standing(&robot, &joints);

@@ -31,6 +31,8 @@ pub struct LocomotionSettings {
     pub late_touchdown_depth: f64,
     /// Swing progress after which a measured contact counts as an early touchdown.
     pub early_touchdown_progress: f64,
+    /// The standing joint angles the stand-up goes to.
+    pub nominal_joints: [f64; 12],
 }
 
 impl LocomotionSettings {
@@ -44,6 +46,7 @@ impl LocomotionSettings {
             stand_up_kd: 8.0,
             late_touchdown_depth: 0.04,
             early_touchdown_progress: 0.6,
+            nominal_joints: *joints,
         }
     }
 }

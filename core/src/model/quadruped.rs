@@ -157,6 +157,74 @@ impl Quadruped {
     }
 }
 
+impl Quadruped {
+    /// A standing pose for any quadruped: each foot straight below where it is at
+    /// zero joints, lowered to `fraction` of that depth (e.g. 0.85), solved per leg
+    /// by damped Gauss-Newton on the foot Jacobian from a bent-knee seed; the knee
+    /// bends the way the joint limits allow (front knees back, hind knees forward
+    /// first, the other way if the limits refuse). `None` if a leg cannot reach.
+    pub fn nominal_stance(&self, fraction: f64) -> Option<[f64; 12]> {
+        let model = &self.model;
+        let mut data = Data::new(model);
+        let mut q = super::config::neutral(model);
+        super::kinematics::forward_kinematics(model, &mut data, q.as_slice());
+        let targets: Vec<Vec3> = self
+            .legs
+            .iter()
+            .map(|l| {
+                let p = point_position(&data, l.foot_body, &l.foot_offset);
+                let hip = l.hip_in_base;
+                Vec3::new(p.x, p.y, hip.z + (p.z - hip.z) * fraction)
+            })
+            .collect();
+        let mut out = [0.0; 12];
+        let mut jac = DMatrix::zeros(3, model.nv());
+        for (k, leg) in self.legs.iter().enumerate() {
+            let sign = if leg.id.is_front() { 1.0 } else { -1.0 };
+            let mut solved = None;
+            for flip in [1.0, -1.0] {
+                let seed = [0.0, 0.5 * sign * flip, -1.0 * sign * flip];
+                for (i, &b) in leg.bodies.iter().enumerate() {
+                    q[7 + b - 1] = seed[i];
+                }
+                for _ in 0..100 {
+                    super::kinematics::forward_kinematics(model, &mut data, q.as_slice());
+                    let e = targets[k] - point_position(&data, leg.foot_body, &leg.foot_offset);
+                    if e.norm() < 1e-10 {
+                        break;
+                    }
+                    point_jacobian(model, &data, leg.foot_body, &leg.foot_offset, &mut jac);
+                    let j = nalgebra::Matrix3::from_fn(|r, c| jac[(r, 6 + leg.bodies[c] - 1)]);
+                    let jt = j.transpose();
+                    let damped = j * jt + nalgebra::Matrix3::identity() * 1e-6;
+                    let Some(dq) = damped.try_inverse().map(|inv| jt * (inv * e)) else {
+                        break;
+                    };
+                    for (i, &b) in leg.bodies.iter().enumerate() {
+                        q[7 + b - 1] += dq[i].clamp(-0.3, 0.3);
+                    }
+                }
+                super::kinematics::forward_kinematics(model, &mut data, q.as_slice());
+                let e = targets[k] - point_position(&data, leg.foot_body, &leg.foot_offset);
+                let within = leg.bodies.iter().all(|&b| {
+                    let l = &model.bodies[b].limits;
+                    let x = q[7 + b - 1];
+                    x >= l.lower - 1e-9 && x <= l.upper + 1e-9
+                });
+                if e.norm() < 1e-6 && within {
+                    solved = Some(std::array::from_fn::<f64, 3, _>(|i| {
+                        q[7 + leg.bodies[i] - 1]
+                    }));
+                    break;
+                }
+            }
+            let sol = solved?;
+            out[3 * k..3 * k + 3].copy_from_slice(&sol);
+        }
+        Some(out)
+    }
+}
+
 /// The four chains of three actuated joints hanging from the base.
 fn leg_chains(model: &Model) -> Result<Vec<Vec<usize>>, ModelError> {
     let mut chains = Vec::new();
