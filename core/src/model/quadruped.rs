@@ -183,7 +183,7 @@ impl Quadruped {
             let sign = if leg.id.is_front() { 1.0 } else { -1.0 };
             let mut solved = None;
             for flip in [1.0, -1.0] {
-                let seed = [0.0, 0.5 * sign * flip, -1.0 * sign * flip];
+                let seed = [0.0, 0.5 * sign * flip, -(sign * flip)];
                 for (i, &b) in leg.bodies.iter().enumerate() {
                     q[7 + b - 1] = seed[i];
                 }
