@@ -6,5 +6,6 @@ pub mod estimate;
 pub mod gait;
 pub mod model;
 pub mod plan;
+pub mod protocol;
 pub mod qp;
 pub mod sim;

@@ -1,0 +1,331 @@
+//! The robot-side safety state machine, shared by the emulator and any
+//! firmware port. Pure: time is passed in (microseconds, monotonic).
+
+use super::seq::SequenceTracker;
+use super::status;
+use super::wire::{CommandMsg, ErrorCode, Frame, Message, ProtocolError, StateMsg};
+
+/// Robot link states (the code is the `detail` of a NotEnabled error).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum LinkState {
+    /// Drives off (zero torque). Initial state after power-up.
+    Disabled = 0,
+    /// Commands are applied.
+    Enabled = 1,
+    /// Drives damp (kp = 0, kd = damping gain, no feed-forward).
+    Damping = 2,
+    /// E-stop latched: damping until power cycle.
+    EStopped = 3,
+}
+
+/// What the drives must do now. (Held by value: no allocation, so the large
+/// variant is not boxed.)
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
+pub enum Actuation {
+    /// Zero torque.
+    Off,
+    /// `tau = -kd * dq_meas` on every joint.
+    Damp { kd: f32 },
+    /// Apply this command (the latest valid one).
+    Command(CommandMsg),
+}
+
+/// Robot-side timing and damping parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotLinkConfig {
+    /// Enabled -> Damping when no valid Command came for this long (since
+    /// the last valid Command, or since the Enable). Default 50 ms.
+    pub watchdog_timeout_us: u64,
+    /// After a Disable: time spent in Damping before Disabled. Default 1 s.
+    pub disable_damping_us: u64,
+    /// Damping gain, N m s / rad. Default 1.0.
+    pub damping_kd: f32,
+    /// At most one rate-limited Error report per this interval. Default 20 ms.
+    pub min_error_interval_us: u64,
+}
+
+impl Default for RobotLinkConfig {
+    fn default() -> Self {
+        Self {
+            watchdog_timeout_us: 50_000,
+            disable_damping_us: 1_000_000,
+            damping_kd: 1.0,
+            min_error_interval_us: 20_000,
+        }
+    }
+}
+
+/// The result of [`RobotLink::tick`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tick {
+    pub actuation: Actuation,
+    /// An Error message to send to the PC (the watchdog trip), if any.
+    pub report: Option<Message>,
+}
+
+/// Robot side of the link.
+///
+/// The firmware loop, every control tick at time `now_us`: feed received
+/// bytes to a [`super::Decoder`], pass each `Ok(frame)` to
+/// [`RobotLink::on_frame`] and each `Err` to [`RobotLink::on_decode_error`]
+/// (sending any message they return), then call [`RobotLink::tick`] and
+/// apply its actuation; fill the State with [`RobotLink::fill_state`].
+#[derive(Clone, Debug)]
+pub struct RobotLink {
+    config: RobotLinkConfig,
+    state: LinkState,
+    /// Some(t): Damping entered by a Disable, Disabled at t.
+    damping_until: Option<u64>,
+    watchdog_tripped: bool,
+    watchdog_pending: Option<u64>,
+    fault_code: u16,
+    /// Time of the last valid Command or of the Enable.
+    last_valid_us: u64,
+    command: Option<CommandMsg>,
+    last_cmd_seq: u16,
+    last_cmd_t_us: u32,
+    seq: SequenceTracker,
+    last_error_us: Option<u64>,
+    rx_crc_errors: u32,
+    rx_bad_frames: u32,
+}
+
+impl RobotLink {
+    pub fn new(config: RobotLinkConfig) -> Self {
+        Self {
+            config,
+            state: LinkState::Disabled,
+            damping_until: None,
+            watchdog_tripped: false,
+            watchdog_pending: None,
+            fault_code: 0,
+            last_valid_us: 0,
+            command: None,
+            last_cmd_seq: 0,
+            last_cmd_t_us: 0,
+            seq: SequenceTracker::new(),
+            last_error_us: None,
+            rx_crc_errors: 0,
+            rx_bad_frames: 0,
+        }
+    }
+
+    pub fn config(&self) -> &RobotLinkConfig {
+        &self.config
+    }
+
+    pub fn state(&self) -> LinkState {
+        self.state
+    }
+
+    pub fn watchdog_tripped(&self) -> bool {
+        self.watchdog_tripped
+    }
+
+    /// The seq tracker of the frames received from the PC.
+    pub fn sequence(&self) -> &SequenceTracker {
+        &self.seq
+    }
+
+    /// The status flags of the State message.
+    pub fn status_flags(&self) -> u16 {
+        let mut f = 0;
+        match self.state {
+            LinkState::Disabled => {}
+            LinkState::Enabled => {
+                f |= status::ENABLED;
+                if self.command.is_some() {
+                    f |= status::COMMAND_ACTIVE;
+                }
+            }
+            LinkState::Damping => f |= status::DAMPING,
+            LinkState::EStopped => f |= status::ESTOP | status::DAMPING,
+        }
+        if self.watchdog_tripped {
+            f |= status::WATCHDOG_TRIPPED;
+        }
+        if self.fault_code != 0 {
+            f |= status::FAULT;
+        }
+        f
+    }
+
+    /// Writes the link fields of a State (status, fault, last command, rx
+    /// error counters); the sensor fields are the firmware's.
+    pub fn fill_state(&self, s: &mut StateMsg) {
+        s.status = self.status_flags();
+        s.fault_code = self.fault_code;
+        s.last_cmd_seq = self.last_cmd_seq;
+        s.last_cmd_t_us = self.last_cmd_t_us;
+        s.rx_crc_errors = self.rx_crc_errors;
+        s.rx_bad_frames = self.rx_bad_frames;
+    }
+
+    /// Applies the timers up to `now_us`: the watchdog (trips when
+    /// `now - last valid Command >= watchdog_timeout_us`) and the end of
+    /// the damping after a Disable.
+    fn advance(&mut self, now_us: u64) {
+        match self.state {
+            LinkState::Enabled => {
+                let idle = now_us.saturating_sub(self.last_valid_us);
+                if idle >= self.config.watchdog_timeout_us {
+                    self.state = LinkState::Damping;
+                    self.damping_until = None;
+                    self.command = None;
+                    self.watchdog_tripped = true;
+                    self.watchdog_pending = Some(idle);
+                }
+            }
+            LinkState::Damping => {
+                if let Some(t) = self.damping_until {
+                    if now_us >= t {
+                        self.state = LinkState::Disabled;
+                        self.damping_until = None;
+                    }
+                }
+            }
+            LinkState::Disabled | LinkState::EStopped => {}
+        }
+    }
+
+    fn rate_limited(&mut self, now_us: u64, code: ErrorCode, detail: u32) -> Option<Message> {
+        if let Some(t) = self.last_error_us {
+            if now_us.saturating_sub(t) < self.config.min_error_interval_us {
+                return None;
+            }
+        }
+        self.last_error_us = Some(now_us);
+        Some(Message::error(code, detail))
+    }
+
+    /// Handles a frame from the PC; returns the reply to send, if any (a
+    /// Pong, or an Error for a refused request). Robot -> PC messages are
+    /// ignored.
+    pub fn on_frame(&mut self, now_us: u64, frame: &Frame) -> Option<Message> {
+        self.advance(now_us);
+        let ev = self.seq.observe(frame.seq);
+        match &frame.message {
+            Message::Command(c) => {
+                if self.state == LinkState::EStopped {
+                    return self.rate_limited(now_us, ErrorCode::EStopLatched, 0);
+                }
+                if self.state != LinkState::Enabled {
+                    return self.rate_limited(now_us, ErrorCode::NotEnabled, self.state as u32);
+                }
+                if !ev.is_new() {
+                    return self.rate_limited(now_us, ErrorCode::StaleCommand, frame.seq as u32);
+                }
+                if let Err(e) = c.validate() {
+                    self.rx_bad_frames = self.rx_bad_frames.wrapping_add(1);
+                    return self.rate_limited(now_us, ErrorCode::InvalidCommand, e.detail());
+                }
+                self.command = Some(*c);
+                self.last_valid_us = now_us;
+                self.last_cmd_seq = frame.seq;
+                self.last_cmd_t_us = c.t_us;
+                None
+            }
+            Message::Enable => {
+                if self.state == LinkState::EStopped {
+                    return Some(Message::error(ErrorCode::EStopLatched, 0));
+                }
+                if self.fault_code != 0 {
+                    return Some(Message::error(
+                        ErrorCode::FaultActive,
+                        self.fault_code as u32,
+                    ));
+                }
+                if self.state != LinkState::Enabled {
+                    self.state = LinkState::Enabled;
+                    self.damping_until = None;
+                    self.watchdog_tripped = false;
+                    self.command = None;
+                    self.last_valid_us = now_us;
+                }
+                None
+            }
+            Message::Disable => {
+                match self.state {
+                    LinkState::Enabled => {
+                        self.state = LinkState::Damping;
+                        self.command = None;
+                        self.damping_until = Some(now_us + self.config.disable_damping_us);
+                    }
+                    LinkState::Damping if self.damping_until.is_none() => {
+                        self.damping_until = Some(now_us + self.config.disable_damping_us);
+                    }
+                    _ => {}
+                }
+                None
+            }
+            Message::EStop => {
+                self.state = LinkState::EStopped;
+                self.command = None;
+                self.damping_until = None;
+                None
+            }
+            Message::Ping { nonce } => Some(Message::Pong {
+                nonce: *nonce,
+                t_us: now_us,
+            }),
+            Message::State(_) | Message::Pong { .. } | Message::Error { .. } => None,
+        }
+    }
+
+    /// Counts a rejected frame; returns a (rate-limited) Error report.
+    pub fn on_decode_error(&mut self, now_us: u64, err: &ProtocolError) -> Option<Message> {
+        self.advance(now_us);
+        let code = ErrorCode::of(err);
+        let detail = match err {
+            ProtocolError::Crc { .. } => {
+                self.rx_crc_errors = self.rx_crc_errors.wrapping_add(1);
+                self.rx_crc_errors
+            }
+            _ => {
+                self.rx_bad_frames = self.rx_bad_frames.wrapping_add(1);
+                match code {
+                    ErrorCode::Framing => self.rx_bad_frames,
+                    _ => err.detail(),
+                }
+            }
+        };
+        self.rate_limited(now_us, code, detail)
+    }
+
+    /// A firmware fault (drive, temperature, ...): Enabled -> Damping with
+    /// the FAULT flag; Enable is refused until [`RobotLink::clear_fault`].
+    pub fn set_fault(&mut self, now_us: u64, code: u16) {
+        self.advance(now_us);
+        self.fault_code = code;
+        if self.state == LinkState::Enabled {
+            self.state = LinkState::Damping;
+            self.command = None;
+            self.damping_until = None;
+        }
+    }
+
+    /// Clears the fault; the robot stays where it is until a new Enable.
+    pub fn clear_fault(&mut self) {
+        self.fault_code = 0;
+    }
+
+    /// Runs the timers and says what the drives must do now.
+    pub fn tick(&mut self, now_us: u64) -> Tick {
+        self.advance(now_us);
+        let report = self.watchdog_pending.take().map(|idle| {
+            self.last_error_us = Some(now_us);
+            Message::error(ErrorCode::WatchdogTripped, idle.min(u32::MAX as u64) as u32)
+        });
+        let damp = Actuation::Damp {
+            kd: self.config.damping_kd,
+        };
+        let actuation = match self.state {
+            LinkState::Disabled => Actuation::Off,
+            LinkState::Enabled => self.command.map_or(damp, Actuation::Command),
+            LinkState::Damping | LinkState::EStopped => damp,
+        };
+        Tick { actuation, report }
+    }
+}
