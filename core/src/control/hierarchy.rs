@@ -72,10 +72,41 @@ pub fn null_space(a: &DMatrix<f64>, tol: f64) -> DMatrix<f64> {
 }
 
 /// Solves the levels in priority order.
+///
+/// Fast path first: a level with no least-squares task (the physics level) is
+/// not solved as a QP of its own; its equalities are met by the least-norm
+/// solution and its inequalities go down to the next level as hard constraints
+/// (zero slack). Only if that makes a later QP infeasible is the hierarchy
+/// solved again with the level's slack QP, as de Lasa et al. state it.
 pub fn solve_hierarchy(
     levels: &[Level],
     n: usize,
     regularization: f64,
+) -> Result<HierarchySolution, QpError> {
+    match solve_levels(levels, n, regularization, true) {
+        Ok(sol) if !sol.truncated => Ok(sol),
+        _ => solve_levels(levels, n, regularization, false),
+    }
+}
+
+/// Least-norm `z` with `a z = b` (`a` of full row rank; SVD otherwise).
+fn least_norm(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+    let gram = a * a.transpose();
+    match gram.clone().cholesky() {
+        Some(ch) => a.transpose() * ch.solve(b),
+        None => a
+            .clone()
+            .svd(true, true)
+            .solve(b, 1e-12)
+            .unwrap_or_else(|_| DVector::zeros(a.ncols())),
+    }
+}
+
+fn solve_levels(
+    levels: &[Level],
+    n: usize,
+    regularization: f64,
+    defer_physics: bool,
 ) -> Result<HierarchySolution, QpError> {
     let mut x = DVector::zeros(n);
     let mut z = DMatrix::<f64>::identity(n, n);
@@ -94,6 +125,19 @@ pub fn solve_hierarchy(
         }
         let m_new = level.d.nrows();
         let m_old = d_all.nrows();
+        if defer_physics && level.a_task.nrows() == 0 && m_new > 0 && null_dims.is_empty() {
+            let aeq_z = &level.a_eq * &z;
+            let r = &level.b_eq - &level.a_eq * &x;
+            let zs = least_norm(&aeq_z, &r);
+            x += &z * zs;
+            d_all = level.d.clone();
+            f_all = level.f.clone();
+            slacks.push(0.0);
+            let nz = null_space(&aeq_z, 1e-9);
+            z = &z * nz;
+            null_dims.push(z.ncols());
+            continue;
+        }
         // Variables: z (k) then this level's slacks (m_new).
         let nv = k + m_new;
         let mut qp = DenseQp::new(nv);
