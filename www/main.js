@@ -232,8 +232,9 @@ async function main() {
     designer.set_command(vx, vy, wz);
     designer.step();
   });
+  let resets = 0;
   $('reset').addEventListener('click', () => {
-    try { designer.reset(); showError(''); } catch (err) { showError(errText(err)); }
+    try { designer.reset(); resets++; showError(''); } catch (err) { showError(errText(err)); }
   });
   $('speed').addEventListener('change', () => designer.set_speed(Number($('speed').value)));
   const pushRobot = (fwd, left) => {
@@ -340,9 +341,10 @@ async function main() {
       lines.push('Planner: no plan yet');
     }
     if (s.mode === 'walk') {
-      lines.push(s.plan_slack > 1e-6
-        ? `<span class="warn">Slack used: the plan had to let the ZMP leave its support polygon by up to ${(100 * s.plan_slack).toFixed(1)} cm</span>`
-        : 'Slack used: none, the plan keeps the ZMP inside every support polygon');
+      const mm = 1000 * s.plan_slack;
+      lines.push(mm >= 0.5
+        ? `<span class="${mm >= 10 ? 'bad' : 'warn'}">Slack used: the plan had to let the ZMP leave its support polygon by up to ${mm >= 10 ? `${(mm / 10).toFixed(1)} cm` : `${mm.toFixed(1)} mm`}${mm >= 10 ? ' — the gait is hard to balance at this speed' : ''}</span>`
+        : `Slack used: ${mm > 1e-3 ? 'under half a millimetre' : 'none'}, the plan keeps the ZMP inside its support polygons`);
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
@@ -401,6 +403,7 @@ async function main() {
     fps: () => fps,
     legs: LEGS,
     plotSamples: () => plots.samples(),
+    resets: () => resets,
   };
 }
 

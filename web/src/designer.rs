@@ -18,10 +18,10 @@ pub const CONTROL_PERIOD: f64 = 0.0025;
 /// Simulated time standing before walking starts (s).
 pub const STAND_BEFORE_WALK: f64 = 0.5;
 /// The most simulated time one frame advances (s).
-pub const MAX_SIM_PER_FRAME: f64 = 0.03;
+pub const MAX_SIM_PER_FRAME: f64 = 0.05;
 /// The most wall time one frame spends simulating (ms); past it the frame
 /// stops early and the real-time factor drops below the speed asked for.
-pub const FRAME_COMPUTE_BUDGET_MS: f64 = 22.0;
+pub const FRAME_COMPUTE_BUDGET_MS: f64 = 25.0;
 /// Lift of the base above its standing height at a (re)start (m).
 pub const START_LIFT: f64 = 0.005;
 
