@@ -386,3 +386,34 @@ fn anymal_c_stands_and_trots() {
     );
     assert!((v - cmd.v).norm() <= 0.1 * 0.5, "mean velocity {v}");
 }
+
+/// Gait transitions on the fly: standing -> trot -> flying trot -> trot, 0.5 m/s.
+#[test]
+fn switches_between_trot_and_flying_trot() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 7.0, &cmd);
+    let m = sim.measurement();
+    sim.control
+        .set_gait(Gait::preset(GaitPreset::FlyingTrot), &m);
+    r.run(&mut sim, 14.0, &cmd);
+    let m = sim.measurement();
+    sim.control.set_gait(Gait::preset(GaitPreset::Trot), &m);
+    r.run(&mut sim, 21.0, &cmd);
+    assert_upright(&r, "trot <-> flying trot");
+    assert_within_limits(&sim, "trot <-> flying trot");
+    for (from, to) in [(4.0, 7.0), (9.0, 14.0), (16.0, 21.0)] {
+        let (v, _) = r.mean_motion(from, to);
+        assert!(
+            (v - cmd.v).norm() <= 0.1 * 0.5,
+            "{from}-{to} s: mean velocity {v}"
+        );
+    }
+}
