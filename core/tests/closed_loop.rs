@@ -417,3 +417,30 @@ fn switches_between_trot_and_flying_trot() {
         );
     }
 }
+
+/// 1.0 m/s needs a quicker step: a trot with a 0.5 s cycle (the published 0.8 s
+/// cycle asks for 0.8 m strides at this speed, and the swing feet land late).
+#[test]
+fn trots_at_one_metre_per_second_with_a_quicker_cycle() {
+    let mut gait = Gait::preset(GaitPreset::Trot);
+    gait.cycle = 0.5;
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.set_gait(gait, &m);
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(1.0, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 21.0, &cmd);
+    assert_upright(&r, "fast trot");
+    assert_within_limits(&sim, "fast trot");
+    let (v, _) = r.mean_motion(4.0, 21.0);
+    println!(
+        "trot 0.5 s cycle: mean velocity ({:.3}, {:.3}) m/s",
+        v.x, v.y
+    );
+    assert!((v - cmd.v).norm() <= 0.1, "mean velocity {v}");
+}
