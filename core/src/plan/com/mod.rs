@@ -119,7 +119,7 @@ impl Default for ComOptions {
             dense_tolerance: 1e-3,
             max_refinements: 3,
             gravity: 9.81,
-            backend: QpBackend::Clarabel,
+            backend: QpBackend::ActiveSet,
         }
     }
 }

@@ -209,9 +209,11 @@ pub fn base_problem(
         row[s] = -1.0;
         band_rows.push((row, 0.0));
     }
-    // A whisper of Tikhonov regularization keeps every KKT system regular.
+    // A little Tikhonov regularization makes the Hessian strictly positive definite:
+    // the active-set solver then factors it once instead of iterating proximal
+    // refinements on a semi-definite one (trot horizon 7 ms -> 0.5 ms).
     for i in 0..n {
-        qp.hessian[(i, i)] += 1e-9;
+        qp.hessian[(i, i)] += 1e-6;
     }
     qp.a_in = DMatrix::from_fn(band_rows.len(), n, |r, c| band_rows[r].0[c]);
     qp.b_in = DVector::from_iterator(band_rows.len(), band_rows.iter().map(|r| r.1));
