@@ -107,7 +107,7 @@ setup-bench-cpp:
 	  apt-get update && apt-get install -y --no-install-recommends g++ libeigen3-dev liburdfdom-headers-dev; \
 	fi
 
-bench: setup-python setup-bench-cpp
+bench: setup-python setup-bench-cpp setup-wasm
 	$(CARGO) build --release -p quadctl
 	@echo "== rigid-body dynamics: quadcore beside Pinocchio (C++), same run"
 	$(PY) tests/reference/bench_dynamics.py --quadctl target/release/quadctl
@@ -117,3 +117,8 @@ bench: setup-python setup-bench-cpp
 	$(CARGO) bench -q -p quadcore --bench plan_small
 	@echo "== QP solvers: dense active set vs clarabel (us)"
 	$(CARGO) bench -q -p quadcore --bench qp_solvers
+	@echo "== whole-body controller tick (us)"
+	$(CARGO) bench -q -p quadcore --bench wbc
+	@echo "== the same core in wasm under node"
+	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench

@@ -1,0 +1,68 @@
+//! Timings of the planner and the whole-body controller compiled to wasm32, run
+//! by `make bench` under node (`--nocapture` prints them). Wall time from
+//! `Date.now()` (milliseconds) over many calls. Native builds compile nothing here.
+#![cfg(target_arch = "wasm32")]
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
+use quadcore::gait::{Gait, GaitPreset};
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
+use quadcore::plan::swing::SwingPoint;
+use wasm_bindgen_test::{console_log, wasm_bindgen_test};
+
+#[wasm_bindgen_test]
+fn wasm_timings() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    for preset in [GaitPreset::Trot, GaitPreset::FlyingTrot, GaitPreset::Pronk] {
+        let gait = Gait::preset(preset);
+        let n = 40;
+        let t0 = js_sys::Date::now();
+        for _ in 0..n {
+            plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("plans");
+        }
+        let ms = (js_sys::Date::now() - t0) / n as f64;
+        console_log!(
+            "wasm-bench {{\"name\":\"plan_{}\",\"mean_ms\":{ms:.3}}}",
+            preset.name()
+        );
+    }
+    let mut q = vec![0.0; 19];
+    q[2] = start.base_position.z;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let u = vec![0.0; 18];
+    let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
+    for (name, contacts) in [
+        ("wbc_4_contacts", [true; 4]),
+        ("wbc_2_contacts", [true, false, false, true]),
+    ] {
+        let reference = MotionReference {
+            com_position: start.com.p,
+            com_velocity: Vector3::zeros(),
+            com_acceleration: Vector3::zeros(),
+            base_orientation: Matrix3::identity(),
+            base_angular_velocity: Vector3::zeros(),
+            base_angular_acceleration: Vector3::zeros(),
+            feet: std::array::from_fn(|k| SwingPoint {
+                p: start.feet[k] + Vector3::new(0.0, 0.0, 0.03),
+                v: Vector3::zeros(),
+                a: Vector3::zeros(),
+            }),
+            contacts,
+        };
+        let n = 2000;
+        let t0 = js_sys::Date::now();
+        for _ in 0..n {
+            wbc.compute(&robot, &q, &u, &reference).expect("controls");
+        }
+        let us = (js_sys::Date::now() - t0) * 1e3 / n as f64;
+        console_log!("wasm-bench {{\"name\":\"{name}\",\"mean_us\":{us:.1}}}");
+    }
+}
