@@ -20,6 +20,38 @@ fn wasm_timings() {
         v: Vector2::new(0.5, 0.0),
         omega_z: 0.0,
     };
+    // Warm-up: the engine compiles hot wasm functions in tiers.
+    let mut clarabel = settings;
+    clarabel.com.backend = quadcore::plan::com::QpBackend::Clarabel;
+    for s in [&settings, &clarabel] {
+        for _ in 0..10 {
+            plan_motion(
+                &robot,
+                &Gait::preset(GaitPreset::Trot),
+                &start,
+                &cmd,
+                s,
+                None,
+            )
+            .expect("plans");
+        }
+    }
+    let t0 = js_sys::Date::now();
+    for _ in 0..20 {
+        plan_motion(
+            &robot,
+            &Gait::preset(GaitPreset::Trot),
+            &start,
+            &cmd,
+            &clarabel,
+            None,
+        )
+        .expect("plans");
+    }
+    console_log!(
+        "wasm-bench {{\"name\":\"plan_trot_clarabel\",\"mean_ms\":{:.3}}}",
+        (js_sys::Date::now() - t0) / 20.0
+    );
     for preset in [GaitPreset::Trot, GaitPreset::FlyingTrot, GaitPreset::Pronk] {
         let gait = Gait::preset(preset);
         let n = 40;
