@@ -1,7 +1,10 @@
 //! `quadctl`: the native command line of the quadruped locomotion stack.
 
+mod bridge;
 mod dynamics;
+mod emulate;
 mod inspect;
+mod link;
 mod plan;
 mod robot_arg;
 mod sim;
@@ -19,6 +22,14 @@ USAGE:
     quadctl sim [--robot ROBOT] [--gait G] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
                 [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
                                       the closed loop in the physics plant (400 Hz control, 1 kHz physics)
+    quadctl emulate (--pty | --port PATH) [--robot ROBOT] [--noise] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
+                                      the robot behind the serial protocol (real-time plant, watchdog);
+                                      --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
+    quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G] [--rate HZ] [--vx V] [--vy V] [--wz W]
+                [--stand S] [--duration S] [--log FILE.jsonl] [--max-missed N] [--max-error-rate R]
+                [--max-tilt RAD] [--estop] [--no-rt]
+                                      the controller over the serial link: Enable, stand, walk; JSON velocity
+                                      lines on stdin ({\"vx\":0.3}); stops on link loss, bad frames, tilt, Ctrl-C
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
@@ -41,6 +52,8 @@ fn main() -> ExitCode {
         Some("dynamics") => dynamics::run(&args[1..]),
         Some("plan") => plan::run(&args[1..]),
         Some("sim") => sim::run(&args[1..]),
+        Some("emulate") => emulate::run(&args[1..]),
+        Some("bridge") => bridge::run(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
             print!("{USAGE}");
             Ok(())

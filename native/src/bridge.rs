@@ -1,0 +1,587 @@
+//! `quadctl bridge`: the PC side of the robot link. A fixed-rate loop (sleep
+//! to absolute deadlines) reads the States, feeds the state estimator, asks
+//! the controller for a command and sends it; the `LinkMonitor` stops it.
+//!
+//! Timing: `Locomotion::step` re-plans every 50 ms and that tick takes a few
+//! milliseconds, more than a 2.5 ms period. The controller therefore runs in
+//! its own thread: each tick hands it the newest measurement and waits for
+//! the answer at most `BUDGET` of the period; an answer in time is sent at
+//! once (fresh), otherwise the previous command is sent again (stale: the
+//! torques of the last tick, as a drive holds them) and the late answer goes
+//! out on the next tick. The I/O tick never waits for a re-plan. (The
+//! environment variable `QUADCTL_BRIDGE_BUDGET` overrides that share, e.g. 3
+//! to always wait for the controller and let the tick run late instead.)
+//! The tick and the controller thread run SCHED_FIFO when allowed (`--no-rt`
+//! to keep the normal scheduler); the summary says which.
+
+use std::io::{BufRead, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use nalgebra::{Vector2, Vector3};
+use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement};
+use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::plan::motion::VelocityCommand;
+use quadcore::protocol::{
+    status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
+};
+
+use crate::link::{open_port, stats, stop_flag, Clock, Link};
+use crate::plan::load_gait;
+use crate::robot_arg::load_robot;
+
+/// Share of the period a tick waits for the controller's answer.
+const BUDGET: f64 = 0.8;
+/// Share of the period a tick waits for a State that is not there yet at
+/// its deadline (the robot's States and the ticks run at the same rate; the
+/// ticks are phase-aligned to the first State, this absorbs the jitter).
+const STATE_WAIT: f64 = 0.3;
+
+struct Args {
+    port: String,
+    baud: u32,
+    robot: String,
+    gait: String,
+    rate: f64,
+    v: [f64; 3],
+    stand: f64,
+    duration: Option<f64>,
+    log: Option<String>,
+    max_missed: u32,
+    max_error_rate: f32,
+    max_tilt: f32,
+    estop: bool,
+    rt: bool,
+}
+
+fn parse(args: &[String]) -> Result<Args, String> {
+    let mut a = Args {
+        port: String::new(),
+        baud: 2_000_000,
+        robot: "default".into(),
+        gait: "trot".into(),
+        rate: 400.0,
+        v: [0.0; 3],
+        stand: 2.0,
+        duration: None,
+        log: None,
+        max_missed: 10,
+        max_error_rate: 0.05,
+        max_tilt: 0.8,
+        estop: false,
+        rt: true,
+    };
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = || {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("bridge: {flag} needs a value"))
+        };
+        let number = |v: String| {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("bridge: {flag} must be a finite number, not '{v}'"))
+        };
+        match flag.as_str() {
+            "--port" => a.port = value()?,
+            "--baud" => a.baud = number(value()?)? as u32,
+            "--robot" => a.robot = value()?,
+            "--gait" => a.gait = value()?,
+            "--rate" => a.rate = number(value()?)?,
+            "--vx" => a.v[0] = number(value()?)?,
+            "--vy" => a.v[1] = number(value()?)?,
+            "--wz" => a.v[2] = number(value()?)?,
+            "--stand" => a.stand = number(value()?)?,
+            "--duration" => a.duration = Some(number(value()?)?),
+            "--log" => a.log = Some(value()?),
+            "--max-missed" => a.max_missed = number(value()?)? as u32,
+            "--max-error-rate" => a.max_error_rate = number(value()?)? as f32,
+            "--max-tilt" => a.max_tilt = number(value()?)? as f32,
+            "--estop" => a.estop = true,
+            "--no-rt" => a.rt = false,
+            other => return Err(format!("bridge: unknown option '{other}'")),
+        }
+    }
+    if a.port.is_empty() {
+        return Err("bridge: --port PATH is required".into());
+    }
+    if !(a.rate >= 50.0 && a.rate <= 2000.0) {
+        return Err("bridge: --rate must be in [50, 2000] Hz".into());
+    }
+    if a.max_missed == 0 {
+        return Err("bridge: --max-missed must be at least 1".into());
+    }
+    Ok(a)
+}
+
+/// A request to the controller thread.
+struct Request {
+    id: u64,
+    m: Measurement,
+    v: VelocityCommand,
+    walk: bool,
+}
+
+struct Reply {
+    id: u64,
+    cmd: Result<JointCommand, String>,
+    compute_us: f64,
+    replanned: bool,
+}
+
+#[derive(Default)]
+struct Shared {
+    request: Mutex<Option<Request>>,
+    request_cv: Condvar,
+    reply: Mutex<Option<Reply>>,
+    reply_cv: Condvar,
+    quit: AtomicBool,
+}
+
+fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) {
+    if rt {
+        crate::link::realtime(59);
+    }
+    let mut walking = false;
+    loop {
+        let req = {
+            let mut g = shared.request.lock().unwrap_or_else(|e| e.into_inner());
+            loop {
+                if shared.quit.load(Ordering::SeqCst) {
+                    return;
+                }
+                if let Some(r) = g.take() {
+                    break r;
+                }
+                g = shared.request_cv.wait(g).unwrap_or_else(|e| e.into_inner());
+            }
+        };
+        if req.walk && !walking {
+            loco.walk(&req.m);
+            walking = true;
+        }
+        let t0 = Instant::now();
+        let cmd = loco.step(&req.m, &req.v).map_err(|e| e.to_string());
+        let reply = Reply {
+            id: req.id,
+            cmd,
+            compute_us: t0.elapsed().as_secs_f64() * 1e6,
+            replanned: loco.last.replanned,
+        };
+        *shared.reply.lock().unwrap_or_else(|e| e.into_inner()) = Some(reply);
+        shared.reply_cv.notify_all();
+    }
+}
+
+fn estimator_input(s: &StateMsg, dt: f64) -> EstimatorInput {
+    let d = |x: f32| x as f64;
+    EstimatorInput {
+        dt,
+        imu_orientation: s.quat.map(d),
+        imu_angular_velocity: Vector3::from(s.gyro.map(d)),
+        imu_linear_acceleration: Vector3::from(s.accel.map(d)),
+        joint_positions: s.q.map(d),
+        joint_velocities: s.dq.map(d),
+        contacts: std::array::from_fn(|k| s.contacts >> k & 1 == 1),
+    }
+}
+
+fn describe(r: &StopReason, a: &Args, tick_us: u64) -> String {
+    match r {
+        StopReason::StateTimeout { age_us } => format!(
+            "no State from the robot for {} ticks ({:.1} ms; limit {} ticks): link lost",
+            age_us / tick_us,
+            *age_us as f64 / 1000.0,
+            a.max_missed
+        ),
+        StopReason::ErrorRate { bad, window } => format!(
+            "CRC/frame error rate too high: {bad} of the last {window} frames from the robot rejected (limit {:.1} %)",
+            a.max_error_rate * 100.0
+        ),
+        StopReason::JointLimit { joint, q } => {
+            format!("joint {joint} at {q:.3} rad is outside its bounds")
+        }
+        StopReason::Tilt { tilt_rad } => format!(
+            "base tilt {:.1} deg exceeds the bound {:.1} deg",
+            tilt_rad.to_degrees(),
+            a.max_tilt.to_degrees()
+        ),
+        StopReason::NonFiniteState => "the robot sent a non-finite State".into(),
+        StopReason::RobotStatus { status } => format!(
+            "the robot left Enabled or reports ESTOP/FAULT (status 0x{status:04x}{})",
+            if status & status::WATCHDOG_TRIPPED != 0 {
+                ", its watchdog tripped"
+            } else {
+                ""
+            }
+        ),
+    }
+}
+
+fn to_msg(c: &JointCommand, t_us: u32) -> CommandMsg {
+    let f = |x: f64| x as f32;
+    CommandMsg {
+        t_us,
+        joints: std::array::from_fn(|j| quadcore::protocol::JointCommand {
+            q: f(c.q[j]),
+            dq: f(c.qd[j]),
+            tau_ff: f(c.tau[j]),
+            kp: f(c.kp[j]).max(0.0),
+            kd: f(c.kd[j]).max(0.0),
+        }),
+    }
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let a = parse(args)?;
+    let (robot, is_default) = load_robot(&a.robot)?;
+    let gait = load_gait(&a.gait)?;
+    let joints = if is_default {
+        DEFAULT_STANDING_JOINTS
+    } else {
+        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
+    };
+    let settings = LocomotionSettings::for_robot(&robot, &joints);
+    let mut estimator = Estimator::new(&robot, EstimatorParams::default());
+    let loco = Locomotion::new(robot, gait, settings);
+    let port = open_port(&a.port, a.baud)?;
+    let mut link = Link::new(port);
+    let mut log = match &a.log {
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,
+        )),
+        None => None,
+    };
+    let stop = stop_flag();
+
+    // Velocity commands from stdin, one JSON object a line.
+    let velocity = Arc::new(Mutex::new(a.v));
+    let estop_request = Arc::new(AtomicBool::new(false));
+    {
+        let velocity = velocity.clone();
+        let estop_request = estop_request.clone();
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lock().lines() {
+                let Ok(line) = line else { break };
+                let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) else {
+                    if !line.trim().is_empty() {
+                        eprintln!("bridge: ignoring stdin line (not JSON): {line}");
+                    }
+                    continue;
+                };
+                if v["estop"].as_bool() == Some(true) {
+                    estop_request.store(true, Ordering::SeqCst);
+                }
+                let mut g = velocity.lock().unwrap_or_else(|e| e.into_inner());
+                for (k, key) in ["vx", "vy", "wz"].iter().enumerate() {
+                    if let Some(x) = v[*key].as_f64().filter(|x| x.is_finite()) {
+                        g[k] = x;
+                    }
+                }
+            }
+        });
+    }
+
+    // Real-time scheduling for the tick (priority 60) and the controller
+    // thread (59, set there), when the process may.
+    let realtime = a.rt && crate::link::realtime(60);
+    let clock = Clock::new();
+    let tick_us = (1e6 / a.rate).round() as u64;
+    let budget = std::env::var("QUADCTL_BRIDGE_BUDGET")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(BUDGET);
+
+    // Wait for the robot's first State (2 s), start the estimator on it.
+    let mut first: Option<StateMsg> = None;
+    let mut first_at = 0;
+    while first.is_none() && clock.now_us() < 2_000_000 {
+        link.poll(|r| {
+            if let Ok(f) = r {
+                if let Message::State(s) = f.message {
+                    first = Some(s);
+                }
+            }
+        });
+        if stop.load(Ordering::SeqCst) {
+            return Err("bridge: interrupted before the robot answered".into());
+        }
+        first_at = clock.now_us();
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    let Some(first) = first else {
+        return Err(format!(
+            "bridge: no State from the robot on '{}' within 2 s",
+            a.port
+        ));
+    };
+    estimator
+        .reset_on_ground(&estimator_input(&first, 0.0))
+        .map_err(|e| format!("bridge: cannot start the estimator: {e}"))?;
+
+    let shared = Arc::new(Shared::default());
+    let worker = {
+        let shared = shared.clone();
+        std::thread::spawn(move || controller(loco, shared, realtime))
+    };
+
+    let mut monitor = LinkMonitor::new(
+        MonitorConfig {
+            tick_us,
+            max_missed_ticks: a.max_missed,
+            max_error_rate: a.max_error_rate,
+            max_tilt_rad: a.max_tilt,
+            ..MonitorConfig::default()
+        },
+        clock.now_us(),
+    );
+    let mut last = first;
+    let mut last_t_us = first.t_us;
+    let measurement_of = |s: &StateMsg, est: &Estimator| {
+        let jq = s.q.map(|x| x as f64);
+        let jd = s.dq.map(|x| x as f64);
+        Measurement {
+            time: s.t_us as f64 * 1e-6,
+            q: est.q(&jq),
+            u: est.u(&jd),
+            contacts: std::array::from_fn(|k| s.contacts >> k & 1 == 1),
+        }
+    };
+    let mut m = measurement_of(&first, &estimator);
+
+    link.send(&Message::Enable);
+    // Ticks start one period after the first State arrived: each tick then
+    // finds a State just received (the smallest measurement age).
+    let start = first_at + tick_us;
+    let stand_ticks = (a.stand * a.rate).round() as u64;
+    let total_ticks = a
+        .duration
+        .map(|d| stand_ticks + (d * a.rate).round() as u64);
+    let mut current: Option<JointCommand> = None;
+    let mut enabled_seen = false;
+    let (mut lateness, mut periods, mut rtts, mut computes) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut stale, mut states, mut late_ticks, mut replans) = (0u64, 0u64, 0u64, 0u64);
+    let mut last_echo: u32 = 0;
+    let mut prev_wake: Option<u64> = None;
+    let mut tick: u64 = 0;
+    let mut outcome: Result<&str, String> = Ok("duration");
+    loop {
+        if total_ticks.is_some_and(|n| tick >= n) {
+            break;
+        }
+        if stop.load(Ordering::SeqCst) {
+            outcome = Ok("interrupted (Ctrl-C / SIGTERM)");
+            break;
+        }
+        if estop_request.load(Ordering::SeqCst) {
+            outcome = Ok("e-stop requested on stdin");
+            break;
+        }
+        let deadline = start + tick * tick_us;
+        clock.sleep_until(deadline);
+        let now = clock.now_us();
+        let late = now.saturating_sub(deadline);
+        lateness.push(late as f64);
+        if late > tick_us / 2 {
+            late_ticks += 1;
+        }
+        if let Some(p) = prev_wake {
+            periods.push((now - p) as f64);
+        }
+        prev_wake = Some(now);
+
+        let mut fresh_state = false;
+        let mut rtt: Option<f64> = None;
+        loop {
+            let t = clock.now_us();
+            link.poll(|r| match r {
+                Ok(f) => {
+                    monitor.on_frame(t, &f);
+                    match f.message {
+                        Message::State(s) if s.t_us > last_t_us => {
+                            let dt = (s.t_us - last_t_us) as f64 * 1e-6;
+                            let _ = estimator.update(&estimator_input(&s, dt));
+                            last_t_us = s.t_us;
+                            last = s;
+                            states += 1;
+                            fresh_state = true;
+                            if s.status & status::ENABLED != 0 {
+                                enabled_seen = true;
+                            }
+                            if s.last_cmd_t_us != last_echo && s.last_cmd_t_us != 0 {
+                                last_echo = s.last_cmd_t_us;
+                                let d = (t as u32).wrapping_sub(s.last_cmd_t_us);
+                                rtt = Some(d as f64);
+                            }
+                        }
+                        Message::Error { code, detail } => {
+                            eprintln!("bridge: robot reports error code {code} (detail {detail})");
+                        }
+                        _ => {}
+                    }
+                }
+                Err(e) => monitor.on_decode_error(&e),
+            });
+            if fresh_state || clock.now_us() >= deadline + (tick_us as f64 * STATE_WAIT) as u64 {
+                break;
+            }
+            std::thread::sleep(Duration::from_micros(50));
+        }
+        if let Some(r) = rtt {
+            rtts.push(r);
+        }
+        if let Some(reason) = monitor.poll(clock.now_us()) {
+            outcome = Err(describe(&reason, &a, tick_us));
+            break;
+        }
+        if !enabled_seen {
+            // Until the robot says Enabled: repeat the Enable (every 10 ms).
+            if tick % 4 == 3 {
+                link.send(&Message::Enable);
+            }
+            if now - start > 1_000_000 {
+                outcome = Err("the robot did not become Enabled within 1 s".into());
+                break;
+            }
+        }
+        if fresh_state {
+            m = measurement_of(&last, &estimator);
+        }
+        let walk = tick >= stand_ticks;
+        let v = if walk {
+            *velocity.lock().unwrap_or_else(|e| e.into_inner())
+        } else {
+            [0.0; 3]
+        };
+        let vcmd = VelocityCommand {
+            v: Vector2::new(v[0], v[1]),
+            omega_z: v[2],
+        };
+        {
+            let mut g = shared.request.lock().unwrap_or_else(|e| e.into_inner());
+            *g = Some(Request {
+                id: tick,
+                m,
+                v: vcmd,
+                walk,
+            });
+            shared.request_cv.notify_one();
+        }
+        // Wait for the answer to this tick, at most BUDGET of the period.
+        let wait_until = deadline + (tick_us as f64 * budget) as u64;
+        let reply = {
+            let mut g = shared.reply.lock().unwrap_or_else(|e| e.into_inner());
+            loop {
+                if g.as_ref().is_some_and(|r| r.id == tick) {
+                    break g.take();
+                }
+                let n = clock.now_us();
+                if n >= wait_until {
+                    break g.take();
+                }
+                g = shared
+                    .reply_cv
+                    .wait_timeout(g, Duration::from_micros(wait_until - n))
+                    .unwrap_or_else(|e| e.into_inner())
+                    .0;
+            }
+        };
+        let mut fresh = false;
+        if let Some(r) = reply {
+            computes.push(r.compute_us);
+            replans += r.replanned as u64;
+            fresh = r.id == tick;
+            match r.cmd {
+                Ok(c) => current = Some(c),
+                Err(e) => {
+                    outcome = Err(format!("the controller failed: {e}"));
+                    break;
+                }
+            }
+        }
+        if !fresh {
+            stale += 1;
+        }
+        if let Some(c) = &current {
+            link.send(&Message::Command(to_msg(c, clock.now_us() as u32)));
+        }
+        if let Some(w) = log.as_mut() {
+            let line = serde_json::json!({
+                "tick": tick,
+                "t": now as f64 * 1e-6,
+                "late_us": late,
+                "robot_t": last.t_us as f64 * 1e-6,
+                "fresh_state": fresh_state,
+                "fresh_command": fresh,
+                "mode": if walk { "walk" } else { "stand" },
+                "vcmd": v,
+                "p": [m.q[0], m.q[1], m.q[2]],
+                "quat": [m.q[3], m.q[4], m.q[5], m.q[6]],
+                "v": [m.u[0], m.u[1], m.u[2]],
+                "joints": &m.q[7..7 + NUM_JOINTS],
+                "status": last.status,
+                "contacts": last.contacts,
+                "rtt_us": rtt,
+            });
+            let _ = writeln!(w, "{line}");
+            let _ = w.flush();
+        }
+        tick += 1;
+    }
+    // Stop commanding: Disable (the robot damps, then switches off) or EStop.
+    let final_msg = if a.estop || estop_request.load(Ordering::SeqCst) {
+        Message::EStop
+    } else {
+        Message::Disable
+    };
+    for _ in 0..3 {
+        link.send(&final_msg);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    shared.quit.store(true, Ordering::SeqCst);
+    shared.request_cv.notify_all();
+    let _ = worker.join();
+    let dstats = *link.decoder().stats();
+    let summary = serde_json::json!({
+        "exit": match &outcome { Ok(r) => r.to_string(), Err(e) => e.clone() },
+        "ok": outcome.is_ok(),
+        "sent_on_exit": if final_msg == Message::EStop { "EStop" } else { "Disable" },
+        "rate_hz": a.rate,
+        "realtime": realtime,
+        "ticks": tick,
+        "wall_time": (clock.now_us() - start) as f64 * 1e-6,
+        "late_ticks": late_ticks,
+        "stale_commands": stale,
+        "replans": replans,
+        "lateness_us": stats(&mut lateness),
+        "period_us": stats(&mut periods),
+        "round_trip_us": stats(&mut rtts),
+        "controller_us": stats(&mut computes),
+        "states": states,
+        "frames_ok": dstats.frames_ok,
+        "frames_bad": dstats.errors(),
+        "crc_errors": dstats.crc_errors,
+        "robot_rx_crc_errors": last.rx_crc_errors,
+        "estimated_position": [m.q[0], m.q[1], m.q[2]],
+        "tx_frames": link.tx_frames,
+        "tx_dropped": link.tx_dropped,
+    });
+    crate::write_stdout(&format!("{summary}\n"))?;
+    let _ = std::io::stdout().flush();
+    match outcome {
+        Ok(_) => Ok(()),
+        Err(e) => Err(format!(
+            "bridge: stopped: {e}; sent {}",
+            if final_msg == Message::EStop {
+                "EStop"
+            } else {
+                "Disable"
+            }
+        )),
+    }
+}

@@ -1,0 +1,314 @@
+//! `quadctl emulate`: the robot behind the serial protocol. The rapier3d
+//! plant runs in real time at 1 kHz; frames from the PC go through the
+//! protocol `Decoder` into the `RobotLink` safety state machine (watchdog),
+//! whose actuation drives the joints; a State frame goes out every 2.5 ms.
+
+use std::io::{BufRead, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use quadcore::control::closed_loop::tilt;
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::protocol::{
+    Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg, NUM_JOINTS,
+};
+use quadcore::sim::{NoiseSettings, Plant, PlantSettings};
+use serialport::TTYPort;
+
+use crate::link::{open_port, stop_flag, Clock, Link};
+use crate::robot_arg::load_robot;
+
+/// Physics period, µs.
+const STEP_US: u64 = 1000;
+/// State period, µs (400 Hz).
+const STATE_US: u64 = 2500;
+/// Behind real time by more than this: give the lost time up (counted).
+const MAX_BEHIND_US: u64 = 50_000;
+
+struct Args {
+    pty: bool,
+    port: Option<String>,
+    baud: u32,
+    robot: String,
+    noise: bool,
+    duration: Option<f64>,
+    corrupt: f64,
+    watchdog_ms: f64,
+    rt: bool,
+}
+
+fn parse(args: &[String]) -> Result<Args, String> {
+    let mut a = Args {
+        pty: false,
+        port: None,
+        baud: 2_000_000,
+        robot: "default".into(),
+        noise: false,
+        duration: None,
+        corrupt: 0.0,
+        watchdog_ms: 50.0,
+        rt: true,
+    };
+    let mut it = args.iter();
+    while let Some(flag) = it.next() {
+        let mut value = || {
+            it.next()
+                .cloned()
+                .ok_or_else(|| format!("emulate: {flag} needs a value"))
+        };
+        let number = |v: String| {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("emulate: {flag} must be a finite number, not '{v}'"))
+        };
+        match flag.as_str() {
+            "--pty" => a.pty = true,
+            "--port" => a.port = Some(value()?),
+            "--baud" => a.baud = number(value()?)? as u32,
+            "--robot" => a.robot = value()?,
+            "--noise" => a.noise = true,
+            "--no-rt" => a.rt = false,
+            "--duration" => a.duration = Some(number(value()?)?),
+            "--corrupt" => a.corrupt = number(value()?)?,
+            "--watchdog-ms" => a.watchdog_ms = number(value()?)?,
+            other => return Err(format!("emulate: unknown option '{other}'")),
+        }
+    }
+    if a.pty == a.port.is_some() {
+        return Err("emulate: give exactly one of --pty or --port PATH".into());
+    }
+    if !(0.0..=1.0).contains(&a.corrupt) {
+        return Err("emulate: --corrupt is a probability per frame, in [0, 1]".into());
+    }
+    if !(a.watchdog_ms > 0.0 && a.watchdog_ms <= 10_000.0) {
+        return Err("emulate: --watchdog-ms must be in (0, 10000]".into());
+    }
+    Ok(a)
+}
+
+fn now_wall(c: &Clock) -> f64 {
+    c.now_us() as f64 * 1e-6
+}
+
+fn event(v: serde_json::Value) {
+    eprintln!("EVENT {v}");
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    let a = parse(args)?;
+    let (robot, is_default) = load_robot(&a.robot)?;
+    let joints = if is_default {
+        DEFAULT_STANDING_JOINTS
+    } else {
+        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
+    };
+    let mut settings = PlantSettings::default();
+    if a.noise {
+        settings.noise = NoiseSettings {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed: 11,
+        };
+    }
+    let mut plant = Plant::new(&robot, settings).map_err(|e| e.to_string())?;
+    let mut q0 = vec![0.0; 19];
+    q0[2] = robot.standing_height(&joints) + 0.005;
+    q0[3] = 1.0;
+    q0[7..].copy_from_slice(&joints);
+    plant.reset(&q0, &[0.0; 18]).map_err(|e| e.to_string())?;
+
+    // With --pty the emulator keeps the slave end open too: the pty then
+    // survives a bridge that closes it (or is killed) and can be reopened.
+    let (port, _slave): (TTYPort, Option<TTYPort>) = if a.pty {
+        let (master, slave) =
+            TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+        let name = slave
+            .name()
+            .ok_or("the pseudo-terminal has no device path")?;
+        crate::write_stdout(&format!("PTY {name}\n"))?;
+        let _ = std::io::stdout().flush();
+        (master, Some(slave))
+    } else {
+        (open_port(a.port.as_deref().unwrap_or(""), a.baud)?, None)
+    };
+    use serialport::SerialPort;
+    let mut link = Link::new(port);
+    link.set_corruption(a.corrupt, 0xC0FFEE);
+
+    let stop = stop_flag();
+    let eof = Arc::new(AtomicBool::new(false));
+    {
+        let eof = eof.clone();
+        std::thread::spawn(move || {
+            let stdin = std::io::stdin();
+            for line in stdin.lock().lines() {
+                if line.is_err() {
+                    break;
+                }
+            }
+            eof.store(true, Ordering::SeqCst);
+        });
+    }
+
+    let mut rl = RobotLink::new(RobotLinkConfig {
+        watchdog_timeout_us: (a.watchdog_ms * 1000.0).round() as u64,
+        ..RobotLinkConfig::default()
+    });
+    // The emulated firmware loop on SCHED_FIFO (priority 70) when allowed.
+    let realtime = a.rt && crate::link::realtime(70);
+    let clock = Clock::new();
+    let mut next_step = 0u64;
+    let mut next_state = 0u64;
+    let (mut trips, mut overruns, mut behind_us_max) = (0u64, 0u64, 0u64);
+    let mut last_cmd_wall: Option<u64> = None;
+    let (mut min_height, mut max_tilt) = (f64::INFINITY, 0.0f64);
+    let mut diverged = false;
+    let mut replies: Vec<Message> = Vec::new();
+    let mut last_state = rl.state();
+    let mut started: Option<u64> = None;
+    let reason = loop {
+        if stop.load(Ordering::SeqCst) {
+            break "signal";
+        }
+        if eof.load(Ordering::SeqCst) {
+            break "stdin closed";
+        }
+        if a.duration.is_some_and(|d| now_wall(&clock) >= d) {
+            break "duration";
+        }
+        clock.sleep_until(next_step);
+        let now = clock.now_us();
+        let behind = now.saturating_sub(next_step);
+        behind_us_max = behind_us_max.max(behind);
+        if behind > MAX_BEHIND_US {
+            overruns += 1;
+            next_step = now;
+        }
+        link.poll(|r| match r {
+            Ok(frame) => {
+                let is_cmd = matches!(frame.message, Message::Command(_));
+                let reply = rl.on_frame(now, &frame);
+                if is_cmd && reply.is_none() {
+                    last_cmd_wall = Some(now);
+                }
+                replies.extend(reply);
+            }
+            Err(e) => replies.extend(rl.on_decode_error(now, &e)),
+        });
+        let tick = rl.tick(now);
+        replies.extend(tick.report);
+        for m in replies.drain(..) {
+            if let Message::Error { code, detail } = m {
+                if code == ErrorCode::WatchdogTripped as u16 {
+                    trips += 1;
+                    event(serde_json::json!({
+                        "event": "watchdog",
+                        "wall_ms": now as f64 / 1000.0,
+                        "idle_ms": detail as f64 / 1000.0,
+                        "since_last_command_ms":
+                            last_cmd_wall.map(|t| (now - t) as f64 / 1000.0),
+                        "sim_time": plant.time(),
+                    }));
+                }
+            }
+            link.send(&m);
+        }
+        if rl.state() != last_state {
+            event(serde_json::json!({
+                "event": "state",
+                "from": format!("{last_state:?}"),
+                "to": format!("{:?}", rl.state()),
+                "wall_ms": now as f64 / 1000.0,
+            }));
+            last_state = rl.state();
+        }
+        // The robot is held on its stand (physics paused) until the first Enable.
+        if started.is_none() && rl.state() == LinkState::Enabled {
+            started = Some(now);
+        }
+        let s = plant.state();
+        let tau: [f64; NUM_JOINTS] = match tick.actuation {
+            Actuation::Off => [0.0; NUM_JOINTS],
+            Actuation::Damp { kd } => std::array::from_fn(|j| -(kd as f64) * s.u[6 + j]),
+            Actuation::Command(c) => std::array::from_fn(|j| {
+                let jc = &c.joints[j];
+                jc.tau_ff as f64
+                    + jc.kp as f64 * (jc.q as f64 - s.q[7 + j])
+                    + jc.kd as f64 * (jc.dq as f64 - s.u[6 + j])
+            }),
+        };
+        if started.is_some() {
+            let report = plant.step(&tau);
+            if !report.state_finite {
+                diverged = true;
+                break "the plant diverged";
+            }
+        }
+        // A fall counts while the PC is in charge (Enabled); after a Disable
+        // or a watchdog trip the damped robot is meant to sink down.
+        if rl.state() == LinkState::Enabled {
+            let s = plant.state();
+            min_height = min_height.min(s.q[2]);
+            max_tilt = max_tilt.max(tilt(&s.q));
+        }
+        next_step += STEP_US;
+        if now >= next_state {
+            next_state += STATE_US;
+            if now > next_state + MAX_BEHIND_US {
+                next_state = now + STATE_US;
+            }
+            let sens = plant.sensors();
+            let f = |x: f64| x as f32;
+            let mut st = StateMsg {
+                // Robot time: the wall clock until the start, then the start
+                // plus the simulated time (monotonic; it lags when the plant does).
+                t_us: started.map_or(now, |t0| t0 + (plant.time() * 1e6).round() as u64),
+                q: sens.joint_positions.map(f),
+                dq: sens.joint_velocities.map(f),
+                tau: plant.applied_torques().map(f),
+                quat: sens.imu_orientation.map(f),
+                gyro: sens.imu_angular_velocity.map(f),
+                accel: sens.imu_linear_acceleration.map(f),
+                contacts: sens
+                    .foot_contacts
+                    .iter()
+                    .enumerate()
+                    .fold(0u8, |m, (k, &c)| m | ((c as u8) << k)),
+                ..StateMsg::default()
+            };
+            rl.fill_state(&mut st);
+            link.send(&Message::State(st));
+        }
+    };
+    let s = plant.state();
+    let stats = *link.decoder().stats();
+    let fell = diverged || min_height < 0.25 || max_tilt > 0.8;
+    let summary = serde_json::json!({
+        "exit": reason,
+        "sim_time": s.time,
+        "wall_time": clock.now_us() as f64 / 1e6,
+        "base_position": [s.q[0], s.q[1], s.q[2]],
+        "min_height_enabled": min_height,
+        "max_tilt_enabled": max_tilt,
+        "fell": fell,
+        "link_state": format!("{:?}", rl.state()),
+        "started": started.is_some(),
+        "watchdog_trips": trips,
+        "frames_ok": stats.frames_ok,
+        "frames_bad": stats.errors(),
+        "crc_errors": stats.crc_errors,
+        "tx_frames": link.tx_frames,
+        "tx_dropped": link.tx_dropped,
+        "tx_corrupted": link.tx_corrupted,
+        "overruns": overruns,
+        "realtime": realtime,
+        "max_behind_ms": behind_us_max as f64 / 1000.0,
+    });
+    crate::write_stdout(&format!("{summary}\n"))?;
+    let _ = std::io::stdout().flush();
+    Ok(())
+}

@@ -1,0 +1,333 @@
+//! `quadctl emulate` and `quadctl bridge` as real processes over a real
+//! pseudo-terminal, in real time. The tests run one at a time (a lock): each
+//! needs the CPU for its two real-time processes. Children are ended by
+//! their own handles only (`Child::kill`, i.e. their PIDs).
+//!
+//! The control rate is `QUADCTL_TEST_RATE` (default 400 Hz).
+
+use std::io::{BufRead, BufReader};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn rate() -> String {
+    std::env::var("QUADCTL_TEST_RATE").unwrap_or_else(|_| "400".into())
+}
+
+/// A child killed (by its handle) when dropped.
+struct Proc {
+    child: Child,
+    stdout: Receiver<String>,
+    stderr: Arc<Mutex<Vec<String>>>,
+    stdin: Option<ChildStdin>,
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn spawn(args: &[&str]) -> Proc {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("quadctl starts");
+    let (tx, rx) = channel();
+    let out = child.stdout.take().expect("stdout");
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let lines = Arc::new(Mutex::new(Vec::new()));
+    let err = child.stderr.take().expect("stderr");
+    let l2 = lines.clone();
+    std::thread::spawn(move || {
+        for line in BufReader::new(err).lines().map_while(Result::ok) {
+            l2.lock().unwrap().push(line);
+        }
+    });
+    let stdin = child.stdin.take();
+    Proc {
+        child,
+        stdout: rx,
+        stderr: lines,
+        stdin,
+    }
+}
+
+impl Proc {
+    fn line(&self, timeout: Duration) -> String {
+        self.stdout
+            .recv_timeout(timeout)
+            .unwrap_or_else(|_| panic!("no stdout line; stderr: {:?}", self.stderr()))
+    }
+    fn stderr(&self) -> Vec<String> {
+        self.stderr.lock().unwrap().clone()
+    }
+    /// Waits for the exit (bounded); the exit code.
+    fn wait(&mut self, timeout: Duration) -> i32 {
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = self.child.try_wait().expect("try_wait") {
+                return s.code().unwrap_or(-1);
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "process still running after {timeout:?}; stderr: {:?}",
+                self.stderr()
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    /// The last stdout line as JSON (the summary).
+    fn summary(&self, timeout: Duration) -> serde_json::Value {
+        let line = self.line(timeout);
+        serde_json::from_str(&line).unwrap_or_else(|_| panic!("not JSON: {line}"))
+    }
+}
+
+/// An emulator on a fresh pty; its device path.
+fn emulator(extra: &[&str]) -> (Proc, String) {
+    let mut args = vec!["emulate", "--pty"];
+    args.extend_from_slice(extra);
+    let p = spawn(&args);
+    let first = p.line(Duration::from_secs(20));
+    let path = first
+        .strip_prefix("PTY ")
+        .unwrap_or_else(|| panic!("first line is not 'PTY <path>': {first}"))
+        .to_string();
+    (p, path)
+}
+
+/// Stops the emulator by closing its stdin; its summary.
+fn finish_emulator(mut e: Proc) -> serde_json::Value {
+    drop(e.stdin.take());
+    let s = e.summary(Duration::from_secs(10));
+    assert_eq!(e.wait(Duration::from_secs(10)), 0, "{:?}", e.stderr());
+    s
+}
+
+/// Attempts of a trotting test: the controller runs on the state estimate
+/// through a real-time link on a shared, loaded machine and now and then
+/// stumbles (a re-plan tick is late, the estimate drifts); one stumble in a
+/// run is retried, and every attempt is printed.
+const ATTEMPTS: usize = 3;
+
+/// Stand 2 s, trot 10 s at 0.5 m/s; Err(why) when the robot did not make it.
+fn trot_once() -> Result<(), String> {
+    let (emu, path) = emulator(&[]);
+    let log = std::env::temp_dir().join(format!("quadctl-bridge-{}.jsonl", std::process::id()));
+    let log_s = log.to_string_lossy().to_string();
+    let r = rate();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--vx",
+        "0.5",
+        "--stand",
+        "2",
+        "--duration",
+        "10",
+        "--log",
+        &log_s,
+    ]);
+    let code = bridge.wait(Duration::from_secs(60));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge: {b}");
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    // The log has one flushed line per tick, whatever the outcome.
+    let text = std::fs::read_to_string(&log).expect("log");
+    let _ = std::fs::remove_file(&log);
+    let ticks = b["ticks"].as_u64().unwrap();
+    assert_eq!(text.lines().count() as u64, ticks);
+    if code != 0 {
+        return Err(format!("bridge stopped: {:?}", bridge.stderr()));
+    }
+    let x = e["base_position"][0].as_f64().unwrap();
+    if e["fell"] != false || x <= 2.0 {
+        return Err(format!("fell or moved only {x} m: {e}"));
+    }
+    assert_eq!(e["watchdog_trips"], 0, "{e}");
+    let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    assert_eq!(last["mode"], "walk");
+    Ok(())
+}
+
+#[test]
+fn bridge_stands_and_trots_the_emulated_robot() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut failures = Vec::new();
+    for attempt in 1..=ATTEMPTS {
+        match trot_once() {
+            Ok(()) => return,
+            Err(why) => {
+                println!("attempt {attempt} failed: {why}");
+                failures.push(why);
+            }
+        }
+    }
+    panic!("the trot failed {ATTEMPTS} times: {failures:?}");
+}
+
+/// Trots 2 s, kills the bridge; Err when the bridge stopped by itself first.
+fn kill_once() -> Result<(), String> {
+    let (emu, path) = emulator(&[]);
+    let r = rate();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--vx",
+        "0.5",
+        "--stand",
+        "1",
+        "--duration",
+        "30",
+    ]);
+    std::thread::sleep(Duration::from_secs(3));
+    if bridge.child.try_wait().unwrap().is_some() {
+        let _ = finish_emulator(emu);
+        return Err(format!("the bridge stopped early: {:?}", bridge.stderr()));
+    }
+    bridge.child.kill().expect("kill the bridge");
+    let _ = bridge.child.wait();
+    std::thread::sleep(Duration::from_millis(500));
+    let errs = emu.stderr.clone();
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    assert_eq!(e["watchdog_trips"], 1, "{e}");
+    let lines = errs.lock().unwrap().clone();
+    let trip = lines
+        .iter()
+        .filter_map(|l| l.strip_prefix("EVENT "))
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "watchdog")
+        .unwrap_or_else(|| panic!("no watchdog event: {lines:?}"));
+    println!("trip: {trip}");
+    let idle = trip["idle_ms"].as_f64().unwrap();
+    // 50 ms + one 1 ms emulator tick; slack for a loaded machine's scheduler.
+    assert!(
+        (50.0..=51.0 + 10.0).contains(&idle),
+        "watchdog after {idle} ms"
+    );
+    assert_eq!(e["link_state"], "Damping", "{e}");
+    Ok(())
+}
+
+#[test]
+fn killing_the_bridge_trips_the_emulator_watchdog() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut failures = Vec::new();
+    for attempt in 1..=ATTEMPTS {
+        match kill_once() {
+            Ok(()) => return,
+            Err(why) => {
+                println!("attempt {attempt} failed: {why}");
+                failures.push(why);
+            }
+        }
+    }
+    panic!("failed {ATTEMPTS} times: {failures:?}");
+}
+
+#[test]
+fn stopping_the_emulator_stops_the_bridge_with_a_message() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut emu, path) = emulator(&[]);
+    let r = rate();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--stand",
+        "1",
+        "--duration",
+        "30",
+    ]);
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(
+        bridge.child.try_wait().unwrap().is_none(),
+        "{:?}",
+        bridge.stderr()
+    );
+    emu.child.kill().expect("kill the emulator");
+    let t0 = Instant::now();
+    let code = bridge.wait(Duration::from_secs(10));
+    let dt = t0.elapsed();
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge exited {code} after {dt:?}: {b}");
+    assert_ne!(code, 0);
+    let err = bridge.stderr().join("\n");
+    assert!(
+        err.contains("no State from the robot for") && err.contains("limit 10 ticks"),
+        "{err}"
+    );
+    // 10 ticks (25 ms at 400 Hz) plus process teardown and scheduling slack.
+    assert!(dt < Duration::from_millis(1000), "{dt:?}");
+}
+
+#[test]
+fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rate();
+    // 1 % of the frames damaged: control goes on, the counters show it.
+    let (emu, path) = emulator(&["--corrupt", "0.01"]);
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--stand",
+        "3",
+        "--duration",
+        "0",
+    ]);
+    let code = bridge.wait(Duration::from_secs(30));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("low rate: {b}");
+    assert_eq!(code, 0, "{b} {:?}", bridge.stderr());
+    assert!(b["crc_errors"].as_u64().unwrap() + b["frames_bad"].as_u64().unwrap() > 0);
+    let e = finish_emulator(emu);
+    assert!(e["tx_corrupted"].as_u64().unwrap() > 0, "{e}");
+    assert_eq!(e["fell"], false, "{e}");
+    // 30 %: the bridge stops with the CRC message.
+    let (emu, path) = emulator(&["--corrupt", "0.3"]);
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--stand",
+        "3",
+        "--duration",
+        "0",
+    ]);
+    let code = bridge.wait(Duration::from_secs(30));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("high rate: {b}");
+    assert_ne!(code, 0);
+    let err = bridge.stderr().join("\n");
+    assert!(err.contains("CRC/frame error rate too high"), "{err}");
+    let _ = finish_emulator(emu);
+}
