@@ -144,6 +144,10 @@ fn trot_once() -> Result<(), String> {
         "10",
         "--log",
         &log_s,
+        // A State gap of 25 ms is the default stop; the shared test machine
+        // stalls that long now and then, which is not what this test is about.
+        "--max-missed",
+        "40",
     ]);
     let code = bridge.wait(Duration::from_secs(60));
     let b = bridge.summary(Duration::from_secs(5));
@@ -330,4 +334,52 @@ fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
     let err = bridge.stderr().join("\n");
     assert!(err.contains("CRC/frame error rate too high"), "{err}");
     let _ = finish_emulator(emu);
+}
+
+/// SIGTERM (as Ctrl-C) on the bridge: it stops commanding, sends Disable (or
+/// EStop with --estop) and exits 0; the robot damps without a watchdog trip.
+#[test]
+fn a_signal_makes_the_bridge_disable_or_estop_the_robot() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rate();
+    for (extra, sent, final_state) in [
+        (None, "Disable", "Disabled"),
+        (Some("--estop"), "EStop", "EStopped"),
+    ] {
+        let (emu, path) = emulator(&[]);
+        let mut args = vec![
+            "bridge",
+            "--port",
+            &path,
+            "--rate",
+            &r,
+            "--stand",
+            "30",
+            "--duration",
+            "0",
+        ];
+        args.extend(extra);
+        let mut bridge = spawn(&args);
+        std::thread::sleep(Duration::from_millis(1500));
+        assert!(
+            bridge.child.try_wait().unwrap().is_none(),
+            "{:?}",
+            bridge.stderr()
+        );
+        // SAFETY: a signal to the child this test started (its own PID).
+        let rc = unsafe { libc::kill(bridge.child.id() as i32, libc::SIGTERM) };
+        assert_eq!(rc, 0);
+        let code = bridge.wait(Duration::from_secs(5));
+        let b = bridge.summary(Duration::from_secs(5));
+        println!("bridge: {b}");
+        assert_eq!(code, 0, "{:?}", bridge.stderr());
+        assert!(b["exit"].as_str().unwrap().contains("interrupted"), "{b}");
+        assert_eq!(b["sent_on_exit"], sent);
+        // Disable: 1 s of damping, then off.
+        std::thread::sleep(Duration::from_millis(1300));
+        let e = finish_emulator(emu);
+        println!("emulator: {e}");
+        assert_eq!(e["watchdog_trips"], 0, "{e}");
+        assert_eq!(e["link_state"], final_state, "{e}");
+    }
 }
