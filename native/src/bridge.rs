@@ -297,20 +297,33 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .unwrap_or(BUDGET);
 
     // Wait for the robot's first State (2 s), start the estimator on it.
+    // The States queued before the port was opened come all at once: read on
+    // for 20 ms after the first and take the last arrival as the phase of the
+    // robot's States.
     let mut first: Option<StateMsg> = None;
     let mut first_at = 0;
-    while first.is_none() && clock.now_us() < 2_000_000 {
+    let mut seen_at: Option<u64> = None;
+    loop {
+        let now = clock.now_us();
+        if now >= 2_000_000 || seen_at.is_some_and(|t| now >= t + 20_000) {
+            break;
+        }
+        let mut got = false;
         link.poll(|r| {
             if let Ok(f) = r {
                 if let Message::State(s) = f.message {
                     first = Some(s);
+                    got = true;
                 }
             }
         });
         if stop.load(Ordering::SeqCst) {
             return Err("bridge: interrupted before the robot answered".into());
         }
-        first_at = clock.now_us();
+        if got {
+            first_at = clock.now_us();
+            seen_at.get_or_insert(first_at);
+        }
         std::thread::sleep(Duration::from_micros(100));
     }
     let Some(first) = first else {
