@@ -119,6 +119,8 @@ bench: setup-python setup-bench-cpp setup-wasm
 	$(CARGO) bench -q -p quadcore --bench qp_solvers
 	@echo "== whole-body controller tick (us)"
 	$(CARGO) bench -q -p quadcore --bench wbc
+	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
+	tests/bench-bridge.sh target/release/quadctl
 	@echo "== the same core in wasm under node"
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench
