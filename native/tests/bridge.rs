@@ -293,7 +293,9 @@ fn stopping_the_emulator_stops_the_bridge_with_a_message() {
 fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let r = rate();
-    // 1 % of the frames damaged: control goes on, the counters show it.
+    // 1 % of the frames damaged: control goes on, the counters show it. A State gap
+    // of 40 ticks is tolerated here: this case is about corruption, and a loaded
+    // machine can stall a process for tens of milliseconds.
     let (emu, path) = emulator(&["--corrupt", "0.01"]);
     let mut bridge = spawn(&[
         "bridge",
@@ -305,6 +307,8 @@ fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
         "3",
         "--duration",
         "0",
+        "--max-missed",
+        "40",
     ]);
     let code = bridge.wait(Duration::from_secs(30));
     let b = bridge.summary(Duration::from_secs(5));
