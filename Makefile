@@ -83,6 +83,9 @@ test-wasm-node: setup-wasm
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-node.log
 	tests/check-wasm-count.sh target/wasm-node.log 7
+	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee target/wasm-node-web.log
+	tests/check-wasm-count.sh target/wasm-node-web.log 4
 
 # Run from core/ so the runner picks up core/webdriver.json (headless, no sandbox as root).
 test-wasm-chromium: setup-wasm setup-chromium
@@ -91,6 +94,10 @@ test-wasm-chromium: setup-wasm setup-chromium
 	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee ../target/wasm-chromium.log
 	tests/check-wasm-count.sh target/wasm-chromium.log 7
+	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
+	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
+	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee ../target/wasm-chromium-web.log
+	tests/check-wasm-count.sh target/wasm-chromium-web.log 4
 
 test-reference: setup-python
 	$(CARGO) build --release -p quadctl
