@@ -22,7 +22,6 @@ use std::time::{Duration, Instant};
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement};
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
-use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::{
     status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
@@ -240,11 +239,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = load_gait(&a.gait)?;
-    let joints = if is_default {
-        DEFAULT_STANDING_JOINTS
-    } else {
-        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
-    };
+    let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());
     let loco = Locomotion::new(robot, gait, settings);

@@ -8,7 +8,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use quadcore::control::closed_loop::tilt;
-use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
 use quadcore::protocol::{
     Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg, NUM_JOINTS,
 };
@@ -98,11 +97,7 @@ fn event(v: serde_json::Value) {
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
-    let joints = if is_default {
-        DEFAULT_STANDING_JOINTS
-    } else {
-        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
-    };
+    let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut settings = PlantSettings::default();
     if a.noise {
         settings.noise = NoiseSettings {

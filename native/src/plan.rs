@@ -4,7 +4,6 @@ use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::gait::{Gait, GaitPreset};
-use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
 use quadcore::plan::motion::{
     plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
 };
@@ -99,12 +98,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = load_gait(&a.gait)?;
-    // Third-party robots stand with the generic bent-knee pose (legs at 85 % depth).
-    let joints = if is_default {
-        DEFAULT_STANDING_JOINTS
-    } else {
-        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
-    };
+    let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = PlannerSettings::for_robot(&robot, &joints);
     let mut start = PlanStart::standing(&robot, &joints);
     if let Some(path) = &a.state {

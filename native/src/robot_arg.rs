@@ -16,3 +16,13 @@ pub fn load_robot(arg: &str) -> Result<(Quadruped, bool), String> {
         .map(|q| (q, false))
         .map_err(|e| format!("{arg}: {e}"))
 }
+
+/// The standing joint angles every command starts from: the default robot's
+/// nominal stance, else the generic bent-knee pose (legs at 85 % depth).
+pub fn standing_joints(robot: &Quadruped, is_default: bool) -> [f64; 12] {
+    if is_default {
+        quadcore::model::default_robot::DEFAULT_STANDING_JOINTS
+    } else {
+        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
+    }
+}

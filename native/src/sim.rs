@@ -7,7 +7,6 @@ use std::time::Instant;
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::tilt;
 use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
-use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::sim::{Plant, PlantSettings};
 
@@ -100,12 +99,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = load_gait(&a.gait)?;
-    // Third-party robots stand with the generic bent-knee pose (legs at 85 % depth).
-    let joints = if is_default {
-        DEFAULT_STANDING_JOINTS
-    } else {
-        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
-    };
+    let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut plant = Plant::new(&robot, PlantSettings::default()).map_err(|e| e.to_string())?;
     let mut q = vec![0.0; 19];
     q[2] = robot.standing_height(&joints) + 0.005;
