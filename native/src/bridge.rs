@@ -14,7 +14,7 @@
 //! The tick and the controller thread run SCHED_FIFO when allowed (`--no-rt`
 //! to keep the normal scheduler); the summary says which.
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -51,6 +51,7 @@ struct Args {
     max_missed: u32,
     max_error_rate: f32,
     max_tilt: f32,
+    joint_margin: f64,
     estop: bool,
     rt: bool,
 }
@@ -69,6 +70,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         max_missed: 10,
         max_error_rate: 0.05,
         max_tilt: 0.8,
+        joint_margin: 0.1,
         estop: false,
         rt: true,
     };
@@ -100,6 +102,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--max-missed" => a.max_missed = number(value()?)? as u32,
             "--max-error-rate" => a.max_error_rate = number(value()?)? as f32,
             "--max-tilt" => a.max_tilt = number(value()?)? as f32,
+            "--joint-margin" => a.joint_margin = number(value()?)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
             other => return Err(format!("bridge: unknown option '{other}'")),
@@ -110,6 +113,9 @@ fn parse(args: &[String]) -> Result<Args, String> {
     }
     if !(a.rate >= 50.0 && a.rate <= 2000.0) {
         return Err("bridge: --rate must be in [50, 2000] Hz".into());
+    }
+    if !(0.0..=1.0).contains(&a.joint_margin) {
+        return Err("bridge: --joint-margin must be in [0, 1] rad".into());
     }
     if a.max_missed == 0 {
         return Err("bridge: --max-missed must be at least 1".into());
@@ -141,7 +147,8 @@ struct Shared {
     quit: AtomicBool,
 }
 
-fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) {
+/// The controller thread; returns the CPU seconds it used.
+fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> f64 {
     if rt {
         crate::link::realtime(59);
     }
@@ -151,7 +158,7 @@ fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) {
             let mut g = shared.request.lock().unwrap_or_else(|e| e.into_inner());
             loop {
                 if shared.quit.load(Ordering::SeqCst) {
-                    return;
+                    return crate::link::cpu_seconds(true);
                 }
                 if let Some(r) = g.take() {
                     break r;
@@ -189,7 +196,26 @@ fn estimator_input(s: &StateMsg, dt: f64) -> EstimatorInput {
     }
 }
 
-fn describe(r: &StopReason, a: &Args, tick_us: u64) -> String {
+/// The bounds the monitor holds each joint to: the URDF's position limits
+/// widened by `margin` (a drive at its stop reads a little past it); joints
+/// without limits are not checked.
+fn joint_bounds(robot: &quadcore::model::Quadruped, margin: f64) -> [(f32, f32); NUM_JOINTS] {
+    std::array::from_fn(|j| match robot.model.bodies.get(j + 1) {
+        Some(b) if b.limits.lower.is_finite() && b.limits.upper.is_finite() => (
+            (b.limits.lower - margin) as f32,
+            (b.limits.upper + margin) as f32,
+        ),
+        _ => (f32::NEG_INFINITY, f32::INFINITY),
+    })
+}
+
+fn describe(
+    r: &StopReason,
+    a: &Args,
+    tick_us: u64,
+    joints: &[String],
+    bounds: &[(f32, f32); NUM_JOINTS],
+) -> String {
     match r {
         StopReason::StateTimeout { age_us } => format!(
             "no State from the robot for {} ticks ({:.1} ms; limit {} ticks): link lost",
@@ -202,7 +228,13 @@ fn describe(r: &StopReason, a: &Args, tick_us: u64) -> String {
             a.max_error_rate * 100.0
         ),
         StopReason::JointLimit { joint, q } => {
-            format!("joint {joint} at {q:.3} rad is outside its bounds")
+            let j = *joint as usize;
+            let (lo, hi) = bounds.get(j).copied().unwrap_or((f32::NAN, f32::NAN));
+            format!(
+                "joint {j} ({}) at {q:.3} rad is outside its bounds [{lo:.3}, {hi:.3}] rad (URDF limits +- {:.3})",
+                joints.get(j).map(String::as_str).unwrap_or("?"),
+                a.joint_margin
+            )
         }
         StopReason::Tilt { tilt_rad } => format!(
             "base tilt {:.1} deg exceeds the bound {:.1} deg",
@@ -242,6 +274,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());
+    let bounds = joint_bounds(&robot, a.joint_margin);
+    let joint_names = robot.joint_names();
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
     let mut link = Link::new(port);
@@ -253,33 +287,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
     };
     let stop = stop_flag();
 
-    // Velocity commands from stdin, one JSON object a line.
+    // Velocity commands from stdin: keys on a terminal, JSON lines otherwise.
     let velocity = Arc::new(Mutex::new(a.v));
     let estop_request = Arc::new(AtomicBool::new(false));
-    {
-        let velocity = velocity.clone();
-        let estop_request = estop_request.clone();
-        std::thread::spawn(move || {
-            for line in std::io::stdin().lock().lines() {
-                let Ok(line) = line else { break };
-                let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) else {
-                    if !line.trim().is_empty() {
-                        eprintln!("bridge: ignoring stdin line (not JSON): {line}");
-                    }
-                    continue;
-                };
-                if v["estop"].as_bool() == Some(true) {
-                    estop_request.store(true, Ordering::SeqCst);
-                }
-                let mut g = velocity.lock().unwrap_or_else(|e| e.into_inner());
-                for (k, key) in ["vx", "vy", "wz"].iter().enumerate() {
-                    if let Some(x) = v[*key].as_f64().filter(|x| x.is_finite()) {
-                        g[k] = x;
-                    }
-                }
-            }
-        });
+    let terminal = crate::keyboard::TerminalGuard::cbreak();
+    if terminal.is_terminal() {
+        eprintln!(
+            "bridge: keys: w/s forward/back, a/d left/right, q/e turn, space stop, x e-stop, Ctrl-C exit"
+        );
     }
+    crate::keyboard::spawn_reader(
+        velocity.clone(),
+        estop_request.clone(),
+        terminal.is_terminal(),
+    );
 
     // Real-time scheduling for the tick (priority 60) and the controller
     // thread (59, set there), when the process may.
@@ -343,6 +364,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             max_missed_ticks: a.max_missed,
             max_error_rate: a.max_error_rate,
             max_tilt_rad: a.max_tilt,
+            joint_limits: bounds,
             ..MonitorConfig::default()
         },
         clock.now_us(),
@@ -371,8 +393,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .map(|d| stand_ticks + (d * a.rate).round() as u64);
     let mut current: Option<JointCommand> = None;
     let mut enabled_seen = false;
-    let (mut lateness, mut periods, mut rtts, mut computes) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // Room for the samples of the whole run up front (none grows in the loop
+    // for runs up to ten minutes at 400 Hz).
+    let capacity = total_ticks.unwrap_or(240_000).min(1 << 20) as usize;
+    let sample_buffer = || Vec::<f64>::with_capacity(capacity);
+    let (mut lateness, mut periods, mut rtts, mut computes) = (
+        sample_buffer(),
+        sample_buffer(),
+        sample_buffer(),
+        sample_buffer(),
+    );
+    let cpu_start = (
+        crate::link::cpu_seconds(false),
+        crate::link::cpu_seconds(true),
+    );
     let (mut stale, mut states, mut late_ticks, mut replans) = (0u64, 0u64, 0u64, 0u64);
     let mut last_echo: u32 = 0;
     let mut prev_wake: Option<u64> = None;
@@ -387,7 +421,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             break;
         }
         if estop_request.load(Ordering::SeqCst) {
-            outcome = Ok("e-stop requested on stdin");
+            outcome = Ok("e-stop requested (key x or {\"estop\": true} on stdin)");
             break;
         }
         let deadline = start + tick * tick_us;
@@ -444,7 +478,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             rtts.push(r);
         }
         if let Some(reason) = monitor.poll(clock.now_us()) {
-            outcome = Err(describe(&reason, &a, tick_us));
+            outcome = Err(describe(&reason, &a, tick_us, &joint_names, &bounds));
             break;
         }
         if !enabled_seen {
@@ -553,7 +587,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
     }
     shared.quit.store(true, Ordering::SeqCst);
     shared.request_cv.notify_all();
-    let _ = worker.join();
+    let wall = (clock.now_us() - start) as f64 * 1e-6;
+    let tick_cpu = crate::link::cpu_seconds(true) - cpu_start.1;
+    let controller_cpu = worker.join().unwrap_or(f64::NAN);
+    let process_cpu = crate::link::cpu_seconds(false) - cpu_start.0;
+    let percent = |s: f64| (100.0 * s / wall.max(1e-9) * 10.0).round() / 10.0;
     let dstats = *link.decoder().stats();
     let summary = serde_json::json!({
         "exit": match &outcome { Ok(r) => r.to_string(), Err(e) => e.clone() },
@@ -562,7 +600,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "rate_hz": a.rate,
         "realtime": realtime,
         "ticks": tick,
-        "wall_time": (clock.now_us() - start) as f64 * 1e-6,
+        "wall_time": wall,
+        "cpu_percent": {
+            "process": percent(process_cpu),
+            "tick_thread": percent(tick_cpu),
+            "controller_thread": percent(controller_cpu),
+        },
         "late_ticks": late_ticks,
         "stale_commands": stale,
         "replans": replans,
@@ -581,6 +624,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     });
     crate::write_stdout(&format!("{summary}\n"))?;
     let _ = std::io::stdout().flush();
+    drop(terminal);
     match outcome {
         Ok(_) => Ok(()),
         Err(e) => Err(format!(

@@ -156,6 +156,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     // The emulated firmware loop on SCHED_FIFO (priority 70) when allowed.
     let realtime = a.rt && crate::link::realtime(70);
     let clock = Clock::new();
+    let cpu_start = crate::link::cpu_seconds(false);
     let mut next_step = 0u64;
     let mut next_state = 0u64;
     let (mut trips, mut overruns, mut behind_us_max) = (0u64, 0u64, 0u64);
@@ -286,6 +287,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "exit": reason,
         "sim_time": s.time,
         "wall_time": clock.now_us() as f64 / 1e6,
+        "cpu_percent": (1000.0 * (crate::link::cpu_seconds(false) - cpu_start)
+            / (clock.now_us() as f64 * 1e-6).max(1e-9))
+            .round()
+            / 10.0,
         "base_position": [s.q[0], s.q[1], s.q[2]],
         "min_height_enabled": min_height,
         "max_tilt_enabled": max_tilt,

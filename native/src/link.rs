@@ -173,3 +173,20 @@ pub fn realtime(priority: i32) -> bool {
     // SAFETY: plain system call on the calling thread with a valid parameter.
     unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
 }
+
+/// CPU seconds (user + system) used so far by the whole process, or by the
+/// calling thread alone when `thread` (Linux `RUSAGE_THREAD`).
+pub fn cpu_seconds(thread: bool) -> f64 {
+    let who = if thread {
+        libc::RUSAGE_THREAD
+    } else {
+        libc::RUSAGE_SELF
+    };
+    // SAFETY: getrusage fills the struct we own.
+    let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(who, &mut r) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(r.ru_utime) + t(r.ru_stime)
+}

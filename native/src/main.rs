@@ -4,6 +4,7 @@ mod bridge;
 mod dynamics;
 mod emulate;
 mod inspect;
+mod keyboard;
 mod link;
 mod plan;
 mod robot_arg;
@@ -27,9 +28,10 @@ USAGE:
                                       --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
     quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G] [--rate HZ] [--vx V] [--vy V] [--wz W]
                 [--stand S] [--duration S] [--log FILE.jsonl] [--max-missed N] [--max-error-rate R]
-                [--max-tilt RAD] [--estop] [--no-rt]
-                                      the controller over the serial link: Enable, stand, walk; JSON velocity
-                                      lines on stdin ({\"vx\":0.3}); stops on link loss, bad frames, tilt, Ctrl-C
+                [--max-tilt RAD] [--joint-margin RAD] [--estop] [--no-rt]
+                                      the controller over the serial link: Enable, stand, walk; keys on a
+                                      terminal (w/s a/d q/e, space stop, x e-stop) or JSON lines on stdin
+                                      ({\"vx\":0.3}); stops on link loss, bad frames, tilt, joint limits, Ctrl-C
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];

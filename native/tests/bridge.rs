@@ -33,9 +33,13 @@ impl Drop for Proc {
 }
 
 fn spawn(args: &[&str]) -> Proc {
+    spawn_with_stdin(args, Stdio::piped())
+}
+
+fn spawn_with_stdin(args: &[&str], stdin: Stdio) -> Proc {
     let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
         .args(args)
-        .stdin(Stdio::piped())
+        .stdin(stdin)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -386,4 +390,160 @@ fn a_signal_makes_the_bridge_disable_or_estop_the_robot() {
         assert_eq!(e["watchdog_trips"], 0, "{e}");
         assert_eq!(e["link_state"], final_state, "{e}");
     }
+}
+
+/// The PC-side joint check: a URDF whose limits exclude the robot's pose
+/// makes the bridge stop at once with the joint named, and disable the robot.
+#[test]
+fn a_joint_outside_its_limits_stops_the_bridge() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let urdf = quadcore::model::default_robot::DEFAULT_ROBOT_URDF;
+    // The first knee (LF_KFE) limited to [-1.0, 0.1]: the standing knee is at -1.2.
+    let narrowed = urdf.replacen(
+        r#"lower="-2.7" upper="0.1""#,
+        r#"lower="-1.0" upper="0.1""#,
+        1,
+    );
+    assert_ne!(
+        narrowed, urdf,
+        "the test's URDF edit found nothing to change"
+    );
+    let file = std::env::temp_dir().join(format!("quadctl-limits-{}.urdf", std::process::id()));
+    std::fs::write(&file, narrowed).expect("write urdf");
+    let (emu, path) = emulator(&[]);
+    let r = rate();
+    let file_s = file.to_string_lossy().to_string();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--robot",
+        &file_s,
+        "--stand",
+        "5",
+        "--duration",
+        "0",
+    ]);
+    let code = bridge.wait(Duration::from_secs(20));
+    let b = bridge.summary(Duration::from_secs(5));
+    let _ = std::fs::remove_file(&file);
+    println!("bridge: {b}");
+    assert_ne!(code, 0);
+    let err = bridge.stderr().join("\n");
+    assert!(
+        err.contains("joint 2 (LF_KFE") && err.contains("outside its bounds [-1.100, 0.200]"),
+        "{err}"
+    );
+    assert_eq!(b["sent_on_exit"], "Disable");
+    // Stopped within a few ticks of the first State, not after the stand.
+    assert!(b["ticks"].as_u64().unwrap() < 20, "{b}");
+    std::thread::sleep(Duration::from_millis(1300));
+    let e = finish_emulator(emu);
+    assert_eq!(e["link_state"], "Disabled", "{e}");
+    assert_eq!(e["watchdog_trips"], 0, "{e}");
+}
+
+/// Keys on a real terminal (a pseudo-terminal as the bridge's stdin): `w`
+/// five times commands 0.5 m/s and the robot walks, space stops it, `x`
+/// e-stops; the terminal's settings are restored on exit.
+#[test]
+fn keys_on_a_terminal_drive_and_estop_the_robot() {
+    use serialport::TTYPort;
+    use std::io::Write;
+    use std::os::fd::{AsRawFd, FromRawFd, IntoRawFd};
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut master, slave) = TTYPort::pair().expect("a pseudo-terminal for stdin");
+    let slave_fd = slave.into_raw_fd();
+    // A cooked terminal, as a shell leaves it.
+    // SAFETY: termios calls on the slave fd this test owns.
+    let cooked = unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        assert_eq!(libc::tcgetattr(slave_fd, &mut t), 0);
+        t.c_lflag |= libc::ICANON | libc::ECHO | libc::ISIG;
+        assert_eq!(libc::tcsetattr(slave_fd, libc::TCSANOW, &t), 0);
+        t.c_lflag
+    };
+    let (emu, path) = emulator(&[]);
+    let r = rate();
+    let log = std::env::temp_dir().join(format!("quadctl-keys-{}.jsonl", std::process::id()));
+    let log_s = log.to_string_lossy().to_string();
+    // SAFETY: the fd is ours and handed over to the child's stdin only.
+    let stdin = unsafe { Stdio::from_raw_fd(libc::dup(slave_fd)) };
+    let mut bridge = spawn_with_stdin(
+        &[
+            "bridge",
+            "--port",
+            &path,
+            "--rate",
+            &r,
+            "--stand",
+            "1",
+            "--duration",
+            "60",
+            "--log",
+            &log_s,
+            "--max-missed",
+            "40",
+        ],
+        stdin,
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    master.write_all(b"wwwww").expect("keys");
+    std::thread::sleep(Duration::from_secs(4));
+    master.write_all(b" ").expect("space");
+    std::thread::sleep(Duration::from_millis(1500));
+    master.write_all(b"x").expect("x");
+    let code = bridge.wait(Duration::from_secs(10));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge: {b}");
+    let err = bridge.stderr().join("\n");
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        b["exit"].as_str().unwrap().contains("e-stop requested"),
+        "{b}"
+    );
+    assert_eq!(b["sent_on_exit"], "EStop");
+    assert!(err.contains("bridge: keys:"), "{err}");
+    assert!(err.contains("command vx 0.50 m/s, vy 0.00 m/s"), "{err}");
+    // SAFETY: as above.
+    let restored = unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        assert_eq!(libc::tcgetattr(master.as_raw_fd(), &mut t), 0);
+        t.c_lflag
+    };
+    let flags = libc::ICANON | libc::ECHO;
+    assert_eq!(
+        restored & flags,
+        cooked & flags,
+        "terminal settings not restored"
+    );
+    // SAFETY: closing the fd this test kept.
+    unsafe { libc::close(slave_fd) };
+
+    let text = std::fs::read_to_string(&log).expect("log");
+    let _ = std::fs::remove_file(&log);
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let vcmd = |l: &serde_json::Value| l["vcmd"][0].as_f64().unwrap();
+    let first_fast = lines
+        .iter()
+        .position(|l| (vcmd(l) - 0.5).abs() < 1e-9)
+        .expect("the keys commanded 0.5 m/s");
+    let stopped = lines[first_fast..]
+        .iter()
+        .position(|l| vcmd(l) == 0.0)
+        .map(|k| k + first_fast)
+        .expect("space stopped the command");
+    let x = |l: &serde_json::Value| l["p"][0].as_f64().unwrap();
+    let advanced = x(&lines[stopped]) - x(&lines[first_fast]);
+    println!("walked {advanced:.2} m at the keys' 0.5 m/s");
+    assert!(advanced > 1.0, "walked only {advanced} m");
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    assert_eq!(e["link_state"], "EStopped", "{e}");
+    assert_eq!(e["fell"], false, "{e}");
 }
