@@ -1,5 +1,7 @@
-//! Whole-body controller tick (all levels) on the default robot: standing on
-//! four feet and trotting on two with two swing feet. JSON lines, microseconds.
+//! Whole-body controller tick (all levels) on the default robot for every
+//! contact count: standing on four feet, three (one swing foot), trotting on two
+//! with two swing feet, one, and flight. JSON lines, median and p99 in
+//! microseconds (core/tests/no_alloc.rs checks that a tick allocates nothing).
 
 use std::time::Instant;
 
@@ -22,7 +24,10 @@ fn main() {
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
     for (name, contacts) in [
         ("stand_4_contacts", [true; 4]),
+        ("walk_3_contacts", [false, true, true, true]),
         ("trot_2_contacts", [true, false, false, true]),
+        ("single_1_contact", [false, false, false, true]),
+        ("flight_0_contacts", [false; 4]),
     ] {
         let reference = MotionReference {
             com_position: start.com.p + Vector3::new(0.01, 0.0, 0.0),

@@ -35,3 +35,83 @@ fn dynamics_and_kinematics_do_not_allocate() {
     });
     assert_eq!(n, 0, "the hot paths allocated {n} times");
 }
+
+/// A whole-body controller tick allocates nothing after its first tick, for
+/// every contact count (and every set of feet), also when the torque limits
+/// bind and the hierarchy takes its slack-QP fallback.
+#[test]
+fn whole_body_controller_ticks_do_not_allocate() {
+    use nalgebra::{Matrix3, Vector3};
+    use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+    use quadcore::plan::motion::PlanStart;
+    use quadcore::plan::swing::SwingPoint;
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut q = vec![0.0; 19];
+    q[2] = start.base_position.z;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let mut u = vec![0.0; 18];
+    u[0] = 0.3;
+    u[5] = 0.1;
+    u[8] = -0.5;
+    let reference = |contacts: [bool; 4]| MotionReference {
+        com_position: start.com.p + Vector3::new(0.01, 0.0, 0.0),
+        com_velocity: Vector3::new(0.3, 0.0, 0.0),
+        com_acceleration: Vector3::new(0.0, 0.0, 0.5),
+        base_orientation: Matrix3::identity(),
+        base_angular_velocity: Vector3::zeros(),
+        base_angular_acceleration: Vector3::zeros(),
+        feet: std::array::from_fn(|k| SwingPoint {
+            p: start.feet[k] + Vector3::new(0.0, 0.0, 0.05),
+            v: Vector3::new(0.5, 0.0, 0.2),
+            a: Vector3::zeros(),
+        }),
+        contacts,
+    };
+    let tight = WbcSettings {
+        torque_limit_scale: 0.05,
+        ..WbcSettings::default()
+    };
+    let mut fallback_seen = false;
+    // Fast joints: the contact constraints need torques the tight limits do not give.
+    let fast: Vec<f64> = (0..18)
+        .map(|i| {
+            if i < 6 {
+                u[i]
+            } else {
+                6.0 * (i as f64 - 11.5).signum()
+            }
+        })
+        .collect();
+    for (settings, u) in [(WbcSettings::default(), &u), (tight, &fast)] {
+        let u = &u[..];
+        let mut wbc = WholeBodyController::new(&robot, settings);
+        // Warm-up: the first tick.
+        wbc.compute(&robot, &q, u, &reference([true; 4]))
+            .expect("controls");
+        for nc in 0..=4usize {
+            for set in 0..16u32 {
+                if set.count_ones() as usize != nc {
+                    continue;
+                }
+                let contacts = std::array::from_fn(|k| set & (1 << k) != 0);
+                let r = reference(contacts);
+                let mut out = None;
+                let n = count(|| {
+                    for _ in 0..3 {
+                        out = Some(wbc.compute(&robot, &q, u, &r));
+                    }
+                });
+                let out = out.expect("ran").expect("controls");
+                fallback_seen |= out.slacks.iter().any(|s| *s > 0.0);
+                assert_eq!(n, 0, "{nc} contacts ({contacts:?}): {n} allocations");
+            }
+        }
+    }
+    assert!(
+        fallback_seen,
+        "the tight torque limits should need slack somewhere"
+    );
+}

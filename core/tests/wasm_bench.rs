@@ -73,6 +73,7 @@ fn wasm_timings() {
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
     for (name, contacts) in [
         ("wbc_4_contacts", [true; 4]),
+        ("wbc_3_contacts", [false, true, true, true]),
         ("wbc_2_contacts", [true, false, false, true]),
     ] {
         let reference = MotionReference {
@@ -89,6 +90,10 @@ fn wasm_timings() {
             }),
             contacts,
         };
+        // Warm-up (tiered compilation), then timing.
+        for _ in 0..200 {
+            wbc.compute(&robot, &q, &u, &reference).expect("controls");
+        }
         let n = 2000;
         let t0 = js_sys::Date::now();
         for _ in 0..n {

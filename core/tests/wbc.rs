@@ -137,11 +137,64 @@ fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
     let mut data = quadcore::model::Data::new(&robot.model);
     let mut feet = quadcore::model::FootKinematics::new(&robot.model);
     feet.update(&robot, &mut data, &q, &u);
-    let acc = &feet.jacobian[0] * &out.du;
+    let acc = &feet.jacobian[0] * out.du;
     assert!(acc[2] > 1.0, "the LF foot should accelerate up, got {acc}");
     assert_eq!(out.forces[0], Vector3::zeros());
     // The stance feet do not move.
     for leg in 1..4 {
-        assert!((&feet.jacobian[leg] * &out.du + feet.bias[leg]).amax() < 1e-6);
+        assert!((&feet.jacobian[leg] * out.du + feet.bias[leg]).amax() < 1e-6);
+    }
+}
+
+/// The controller keeps its working sets between ticks (warm starts): a tick
+/// after many others gives what a fresh controller gives, for every contact set,
+/// and the levels report the null spaces the priorities leave.
+#[test]
+fn warm_started_ticks_match_a_fresh_controller() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut q = vec![0.0; 19];
+    q[2] = start.base_position.z;
+    q[3] = 1.0;
+    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let mut u = vec![0.0; 18];
+    u[0] = 0.3;
+    u[5] = 0.1;
+    let mut warm = WholeBodyController::new(&robot, WbcSettings::default());
+    for set in 0..16u32 {
+        let mut reference = standing_reference(&start, &robot);
+        reference.contacts = std::array::from_fn(|k| set & (1 << k) != 0);
+        reference.com_velocity = Vector3::new(0.3, 0.0, 0.0);
+        for k in 0..4 {
+            reference.feet[k].p += Vector3::new(0.02, 0.0, 0.05);
+        }
+        let mut last = None;
+        for tick in 0..5 {
+            // Nearby states tick to tick, as in the control loop.
+            q[7] = DEFAULT_STANDING_JOINTS[0] + 0.01 * tick as f64;
+            last = Some(warm.compute(&robot, &q, &u, &reference).expect("controls"));
+        }
+        let out = last.expect("ran");
+        let fresh = WholeBodyController::new(&robot, WbcSettings::default())
+            .compute(&robot, &q, &u, &reference)
+            .expect("controls");
+        let scale = fresh.tau.iter().fold(1.0f64, |m, t| m.max(t.abs()));
+        for j in 0..12 {
+            assert!(
+                (out.tau[j] - fresh.tau[j]).abs() < 1e-7 * scale,
+                "contacts {set:04b} joint {j}: {} vs {}",
+                out.tau[j],
+                fresh.tau[j]
+            );
+        }
+        assert!((out.du - fresh.du).amax() < 1e-7 * (1.0 + fresh.du.amax()));
+        assert_eq!(out.null_dims, fresh.null_dims);
+        assert_eq!(out.levels_solved, 3);
+        // Level 1 leaves n - (6 + 3 n_c) = 12 dimensions whatever the contacts.
+        assert_eq!(out.null_dims[0], 12, "contacts {set:04b}");
+        if set == 0b1111 {
+            // Four contacts: the 6 motion rows fix 6 of them.
+            assert_eq!(out.null_dims[1], 6);
+        }
     }
 }

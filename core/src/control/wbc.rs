@@ -1,13 +1,13 @@
 //! Hierarchical whole-body controller (ALGORITHMS.md section 6): decision
 //! `[du; lambda]`, three priority levels, joint torques by [3-11].
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{Matrix3, SVector, Vector3};
 
-use super::hierarchy::{solve_hierarchy, Level};
+use super::hierarchy::{HierarchyWorkspace, LevelBuffers};
 use crate::model::config::base_rotation;
 use crate::model::{
-    center_of_mass, crba, forward_kinematics_velocity, nonlinear_effects, point_bias_acceleration,
-    Data, FootKinematics, Quadruped,
+    center_of_mass, crba, nonlinear_effects, point_bias_acceleration, Data, FootKinematics,
+    Quadruped,
 };
 use crate::plan::swing::SwingPoint;
 use crate::qp::QpError;
@@ -70,18 +70,28 @@ pub struct MotionReference {
     pub contacts: [bool; 4],
 }
 
-#[derive(Clone, Debug)]
+/// Number of velocity coordinates of a [`Quadruped`]: 6 base + 12 joints.
+pub const NV: usize = 18;
+/// Priority levels of the controller.
+pub const LEVELS: usize = 3;
+
+/// One tick's result (plain data, no heap).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WbcOutput {
     pub tau: [f64; 12],
-    pub du: DVector<f64>,
+    pub du: SVector<f64, NV>,
     /// Contact forces in the world frame (zero for feet not in contact).
     pub forces: [Vector3<f64>; 4],
     /// `max(|lambda_x|, |lambda_y|) / (mu lambda_n)` per contact foot: 1 is the
     /// edge of the friction pyramid the controller enforces.
     pub friction_use: [f64; 4],
     /// Inequality slack needed per level (0 when the limits could all be met).
-    pub slacks: Vec<f64>,
-    pub null_dims: Vec<usize>,
+    pub slacks: [f64; LEVELS],
+    /// Null-space dimension left after each level.
+    pub null_dims: [usize; LEVELS],
+    /// Levels solved: [`LEVELS`], or fewer when a lower level was numerically
+    /// infeasible and left out (the entries past it are 0).
+    pub levels_solved: usize,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -101,12 +111,16 @@ impl std::fmt::Display for WbcError {
 
 impl std::error::Error for WbcError {}
 
-/// The controller with its scratch buffers.
+/// The controller with its scratch buffers (sized once in [`Self::new`]: a tick
+/// allocates nothing).
 #[derive(Clone, Debug)]
 pub struct WholeBodyController {
     pub settings: WbcSettings,
     data: Data,
     feet: FootKinematics,
+    levels: [LevelBuffers; LEVELS],
+    hierarchy: HierarchyWorkspace,
+    last_contacts: [bool; 4],
 }
 
 /// Rotation vector of `r` (log map of SO(3)).
@@ -117,10 +131,19 @@ pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
 
 impl WholeBodyController {
     pub fn new(robot: &Quadruped, settings: WbcSettings) -> Self {
+        let n = NV + 12;
+        let (eq1, in1, task2) = (6 + 12, 16 + 2 * (NV - 6), 6 + 12);
         Self {
             settings,
             data: Data::new(&robot.model),
             feet: FootKinematics::new(&robot.model),
+            levels: [
+                LevelBuffers::with_capacity(n, eq1, 0, in1),
+                LevelBuffers::with_capacity(n, 0, task2, 0),
+                LevelBuffers::with_capacity(n, 0, n, 0),
+            ],
+            hierarchy: HierarchyWorkspace::new(n, eq1, n, in1),
+            last_contacts: [false; 4],
         }
     }
 
@@ -136,59 +159,92 @@ impl WholeBodyController {
         crate::model::config::check_state(model, q, Some(u))
             .map_err(|e| WbcError::InvalidState(e.to_string()))?;
         let nv = model.nv();
-        let contacts: Vec<usize> = (0..4).filter(|&k| reference.contacts[k]).collect();
-        let nc = contacts.len();
+        if nv != NV {
+            return Err(WbcError::InvalidState(format!(
+                "the controller needs {NV} velocities, the model has {nv}"
+            )));
+        }
+        let nj = nv - 6;
+        let mut contacts = [0usize; 4];
+        let mut swing = [0usize; 4];
+        let (mut nc, mut ns) = (0, 0);
+        for k in 0..4 {
+            if reference.contacts[k] {
+                contacts[nc] = k;
+                nc += 1;
+            } else {
+                swing[ns] = k;
+                ns += 1;
+            }
+        }
+        let contacts = &contacts[..nc];
+        let swing = &swing[..ns];
+        if reference.contacts != self.last_contacts {
+            // Same row counts, other feet: the last working sets say nothing.
+            self.hierarchy.forget_warm_start();
+            self.last_contacts = reference.contacts;
+        }
         let n = nv + 3 * nc;
-        let m = crba(model, &mut self.data, q).clone();
-        let h = DVector::from_column_slice(nonlinear_effects(model, &mut self.data, q, u));
+        crba(model, &mut self.data, q);
+        nonlinear_effects(model, &mut self.data, q, u);
         let com = center_of_mass(model, &mut self.data, q);
-        let jcom = self.data.com_jacobian.clone();
+        // Also leaves the body twists and bias accelerations of (q, u) in `data`.
         self.feet.update(robot, &mut self.data, q, u);
+        let data = &self.data;
+        let m = &data.mass_matrix;
+        let h = data.tau.as_slice();
+        let jcom = &data.com_jacobian;
+        let feet = &self.feet;
         // CoM bias: mass-weighted velocity-product accelerations of the body centres of mass.
-        forward_kinematics_velocity(model, &mut self.data, q, u);
         let mut com_bias = Vector3::zeros();
         for (i, b) in model.bodies.iter().enumerate() {
-            com_bias += point_bias_acceleration(&self.data, i, &b.inertia.com()) * b.inertia.m;
+            com_bias += point_bias_acceleration(data, i, &b.inertia.com()) * b.inertia.m;
         }
         com_bias /= model.total_mass();
-        let uvec = DVector::from_column_slice(u);
-        let com_vel = &jcom * &uvec;
+        let mut com_vel = Vector3::zeros();
+        for (c, uc) in u.iter().enumerate() {
+            com_vel += jcom.fixed_view::<3, 1>(0, c) * *uc;
+        }
         let rot = base_rotation(q);
         let omega_b = Vector3::new(u[3], u[4], u[5]);
 
         // Level 1: floating-base equations of motion [3-1], no contact motion [3-2],
-        // friction pyramids [3-3..3-6], torque limits [3-7].
-        let mut l1 = Level::new(n);
-        l1.a_eq = DMatrix::zeros(6 + 3 * nc, n);
-        l1.b_eq = DVector::zeros(6 + 3 * nc);
-        l1.a_eq.view_mut((0, 0), (6, nv)).copy_from(&m.rows(0, 6));
-        for (c, &leg) in contacts.iter().enumerate() {
-            let j = &self.feet.jacobian[leg];
-            // -J_fb^T lambda
-            for r in 0..6 {
+        // friction pyramids [3-3..3-6], torque limits [3-7]. Row-major rows of length n.
+        let [l1, l2, l3] = &mut self.levels;
+        l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj);
+        for r in 0..6 {
+            let row = &mut l1.a_eq[r * n..(r + 1) * n];
+            // M is symmetric: row r is column r.
+            row[..nv].copy_from_slice(m.column(r).as_slice());
+            for (c, &leg) in contacts.iter().enumerate() {
+                let j = &feet.jacobian[leg];
+                // -J_fb^T lambda
                 for k in 0..3 {
-                    l1.a_eq[(r, nv + 3 * c + k)] = -j[(k, r)];
+                    row[nv + 3 * c + k] = -j[(k, r)];
                 }
             }
-            l1.a_eq.view_mut((6 + 3 * c, 0), (3, nv)).copy_from(j);
-            for k in 0..3 {
-                l1.b_eq[6 + 3 * c + k] = -self.feet.bias[leg][k];
-            }
-        }
-        for r in 0..6 {
             l1.b_eq[r] = -h[r];
         }
+        for (c, &leg) in contacts.iter().enumerate() {
+            let j = &feet.jacobian[leg];
+            for k in 0..3 {
+                let r = 6 + 3 * c + k;
+                let row = &mut l1.a_eq[r * n..(r + 1) * n];
+                for (col, v) in row[..nv].iter_mut().enumerate() {
+                    *v = j[(k, col)];
+                }
+                l1.b_eq[r] = -feet.bias[leg][k];
+            }
+        }
         let mu = self.settings.mu;
-        let nj = nv - 6;
-        l1.d = DMatrix::zeros(4 * nc + 2 * nj, n);
-        l1.f = DVector::zeros(4 * nc + 2 * nj);
         for c in 0..nc {
             let o = nv + 3 * c;
             let rows = [(0usize, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)];
             for (i, (axis, sign)) in rows.iter().enumerate() {
                 // sign * lambda_t - mu lambda_n <= 0
-                l1.d[(4 * c + i, o + axis)] = *sign;
-                l1.d[(4 * c + i, o + 2)] = -mu;
+                let row = &mut l1.d[(4 * c + i) * n..(4 * c + i + 1) * n];
+                row[o + axis] = *sign;
+                row[o + 2] = -mu;
             }
         }
         for jn in 0..nj {
@@ -200,15 +256,16 @@ impl WholeBodyController {
                 1e6
             };
             let r0 = 4 * nc + 2 * jn;
-            for col in 0..nv {
-                l1.d[(r0, col)] = m[(row, col)];
-                l1.d[(r0 + 1, col)] = -m[(row, col)];
+            let (upper, lower) = l1.d[r0 * n..(r0 + 2) * n].split_at_mut(n);
+            for (col, mv) in m.column(row).iter().enumerate() {
+                upper[col] = *mv;
+                lower[col] = -*mv;
             }
             for (c, &leg) in contacts.iter().enumerate() {
                 for k in 0..3 {
-                    let v = -self.feet.jacobian[leg][(k, row)];
-                    l1.d[(r0, nv + 3 * c + k)] = v;
-                    l1.d[(r0 + 1, nv + 3 * c + k)] = -v;
+                    let v = -feet.jacobian[leg][(k, row)];
+                    upper[nv + 3 * c + k] = v;
+                    lower[nv + 3 * c + k] = -v;
                 }
             }
             l1.f[r0] = limit - h[row];
@@ -217,56 +274,56 @@ impl WholeBodyController {
 
         // Level 2: CoM [3-8], base orientation [3-9], swing feet.
         let g = self.settings.gains;
-        let swing: Vec<usize> = (0..4).filter(|&k| !reference.contacts[k]).collect();
-        let mut l2 = Level::new(n);
-        let rows2 = 6 + 3 * swing.len();
-        l2.a_task = DMatrix::zeros(rows2, n);
-        l2.b_task = DVector::zeros(rows2);
-        l2.a_task.view_mut((0, 0), (3, nv)).copy_from(&jcom);
+        l2.reset(n, 0, 6 + 3 * ns, 0);
+        for k in 0..3 {
+            let row = &mut l2.a_task[k * n..(k + 1) * n];
+            for (col, v) in row[..nv].iter_mut().enumerate() {
+                *v = jcom[(k, col)];
+            }
+            l2.a_task[(3 + k) * n + 3 + k] = 1.0;
+        }
         let com_acc = reference.com_acceleration
-            + (reference.com_velocity - Vector3::new(com_vel[0], com_vel[1], com_vel[2]))
-                * g.kd_com
+            + (reference.com_velocity - com_vel) * g.kd_com
             + (reference.com_position - com) * g.kp_com
             - com_bias;
-        l2.b_task.rows_mut(0, 3).copy_from(&com_acc);
-        for k in 0..3 {
-            l2.a_task[(3 + k, 3 + k)] = 1.0;
-        }
+        l2.b_task[..3].copy_from_slice(com_acc.as_slice());
         let err = rotation_log(&(rot.transpose() * reference.base_orientation));
         let omega_d_b = rot.transpose() * reference.base_angular_velocity;
         let ang_acc = rot.transpose() * reference.base_angular_acceleration
             + err * g.kp_orientation
             + (omega_d_b - omega_b) * g.kd_orientation;
-        l2.b_task.rows_mut(3, 3).copy_from(&ang_acc);
+        l2.b_task[3..6].copy_from_slice(ang_acc.as_slice());
         for (s, &leg) in swing.iter().enumerate() {
-            let r = 6 + 3 * s;
-            l2.a_task
-                .view_mut((r, 0), (3, nv))
-                .copy_from(&self.feet.jacobian[leg]);
-            let vel = &self.feet.jacobian[leg] * &uvec;
+            let j = &feet.jacobian[leg];
+            let mut vel = Vector3::zeros();
+            for k in 0..3 {
+                let r = 6 + 3 * s + k;
+                let row = &mut l2.a_task[r * n..(r + 1) * n];
+                let mut acc = 0.0;
+                for (col, v) in row[..nv].iter_mut().enumerate() {
+                    *v = j[(k, col)];
+                    acc += *v * u[col];
+                }
+                vel[k] = acc;
+            }
             let d = &reference.feet[leg];
-            let acc = d.a
-                + (d.v - Vector3::new(vel[0], vel[1], vel[2])) * g.kd_swing
-                + (d.p - self.feet.position[leg]) * g.kp_swing
-                - self.feet.bias[leg];
-            l2.b_task.rows_mut(r, 3).copy_from(&acc);
+            let acc = d.a + (d.v - vel) * g.kd_swing + (d.p - feet.position[leg]) * g.kp_swing
+                - feet.bias[leg];
+            l2.b_task[6 + 3 * s..9 + 3 * s].copy_from_slice(acc.as_slice());
         }
 
         // Level 3: contact-force minimization [3-10], a little du for uniqueness.
-        let mut l3 = Level::new(n);
-        l3.a_task = DMatrix::zeros(n, n);
-        l3.b_task = DVector::zeros(n);
+        l3.reset(n, 0, n, 0);
         let w = self.settings.du_weight.sqrt();
-        for i in 0..nv {
-            l3.a_task[(i, i)] = w;
-        }
-        for i in nv..n {
-            l3.a_task[(i, i)] = 1.0;
+        for i in 0..n {
+            l3.a_task[i * n + i] = if i < nv { w } else { 1.0 };
         }
 
-        let sol = solve_hierarchy(&[l1, l2, l3], n, 1e-9).map_err(WbcError::Solver)?;
-        let x = &sol.x;
-        let du = x.rows(0, nv).into_owned();
+        self.hierarchy
+            .solve(&self.levels, n, 1e-9)
+            .map_err(WbcError::Solver)?;
+        let x = self.hierarchy.x();
+        let du = SVector::<f64, NV>::from_column_slice(&x[..NV]);
         let mut forces = [Vector3::zeros(); 4];
         let mut friction_use = [0.0; 4];
         for (c, &leg) in contacts.iter().enumerate() {
@@ -280,24 +337,30 @@ impl WholeBodyController {
         }
         // Joint torques [3-11]: tau = M_j du - J_s,j^T lambda + h_j.
         let mut tau = [0.0; 12];
-        let mdu = &m * &du;
         for (jn, t) in tau.iter_mut().enumerate().take(nj.min(12)) {
             let row = 6 + jn;
-            let mut v = mdu[row] + h[row];
+            // M symmetric: row `row` of M is its column.
+            let mut v = m.column(row).dot(&du) + h[row];
             for (c, &leg) in contacts.iter().enumerate() {
                 for k in 0..3 {
-                    v -= self.feet.jacobian[leg][(k, row)] * x[nv + 3 * c + k];
+                    v -= feet.jacobian[leg][(k, row)] * x[nv + 3 * c + k];
                 }
             }
             *t = v;
         }
+        let mut slacks = [0.0; LEVELS];
+        let mut null_dims = [0; LEVELS];
+        let solved = self.hierarchy.null_dims().len().min(LEVELS);
+        slacks[..solved].copy_from_slice(&self.hierarchy.slacks()[..solved]);
+        null_dims[..solved].copy_from_slice(&self.hierarchy.null_dims()[..solved]);
         Ok(WbcOutput {
             tau,
             du,
             forces,
             friction_use,
-            slacks: sol.slacks,
-            null_dims: sol.null_dims,
+            slacks,
+            null_dims,
+            levels_solved: solved,
         })
     }
 }

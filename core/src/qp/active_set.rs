@@ -134,26 +134,35 @@ impl HessianFactor {
         if hessian.ncols() != n {
             return Err(QpError::InvalidInput("the Hessian is not square".into()));
         }
+        self.factor_slice(hessian.as_slice(), n, settings)
+    }
+
+    /// [`Self::factor`] of an `n x n` Hessian packed column-major in `hessian`.
+    pub fn factor_slice(
+        &mut self,
+        hessian: &[f64],
+        n: usize,
+        settings: &ActiveSetSettings,
+    ) -> Result<(), QpError> {
+        if hessian.len() != n * n {
+            return Err(QpError::InvalidInput("the Hessian is not square".into()));
+        }
         if !hessian.iter().all(|v| v.is_finite()) {
             return Err(QpError::InvalidInput(
                 "non-finite number in the Hessian".into(),
             ));
         }
-        if self.j0.len() < n * n || self.y.len() < n {
-            self.j0.resize(n * n, 0.0);
-            self.l.resize(n * n, 0.0);
-            self.y.resize(n, 0.0);
-        }
+        self.reserve(n);
         self.n = n;
-        let max_diag = (0..n).fold(0.0f64, |m, i| m.max(hessian[(i, i)].abs()));
+        let max_diag = (0..n).fold(0.0f64, |m, i| m.max(hessian[i + i * n].abs()));
         let scale = 1.0 + max_diag;
         let pivot_min = PIVOT_TOLERANCE * scale;
         self.rho = 0.0;
-        if !cholesky(hessian, 0.0, pivot_min, &mut self.l[..n * n]) {
+        if !cholesky(hessian, n, 0.0, pivot_min, &mut self.l[..n * n]) {
             self.rho = settings.regularization * scale;
             if self.rho.is_nan()
                 || self.rho <= 0.0
-                || !cholesky(hessian, self.rho, 0.0, &mut self.l[..n * n])
+                || !cholesky(hessian, n, self.rho, 0.0, &mut self.l[..n * n])
             {
                 self.n = 0;
                 return Err(QpError::InvalidInput(
@@ -163,6 +172,14 @@ impl HessianFactor {
         }
         inverse_transpose(&self.l[..n * n], n, &mut self.j0[..n * n], &mut self.y);
         Ok(())
+    }
+
+    fn reserve(&mut self, n: usize) {
+        if self.j0.len() < n * n || self.y.len() < n {
+            self.j0.resize(n * n, 0.0);
+            self.l.resize(n * n, 0.0);
+            self.y.resize(n, 0.0);
+        }
     }
 
     /// Number of variables of the factored Hessian (0 before any factorization).
@@ -177,11 +194,10 @@ impl HessianFactor {
 }
 
 /// Lower Cholesky factor of `(H + H^T)/2 + rho I` into `l` (column-major, stride n).
-fn cholesky(h: &DMatrix<f64>, rho: f64, pivot_min: f64, l: &mut [f64]) -> bool {
-    let n = h.nrows();
+fn cholesky(h: &[f64], n: usize, rho: f64, pivot_min: f64, l: &mut [f64]) -> bool {
     for c in 0..n {
         for r in c..n {
-            l[r + c * n] = 0.5 * (h[(r, c)] + h[(c, r)]);
+            l[r + c * n] = 0.5 * (h[r + c * n] + h[c + r * n]);
         }
         l[c + c * n] += rho;
     }
@@ -356,18 +372,18 @@ impl Workspace {
 
     /// Loads the normal of constraint `c` in `n^T x >= b` form into `np`.
     #[inline]
-    fn load_normal(&mut self, p: &DenseQp, c: usize) {
+    fn load_normal(&mut self, p: &QpView<'_>, c: usize) {
         let n = self.n;
         if c < self.m_eq {
             let m = self.m_eq;
-            let a = p.a_eq.as_slice();
+            let a = p.a_eq;
             for k in 0..n {
                 self.np[k] = a[c + k * m];
             }
         } else {
             let i = c - self.m_eq;
             let m = self.m_in;
-            let a = p.a_in.as_slice();
+            let a = p.a_in;
             for k in 0..n {
                 self.np[k] = -a[i + k * m];
             }
@@ -553,13 +569,13 @@ impl Workspace {
     }
 
     /// `s = A_in x - b_in_eff`.
-    fn violations(&mut self, p: &DenseQp) {
+    fn violations(&mut self, p: &QpView<'_>) {
         let (n, m) = (self.n, self.m_in);
         let s = &mut self.s[..m];
         for (si, bi) in s.iter_mut().zip(&self.b_in_eff[..m]) {
             *si = -bi;
         }
-        let a = p.a_in.as_slice();
+        let a = p.a_in;
         for k in 0..n {
             let xk = self.x[k];
             if xk != 0.0 {
@@ -582,7 +598,7 @@ impl Workspace {
     /// One dual active-set solve with the current `g_eff`, `b_*_eff` and `warm`.
     fn inner(
         &mut self,
-        p: &DenseQp,
+        p: &QpView<'_>,
         f: &HessianFactor,
         st: &ActiveSetSettings,
     ) -> Result<(), QpError> {
@@ -638,7 +654,7 @@ impl Workspace {
         }
         for idx in 0..self.skipped_eq.len() {
             let c = self.skipped_eq[idx];
-            let a = p.a_eq.as_slice();
+            let a = p.a_eq;
             let mut res = -self.b_eq_eff[c];
             let mut scale = self.b_eq_eff[c].abs();
             for k in 0..n {
@@ -736,17 +752,17 @@ impl Workspace {
 
     fn run(
         &mut self,
-        p: &DenseQp,
+        p: &QpView<'_>,
         f: &HessianFactor,
         st: &ActiveSetSettings,
     ) -> Result<(), QpError> {
-        let (n, meq, min) = (p.n(), p.b_eq.len(), p.b_in.len());
+        let (n, meq, min) = (p.n, p.m_eq, p.m_in);
         self.n = n;
         self.m_eq = meq;
         self.m_in = min;
         self.iterations = 0;
         {
-            let a = p.a_in.as_slice();
+            let a = p.a_in;
             let norms = &mut self.row_norm[..min];
             norms.fill(0.0);
             for k in 0..n {
@@ -759,9 +775,9 @@ impl Workspace {
                 *v = if *v > 0.0 { 1.0 / v.sqrt() } else { 0.0 };
             }
         }
-        self.g_eff[..n].copy_from_slice(p.gradient.as_slice());
-        self.b_eq_eff[..meq].copy_from_slice(p.b_eq.as_slice());
-        self.b_in_eff[..min].copy_from_slice(p.b_in.as_slice());
+        self.g_eff[..n].copy_from_slice(p.gradient);
+        self.b_eq_eff[..meq].copy_from_slice(p.b_eq);
+        self.b_in_eff[..min].copy_from_slice(p.b_in);
         self.x_total[..n].fill(0.0);
         let mut refinements = 0;
         loop {
@@ -789,16 +805,16 @@ impl Workspace {
                     self.warm.push(self.active[k] - meq);
                 }
             }
-            let h = p.hessian.as_slice();
-            self.g_eff[..n].copy_from_slice(p.gradient.as_slice());
+            let h = p.hessian;
+            self.g_eff[..n].copy_from_slice(p.gradient);
             for k in 0..n {
                 let xk = self.x_total[k];
                 if xk != 0.0 {
                     axpy(xk, &h[k * n..(k + 1) * n], &mut self.g_eff[..n]);
                 }
             }
-            self.b_eq_eff[..meq].copy_from_slice(p.b_eq.as_slice());
-            let a = p.a_eq.as_slice();
+            self.b_eq_eff[..meq].copy_from_slice(p.b_eq);
+            let a = p.a_eq;
             for k in 0..n {
                 axpy(
                     -self.x_total[k],
@@ -806,8 +822,8 @@ impl Workspace {
                     &mut self.b_eq_eff[..meq],
                 );
             }
-            self.b_in_eff[..min].copy_from_slice(p.b_in.as_slice());
-            let a = p.a_in.as_slice();
+            self.b_in_eff[..min].copy_from_slice(p.b_in);
+            let a = p.a_in;
             for k in 0..n {
                 axpy(
                     -self.x_total[k],
@@ -830,7 +846,7 @@ impl Workspace {
             }
         }
         self.active_out.sort_unstable();
-        let h = p.hessian.as_slice();
+        let h = p.hessian;
         let x = &self.x_total[..n];
         let mut obj = 0.0;
         for k in 0..n {
@@ -889,30 +905,76 @@ fn rotate(a: &mut [f64], b: &mut [f64], c: f64, s: f64) {
     }
 }
 
-fn check(p: &DenseQp) -> Result<(), QpError> {
-    let n = p.n();
-    let shapes_ok = p.hessian.shape() == (n, n)
-        && p.a_eq.ncols() == n
-        && p.a_in.ncols() == n
-        && p.a_eq.nrows() == p.b_eq.len()
-        && p.a_in.nrows() == p.b_in.len();
+fn check(p: &QpView<'_>) -> Result<(), QpError> {
+    let (n, meq, min) = (p.n, p.m_eq, p.m_in);
+    let shapes_ok = p.hessian.len() == n * n
+        && p.gradient.len() == n
+        && p.a_eq.len() == meq * n
+        && p.b_eq.len() == meq
+        && p.a_in.len() == min * n
+        && p.b_in.len() == min;
     if !shapes_ok {
         return Err(QpError::InvalidInput("dimensions do not match".into()));
     }
     // v * 0 is NaN exactly for non-finite v: a vectorizable test.
     let finite = |s: &[f64]| s.iter().fold(0.0, |a, v| a + v * 0.0) == 0.0;
-    if !(finite(p.hessian.as_slice())
-        && finite(p.gradient.as_slice())
-        && finite(p.a_eq.as_slice())
-        && finite(p.b_eq.as_slice())
-        && finite(p.a_in.as_slice())
-        && finite(p.b_in.as_slice()))
+    if !(finite(p.hessian)
+        && finite(p.gradient)
+        && finite(p.a_eq)
+        && finite(p.b_eq)
+        && finite(p.a_in)
+        && finite(p.b_in))
     {
         return Err(QpError::InvalidInput(
             "non-finite number in the problem".into(),
         ));
     }
     Ok(())
+}
+
+/// A QP in borrowed, packed column-major slices (leading dimension = rows), so a
+/// caller can keep its problem in reused buffers of any capacity:
+/// `min 1/2 x^T H x + g^T x  s.t.  A_eq x = b_eq,  A_in x <= b_in`.
+#[derive(Clone, Copy, Debug)]
+pub struct QpView<'a> {
+    pub n: usize,
+    pub m_eq: usize,
+    pub m_in: usize,
+    /// `n x n`.
+    pub hessian: &'a [f64],
+    pub gradient: &'a [f64],
+    /// `m_eq x n`.
+    pub a_eq: &'a [f64],
+    pub b_eq: &'a [f64],
+    /// `m_in x n`.
+    pub a_in: &'a [f64],
+    pub b_in: &'a [f64],
+}
+
+impl<'a> QpView<'a> {
+    /// The view of a [`DenseQp`] (its matrices are packed column-major already).
+    pub fn of(p: &'a DenseQp) -> Result<Self, QpError> {
+        let n = p.gradient.len();
+        let shapes_ok = p.hessian.shape() == (n, n)
+            && p.a_eq.ncols() == n
+            && p.a_in.ncols() == n
+            && p.a_eq.nrows() == p.b_eq.len()
+            && p.a_in.nrows() == p.b_in.len();
+        if !shapes_ok {
+            return Err(QpError::InvalidInput("dimensions do not match".into()));
+        }
+        Ok(Self {
+            n,
+            m_eq: p.b_eq.len(),
+            m_in: p.b_in.len(),
+            hessian: p.hessian.as_slice(),
+            gradient: p.gradient.as_slice(),
+            a_eq: p.a_eq.as_slice(),
+            b_eq: p.b_eq.as_slice(),
+            a_in: p.a_in.as_slice(),
+            b_in: p.b_in.as_slice(),
+        })
+    }
 }
 
 impl ActiveSetSolver {
@@ -934,11 +996,7 @@ impl ActiveSetSolver {
     /// Grows the buffers (never shrinks); solves of problems that fit allocate nothing.
     pub fn reserve(&mut self, n: usize, m_eq: usize, m_in: usize) {
         self.ws.reserve(n, m_eq, m_in);
-        if self.factor.j0.len() < n * n || self.factor.y.len() < n {
-            self.factor.j0.resize(n * n, 0.0);
-            self.factor.l.resize(n * n, 0.0);
-            self.factor.y.resize(n, 0.0);
-        }
+        self.factor.reserve(n);
     }
 
     pub fn settings(&self) -> &ActiveSetSettings {
@@ -956,7 +1014,7 @@ impl ActiveSetSolver {
 
     /// Cold solve (empty initial working set).
     pub fn solve(&mut self, problem: &DenseQp) -> Result<ActiveSetSolution<'_>, QpError> {
-        self.solve_warm(problem, &[])
+        self.solve_view_warm(&QpView::of(problem)?, &[])
     }
 
     /// Solve warm started from the inequality rows `initial_active` (out-of-range,
@@ -966,21 +1024,40 @@ impl ActiveSetSolver {
         problem: &DenseQp,
         initial_active: &[usize],
     ) -> Result<ActiveSetSolution<'_>, QpError> {
+        self.solve_view_warm(&QpView::of(problem)?, initial_active)
+    }
+
+    /// [`Self::solve_warm`] of a problem in borrowed slices.
+    pub fn solve_view_warm(
+        &mut self,
+        problem: &QpView<'_>,
+        initial_active: &[usize],
+    ) -> Result<ActiveSetSolution<'_>, QpError> {
         check(problem)?;
-        self.reserve(problem.n(), problem.b_eq.len(), problem.b_in.len());
-        self.set_warm(initial_active.iter().copied(), problem.b_in.len());
+        self.reserve(problem.n, problem.m_eq, problem.m_in);
+        self.set_warm(initial_active.iter().copied(), problem.m_in);
         self.factor_and_run(problem)
     }
 
     /// Solve warm started from the working set of the previous solve.
     pub fn solve_from_last(&mut self, problem: &DenseQp) -> Result<ActiveSetSolution<'_>, QpError> {
+        self.solve_view_from_last(&QpView::of(problem)?)
+    }
+
+    /// [`Self::solve_from_last`] of a problem in borrowed slices.
+    pub fn solve_view_from_last(
+        &mut self,
+        problem: &QpView<'_>,
+    ) -> Result<ActiveSetSolution<'_>, QpError> {
         check(problem)?;
-        self.reserve(problem.n(), problem.b_eq.len(), problem.b_in.len());
-        let m_in = problem.b_in.len();
+        self.reserve(problem.n, problem.m_eq, problem.m_in);
+        let m_in = problem.m_in;
         self.ws.warm.clear();
+        self.ws.active_flag[..m_in].fill(false);
         for k in 0..self.ws.active_out.len() {
             let i = self.ws.active_out[k];
-            if i < m_in {
+            if i < m_in && !self.ws.active_flag[i] {
+                self.ws.active_flag[i] = true;
                 self.ws.warm.push(i);
             }
         }
@@ -995,15 +1072,16 @@ impl ActiveSetSolver {
         factor: &HessianFactor,
         initial_active: &[usize],
     ) -> Result<ActiveSetSolution<'_>, QpError> {
-        check(problem)?;
-        if factor.n != problem.n() {
+        let problem = QpView::of(problem)?;
+        check(&problem)?;
+        if factor.n != problem.n {
             return Err(QpError::InvalidInput(
                 "the Hessian factor has another size".into(),
             ));
         }
-        self.reserve(problem.n(), problem.b_eq.len(), problem.b_in.len());
-        self.set_warm(initial_active.iter().copied(), problem.b_in.len());
-        let result = self.ws.run(problem, factor, &self.settings);
+        self.reserve(problem.n, problem.m_eq, problem.m_in);
+        self.set_warm(initial_active.iter().copied(), problem.m_in);
+        let result = self.ws.run(&problem, factor, &self.settings);
         self.finish(result, factor.rho)
     }
 
@@ -1019,8 +1097,11 @@ impl ActiveSetSolver {
         }
     }
 
-    fn factor_and_run(&mut self, problem: &DenseQp) -> Result<ActiveSetSolution<'_>, QpError> {
-        if let Err(e) = self.factor.factor(&problem.hessian, &self.settings) {
+    fn factor_and_run(&mut self, problem: &QpView<'_>) -> Result<ActiveSetSolution<'_>, QpError> {
+        if let Err(e) = self
+            .factor
+            .factor_slice(problem.hessian, problem.n, &self.settings)
+        {
             self.ws.active_out.clear();
             return Err(e);
         }
