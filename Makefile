@@ -124,6 +124,8 @@ bench: setup-python setup-bench-cpp setup-wasm
 	$(CARGO) bench -q -p quadcore --bench plan_small
 	@echo "== QP solvers: dense active set vs clarabel (us)"
 	$(CARGO) bench -q -p quadcore --bench qp_solvers
+	@echo "== QP solvers: DAQP (PyPI daqp) on the same problems (us)"
+	$(PY) tests/reference/bench_qp.py $${CARGO_TARGET_DIR:-target}/qp_problems.json
 	@echo "== whole-body controller tick (us)"
 	$(CARGO) bench -q -p quadcore --bench wbc
 	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
