@@ -2,25 +2,29 @@
 //! to absolute deadlines) reads the States, feeds the state estimator, asks
 //! the controller for a command and sends it; the `LinkMonitor` stops it.
 //!
-//! Timing: `Locomotion::step` re-plans every 50 ms and that tick takes a few
-//! milliseconds, more than a 2.5 ms period. The controller therefore runs in
-//! its own thread: each tick hands it the newest measurement and waits for
-//! the answer at most `BUDGET` of the period; an answer in time is sent at
-//! once (fresh), otherwise the previous command is sent again (stale: the
-//! torques of the last tick, as a drive holds them) and the late answer goes
-//! out on the next tick. The I/O tick never waits for a re-plan. (The
-//! environment variable `QUADCTL_BRIDGE_BUDGET` overrides that share, e.g. 3
-//! to always wait for the controller and let the tick run late instead.)
-//! The tick and the controller thread run SCHED_FIFO when allowed (`--no-rt`
-//! to keep the normal scheduler); the summary says which.
+//! Timing: a re-plan (every 50 ms) takes milliseconds, more than a 2.5 ms
+//! period, so it runs on a planner thread of its own: `Locomotion` is set to
+//! external planning, poses each re-planning problem (`take_plan_job`) and
+//! keeps tracking the current plan until the solved one comes back
+//! (`accept_plan`). The controller (one whole-body QP a tick, ~0.1 ms) runs
+//! on a controller thread: each tick hands it the newest measurement and
+//! waits for the answer at most `BUDGET` of the period; an answer in time is
+//! sent at once (fresh), otherwise the previous command is sent again (stale:
+//! the torques of the last tick, as a drive holds them) and the late answer
+//! goes out on the next tick. (`QUADCTL_BRIDGE_BUDGET` overrides that share,
+//! e.g. 3 to always wait for the controller and let the tick run late.) The
+//! tick, controller and planner threads run SCHED_FIFO when allowed (`--no-rt`
+//! to keep the normal scheduler; the planner one priority lower); the summary
+//! says which.
 
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement};
+use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, PlanJob};
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::{
@@ -147,18 +151,74 @@ struct Shared {
     quit: AtomicBool,
 }
 
-/// The controller thread; returns the CPU seconds it used.
-fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> f64 {
+/// The planner thread: solves the jobs the controller poses, newest first
+/// (a job queued behind a newer one is stale); returns its CPU seconds.
+fn planner(
+    robot: quadcore::model::Quadruped,
+    jobs: Receiver<PlanJob>,
+    plans: Sender<PlanResult>,
+    rt: bool,
+) -> f64 {
+    if rt {
+        crate::link::realtime(58);
+    }
+    while let Ok(mut job) = jobs.recv() {
+        while let Ok(newer) = jobs.try_recv() {
+            job = newer;
+        }
+        let t0 = Instant::now();
+        let plan = job.solve(&robot);
+        let solve_us = t0.elapsed().as_secs_f64() * 1e6;
+        if plans.send((job.id, plan, solve_us)).is_err() {
+            break;
+        }
+    }
+    crate::link::cpu_seconds(true)
+}
+
+type PlanResult = (
+    u64,
+    Result<quadcore::plan::motion::MotionPlan, quadcore::plan::motion::PlanError>,
+    f64,
+);
+
+/// What the controller thread leaves behind: its CPU seconds and the planner's
+/// (thread CPU seconds, solve times in us).
+struct ControllerEnd {
+    cpu: f64,
+    planner_cpu: f64,
+    solve_us: Vec<f64>,
+}
+
+/// The controller thread, with the planner thread it starts.
+fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> ControllerEnd {
     if rt {
         crate::link::realtime(59);
     }
+    loco.set_external_planning(true);
+    let (job_tx, job_rx) = channel::<PlanJob>();
+    let (plan_tx, plan_rx) = channel::<PlanResult>();
+    let planner_thread = {
+        let robot = loco.robot.clone();
+        std::thread::spawn(move || planner(robot, job_rx, plan_tx, rt))
+    };
+    let mut solve_us = Vec::with_capacity(1 << 14);
+    let end = |solve_us: Vec<f64>, job_tx: Sender<PlanJob>, t: std::thread::JoinHandle<f64>| {
+        drop(job_tx);
+        ControllerEnd {
+            cpu: crate::link::cpu_seconds(true),
+            planner_cpu: t.join().unwrap_or(f64::NAN),
+            solve_us,
+        }
+    };
     let mut walking = false;
     loop {
         let req = {
             let mut g = shared.request.lock().unwrap_or_else(|e| e.into_inner());
             loop {
                 if shared.quit.load(Ordering::SeqCst) {
-                    return crate::link::cpu_seconds(true);
+                    drop(g);
+                    return end(solve_us, job_tx, planner_thread);
                 }
                 if let Some(r) = g.take() {
                     break r;
@@ -171,15 +231,26 @@ fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> f64 {
             walking = true;
         }
         let t0 = Instant::now();
+        let mut replanned = false;
+        while let Ok((id, plan, us)) = plan_rx.try_recv() {
+            replanned |= loco.accept_plan(id, plan);
+            if solve_us.len() < solve_us.capacity() {
+                solve_us.push(us);
+            }
+        }
         let cmd = loco.step(&req.m, &req.v).map_err(|e| e.to_string());
         let reply = Reply {
             id: req.id,
             cmd,
             compute_us: t0.elapsed().as_secs_f64() * 1e6,
-            replanned: loco.last.replanned,
+            replanned: replanned || loco.last.replanned,
         };
         *shared.reply.lock().unwrap_or_else(|e| e.into_inner()) = Some(reply);
         shared.reply_cv.notify_all();
+        // Posed after the answer went out: the planner never delays a tick.
+        if let Some(job) = loco.take_plan_job() {
+            let _ = job_tx.send(job);
+        }
     }
 }
 
@@ -589,7 +660,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     shared.request_cv.notify_all();
     let wall = (clock.now_us() - start) as f64 * 1e-6;
     let tick_cpu = crate::link::cpu_seconds(true) - cpu_start.1;
-    let controller_cpu = worker.join().unwrap_or(f64::NAN);
+    let ended = worker.join().ok();
+    let controller_cpu = ended.as_ref().map_or(f64::NAN, |e| e.cpu);
+    let planner_cpu = ended.as_ref().map_or(f64::NAN, |e| e.planner_cpu);
+    let mut solves = ended.map(|e| e.solve_us).unwrap_or_default();
     let process_cpu = crate::link::cpu_seconds(false) - cpu_start.0;
     let percent = |s: f64| (100.0 * s / wall.max(1e-9) * 10.0).round() / 10.0;
     let dstats = *link.decoder().stats();
@@ -605,7 +679,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             "process": percent(process_cpu),
             "tick_thread": percent(tick_cpu),
             "controller_thread": percent(controller_cpu),
+            "planner_thread": percent(planner_cpu),
         },
+        "plan_solve_us": stats(&mut solves),
         "late_ticks": late_ticks,
         "stale_commands": stale,
         "replans": replans,

@@ -4,6 +4,14 @@
 //!
 //! `step(measurement, command)` -> joint command. Time is passed in; nothing
 //! here reads a clock, starts a thread or allocates per tick beyond the planner.
+//!
+//! Planning runs inline by default (the page, `quadctl sim`, the tests: a
+//! re-plan tick takes the solve time). With [`Locomotion::set_external_planning`]
+//! the loop only poses the problem ([`Locomotion::take_plan_job`]) and keeps
+//! tracking the current plan while someone else solves it ([`PlanJob::solve`],
+//! e.g. a planner thread) and hands the result back
+//! ([`Locomotion::accept_plan`]): every tick then costs one controller solve
+//! (ALGORITHMS.md section 3: the optimization runs in parallel with the loop).
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -115,10 +123,45 @@ pub struct TickReport {
     pub forces: [Vector3<f64>; 4],
     pub friction_use: [f64; 4],
     pub com_reference: Vector3<f64>,
+    pub com_velocity_reference: Vector3<f64>,
+    pub com_acceleration_reference: Vector3<f64>,
     pub zmp_reference: Option<nalgebra::Vector2<f64>>,
     pub plan_slack: f64,
     /// The last re-plan failed (the previous plan is still tracked).
     pub plan_error: Option<String>,
+    /// Inequality slack the whole-body controller needed, largest over its levels
+    /// (0 when every limit and friction pyramid could be met).
+    pub wbc_slack: f64,
+}
+
+/// One re-planning problem, posed at a tick and solvable anywhere (it owns
+/// everything it needs but the robot): the state at `time`, the command, the
+/// gait, the settings and the previous plan for the warm start.
+#[derive(Clone, Debug)]
+pub struct PlanJob {
+    /// Identifies the job for [`Locomotion::accept_plan`].
+    pub id: u64,
+    /// Measurement time the plan starts at (its local time 0).
+    pub time: f64,
+    pub start: PlanStart,
+    pub command: VelocityCommand,
+    gait: Gait,
+    settings: PlannerSettings,
+    warm: Option<(MotionPlan, f64)>,
+}
+
+impl PlanJob {
+    /// Solves the problem (the CoM SQP, footholds, swings): milliseconds.
+    pub fn solve(&self, robot: &Quadruped) -> Result<MotionPlan, PlanError> {
+        plan_motion(
+            robot,
+            &self.gait,
+            &self.start,
+            &self.command,
+            &self.settings,
+            self.warm.as_ref().map(|(p, dt)| (p, *dt)),
+        )
+    }
 }
 
 pub struct Locomotion {
@@ -137,7 +180,62 @@ pub struct Locomotion {
     in_contact: [bool; 4],
     yaw_reference: f64,
     last_time: Option<f64>,
+    /// Base positions of the last ticks (ring buffer, newest at `history_head - 1`),
+    /// for the velocity averaged over a gait cycle.
+    history: Box<[[f64; 3]; HISTORY]>,
+    history_head: usize,
+    history_len: usize,
+    /// Plans are solved by the owner (see the module docs).
+    external_planning: bool,
+    /// A posed job not yet taken by the owner.
+    job_ready: Option<PlanJob>,
+    /// Id and start time of the job being solved outside (ticks do not pose another).
+    job_outstanding: Option<(u64, f64)>,
+    next_job_id: u64,
     pub last: TickReport,
+}
+
+/// Ticks of base position kept for the cycle-averaged velocity (2.56 s at 400 Hz).
+const HISTORY: usize = 1024;
+
+/// Which horizontal axes of the gait's own periodic motion swing back and forth
+/// within a cycle (yaw frame: forward, lateral). A support of feet all on one
+/// side (pace: a lateral pair) makes the CoM sway sideways from one support
+/// line to the other; a support of feet all at one end (bound: the fore or the
+/// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
+/// three or four feet, and flight leave the horizontal velocity nearly steady.
+pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
+    let mut phases: Vec<f64> = gait
+        .legs
+        .iter()
+        .flat_map(|l| [l.touchdown, l.liftoff])
+        .filter(|p| p.is_finite())
+        .map(|p| p.rem_euclid(1.0))
+        .collect();
+    phases.sort_by(f64::total_cmp);
+    let mut axes = [false; 2];
+    for k in 0..phases.len() {
+        let a = phases[k];
+        let b = if k + 1 < phases.len() {
+            phases[k + 1]
+        } else {
+            phases[0] + 1.0
+        };
+        if b - a < 1e-9 {
+            continue;
+        }
+        let mid = (0.5 * (a + b)).rem_euclid(1.0);
+        let stance: Vec<usize> = (0..4).filter(|&l| gait.in_stance(l, mid)).collect();
+        if stance.is_empty() {
+            continue;
+        }
+        // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
+        let one_side = stance.iter().all(|&l| l % 2 == stance[0] % 2);
+        let one_end = stance.iter().all(|&l| (l < 2) == (stance[0] < 2));
+        axes[0] |= one_end;
+        axes[1] |= one_side;
+    }
+    axes
 }
 
 fn yaw_of(q: &[f64]) -> f64 {
@@ -166,8 +264,58 @@ impl Locomotion {
             in_contact: [true; 4],
             yaw_reference: 0.0,
             last_time: None,
+            history: Box::new([[0.0; 3]; HISTORY]),
+            history_head: 0,
+            history_len: 0,
+            external_planning: false,
+            job_ready: None,
+            job_outstanding: None,
+            next_job_id: 0,
             last: TickReport::default(),
         }
+    }
+
+    /// Plans outside the tick (true) or inline (false, the default). Even
+    /// with external planning the first plan after `walk` or `set_gait` is
+    /// solved inline: there is nothing to track before it.
+    pub fn set_external_planning(&mut self, on: bool) {
+        self.external_planning = on;
+        self.forget_jobs();
+    }
+
+    /// The re-planning problem posed by the last tick, if any (external
+    /// planning only); solve it and give the result to [`Locomotion::accept_plan`].
+    pub fn take_plan_job(&mut self) -> Option<PlanJob> {
+        self.job_ready.take()
+    }
+
+    /// A solved job: the plan is tracked from the next tick on (its local time
+    /// runs from the job's measurement time). A job posed before a `walk`,
+    /// `stand` or `set_gait` is stale and ignored (false); a failed solve keeps
+    /// the current plan and is reported in `last.plan_error`.
+    pub fn accept_plan(&mut self, id: u64, result: Result<MotionPlan, PlanError>) -> bool {
+        let job_time = match self.job_outstanding {
+            Some((i, t)) if i == id && self.mode == Mode::Walk && self.plan.is_some() => t,
+            _ => return false,
+        };
+        self.job_outstanding = None;
+        let now = self.last_time.unwrap_or(job_time);
+        match result {
+            Ok(plan) => {
+                self.install_plan(plan, job_time, now);
+                self.last.plan_error = None;
+                true
+            }
+            Err(e) => {
+                self.last.plan_error = Some(e.to_string());
+                false
+            }
+        }
+    }
+
+    fn forget_jobs(&mut self) {
+        self.job_ready = None;
+        self.job_outstanding = None;
     }
 
     pub fn mode(&self) -> Mode {
@@ -191,7 +339,9 @@ impl Locomotion {
             self.mode = Mode::Walk;
             self.gait_start = m.time;
             self.plan = None;
+            self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
+            self.history_len = 0;
         }
     }
 
@@ -200,6 +350,7 @@ impl Locomotion {
         self.mode = Mode::Stand;
         self.mode_start = m.time;
         self.plan = None;
+        self.forget_jobs();
         self.swings = [None, None, None, None];
         self.yaw_reference = yaw_of(&m.q);
     }
@@ -210,6 +361,7 @@ impl Locomotion {
         self.gait = gait;
         self.gait_start = m.time - phase * self.gait.cycle;
         self.plan = None;
+        self.forget_jobs();
     }
 
     pub fn phase(&self, t: f64) -> f64 {
@@ -270,6 +422,7 @@ impl Locomotion {
     fn torque_command(&mut self, out: &WbcOutput, m: &Measurement) -> JointCommand {
         self.last.forces = out.forces;
         self.last.friction_use = out.friction_use;
+        self.last.wbc_slack = out.slacks.iter().fold(0.0, |a: f64, &s| a.max(s));
         // The limits are a level-1 task; where even that needed slack, the drive limit holds.
         let bodies = &self.robot.model.bodies;
         let tau = std::array::from_fn(|j| {
@@ -325,15 +478,12 @@ impl Locomotion {
         Ok(self.torque_command(&out, m))
     }
 
-    fn replan(
-        &mut self,
-        m: &Measurement,
-        command: &VelocityCommand,
-    ) -> Result<(), LocomotionError> {
+    /// The re-planning problem at measurement `m` [2-19 starts from the measured state].
+    fn plan_job(&mut self, m: &Measurement, command: &VelocityCommand) -> PlanJob {
         let model = &self.robot.model;
         let com = center_of_mass(model, &mut self.data, &m.q);
-        let jcom = self.data.com_jacobian.clone();
-        let v = &jcom * nalgebra::DVector::from_column_slice(&m.u);
+        let jcom = &self.data.com_jacobian;
+        let v = jcom * nalgebra::DVector::from_column_slice(&m.u);
         let a = self
             .plan
             .as_ref()
@@ -342,7 +492,7 @@ impl Locomotion {
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
-            base_velocity: Vector3::new(m.u[0], m.u[1], m.u[2]),
+            base_velocity: self.stepping_velocity(m, command),
             com: ComState {
                 p: com,
                 v: Vector3::new(v[0], v[1], v[2]),
@@ -351,29 +501,92 @@ impl Locomotion {
             feet: self.feet.position,
             phase: self.phase(m.time),
         };
-        let warm = self.plan.as_ref().map(|(p, t0)| (p, m.time - t0));
-        let plan = plan_motion(
-            &self.robot,
-            &self.gait,
-            &start,
-            command,
-            &self.settings.planner,
-            warm,
-        )
-        .map_err(LocomotionError::Plan)?;
+        self.next_job_id += 1;
+        PlanJob {
+            id: self.next_job_id,
+            time: m.time,
+            start,
+            command: *command,
+            gait: self.gait.clone(),
+            settings: self.settings.planner,
+            warm: self.plan.as_ref().map(|(p, t0)| (p.clone(), m.time - t0)),
+        }
+    }
+
+    fn record_base(&mut self, m: &Measurement) {
+        self.history[self.history_head] = [m.time, m.q[0], m.q[1]];
+        self.history_head = (self.history_head + 1) % HISTORY;
+        self.history_len = (self.history_len + 1).min(HISTORY);
+    }
+
+    /// Base velocity averaged over the last gait cycle (world, horizontal), or
+    /// `None` before a whole cycle has been recorded.
+    fn cycle_velocity(&self, m: &Measurement) -> Option<nalgebra::Vector2<f64>> {
+        let span = self.gait.cycle;
+        for i in 1..=self.history_len {
+            let s = self.history[(self.history_head + HISTORY - i) % HISTORY];
+            if m.time - s[0] >= span - 1e-9 {
+                let dt = m.time - s[0];
+                return Some(nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]) / dt);
+            }
+        }
+        None
+    }
+
+    /// The base velocity the footholds' inverted-pendulum term reacts to: the
+    /// measured one, except along the axes where the gait's own motion swings
+    /// within the cycle (see [`oscillating_axes`]): there the cycle average, so
+    /// the feet correct drift but do not chase the gait's natural sway (a pace
+    /// crosses between its support lines at about 0.6 m/s sideways every half cycle).
+    fn stepping_velocity(&self, m: &Measurement, command: &VelocityCommand) -> Vector3<f64> {
+        let measured = Vector3::new(m.u[0], m.u[1], m.u[2]);
+        let axes = oscillating_axes(&self.gait);
+        if !(axes[0] || axes[1]) {
+            return measured;
+        }
+        let yaw = yaw_of(&m.q);
+        let (sn, cs) = yaw.sin_cos();
+        let to_yaw = |v: nalgebra::Vector2<f64>| {
+            nalgebra::Vector2::new(cs * v.x + sn * v.y, -sn * v.x + cs * v.y)
+        };
+        let mut v = to_yaw(measured.xy());
+        // Before a whole cycle is recorded, the command stands in for the average.
+        let avg = self.cycle_velocity(m).map(to_yaw);
+        for (ax, &osc) in axes.iter().enumerate() {
+            if osc {
+                v[ax] = avg.map(|a| a[ax]).unwrap_or(command.v[ax]);
+            }
+        }
+        Vector3::new(cs * v.x - sn * v.y, sn * v.x + cs * v.y, measured.z)
+    }
+
+    /// Tracks `plan` from now on; its local time 0 is `t0`.
+    fn install_plan(&mut self, plan: MotionPlan, t0: f64, now: f64) {
         // Active swings keep flying; they only re-aim at the new footholds.
+        let t = now - t0;
         for leg in 0..4 {
-            if plan.in_stance(leg, 0.0) {
+            if plan.in_stance(leg, t) {
                 continue;
             }
             if let Some(sw) = &mut self.swings[leg] {
-                if let Some(k) = plan.touchdown_times[leg].first() {
-                    let target = plan.footholds[leg][0];
-                    let _ = sw.retarget(m.time, target, m.time + k.max(0.02));
+                if let Some(k) = plan.touchdown_times[leg].iter().position(|&td| td > t) {
+                    let target = plan.footholds[leg][k];
+                    let td = t0 + plan.touchdown_times[leg][k];
+                    let _ = sw.retarget(now, target, td.max(now + 0.02));
                 }
             }
         }
-        self.plan = Some((plan, m.time));
+        self.plan = Some((plan, t0));
+    }
+
+    fn replan(
+        &mut self,
+        m: &Measurement,
+        command: &VelocityCommand,
+    ) -> Result<(), LocomotionError> {
+        let job = self.plan_job(m, command);
+        let plan = job.solve(&self.robot).map_err(LocomotionError::Plan)?;
+        self.install_plan(plan, m.time, m.time);
         Ok(())
     }
 
@@ -385,13 +598,20 @@ impl Locomotion {
         dt: f64,
     ) -> Result<JointCommand, LocomotionError> {
         self.yaw_reference += command.omega_z * dt;
+        self.record_base(m);
         let due = match &self.plan {
             None => true,
             Some((_, t0)) => m.time - t0 >= self.settings.replan_period,
         };
         // A failed re-plan keeps the previous plan (and says so); no plan at all is an error.
         let mut replanned = false;
-        if due {
+        if due && self.external_planning && self.plan.is_some() {
+            if self.job_outstanding.is_none() {
+                let job = self.plan_job(m, command);
+                self.job_outstanding = Some((job.id, job.time));
+                self.job_ready = Some(job);
+            }
+        } else if due {
             match self.replan(m, command) {
                 Ok(()) => replanned = true,
                 Err(e) if self.plan.is_none() => return Err(e),
@@ -480,6 +700,8 @@ impl Locomotion {
         };
         self.last.contacts = contacts;
         self.last.com_reference = reference.com_position;
+        self.last.com_velocity_reference = reference.com_velocity;
+        self.last.com_acceleration_reference = reference.com_acceleration;
         self.last.zmp_reference = plan.zmp(t);
         self.last.plan_slack = plan.com.zmp_slack;
         let out = self

@@ -7,7 +7,8 @@ pub use hierarchy::{null_space, solve_hierarchy, HierarchySolution, Level};
 pub use wbc::{MotionReference, WbcError, WbcGains, WbcOutput, WbcSettings, WholeBodyController};
 pub mod locomotion;
 pub use locomotion::{
-    JointCommand, Locomotion, LocomotionError, LocomotionSettings, Measurement, Mode, TickReport,
+    JointCommand, Locomotion, LocomotionError, LocomotionSettings, Measurement, Mode, PlanJob,
+    TickReport,
 };
 pub mod closed_loop;
 pub use closed_loop::{ClosedLoop, TickLog};
