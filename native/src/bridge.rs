@@ -55,6 +55,7 @@ struct Args {
     max_missed: u32,
     max_error_rate: f32,
     max_tilt: f32,
+    min_height: Option<f64>,
     joint_margin: f64,
     estop: bool,
     rt: bool,
@@ -74,6 +75,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         max_missed: 10,
         max_error_rate: 0.05,
         max_tilt: 0.8,
+        min_height: None,
         joint_margin: 0.1,
         estop: false,
         rt: true,
@@ -106,6 +108,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--max-missed" => a.max_missed = number(value()?)? as u32,
             "--max-error-rate" => a.max_error_rate = number(value()?)? as f32,
             "--max-tilt" => a.max_tilt = number(value()?)? as f32,
+            "--min-height" => a.min_height = Some(number(value()?)?),
             "--joint-margin" => a.joint_margin = number(value()?)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
@@ -346,6 +349,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());
     let bounds = joint_bounds(&robot, a.joint_margin);
+    // Half the nominal standing height unless given.
+    let min_height = a
+        .min_height
+        .unwrap_or_else(|| 0.5 * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
@@ -564,6 +571,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
         }
         if fresh_state {
             m = measurement_of(&last, &estimator);
+            // A fall the tilt bound misses (the legs folding): the estimated base
+            // height, once the robot has stood up under command.
+            if enabled_seen && m.q[2] < min_height {
+                outcome = Err(format!(
+                    "the estimated base height {:.3} m is below the bound {min_height:.3} m: the robot fell",
+                    m.q[2]
+                ));
+                break;
+            }
         }
         let walk = tick >= stand_ticks;
         let v = if walk {

@@ -28,10 +28,10 @@ USAGE:
                                       --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
     quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G] [--rate HZ] [--vx V] [--vy V] [--wz W]
                 [--stand S] [--duration S] [--log FILE.jsonl] [--max-missed N] [--max-error-rate R]
-                [--max-tilt RAD] [--joint-margin RAD] [--estop] [--no-rt]
+                [--max-tilt RAD] [--min-height M] [--joint-margin RAD] [--estop] [--no-rt]
                                       the controller over the serial link: Enable, stand, walk; keys on a
                                       terminal (w/s a/d q/e, space stop, x e-stop) or JSON lines on stdin
-                                      ({\"vx\":0.3}); stops on link loss, bad frames, tilt, joint limits, Ctrl-C
+                                      ({\"vx\":0.3}); stops on link loss, bad frames, tilt, a fall, joint limits, Ctrl-C
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];

@@ -547,3 +547,39 @@ fn keys_on_a_terminal_drive_and_estop_the_robot() {
     assert_eq!(e["link_state"], "EStopped", "{e}");
     assert_eq!(e["fell"], false, "{e}");
 }
+
+/// The PC-side fall check: an estimated base height below `--min-height`
+/// (here set above the standing height) stops the bridge and disables the robot.
+#[test]
+fn a_base_below_the_height_bound_stops_the_bridge() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (emu, path) = emulator(&[]);
+    let r = rate();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--stand",
+        "5",
+        "--duration",
+        "0",
+        "--min-height",
+        "0.65",
+    ]);
+    let code = bridge.wait(Duration::from_secs(20));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge: {b}");
+    assert_ne!(code, 0);
+    let err = bridge.stderr().join("\n");
+    assert!(
+        err.contains("is below the bound 0.650 m: the robot fell"),
+        "{err}"
+    );
+    assert_eq!(b["sent_on_exit"], "Disable");
+    assert!(b["ticks"].as_u64().unwrap() < 100, "{b}");
+    std::thread::sleep(Duration::from_millis(1300));
+    let e = finish_emulator(emu);
+    assert_eq!(e["link_state"], "Disabled", "{e}");
+}
