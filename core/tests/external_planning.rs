@@ -7,6 +7,7 @@ use quadcore::control::closed_loop::tilt;
 use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, PlanJob};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::sim::{Plant, PlantSettings};
 
@@ -20,8 +21,8 @@ fn measure(plant: &mut Plant) -> Measurement {
     }
 }
 
-#[test]
-fn plans_solved_off_the_tick_arrive_late_and_the_robot_trots() {
+/// The default robot standing in the plant, its loop set to trot with external planning.
+fn standing_trotter() -> (Quadruped, Plant, Locomotion) {
     let robot = default_robot();
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
     let mut q = vec![0.0; 19];
@@ -35,6 +36,12 @@ fn plans_solved_off_the_tick_arrive_late_and_the_robot_trots() {
         LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
     );
     loco.set_external_planning(true);
+    (robot, plant, loco)
+}
+
+#[test]
+fn plans_solved_off_the_tick_arrive_late_and_the_robot_trots() {
+    let (robot, mut plant, mut loco) = standing_trotter();
     let cmd = VelocityCommand {
         v: Vector2::new(0.5, 0.0),
         omega_z: 0.0,
@@ -114,19 +121,7 @@ fn plans_solved_off_the_tick_arrive_late_and_the_robot_trots() {
 
 #[test]
 fn a_plan_posed_before_a_gait_change_is_refused() {
-    let robot = default_robot();
-    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&DEFAULT_STANDING_JOINTS) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let mut loco = Locomotion::new(
-        robot.clone(),
-        Gait::preset(GaitPreset::Trot),
-        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
-    );
-    loco.set_external_planning(true);
+    let (robot, mut plant, mut loco) = standing_trotter();
     let cmd = VelocityCommand::default();
     let m = measure(&mut plant);
     loco.walk(&m);

@@ -114,6 +114,26 @@ fn emulator(extra: &[&str]) -> (Proc, String) {
     (p, path)
 }
 
+/// `quadctl bridge --port PATH --rate R` plus `extra`.
+fn bridge_on(path: &str, extra: &[&str]) -> Proc {
+    let r = rate();
+    let mut args = vec!["bridge", "--port", path, "--rate", &r];
+    args.extend_from_slice(extra);
+    spawn(&args)
+}
+
+/// Waits for a bridge that must stop by itself: non-zero exit, `message` on
+/// stderr; its summary.
+fn expect_stop(bridge: &mut Proc, message: &str) -> serde_json::Value {
+    let code = bridge.wait(Duration::from_secs(30));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge: {b}");
+    assert_ne!(code, 0, "{b}");
+    let err = bridge.stderr().join("\n");
+    assert!(err.contains(message), "{err}");
+    b
+}
+
 /// Stops the emulator by closing its stdin; its summary.
 fn finish_emulator(mut e: Proc) -> serde_json::Value {
     drop(e.stdin.take());
@@ -324,23 +344,8 @@ fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
     assert_eq!(e["fell"], false, "{e}");
     // 30 %: the bridge stops with the CRC message.
     let (emu, path) = emulator(&["--corrupt", "0.3"]);
-    let mut bridge = spawn(&[
-        "bridge",
-        "--port",
-        &path,
-        "--rate",
-        &r,
-        "--stand",
-        "3",
-        "--duration",
-        "0",
-    ]);
-    let code = bridge.wait(Duration::from_secs(30));
-    let b = bridge.summary(Duration::from_secs(5));
-    println!("high rate: {b}");
-    assert_ne!(code, 0);
-    let err = bridge.stderr().join("\n");
-    assert!(err.contains("CRC/frame error rate too high"), "{err}");
+    let mut bridge = bridge_on(&path, &["--stand", "3", "--duration", "0"]);
+    expect_stop(&mut bridge, "CRC/frame error rate too high");
     let _ = finish_emulator(emu);
 }
 
@@ -411,31 +416,16 @@ fn a_joint_outside_its_limits_stops_the_bridge() {
     let file = std::env::temp_dir().join(format!("quadctl-limits-{}.urdf", std::process::id()));
     std::fs::write(&file, narrowed).expect("write urdf");
     let (emu, path) = emulator(&[]);
-    let r = rate();
     let file_s = file.to_string_lossy().to_string();
-    let mut bridge = spawn(&[
-        "bridge",
-        "--port",
+    let mut bridge = bridge_on(
         &path,
-        "--rate",
-        &r,
-        "--robot",
-        &file_s,
-        "--stand",
-        "5",
-        "--duration",
-        "0",
-    ]);
-    let code = bridge.wait(Duration::from_secs(20));
-    let b = bridge.summary(Duration::from_secs(5));
-    let _ = std::fs::remove_file(&file);
-    println!("bridge: {b}");
-    assert_ne!(code, 0);
-    let err = bridge.stderr().join("\n");
-    assert!(
-        err.contains("joint 2 (LF_KFE") && err.contains("outside its bounds [-1.100, 0.200]"),
-        "{err}"
+        &["--robot", &file_s, "--stand", "5", "--duration", "0"],
     );
+    let b = expect_stop(
+        &mut bridge,
+        "joint 2 (LF_KFE) at -1.200 rad is outside its bounds [-1.100, 0.200]",
+    );
+    let _ = std::fs::remove_file(&file);
     assert_eq!(b["sent_on_exit"], "Disable");
     // Stopped within a few ticks of the first State, not after the stand.
     assert!(b["ticks"].as_u64().unwrap() < 20, "{b}");
@@ -554,29 +544,9 @@ fn keys_on_a_terminal_drive_and_estop_the_robot() {
 fn a_base_below_the_height_bound_stops_the_bridge() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let (emu, path) = emulator(&[]);
-    let r = rate();
-    let mut bridge = spawn(&[
-        "bridge",
-        "--port",
-        &path,
-        "--rate",
-        &r,
-        "--stand",
-        "5",
-        "--duration",
-        "0",
-        "--min-height",
-        "0.65",
-    ]);
-    let code = bridge.wait(Duration::from_secs(20));
-    let b = bridge.summary(Duration::from_secs(5));
-    println!("bridge: {b}");
-    assert_ne!(code, 0);
-    let err = bridge.stderr().join("\n");
-    assert!(
-        err.contains("is below the bound 0.650 m: the robot fell"),
-        "{err}"
-    );
+    let extra = ["--stand", "5", "--duration", "0", "--min-height", "0.65"];
+    let mut bridge = bridge_on(&path, &extra);
+    let b = expect_stop(&mut bridge, "is below the bound 0.650 m: the robot fell");
     assert_eq!(b["sent_on_exit"], "Disable");
     assert!(b["ticks"].as_u64().unwrap() < 100, "{b}");
     std::thread::sleep(Duration::from_millis(1300));
