@@ -48,7 +48,9 @@
 //!
 //! [`ActiveSetSolver::new`] sizes every buffer; the solve calls allocate nothing for
 //! problems that fit (error values aside, which carry a message). A larger problem
-//! grows the buffers once ([`ActiveSetSolver::reserve`]).
+//! grows the buffers once ([`ActiveSetSolver::reserve`]). A caller that keeps its
+//! problem in reused buffers of varying shape passes a [`QpView`] (borrowed packed
+//! slices) to [`ActiveSetSolver::solve_view_warm`] instead of a [`DenseQp`].
 
 use nalgebra::DMatrix;
 
@@ -152,6 +154,16 @@ impl HessianFactor {
                 "non-finite number in the Hessian".into(),
             ));
         }
+        self.factor_finite(hessian, n, settings)
+    }
+
+    /// [`Self::factor_slice`] of a Hessian known to be finite and `n x n`.
+    fn factor_finite(
+        &mut self,
+        hessian: &[f64],
+        n: usize,
+        settings: &ActiveSetSettings,
+    ) -> Result<(), QpError> {
         self.reserve(n);
         self.n = n;
         let max_diag = (0..n).fold(0.0f64, |m, i| m.max(hessian[i + i * n].abs()));
@@ -317,6 +329,8 @@ struct Workspace {
     active_flag: Vec<bool>,
     /// Inverse row norms of `a_in` (0 for a zero row).
     row_norm: Vec<f64>,
+    /// `a_in` row-major (row `i` at `i * n`): contiguous rows for the violations.
+    a_in_rows: Vec<f64>,
     b_eq_eff: Vec<f64>,
     b_in_eff: Vec<f64>,
     s: Vec<f64>,
@@ -368,6 +382,9 @@ impl Workspace {
             self.warm.reserve(m_in);
             self.active_out.reserve(m_in);
         }
+        if self.a_in_rows.len() < self.cap_n * self.cap_in {
+            self.a_in_rows.resize(self.cap_n * self.cap_in, 0.0);
+        }
     }
 
     /// Loads the normal of constraint `c` in `n^T x >= b` form into `np`.
@@ -382,10 +399,11 @@ impl Workspace {
             }
         } else {
             let i = c - self.m_eq;
-            let m = self.m_in;
-            let a = p.a_in;
-            for k in 0..n {
-                self.np[k] = -a[i + k * m];
+            for (d, a) in self.np[..n]
+                .iter_mut()
+                .zip(&self.a_in_rows[i * n..(i + 1) * n])
+            {
+                *d = -a;
             }
         }
     }
@@ -512,7 +530,8 @@ impl Workspace {
             if b == 0.0 {
                 continue;
             }
-            let h = a.hypot(b);
+            // |a|, |b| are entries of R: far from overflow, no need for hypot.
+            let h = (a * a + b * b).sqrt();
             let (cs, sn) = (a / h, b / h);
             self.r[k + k * n] = h;
             for jj in k + 1..q - 1 {
@@ -568,19 +587,16 @@ impl Workspace {
         }
     }
 
-    /// `s = A_in x - b_in_eff`.
-    fn violations(&mut self, p: &QpView<'_>) {
+    /// `s = A_in x - b_in_eff` for the rows not in the working set (the others
+    /// are not read).
+    fn violations(&mut self) {
         let (n, m) = (self.n, self.m_in);
-        let s = &mut self.s[..m];
-        for (si, bi) in s.iter_mut().zip(&self.b_in_eff[..m]) {
-            *si = -bi;
-        }
-        let a = p.a_in;
-        for k in 0..n {
-            let xk = self.x[k];
-            if xk != 0.0 {
-                axpy(xk, &a[k * m..(k + 1) * m], s);
+        let x = &self.x[..n];
+        for i in 0..m {
+            if self.active_flag[i] {
+                continue;
             }
+            self.s[i] = dot(&self.a_in_rows[i * n..(i + 1) * n], x) - self.b_in_eff[i];
         }
     }
 
@@ -667,7 +683,7 @@ impl Workspace {
             }
         }
         loop {
-            self.violations(p);
+            self.violations();
             let mut best = usize::MAX;
             let mut best_v = st.feasibility_tolerance;
             for i in 0..min {
@@ -763,16 +779,17 @@ impl Workspace {
         self.iterations = 0;
         {
             let a = p.a_in;
-            let norms = &mut self.row_norm[..min];
-            norms.fill(0.0);
+            let rows = &mut self.a_in_rows[..min * n];
             for k in 0..n {
-                for (v, aik) in norms.iter_mut().zip(&a[k * min..(k + 1) * min]) {
-                    *v += aik * aik;
+                for (i, aik) in a[k * min..(k + 1) * min].iter().enumerate() {
+                    rows[i * n + k] = *aik;
                 }
             }
-            for v in norms.iter_mut() {
+            for (i, v) in self.row_norm[..min].iter_mut().enumerate() {
+                let row = &rows[i * n..(i + 1) * n];
+                let s = dot(row, row);
                 // Stored as inverse norms (0 for a zero row).
-                *v = if *v > 0.0 { 1.0 / v.sqrt() } else { 0.0 };
+                *v = if s > 0.0 { 1.0 / s.sqrt() } else { 0.0 };
             }
         }
         self.g_eff[..n].copy_from_slice(p.gradient);
@@ -872,18 +889,20 @@ impl Workspace {
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     // Four accumulators: lets the compiler vectorize without reassociation licence.
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
     let mut acc = [0.0f64; 4];
-    let chunks = a.len() / 4;
-    for c in 0..chunks {
-        let (x, y) = (&a[4 * c..4 * c + 4], &b[4 * c..4 * c + 4]);
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
         acc[0] += x[0] * y[0];
         acc[1] += x[1] * y[1];
         acc[2] += x[2] * y[2];
         acc[3] += x[3] * y[3];
     }
     let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    for k in 4 * chunks..a.len().min(b.len()) {
-        s += a[k] * b[k];
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
     }
     s
 }
@@ -916,8 +935,18 @@ fn check(p: &QpView<'_>) -> Result<(), QpError> {
     if !shapes_ok {
         return Err(QpError::InvalidInput("dimensions do not match".into()));
     }
-    // v * 0 is NaN exactly for non-finite v: a vectorizable test.
-    let finite = |s: &[f64]| s.iter().fold(0.0, |a, v| a + v * 0.0) == 0.0;
+    // v * 0 is NaN exactly for non-finite v: a vectorizable test (independent lanes).
+    let finite = |s: &[f64]| {
+        let mut acc = [0.0f64; 8];
+        let chunks = s.chunks_exact(8);
+        let tail = chunks.remainder().iter().fold(0.0, |a, v| a + v * 0.0);
+        for c in chunks {
+            for (a, v) in acc.iter_mut().zip(c) {
+                *a += v * 0.0;
+            }
+        }
+        acc.iter().sum::<f64>() + tail == 0.0
+    };
     if !(finite(p.hessian)
         && finite(p.gradient)
         && finite(p.a_eq)
@@ -1100,7 +1129,7 @@ impl ActiveSetSolver {
     fn factor_and_run(&mut self, problem: &QpView<'_>) -> Result<ActiveSetSolution<'_>, QpError> {
         if let Err(e) = self
             .factor
-            .factor_slice(problem.hessian, problem.n, &self.settings)
+            .factor_finite(problem.hessian, problem.n, &self.settings)
         {
             self.ws.active_out.clear();
             return Err(e);
