@@ -114,7 +114,7 @@ setup-bench-cpp:
 	  apt-get update && apt-get install -y --no-install-recommends g++ libeigen3-dev liburdfdom-headers-dev; \
 	fi
 
-bench: setup-python setup-bench-cpp setup-wasm
+bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	$(CARGO) build --release -p quadctl
 	@echo "== rigid-body dynamics: quadcore beside Pinocchio (C++), same run"
 	$(PY) tests/reference/bench_dynamics.py --quadctl target/release/quadctl
@@ -133,3 +133,5 @@ bench: setup-python setup-bench-cpp setup-wasm
 	@echo "== the same core in wasm under node"
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench
+	@echo "== the page in headless Chromium: first frame, fps, real-time factor, plan time, wasm size"
+	cd www && node tests/bench.mjs

@@ -111,6 +111,8 @@ async function main() {
   fitCanvas(designer);
   designer.render();
   const firstFrameMs = performance.now() - t0;
+  // Since the navigation started (the page's time origin), for the benchmark.
+  const firstFrameAtMs = performance.now();
 
   $('backend').textContent = designer.backend() === 'webgpu' ? 'WebGPU' : 'WebGL2';
   showRobot(designer);
@@ -353,21 +355,30 @@ async function main() {
   }
   let lastT = performance.now();
   let failed = false;
+  // Time spent per frame in the simulation and in drawing, for the benchmark.
+  const cost = { frames: 0, advanceMs: 0, renderMs: 0, stateMs: 0, frameMs: 0 };
   const frame = (now) => {
     try {
       const dt = Math.max(0, (now - lastT) / 1000);
       lastT = now;
       const [vx, vy, wz] = command();
       designer.set_command(vx, vy, wz);
+      const a0 = performance.now();
       designer.advance(dt);
+      const a1 = performance.now();
       designer.render();
+      cost.advanceMs += a1 - a0;
+      cost.renderMs += performance.now() - a1;
+      cost.frames++;
       frames++;
       if (now - fpsT0 > 1000) {
         fps = (1000 * frames) / (now - fpsT0);
         frames = 0;
         fpsT0 = now;
       }
+      const s0 = performance.now();
       const s = designer.state();
+      cost.stateMs += performance.now() - s0;
       plots.push(s);
       timeline.setPhase(s.phase);
       if (now - lastStatus > 200) {
@@ -377,6 +388,7 @@ async function main() {
         $('robot-pos').textContent = `${p[0].toFixed(2)}, ${p[1].toFixed(2)}, ${p[2].toFixed(2)} m`;
         plots.draw();
       }
+      cost.frameMs += performance.now() - a0;
     } catch (err) {
       if (!failed) console.error('quadcore: frame failed', err);
       failed = true;
@@ -392,6 +404,14 @@ async function main() {
     viewer: designer,
     backend: designer.backend(),
     firstFrameMs,
+    firstFrameAtMs,
+    /// Mean milliseconds per frame in `advance` (simulation) and `render` since the last call.
+    frameCost: () => {
+      const n = Math.max(1, cost.frames);
+      const r = { frames: cost.frames, advanceMs: cost.advanceMs / n, renderMs: cost.renderMs / n, stateMs: cost.stateMs / n, frameMs: cost.frameMs / n };
+      Object.assign(cost, { frames: 0, advanceMs: 0, renderMs: 0, stateMs: 0, frameMs: 0 });
+      return r;
+    },
     defaultUrdf: default_robot_urdf,
     showRobot: () => showRobot(designer),
     state: () => designer.state(),

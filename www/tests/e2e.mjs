@@ -13,14 +13,13 @@
 // running in the tab, presets, timeline drags, keyboard, pushes, gait files,
 // share links and bad input (the webgpu case runs a shorter set).
 
-import http from 'node:http';
 import fs from 'node:fs';
 import fsp from 'node:fs/promises';
 import path from 'node:path';
-import { execFileSync } from 'node:child_process';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
 import { PNG } from 'pngjs';
+import { BASE_FLAGS, WEBGPU_FLAGS, chromiumPath, startServer, withTimeout } from './harness.mjs';
 
 const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
 const SCREENSHOT_DIR = path.resolve(process.env.SCREENSHOT_DIR || path.join(WWW, '..', 'target', 'screenshots'));
@@ -34,84 +33,10 @@ const VIEWPORT = { width: 960, height: 640 };
 const BACKGROUND = [214, 222, 232]; // web/src/render.rs BACKGROUND = [0.84, 0.87, 0.91]
 const DEFAULT_ROBOT = 'quadcore_dog';
 
-const BASE_FLAGS = [
-  '--headless',
-  '--no-sandbox',
-  '--no-first-run',
-  '--disable-background-networking',
-  '--disable-component-update',
-  '--disable-sync',
-  '--disable-quic',
-];
-const WEBGPU_FLAGS = [
-  '--enable-unsafe-webgpu',
-  '--enable-features=Vulkan',
-  '--use-vulkan=swiftshader',
-  '--use-angle=swiftshader',
-];
-
 const CASES = [
   { name: 'webgl2', query: 'backend=webgl', flags: BASE_FLAGS, expect: 'webgl2', needsGpu: false, full: true, budgetMs: 420_000 },
   { name: 'webgpu', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], expect: 'webgpu', needsGpu: true, full: false, budgetMs: 180_000 },
 ];
-
-const MIME = {
-  '.html': 'text/html; charset=utf-8',
-  '.js': 'text/javascript; charset=utf-8',
-  '.mjs': 'text/javascript; charset=utf-8',
-  '.wasm': 'application/wasm',
-  '.css': 'text/css; charset=utf-8',
-  '.json': 'application/json',
-  '.png': 'image/png',
-  '.urdf': 'application/xml',
-  '.ts': 'text/plain; charset=utf-8',
-};
-
-function chromiumPath() {
-  if (process.env.CHROMIUM) return process.env.CHROMIUM;
-  try {
-    const p = execFileSync('sh', ['-c', 'command -v chromium'], { encoding: 'utf8' }).trim();
-    if (p) return p;
-  } catch { /* fall through */ }
-  return '/usr/bin/chromium';
-}
-
-function startServer(root) {
-  const server = http.createServer(async (req, res) => {
-    try {
-      const url = new URL(req.url, 'http://127.0.0.1');
-      let rel = decodeURIComponent(url.pathname);
-      if (rel.endsWith('/')) rel += 'index.html';
-      const file = path.resolve(root, '.' + rel);
-      if (file !== root && !file.startsWith(root + path.sep)) {
-        res.writeHead(403).end('forbidden');
-        return;
-      }
-      const body = await fsp.readFile(file);
-      res.writeHead(200, {
-        'Content-Type': MIME[path.extname(file)] || 'application/octet-stream',
-        'Cache-Control': 'no-store',
-      });
-      res.end(body);
-    } catch {
-      res.writeHead(404, { 'Content-Type': 'text/plain' }).end('not found');
-    }
-  });
-  return new Promise((resolve, reject) => {
-    server.once('error', reject);
-    server.listen(0, '127.0.0.1', () => resolve(server));
-  });
-}
-
-function withTimeout(promise, ms, what) {
-  let timer;
-  return Promise.race([
-    promise,
-    new Promise((_, reject) => {
-      timer = setTimeout(() => reject(new Error(`${what}: timed out after ${ms / 1000} s`)), ms);
-    }),
-  ]).finally(() => clearTimeout(timer));
-}
 
 function assert(cond, message) {
   if (!cond) throw new Error(message);

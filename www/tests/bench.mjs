@@ -1,0 +1,140 @@
+// The page benchmark (`make bench`): in headless Debian Chromium, for the WebGL2
+// and the WebGPU (SwiftShader) paths, with the default robot trotting at
+// 0.5 m/s: page load to first frame, frames per second, the simulation's
+// real-time factor, where a frame's time goes (simulation vs drawing), plan
+// solve time in wasm; and the wasm size raw and gzip. Prints figures against
+// the goals (60 fps at >= 1x real time, first frame <= 2 s, wasm <= 3 MB gzip);
+// fails only when the page cannot run.
+//
+//   cd www && node tests/bench.mjs        (BENCH_SECONDS: measuring time, default 10)
+
+import fs from 'node:fs';
+import path from 'node:path';
+import zlib from 'node:zlib';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+import { BASE_FLAGS, WEBGPU_FLAGS, chromiumPath, startServer, withTimeout } from './harness.mjs';
+
+const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
+const SECONDS = Number(process.env.BENCH_SECONDS || 10);
+const VIEWPORT = { width: 960, height: 640 };
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+const CASES = [
+  { name: 'webgl2', query: 'backend=webgl', flags: BASE_FLAGS },
+  { name: 'webgpu', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS] },
+];
+
+function percentile(xs, p) {
+  if (!xs.length) return NaN;
+  const s = [...xs].sort((a, b) => a - b);
+  return s[Math.min(s.length - 1, Math.round((s.length - 1) * p))];
+}
+
+async function runCase(browserPath, baseUrl, c) {
+  const browser = await chromium.launch({ executablePath: browserPath, headless: true, args: c.flags });
+  try {
+    const page = await (await browser.newContext({ viewport: VIEWPORT, deviceScaleFactor: 1 })).newPage();
+    const errors = [];
+    page.on('pageerror', (e) => errors.push(e.message));
+    await page.goto(`${baseUrl}/index.html?${c.query}`, { waitUntil: 'load' });
+    await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
+    const start = await page.evaluate(() => ({
+      ready: window.quadcore.ready,
+      error: window.quadcore.error || null,
+      backend: window.quadcore.backend,
+      firstFrameAtMs: window.quadcore.firstFrameAtMs,
+    }));
+    if (!start.ready) throw new Error(`the page did not start: ${start.error}`);
+    // Trot at 0.5 m/s: the preset, a reset, the forward slider.
+    await page.getByLabel('Gait preset').selectOption('trot');
+    await page.getByRole('button', { name: 'Reset' }).click();
+    await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+    await page.evaluate(() => document.activeElement && document.activeElement.blur());
+    // Let it stand up and start walking, then measure.
+    await sleep(3000);
+    const a = await page.evaluate(() => {
+      window.quadcore.frameCost();
+      return { t: window.quadcore.state().time, w: performance.now() };
+    });
+    const fps = [];
+    const plans = [];
+    let lastPlans = -1;
+    for (let i = 0; i < SECONDS * 4; i++) {
+      await sleep(250);
+      const s = await page.evaluate(() => {
+        const st = window.quadcore.state();
+        return { fps: window.quadcore.fps(), plans: st.plans, solve: st.plan_solve_ms, mode: st.mode };
+      });
+      if (i % 4 === 3) fps.push(s.fps);
+      if (s.plans !== lastPlans && s.solve != null) {
+        plans.push(s.solve);
+        lastPlans = s.plans;
+      }
+    }
+    const b = await page.evaluate(() => ({
+      t: window.quadcore.state().time,
+      w: performance.now(),
+      cost: window.quadcore.frameCost(),
+      s: window.quadcore.state(),
+    }));
+    const rtf = (b.t - a.t) / ((b.w - a.w) / 1000);
+    return {
+      name: c.name,
+      backend: start.backend,
+      firstFrameMs: start.firstFrameAtMs,
+      fpsMean: fps.reduce((x, y) => x + y, 0) / Math.max(1, fps.length),
+      fpsMin: Math.min(...fps),
+      rtf,
+      cost: b.cost,
+      planMedian: percentile(plans, 0.5),
+      planP99: percentile(plans, 0.99),
+      plans: plans.length,
+      mode: b.s.mode,
+      height: b.s.base_position[2],
+      errors,
+    };
+  } finally {
+    await browser.close();
+  }
+}
+
+async function main() {
+  const wasm = path.join(WWW, 'pkg', 'web_bg.wasm');
+  if (!fs.existsSync(wasm)) {
+    console.error(`page-bench: ${wasm} is missing: build the page first (make wasm)`);
+    process.exit(1);
+  }
+  const raw = fs.readFileSync(wasm);
+  const gz = zlib.gzipSync(raw, { level: 9 });
+  const mb = (n) => (n / 1e6).toFixed(2);
+  console.log(`page-bench: wasm ${mb(raw.length)} MB raw, ${mb(gz.length)} MB gzip (goal <= 3 MB gzip)`);
+  const server = await startServer(WWW);
+  const baseUrl = `http://127.0.0.1:${server.address().port}`;
+  const browserPath = chromiumPath();
+  let failed = 0;
+  try {
+    for (const c of CASES) {
+      try {
+        const r = await withTimeout(runCase(browserPath, baseUrl, c), 120_000, `page-bench ${c.name}`);
+        console.log(`page-bench: ${r.name} (${r.backend}): first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
+        console.log(`page-bench: ${r.name}: ${r.fpsMean.toFixed(1)} fps mean, ${r.fpsMin.toFixed(1)} min over ${SECONDS} s (goal 60), sim real-time factor ${r.rtf.toFixed(2)} (goal >= 1)`);
+        console.log(`page-bench: ${r.name}: per frame ${r.cost.frameMs.toFixed(1)} ms of script: ${r.cost.advanceMs.toFixed(1)} simulating, ${r.cost.renderMs.toFixed(1)} drawing, ${r.cost.stateMs.toFixed(1)} reading the state (${r.cost.frames} frames; the rest of ${(1000 / Math.max(r.fpsMean, 1e-9)).toFixed(0)} ms a frame is the browser's)`);
+        console.log(`page-bench: ${r.name}: plan solve in wasm ${r.planMedian.toFixed(2)} ms median, ${r.planP99.toFixed(2)} ms p99 (${r.plans} plans sampled); robot ${r.mode}, base at ${r.height.toFixed(2)} m`);
+        if (r.errors.length) console.log(`page-bench: ${r.name}: page errors: ${r.errors.join('; ')}`);
+      } catch (err) {
+        failed++;
+        console.log(`page-bench: ${c.name}: could not run: ${err.message}`);
+      }
+    }
+  } finally {
+    await new Promise((r) => server.close(r));
+  }
+  console.log('page-bench: SwiftShader renders on the CPU here; a GPU machine draws far faster.');
+  process.exit(failed === CASES.length ? 1 : 0);
+}
+
+main().catch((err) => {
+  console.error(`page-bench: ${err.stack || err}`);
+  process.exit(1);
+});
