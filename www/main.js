@@ -322,7 +322,7 @@ async function main() {
   showPaused();
 
   // --- status, plots, frame loop
-  const plots = createPlots($('plots'));
+  const plots = createPlots($('plots'), $('plot-xy'));
   const statusBox = $('status');
   let fps = 0;
   let frames = 0;
@@ -423,6 +423,7 @@ async function main() {
     fps: () => fps,
     legs: LEGS,
     plotSamples: () => plots.samples(),
+    topView: () => plots.topView(),
     resets: () => resets,
   };
 }

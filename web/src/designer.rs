@@ -55,6 +55,11 @@ pub struct DesignerState {
     pub zmp_measured: Option<[f64; 2]>,
     pub zmp_planned: Option<[f64; 2]>,
     pub com_reference: [f64; 3],
+    /// The plant's centre of mass (world).
+    pub com_measured: [f64; 3],
+    /// The active segment's nominal support polygon (x, y, counter-clockwise;
+    /// two points for a line, one for a point, none in flight or without a plan).
+    pub support_polygon: Vec<[f64; 2]>,
     /// Ground forces on the feet (world, N), from the plant.
     pub foot_forces: [[f64; 3]; 4],
     pub joint_torques: [f64; 12],
@@ -152,6 +157,10 @@ pub struct Designer {
     sim_error: Option<String>,
     /// Feet positions at the last `foot_positions` update (world).
     feet: [Vector3<f64>; 4],
+    /// The plant's centre of mass at the same update.
+    com: Vector3<f64>,
+    /// Kinematics scratch for those updates.
+    data: quadcore::model::Data,
 }
 
 impl Designer {
@@ -160,6 +169,7 @@ impl Designer {
         gait.validate().map_err(|e| e.to_string())?;
         let joints = standing_joints(&robot);
         let sim = Self::make_loop(&robot, &joints, gait)?;
+        let data = quadcore::model::Data::new(&robot.model);
         let mut d = Designer {
             sim,
             robot,
@@ -175,6 +185,8 @@ impl Designer {
             rtf: 0.0,
             sim_error: None,
             feet: [Vector3::zeros(); 4],
+            com: Vector3::zeros(),
+            data,
         };
         d.update_feet();
         Ok(d)
@@ -205,6 +217,7 @@ impl Designer {
     pub fn set_robot(&mut self, robot: Quadruped) -> Result<(), String> {
         let joints = standing_joints(&robot);
         let sim = Self::make_loop(&robot, &joints, self.gait().clone())?;
+        self.data = quadcore::model::Data::new(&robot.model);
         self.robot = robot;
         self.joints = joints;
         self.install(sim);
@@ -392,13 +405,13 @@ impl Designer {
     }
 
     fn update_feet(&mut self) {
-        use quadcore::model::{forward_kinematics, quadruped::foot_pose, Data};
+        use quadcore::model::{center_of_mass, forward_kinematics, quadruped::foot_pose};
         let s = self.sim.plant.state();
-        let mut data = Data::new(&self.robot.model);
-        forward_kinematics(&self.robot.model, &mut data, &s.q);
+        forward_kinematics(&self.robot.model, &mut self.data, &s.q);
         for (k, leg) in self.robot.legs.iter().enumerate() {
-            self.feet[k] = foot_pose(&data, leg).trans;
+            self.feet[k] = foot_pose(&self.data, leg).trans;
         }
+        self.com = center_of_mass(&self.robot.model, &mut self.data, &s.q);
     }
 
     /// World positions of the feet (foot sphere centres) at the last frame.
@@ -442,13 +455,17 @@ impl Designer {
             }
         };
         let zmp_measured = self.measured_zmp();
-        let zmp_margin = match (c.plan(), self.plan_time(), zmp_measured) {
-            (Some(p), Some(t), Some(z)) => p
-                .support
-                .segment_at(t)
-                .and_then(|seg| polygon_margin(&seg.polygon.vertices, z)),
+        let active = match (c.plan(), self.plan_time()) {
+            (Some(p), Some(t)) => p.support.segment_at(t),
             _ => None,
         };
+        let zmp_margin = match (active, zmp_measured) {
+            (Some(seg), Some(z)) => polygon_margin(&seg.polygon.vertices, z),
+            _ => None,
+        };
+        let support_polygon = active
+            .map(|seg| seg.polygon.vertices.iter().map(|v| [v.x, v.y]).collect())
+            .unwrap_or_default();
         let f = self.sim.plant.foot_forces();
         DesignerState {
             time: s.time,
@@ -477,6 +494,8 @@ impl Designer {
                 last.com_reference.y,
                 last.com_reference.z,
             ],
+            com_measured: [self.com.x, self.com.y, self.com.z],
+            support_polygon,
             foot_forces: std::array::from_fn(|k| [f[k].x, f[k].y, f[k].z]),
             joint_torques: *self.sim.plant.applied_torques(),
             torque_limits: *self.sim.plant.effort_limits(),

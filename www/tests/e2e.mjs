@@ -305,6 +305,23 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(rtf > 0.05, `the simulation barely moves: real-time factor ${rtf}`);
     assert(b.segs > 50, `only ${b.segs} overlay segments drawn`);
     assert(b.plots > 10, `plots have ${b.plots} samples`);
+    // The top view: CoM trail near the robot, a support polygon while walking, drawn.
+    let tv = null;
+    for (let i = 0; i < 20 && !(tv && tv.polygon.length); i++) {
+      tv = await page.evaluate(() => window.quadcore.topView());
+      if (!tv.polygon.length) await sleep(50);
+    }
+    assert(tv.samples > 20, `top view has ${tv.samples} samples`);
+    assert(tv.polygon.length >= 1, 'no support polygon in the top view while trotting');
+    const base = (await simState(page)).base_position;
+    assert(tv.com && Math.hypot(tv.com[0] - base[0], tv.com[1] - base[1]) < 0.3, `CoM ${tv.com} far from the base ${base}`);
+    const xyShot = PNG.sync.read(await page.locator('#plot-xy').screenshot());
+    let magenta = 0;
+    for (let i = 0; i < xyShot.data.length; i += 4) {
+      const [r, g, bl] = [xyShot.data[i], xyShot.data[i + 1], xyShot.data[i + 2]];
+      if (r > 150 && bl > 130 && g < 110) magenta++;
+    }
+    assert(magenta > 15, `the top view shows no CoM trail (${magenta} magenta px)`);
     assert(/Real-time factor/.test(b.status) && /Planner/.test(b.status), `status text: ${b.status}`);
     assert(b.s.plan_solve_ms > 0, 'no planner time reported');
     const stats = await hideShot(`${c.name}-walking.png`);
