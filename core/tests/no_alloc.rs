@@ -5,8 +5,17 @@
 mod alloc_count;
 use alloc_count::count;
 
+/// The tally is global and the tests run on parallel threads: a sanity
+/// allocation counted in one test must not land in another's window.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[test]
 fn dynamics_and_kinematics_do_not_allocate() {
+    let _serial = serial();
     use quadcore::model::default_robot::default_robot;
     use quadcore::model::{
         aba, center_of_mass, crba, nonlinear_effects, rnea, Data, FootKinematics,
@@ -41,6 +50,7 @@ fn dynamics_and_kinematics_do_not_allocate() {
 /// bind and the hierarchy takes its slack-QP fallback.
 #[test]
 fn whole_body_controller_ticks_do_not_allocate() {
+    let _serial = serial();
     use nalgebra::{Matrix3, Vector3};
     use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
     use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};

@@ -189,7 +189,7 @@ fn warm_started_ticks_match_a_fresh_controller() {
         }
         assert!((out.du - fresh.du).amax() < 1e-7 * (1.0 + fresh.du.amax()));
         assert_eq!(out.null_dims, fresh.null_dims);
-        assert_eq!(out.levels_solved, 3);
+        assert_eq!(out.levels_solved, 3, "contacts {set:04b}");
         // Level 1 leaves n - (6 + 3 n_c) = 12 dimensions whatever the contacts.
         assert_eq!(out.null_dims[0], 12, "contacts {set:04b}");
         if set == 0b1111 {

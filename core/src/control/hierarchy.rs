@@ -474,6 +474,7 @@ impl HierarchyWorkspace {
             self.qb_eq[r] = self.resid[r];
         }
         // Inequalities: [D_all Z 0; D Z -I] (z, v) <= [f_all - D_all x; f - D x].
+        let tolerance = self.solver.settings().feasibility_tolerance;
         let qa_in = &mut self.qa_in[..min * nv];
         qa_in.fill(0.0);
         {
@@ -487,7 +488,24 @@ impl HierarchyWorkspace {
                     (&level.d[r * n..(r + 1) * n], level.f[r])
                 };
                 let (lo, hi) = nonzero_span(row);
-                self.qb_in[i] = f - dot(&row[lo..hi], &x[lo..hi]);
+                let mut b = f - dot(&row[lo..hi], &x[lo..hi]);
+                if i < m_old && b < 0.0 {
+                    // A row from above that the level above met only to the solver's
+                    // tolerance (or to rounding) is met exactly here: such violations
+                    // at a degenerate vertex would otherwise make this level
+                    // numerically infeasible.
+                    let row = &row[lo..hi];
+                    let scale = f.abs()
+                        + row
+                            .iter()
+                            .zip(&x[lo..hi])
+                            .map(|(a, b)| (a * b).abs())
+                            .sum::<f64>();
+                    if -b <= tolerance * dot(row, row).sqrt() + ROUNDING * scale {
+                        b = 0.0;
+                    }
+                }
+                self.qb_in[i] = b;
                 if self.z_identity {
                     for j in lo..hi {
                         qa_in[i + j * min] = row[j];
@@ -682,6 +700,8 @@ enum YSource {
 
 /// Room added to the bound of every inequality handed down to the lower levels.
 const FROZEN_ROOM: f64 = 1e-7;
+/// Relative size of the violations of higher-level inequalities taken as rounding.
+const ROUNDING: f64 = 1e-12;
 /// Relative norm below which an inequality row projected on the null space is zero.
 const PROJECTION_NOISE: f64 = 1e-11;
 /// Relative pivot below which a stacked task row counts as dependent.

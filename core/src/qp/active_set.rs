@@ -239,27 +239,25 @@ fn cholesky(h: &[f64], n: usize, rho: f64, pivot_min: f64, l: &mut [f64]) -> boo
     true
 }
 
-/// `j = L^-T` (upper triangular) from the lower factor `l`: the columns of `L^-1`
-/// by column-oriented forward substitution (contiguous axpys), written as rows.
+/// `j = L^-T` (upper triangular, column-major) from the lower factor `l`. Column
+/// `i` of `L^-T` is row `i` of `L^-1`, which row-oriented forward substitution
+/// builds from the columns before it: `(e_i - sum_{k<i} L_ik col_k) / L_ii`
+/// (contiguous axpys and writes; `y` holds the reciprocal diagonal).
 fn inverse_transpose(l: &[f64], n: usize, j: &mut [f64], y: &mut [f64]) {
-    for c in 0..n {
-        let y = &mut y[..n];
-        y.fill(0.0);
-        y[c] = 1.0;
-        for k in c..n {
-            let lk = &l[k * n..(k + 1) * n];
-            let v = y[k] / lk[k];
-            y[k] = v;
-            if v != 0.0 {
-                axpy(-v, &lk[k + 1..], &mut y[k + 1..]);
+    for (i, yi) in y[..n].iter_mut().enumerate() {
+        *yi = 1.0 / l[i + i * n];
+    }
+    for i in 0..n {
+        let (prev, cur) = j.split_at_mut(i * n);
+        let col = &mut cur[..n];
+        col.fill(0.0);
+        let inv = y[i];
+        col[i] = inv;
+        for k in 0..i {
+            let lik = l[i + k * n];
+            if lik != 0.0 {
+                axpy(-lik * inv, &prev[k * n..k * n + k + 1], &mut col[..k + 1]);
             }
-        }
-        // Row c of J = column c of L^-1 (zero above the diagonal of L^-1).
-        for k in 0..c {
-            j[c + k * n] = 0.0;
-        }
-        for k in c..n {
-            j[c + k * n] = y[k];
         }
     }
 }
@@ -532,7 +530,8 @@ impl Workspace {
             }
             // |a|, |b| are entries of R: far from overflow, no need for hypot.
             let h = (a * a + b * b).sqrt();
-            let (cs, sn) = (a / h, b / h);
+            let ih = 1.0 / h;
+            let (cs, sn) = (a * ih, b * ih);
             self.r[k + k * n] = h;
             for jj in k + 1..q - 1 {
                 let (x, y) = (self.r[k + jj * n], self.r[k + 1 + jj * n]);
@@ -717,18 +716,23 @@ impl Workspace {
                 let q = self.active.len();
                 let free: f64 = self.d[q..n].iter().map(|v| v * v).sum();
                 self.compute_r();
-                let mut t1 = f64::INFINITY;
+                // Ratio test min u_k / r_k over r_k > 0, by cross-multiplication
+                // (one division instead of one per active constraint).
                 let mut l = usize::MAX;
+                let (mut best_u, mut best_r) = (f64::INFINITY, 1.0);
                 for k in q_eq..q {
                     let rk = self.rv[k];
-                    if rk > 0.0 {
-                        let t = self.u[k] / rk;
-                        if t < t1 {
-                            t1 = t;
-                            l = k;
-                        }
+                    if rk > 0.0 && (l == usize::MAX || self.u[k] * best_r < best_u * rk) {
+                        best_u = self.u[k];
+                        best_r = rk;
+                        l = k;
                     }
                 }
+                let t1 = if l == usize::MAX {
+                    f64::INFINITY
+                } else {
+                    best_u / best_r
+                };
                 let independent = free > dep2 * all;
                 if !independent {
                     // No primal step possible: a pure dual step, or infeasibility.
