@@ -327,6 +327,51 @@ fn describe(
     }
 }
 
+/// One tick of the log, as the tick thread hands it to the log writer.
+struct TickLine {
+    tick: u64,
+    t: f64,
+    late_us: u64,
+    robot_t: f64,
+    fresh_state: bool,
+    fresh_command: bool,
+    walk: bool,
+    vcmd: [f64; 3],
+    q: [f64; 19],
+    v: [f64; 3],
+    status: u16,
+    contacts: u8,
+    rtt_us: Option<f64>,
+}
+
+/// The log writer thread: one JSON object a line, flushed per line.
+fn write_log(file: std::fs::File, lines: Receiver<TickLine>) {
+    let mut w = std::io::BufWriter::new(file);
+    for l in lines {
+        let line = serde_json::json!({
+            "tick": l.tick,
+            "t": l.t,
+            "late_us": l.late_us,
+            "robot_t": l.robot_t,
+            "fresh_state": l.fresh_state,
+            "fresh_command": l.fresh_command,
+            "mode": if l.walk { "walk" } else { "stand" },
+            "vcmd": l.vcmd,
+            "p": [l.q[0], l.q[1], l.q[2]],
+            "quat": [l.q[3], l.q[4], l.q[5], l.q[6]],
+            "v": l.v,
+            "joints": &l.q[7..7 + NUM_JOINTS],
+            "status": l.status,
+            "contacts": l.contacts,
+            "rtt_us": l.rtt_us,
+        });
+        if writeln!(w, "{line}").and_then(|_| w.flush()).is_err() {
+            eprintln!("bridge: the log cannot be written; logging stops");
+            break;
+        }
+    }
+}
+
 fn to_msg(c: &JointCommand, t_us: u32) -> CommandMsg {
     let f = |x: f64| x as f32;
     CommandMsg {
@@ -357,11 +402,19 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
     let mut link = Link::new(port);
-    let mut log = match &a.log {
-        Some(path) => Some(std::io::BufWriter::new(
-            std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,
-        )),
-        None => None,
+    // The log is written by a thread of its own: a write that blocks (a busy
+    // disk) never delays a tick; every line is flushed as it is written.
+    let (log, log_writer) = match &a.log {
+        Some(path) => {
+            let file = std::fs::File::create(path)
+                .map_err(|e| format!("cannot create log '{path}': {e}"))?;
+            let (tx, rx) = channel::<TickLine>();
+            (
+                Some(tx),
+                Some(std::thread::spawn(move || write_log(file, rx))),
+            )
+        }
+        None => (None, None),
     };
     let stop = stop_flag();
 
@@ -639,26 +692,22 @@ pub fn run(args: &[String]) -> Result<(), String> {
         if let Some(c) = &current {
             link.send(&Message::Command(to_msg(c, clock.now_us() as u32)));
         }
-        if let Some(w) = log.as_mut() {
-            let line = serde_json::json!({
-                "tick": tick,
-                "t": now as f64 * 1e-6,
-                "late_us": late,
-                "robot_t": last.t_us as f64 * 1e-6,
-                "fresh_state": fresh_state,
-                "fresh_command": fresh,
-                "mode": if walk { "walk" } else { "stand" },
-                "vcmd": v,
-                "p": [m.q[0], m.q[1], m.q[2]],
-                "quat": [m.q[3], m.q[4], m.q[5], m.q[6]],
-                "v": [m.u[0], m.u[1], m.u[2]],
-                "joints": &m.q[7..7 + NUM_JOINTS],
-                "status": last.status,
-                "contacts": last.contacts,
-                "rtt_us": rtt,
+        if let Some(w) = &log {
+            let _ = w.send(TickLine {
+                tick,
+                t: now as f64 * 1e-6,
+                late_us: late,
+                robot_t: last.t_us as f64 * 1e-6,
+                fresh_state,
+                fresh_command: fresh,
+                walk,
+                vcmd: v,
+                q: m.q,
+                v: [m.u[0], m.u[1], m.u[2]],
+                status: last.status,
+                contacts: last.contacts,
+                rtt_us: rtt,
             });
-            let _ = writeln!(w, "{line}");
-            let _ = w.flush();
         }
         tick += 1;
     }
@@ -674,6 +723,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     }
     shared.quit.store(true, Ordering::SeqCst);
     shared.request_cv.notify_all();
+    drop(log);
+    if let Some(w) = log_writer {
+        let _ = w.join();
+    }
     let wall = (clock.now_us() - start) as f64 * 1e-6;
     let tick_cpu = crate::link::cpu_seconds(true) - cpu_start.1;
     let ended = worker.join().ok();
