@@ -480,6 +480,8 @@ impl HierarchyWorkspace {
         {
             let x = &self.x[..n];
             let z = &self.z[..n * k];
+            let mut prev: &[f64] = &[];
+            let mut prev_dx = 0.0;
             for i in 0..min {
                 let (row, f) = if i < m_old {
                     (&self.d_all[i * n..(i + 1) * n], self.f_all[i])
@@ -488,7 +490,22 @@ impl HierarchyWorkspace {
                     (&level.d[r * n..(r + 1) * n], level.f[r])
                 };
                 let (lo, hi) = nonzero_span(row);
-                let mut b = f - dot(&row[lo..hi], &x[lo..hi]);
+                // Two-sided limits come as a row and its negation: project once.
+                let negated = i > 0
+                    && prev.len() == n
+                    && row[lo..hi]
+                        .iter()
+                        .zip(&prev[lo..hi])
+                        .all(|(a, b)| *a == -*b)
+                    && nonzero_span(prev) == (lo, hi);
+                let dx = if negated {
+                    -prev_dx
+                } else {
+                    dot(&row[lo..hi], &x[lo..hi])
+                };
+                prev = row;
+                prev_dx = dx;
+                let mut b = f - dx;
                 if i < m_old && b < 0.0 {
                     // A row from above that the level above met only to the solver's
                     // tolerance (or to rounding) is met exactly here: such violations
@@ -509,6 +526,10 @@ impl HierarchyWorkspace {
                 if self.z_identity {
                     for j in lo..hi {
                         qa_in[i + j * min] = row[j];
+                    }
+                } else if negated {
+                    for j in 0..k {
+                        qa_in[i + j * min] = -qa_in[i - 1 + j * min];
                     }
                 } else {
                     let mut proj = 0.0;
@@ -759,19 +780,26 @@ fn pivoted_qr(
     }
     let steps = rows.min(cols);
     let mut r00 = 0.0;
+    // Squared norms of the remaining parts of the columns, downdated after each
+    // step and recomputed where cancellation has eaten their accuracy.
+    for c in 0..cols {
+        let col = &a[c * rows..(c + 1) * rows];
+        norms[c] = dot(col, col);
+    }
     for j in 0..steps {
-        // Pivot: the remaining column of largest norm (recomputed, no downdating).
         let mut best = j;
         let mut best_norm = -1.0;
-        for c in j..cols {
-            let col = &a[c * rows + j..(c + 1) * rows];
-            let s = dot(col, col);
-            norms[c] = s;
-            if s > best_norm {
-                best_norm = s;
+        for (c, &nc) in norms.iter().enumerate().take(cols).skip(j) {
+            if nc > best_norm {
+                best_norm = nc;
                 best = c;
             }
         }
+        // The pivot's norm exactly (the downdated value only chose it).
+        let col = &a[best * rows + j..(best + 1) * rows];
+        let exact = dot(col, col);
+        norms[best] = exact;
+        best_norm = exact;
         let norm = best_norm.max(0.0).sqrt();
         if j == 0 {
             r00 = norm;
@@ -784,6 +812,7 @@ fn pivoted_qr(
                 a.swap(i + j * rows, i + best * rows);
             }
             perm.swap(j, best);
+            norms.swap(j, best);
         }
         let (left, right) = a.split_at_mut((j + 1) * rows);
         let col = &mut left[j * rows + j..];
@@ -805,6 +834,13 @@ fn pivoted_qr(
                 cc[0] -= t * w;
                 axpy(-t * w, v, &mut cc[1..]);
             }
+            // Row j leaves the remaining part.
+            let left = norms[c] - cc[0] * cc[0];
+            norms[c] = if left > 1e-8 * norms[c] {
+                left
+            } else {
+                dot(&cc[1..], &cc[1..])
+            };
         }
     }
     steps
