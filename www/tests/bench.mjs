@@ -6,7 +6,8 @@
 // the goals (60 fps at >= 1x real time, first frame <= 2 s, wasm <= 3 MB gzip);
 // fails only when the page cannot run.
 //
-//   cd www && node tests/bench.mjs        (BENCH_SECONDS: measuring time, default 10)
+//   cd www && node tests/bench.mjs        (BENCH_SECONDS: measuring time, default 10;
+//                                          BENCH_VIEWPORT: page size, default 960x640)
 
 import fs from 'node:fs';
 import path from 'node:path';
@@ -17,7 +18,9 @@ import { BASE_FLAGS, WEBGPU_FLAGS, chromiumPath, startServer, withTimeout } from
 
 const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
 const SECONDS = Number(process.env.BENCH_SECONDS || 10);
-const VIEWPORT = { width: 960, height: 640 };
+// BENCH_VIEWPORT=WxH changes the page size (960x640 by default, as the e2e test).
+const [VW, VH] = (process.env.BENCH_VIEWPORT || '960x640').split('x').map(Number);
+const VIEWPORT = { width: VW || 960, height: VH || 640 };
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 const CASES = [
@@ -47,8 +50,9 @@ async function runCase(browserPath, baseUrl, c) {
     }));
     if (!start.ready) throw new Error(`the page did not start: ${start.error}`);
     // Trot at 0.5 m/s: the preset, a reset, the forward slider.
+    // (Through the DOM: at small page sizes the panels overlap.)
     await page.getByLabel('Gait preset').selectOption('trot');
-    await page.getByRole('button', { name: 'Reset' }).click();
+    await page.getByRole('button', { name: 'Reset' }).evaluate((el) => el.click());
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
     await page.evaluate(() => document.activeElement && document.activeElement.blur());
     // Let it stand up and start walking, then measure.
@@ -117,7 +121,7 @@ async function main() {
     for (const c of CASES) {
       try {
         const r = await withTimeout(runCase(browserPath, baseUrl, c), 120_000, `page-bench ${c.name}`);
-        console.log(`page-bench: ${r.name} (${r.backend}): first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
+        console.log(`page-bench: ${r.name} (${r.backend}) at ${VIEWPORT.width}x${VIEWPORT.height}: first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
         console.log(`page-bench: ${r.name}: ${r.fpsMean.toFixed(1)} fps mean, ${r.fpsMin.toFixed(1)} min over ${SECONDS} s (goal 60), sim real-time factor ${r.rtf.toFixed(2)} (goal >= 1)`);
         console.log(`page-bench: ${r.name}: per frame ${r.cost.frameMs.toFixed(1)} ms of script: ${r.cost.advanceMs.toFixed(1)} simulating, ${r.cost.renderMs.toFixed(1)} drawing, ${r.cost.stateMs.toFixed(1)} reading the state (${r.cost.frames} frames; the rest of ${(1000 / Math.max(r.fpsMean, 1e-9)).toFixed(0)} ms a frame is the browser's)`);
         console.log(`page-bench: ${r.name}: plan solve in wasm ${r.planMedian.toFixed(2)} ms median, ${r.planP99.toFixed(2)} ms p99 (${r.plans} plans sampled); robot ${r.mode}, base at ${r.height.toFixed(2)} m`);
