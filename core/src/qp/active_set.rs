@@ -331,7 +331,6 @@ struct Workspace {
     a_in_rows: Vec<f64>,
     b_eq_eff: Vec<f64>,
     b_in_eff: Vec<f64>,
-    s: Vec<f64>,
     skipped_eq: Vec<usize>,
     warm: Vec<usize>,
     active_out: Vec<usize>,
@@ -375,7 +374,6 @@ impl Workspace {
             self.active_flag.resize(m_in, false);
             self.row_norm.resize(m_in, 0.0);
             self.b_in_eff.resize(m_in, 0.0);
-            self.s.resize(m_in, 0.0);
             self.y_in.resize(m_in, 0.0);
             self.warm.reserve(m_in);
             self.active_out.reserve(m_in);
@@ -586,19 +584,6 @@ impl Workspace {
         }
     }
 
-    /// `s = A_in x - b_in_eff` for the rows not in the working set (the others
-    /// are not read).
-    fn violations(&mut self) {
-        let (n, m) = (self.n, self.m_in);
-        let x = &self.x[..n];
-        for i in 0..m {
-            if self.active_flag[i] {
-                continue;
-            }
-            self.s[i] = dot(&self.a_in_rows[i * n..(i + 1) * n], x) - self.b_in_eff[i];
-        }
-    }
-
     fn count_iteration(&mut self, settings: &ActiveSetSettings) -> Result<(), QpError> {
         self.iterations += 1;
         if self.iterations > settings.max_iterations {
@@ -682,21 +667,23 @@ impl Workspace {
             }
         }
         loop {
-            self.violations();
+            // The most violated inactive row (violation over row norm), in one pass.
             let mut best = usize::MAX;
             let mut best_v = st.feasibility_tolerance;
+            let x = &self.x[..n];
             for i in 0..min {
                 if self.active_flag[i] {
                     continue;
                 }
+                let s = dot(&self.a_in_rows[i * n..(i + 1) * n], x) - self.b_in_eff[i];
                 let inv_norm = self.row_norm[i];
                 if inv_norm == 0.0 {
-                    if self.s[i] > st.feasibility_tolerance {
+                    if s > st.feasibility_tolerance {
                         return Err(QpError::Infeasible);
                     }
                     continue;
                 }
-                let v = self.s[i] * inv_norm;
+                let v = s * inv_norm;
                 if v > best_v {
                     best_v = v;
                     best = i;
