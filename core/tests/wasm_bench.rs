@@ -9,7 +9,25 @@ use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
 use quadcore::plan::swing::SwingPoint;
+use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test};
+
+/// `performance.now()` (sub-millisecond where the engine allows; node does).
+fn now_ms() -> f64 {
+    let perf = js_sys::Reflect::get(&js_sys::global(), &"performance".into()).ok();
+    let now = perf
+        .as_ref()
+        .and_then(|p| js_sys::Reflect::get(p, &"now".into()).ok())
+        .and_then(|f| f.dyn_into::<js_sys::Function>().ok());
+    match (perf, now) {
+        (Some(p), Some(f)) => f
+            .call0(&p)
+            .ok()
+            .and_then(|v| v.as_f64())
+            .unwrap_or_else(js_sys::Date::now),
+        _ => js_sys::Date::now(),
+    }
+}
 
 #[wasm_bindgen_test]
 fn wasm_timings() {
@@ -52,16 +70,23 @@ fn wasm_timings() {
         "wasm-bench {{\"name\":\"plan_trot_clarabel\",\"mean_ms\":{:.3}}}",
         (js_sys::Date::now() - t0) / 20.0
     );
-    for preset in [GaitPreset::Trot, GaitPreset::FlyingTrot, GaitPreset::Pronk] {
+    // Every preset, cold (no warm start), per call: median and p99, SQP iterations.
+    for preset in GaitPreset::ALL {
         let gait = Gait::preset(preset);
-        let n = 40;
-        let t0 = js_sys::Date::now();
+        let n = 30;
+        let mut times = Vec::with_capacity(n);
+        let mut iterations = 0;
         for _ in 0..n {
-            plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("plans");
+            let t0 = now_ms();
+            let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("plans");
+            times.push(now_ms() - t0);
+            iterations = plan.com.iterations;
         }
-        let ms = (js_sys::Date::now() - t0) / n as f64;
+        times.sort_by(f64::total_cmp);
+        let median = times[n / 2];
+        let p99 = times[((n - 1) as f64 * 0.99).round() as usize];
         console_log!(
-            "wasm-bench {{\"name\":\"plan_{}\",\"mean_ms\":{ms:.3}}}",
+            "wasm-bench {{\"name\":\"plan_{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"sqp_iterations\":{iterations}}}",
             preset.name()
         );
     }
