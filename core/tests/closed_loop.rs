@@ -444,3 +444,15 @@ fn trots_at_one_metre_per_second_with_a_quicker_cycle() {
     );
     assert!((v - cmd.v).norm() <= 0.1, "mean velocity {v}");
 }
+
+/// The pace (published 0.95 s stride, 0.4 swing fraction) from a standstill at
+/// 0.5 m/s. The planner narrows the pace's stance to 0.6 of the nominal width
+/// (the CoM sways between the two support lines; the nearer they are, the slower
+/// the sway), halves the footholds' inverted-pendulum gain and feeds it the
+/// cycle-averaged lateral velocity, and bounds the CoM's height deviation
+/// (without the bound the SQP heaves the body to ease the line supports until
+/// the legs stretch straight). Also walks at 0.3, 0.45 and 0.55 m/s.
+#[test]
+fn paces() {
+    check_walk(GaitPreset::Pace, 0.5, 0.0, 0.0);
+}

@@ -21,7 +21,8 @@ use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
 use crate::plan::com::ComState;
 use crate::plan::motion::{
-    plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, VelocityCommand,
+    oscillating_axes, plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings,
+    VelocityCommand,
 };
 use crate::plan::swing::{SwingPoint, SwingTrajectory};
 
@@ -41,6 +42,10 @@ pub struct LocomotionSettings {
     pub early_touchdown_progress: f64,
     /// The standing joint angles the stand-up goes to.
     pub nominal_joints: [f64; 12],
+    /// Along the axes where the gait's own motion swings within a cycle (see
+    /// [`oscillating_axes`]), the footholds' inverted-pendulum term sees the
+    /// command plus this share of the cycle-averaged velocity error.
+    pub cycle_average_gain: f64,
 }
 
 impl LocomotionSettings {
@@ -55,6 +60,7 @@ impl LocomotionSettings {
             late_touchdown_depth: 0.04,
             early_touchdown_progress: 0.6,
             nominal_joints: *joints,
+            cycle_average_gain: 1.0,
         }
     }
 }
@@ -197,46 +203,6 @@ pub struct Locomotion {
 
 /// Ticks of base position kept for the cycle-averaged velocity (2.56 s at 400 Hz).
 const HISTORY: usize = 1024;
-
-/// Which horizontal axes of the gait's own periodic motion swing back and forth
-/// within a cycle (yaw frame: forward, lateral). A support of feet all on one
-/// side (pace: a lateral pair) makes the CoM sway sideways from one support
-/// line to the other; a support of feet all at one end (bound: the fore or the
-/// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
-/// three or four feet, and flight leave the horizontal velocity nearly steady.
-pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
-    let mut phases: Vec<f64> = gait
-        .legs
-        .iter()
-        .flat_map(|l| [l.touchdown, l.liftoff])
-        .filter(|p| p.is_finite())
-        .map(|p| p.rem_euclid(1.0))
-        .collect();
-    phases.sort_by(f64::total_cmp);
-    let mut axes = [false; 2];
-    for k in 0..phases.len() {
-        let a = phases[k];
-        let b = if k + 1 < phases.len() {
-            phases[k + 1]
-        } else {
-            phases[0] + 1.0
-        };
-        if b - a < 1e-9 {
-            continue;
-        }
-        let mid = (0.5 * (a + b)).rem_euclid(1.0);
-        let stance: Vec<usize> = (0..4).filter(|&l| gait.in_stance(l, mid)).collect();
-        if stance.is_empty() {
-            continue;
-        }
-        // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
-        let one_side = stance.iter().all(|&l| l % 2 == stance[0] % 2);
-        let one_end = stance.iter().all(|&l| (l < 2) == (stance[0] < 2));
-        axes[0] |= one_end;
-        axes[1] |= one_side;
-    }
-    axes
-}
 
 fn yaw_of(q: &[f64]) -> f64 {
     let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
@@ -537,7 +503,8 @@ impl Locomotion {
     /// measured one, except along the axes where the gait's own motion swings
     /// within the cycle (see [`oscillating_axes`]): there the cycle average, so
     /// the feet correct drift but do not chase the gait's natural sway (a pace
-    /// crosses between its support lines at about 0.6 m/s sideways every half cycle).
+    /// crosses between its support lines at 0.5 to 0.85 m/s sideways every half
+    /// cycle), with [`LocomotionSettings::cycle_average_gain`] on the error.
     fn stepping_velocity(&self, m: &Measurement, command: &VelocityCommand) -> Vector3<f64> {
         let measured = Vector3::new(m.u[0], m.u[1], m.u[2]);
         let axes = oscillating_axes(&self.gait);
@@ -554,7 +521,8 @@ impl Locomotion {
         let avg = self.cycle_velocity(m).map(to_yaw);
         for (ax, &osc) in axes.iter().enumerate() {
             if osc {
-                v[ax] = avg.map(|a| a[ax]).unwrap_or(command.v[ax]);
+                let error = avg.map(|a| a[ax] - command.v[ax]).unwrap_or(0.0);
+                v[ax] = command.v[ax] + self.settings.cycle_average_gain * error;
             }
         }
         Vector3::new(cs * v.x - sn * v.y, sn * v.x + cs * v.y, measured.z)

@@ -33,6 +33,20 @@ pub struct PlannerSettings {
     /// frame (x, y of the foot; z of the hip): the "hip projection" of the
     /// default foothold and the centre of the reachability polygon.
     pub nominal_feet: [Vector3<f64>; 4],
+    /// For gaits that stand on one side's pair (pace), the lateral offsets of
+    /// `nominal_feet` are scaled by this: the CoM sways from one support line to
+    /// the other, and the nearer the lines, the slower the sway (the default
+    /// robot's feet stand 0.285 m out; at full width the pace crosses at 0.85 m/s).
+    pub line_gait_width_scale: f64,
+    /// For the same gaits, the footholds' inverted-pendulum gain is scaled by
+    /// this (the pace's lateral mode, fed back on the cycle-averaged velocity,
+    /// grows over a few cycles with the full gain).
+    pub line_gait_ip_scale: f64,
+    /// For gaits without a flight phase, the hard bound on the CoM's height
+    /// deviation from the reference (`ComOptions::max_height_deviation`, m): the
+    /// SQP may otherwise heave the body by 10 cm and more to ease a two-foot
+    /// line's ZMP constraint, which stretches the legs straight.
+    pub grounded_height_deviation: f64,
 }
 
 impl PlannerSettings {
@@ -53,6 +67,9 @@ impl PlannerSettings {
             min_segment: DEFAULT_MIN_SEGMENT,
             horizon_cycles: 1.0,
             nominal_feet,
+            line_gait_width_scale: 0.6,
+            line_gait_ip_scale: 0.5,
+            grounded_height_deviation: 0.04,
         }
     }
 }
@@ -146,6 +163,46 @@ impl From<SwingError> for PlanError {
     }
 }
 
+/// Which horizontal axes of the gait's own periodic motion swing back and forth
+/// within a cycle (yaw frame: forward, lateral). A support of feet all on one
+/// side (pace: a lateral pair) makes the CoM sway sideways from one support
+/// line to the other; a support of feet all at one end (bound: the fore or the
+/// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
+/// three or four feet, and flight leave the horizontal velocity nearly steady.
+pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
+    let mut phases: Vec<f64> = gait
+        .legs
+        .iter()
+        .flat_map(|l| [l.touchdown, l.liftoff])
+        .filter(|p| p.is_finite())
+        .map(|p| p.rem_euclid(1.0))
+        .collect();
+    phases.sort_by(f64::total_cmp);
+    let mut axes = [false; 2];
+    for k in 0..phases.len() {
+        let a = phases[k];
+        let b = if k + 1 < phases.len() {
+            phases[k + 1]
+        } else {
+            phases[0] + 1.0
+        };
+        if b - a < 1e-9 {
+            continue;
+        }
+        let mid = (0.5 * (a + b)).rem_euclid(1.0);
+        let stance: Vec<usize> = (0..4).filter(|&l| gait.in_stance(l, mid)).collect();
+        if stance.is_empty() {
+            continue;
+        }
+        // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
+        let one_side = stance.iter().all(|&l| l % 2 == stance[0] % 2);
+        let one_end = stance.iter().all(|&l| (l < 2) == (stance[0] < 2));
+        axes[0] |= one_end;
+        axes[1] |= one_side;
+    }
+    axes
+}
+
 /// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).
 fn next_touchdown(gait: &Gait, start_phase: f64, leg: usize, t: f64) -> f64 {
     let phase = (start_phase + t / gait.cycle).rem_euclid(1.0);
@@ -224,7 +281,14 @@ pub fn plan_motion(
     let rounds = touchdown_times.iter().map(Vec::len).max().unwrap_or(0);
     let mut footholds: [Vec<Vector3<f64>>; 4] = Default::default();
     let mut reach: [Vec<(Vector2<f64>, f64, f64)>; 4] = Default::default();
-    let hips = settings.nominal_feet;
+    let mut hips = settings.nominal_feet;
+    let mut foothold_params = settings.footholds;
+    if oscillating_axes(gait)[1] {
+        for h in hips.iter_mut() {
+            h.y *= settings.line_gait_width_scale;
+        }
+        foothold_params.k_ip *= settings.line_gait_ip_scale;
+    }
     let stance_duration = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
     for k in 0..rounds {
         let touchdown_in = std::array::from_fn(|leg| {
@@ -252,7 +316,7 @@ pub fn plan_motion(
             previous: None,
             terrain_height: 0.0,
         };
-        let plan = optimize_footholds(&input, &settings.footholds)?;
+        let plan = optimize_footholds(&input, &foothold_params)?;
         for leg in 0..4 {
             if k < touchdown_times[leg].len() {
                 // A foot already down that "touches down" at the very start stays where it is.
@@ -292,11 +356,17 @@ pub fn plan_motion(
         })
         .collect();
     let reference = path_reference(&support, start, command, settings, horizon);
+    let mut com_options = settings.com;
+    if !gait.has_flight_phase() {
+        com_options.max_height_deviation = com_options
+            .max_height_deviation
+            .min(settings.grounded_height_deviation);
+    }
     let com = plan_com_warm(
         &segments,
         &start.com,
         &reference,
-        &settings.com,
+        &com_options,
         warm.map(|(p, shift)| (&p.com, shift)),
     )?;
 

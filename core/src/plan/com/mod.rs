@@ -76,6 +76,8 @@ pub struct ComOptions {
     /// Longest time between two samples of a spline (s): long segments get more.
     pub max_sample_spacing: f64,
     pub w_acceleration: f64,
+    /// Weight of the vertical acceleration cost (the horizontal axes use `w_acceleration`).
+    pub w_acceleration_vertical: f64,
     pub w_path_position: f64,
     pub w_path_velocity: f64,
     /// Linear and quadratic costs of the ZMP softening `xi_ineq`, per metre the
@@ -86,6 +88,8 @@ pub struct ComOptions {
     /// Linear and quadratic costs of the height band slack `eps_z`, per metre [2-5].
     pub lambda_height_lin: f64,
     pub lambda_height_quad: f64,
+    /// Hard bound on the height band `eps_z` (m); infinite leaves it to the cost alone.
+    pub max_height_deviation: f64,
     /// Share of the horizon whose ZMP samples are softened (at least two samples).
     pub soft_fraction: f64,
     pub max_iterations: usize,
@@ -107,12 +111,14 @@ impl Default for ComOptions {
             samples_per_segment: 6,
             max_sample_spacing: 0.04,
             w_acceleration: 4.0,
+            w_acceleration_vertical: 4.0,
             w_path_position: 50.0,
             w_path_velocity: 100.0,
             lambda_lin: 300.0,
             lambda_quad: 3e4,
             lambda_height_lin: 300.0,
             lambda_height_quad: 3e4,
+            max_height_deviation: f64::INFINITY,
             soft_fraction: 0.04,
             max_iterations: 8,
             step_tolerance: 1e-4,

@@ -153,11 +153,16 @@ pub fn base_problem(
     // Acceleration cost [2-1]: Hessian 2 w Q_k per axis.
     for (k, s) in segments.iter().enumerate() {
         if let Some(b) = vars.block[k] {
-            let q = acceleration_cost(s.duration) * (2.0 * options.w_acceleration);
+            let q = acceleration_cost(s.duration) * 2.0;
             for ax in 0..3 {
+                let w = if ax == 2 {
+                    options.w_acceleration_vertical
+                } else {
+                    options.w_acceleration
+                };
                 let o = b + 6 * ax;
                 let mut view = qp.hessian.view_mut((o, o), (6, 6));
-                view += q;
+                view += q * w;
             }
         }
     }
@@ -200,6 +205,11 @@ pub fn base_problem(
     let mut eps_row = vec![0.0; n];
     eps_row[vars.eps_z] = -1.0;
     band_rows.push((eps_row, 0.0));
+    if options.max_height_deviation.is_finite() {
+        let mut cap = vec![0.0; n];
+        cap[vars.eps_z] = 1.0;
+        band_rows.push((cap, options.max_height_deviation.max(0.0)));
+    }
     qp.hessian[(vars.eps_z, vars.eps_z)] += 2.0 * options.lambda_height_quad;
     qp.gradient[vars.eps_z] += options.lambda_height_lin;
     for &s in &vars.soft {

@@ -289,6 +289,12 @@ pub fn plan_com_warm(
     let g0 = options.gravity;
     let mut fully_softened = false;
     let attempt = |all_soft: bool| {
+        // The fully softened retry also drops the hard bound on the height band.
+        let relaxed = ComOptions {
+            max_height_deviation: f64::INFINITY,
+            ..*options
+        };
+        let options = if all_soft { &relaxed } else { options };
         let (vars, samples) = layout(segments, options, all_soft);
         let base = base_problem(segments, &vars, &samples, initial, reference, options);
         let n_eq = (base.a_eq.clone(), base.b_eq.clone());
