@@ -704,3 +704,50 @@ fn point_feet() -> EstimatorParams {
         ..EstimatorParams::default()
     }
 }
+
+/// At touchdown the foot is still moving (the end of the swing, the impact):
+/// its first contact samples must not be read as a fixed foot, or the base
+/// velocity jumps by the foot's speed. The robot is at rest in the air, then
+/// lands with its knees still flexing at 4 rad/s for two samples.
+#[test]
+fn a_foot_moving_at_touchdown_does_not_throw_the_velocity() {
+    let robot = default_robot();
+    let at_rest = EstimatorInput {
+        dt: DT,
+        joint_positions: DEFAULT_STANDING_JOINTS,
+        ..EstimatorInput::default()
+    };
+    let landing = |params: EstimatorParams| {
+        let mut est = Estimator::new(&robot, params);
+        est.reset_on_ground(&at_rest).unwrap();
+        let airborne = EstimatorInput {
+            contacts: [false; 4],
+            ..at_rest
+        };
+        for _ in 0..20 {
+            est.update(&airborne).unwrap();
+        }
+        let mut impact = at_rest;
+        for (j, v) in impact.joint_velocities.iter_mut().enumerate() {
+            if j % 3 == 2 {
+                *v = 4.0;
+            }
+        }
+        let mut worst: f64 = 0.0;
+        for k in 0..12 {
+            let input = if k < 2 { impact } else { at_rest };
+            est.update(&input).unwrap();
+            worst = worst.max(est.estimate().velocity.norm());
+        }
+        worst
+    };
+    let settled = landing(EstimatorParams::default());
+    let at_once = landing(EstimatorParams {
+        contact_settle: 0.0,
+        ..EstimatorParams::default()
+    });
+    println!("largest base speed after the landing: {settled:.4} m/s (settle 10 ms), {at_once:.4} m/s (no settle)");
+    assert!(settled < 0.02, "{settled}");
+    // The same landing read at once moves the estimate: the check above can fail.
+    assert!(at_once > 10.0 * settled.max(0.01), "{at_once}");
+}

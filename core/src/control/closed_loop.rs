@@ -38,6 +38,7 @@ pub struct ClosedLoop {
     pub estimator: Option<Estimator>,
     /// Largest estimation errors so far: base position (m) and velocity (m/s).
     pub estimate_error: (f64, f64),
+    last_measurement: Option<f64>,
 }
 
 /// Base tilt from vertical (rad).
@@ -67,6 +68,7 @@ impl ClosedLoop {
             clamped: 0,
             estimator: None,
             estimate_error: (0.0, 0.0),
+            last_measurement: None,
         }
     }
 
@@ -91,7 +93,13 @@ impl ClosedLoop {
         let truth = self.plant.state();
         let sensors = self.plant.sensors();
         let contacts = sensors.foot_contacts;
-        let dt = self.control_period;
+        // The time since the last sample: ticks land on physics steps, so at
+        // 400 Hz over 1 ms steps they alternate 2 and 3 ms.
+        let dt = match self.last_measurement {
+            Some(t) if truth.time > t => truth.time - t,
+            _ => self.control_period,
+        };
+        self.last_measurement = Some(truth.time);
         if let Some(est) = self.estimator.as_mut() {
             let input = EstimatorInput {
                 dt,

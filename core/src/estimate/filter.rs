@@ -26,6 +26,8 @@ pub struct Estimator {
     /// World acceleration of the previous accepted update (trapezoid rule).
     prev_acc: Option<Vec3>,
     is_reset: bool,
+    /// How long each foot has been in contact (0 while in the air), s.
+    contact_age: [f64; 4],
 }
 
 /// Foot points relative to the base, in the base frame, and their velocities
@@ -52,6 +54,7 @@ impl Estimator {
             estimate: BaseEstimate::zero(),
             prev_acc: None,
             is_reset: false,
+            contact_age: [0.0; 4],
         }
     }
 
@@ -153,6 +156,8 @@ impl Estimator {
         }
         self.prev_acc = None;
         self.is_reset = true;
+        // Reset with the feet on the ground: settled.
+        self.contact_age = [f64::INFINITY; 4];
         self.estimate = BaseEstimate::zero();
         self.estimate.orientation = rot.1;
         self.estimate.contacts = [true; 4];
@@ -236,7 +241,17 @@ impl Estimator {
         }
         self.predict_covariance(dt, &input.contacts);
 
-        // Leg velocity measurements and their gate, against the prediction.
+        // Leg velocity measurements of the settled stance feet and their gate,
+        // against the prediction.
+        let ages: [f64; 4] = std::array::from_fn(|k| {
+            if input.contacts[k] {
+                self.contact_age[k] + dt
+            } else {
+                0.0
+            }
+        });
+        let settled: [bool; 4] =
+            std::array::from_fn(|k| input.contacts[k] && ages[k] > pr.contact_settle);
         let mut z_vel = [Vec3::zeros(); 4];
         let mut pass = [false; 4];
         let s_inv = (self.p.fixed_view::<3, 3>(IV, IV)
@@ -244,7 +259,7 @@ impl Estimator {
         .try_inverse();
         let v_pred = self.x.fixed_rows::<3>(IV).into_owned();
         for k in 0..4 {
-            if !input.contacts[k] {
+            if !settled[k] {
                 continue;
             }
             // A sphere foot rolls: its centre moves over the ground at
@@ -262,13 +277,13 @@ impl Estimator {
                 None => true,
             };
         }
-        let stance = input.contacts.iter().filter(|&&c| c).count();
+        let stance = settled.iter().filter(|&&c| c).count();
         if stance > 0 && !pass.iter().any(|&p| p) {
-            pass = input.contacts;
+            pass = settled;
         }
         let mut slipping = [false; 4];
         for k in 0..4 {
-            slipping[k] = input.contacts[k] && !pass[k];
+            slipping[k] = settled[k] && !pass[k];
             if slipping[k] {
                 let extra = (pr.foot_noise_swing.powi(2) - pr.foot_noise_stance.powi(2)) * dt;
                 for d in 0..3 {
@@ -320,6 +335,7 @@ impl Estimator {
         }
 
         self.prev_acc = Some(acc_now);
+        self.contact_age = ages;
         let e = &mut self.estimate;
         e.orientation = quat;
         e.angular_velocity = omega;

@@ -26,12 +26,14 @@
 //!      kinematics, `f_k - p = R p_rel,B(q_j)`, noise `kinematics_noise`;
 //!      for a swing foot this only moves the foot state (its own process noise
 //!      is large), for a stance foot it ties the base to the fixed foot;
-//!   2. every stance foot: the base velocity from the leg, a foot at rest gives
+//!   2. every settled stance foot (in contact for more than `contact_settle`,
+//!      10 ms: a foot that just touched down is still moving): the base
+//!      velocity from the leg, a foot at rest gives
 //!      `v = -R (J_leg(q_j) dq_j + omega x p_rel,B)`, noise `velocity_noise`;
 //!      a chi-square gate (`velocity_gate`, 3 dof) against the predicted state
 //!      rejects a foot whose implied velocity disagrees (a slip) and
 //!      lets that foot move freely for the step (swing process noise); when
-//!      every stance foot fails the gate, all are accepted (the prediction is
+//!      every settled stance foot fails the gate, all are accepted (the prediction is
 //!      then the suspect, e.g. after a kick);
 //!   3. optional pseudo-measurement on flat ground (`ground_height: Some(h)`):
 //!      every stance foot's contact point is on the plane `z = h`, i.e. the

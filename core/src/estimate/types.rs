@@ -168,6 +168,16 @@ pub struct EstimatorParams {
     /// (without it the base speed reads low by about r / leg length). Default
     /// true; false for point feet.
     pub foot_rolling: bool,
+    /// A foot's leg-odometry velocity is used only once it has been in
+    /// contact this long, s: at touchdown the foot still moves (impact, the
+    /// last of the swing), and read as fixed it would tell the base to move
+    /// at the foot's impact speed. Default 0.01 (0 uses every contact at once).
+    #[serde(default = "default_contact_settle")]
+    pub contact_settle: f64,
+}
+
+fn default_contact_settle() -> f64 {
+    0.01
 }
 
 impl Default for EstimatorParams {
@@ -187,6 +197,7 @@ impl Default for EstimatorParams {
             initial_foot_std: 0.01,
             max_dt: 0.1,
             foot_rolling: true,
+            contact_settle: default_contact_settle(),
         }
     }
 }
@@ -208,6 +219,8 @@ impl EstimatorParams {
             && pos(self.initial_velocity_std)
             && pos(self.initial_foot_std)
             && pos(self.max_dt)
+            && self.contact_settle.is_finite()
+            && self.contact_settle >= 0.0
     }
 }
 
