@@ -119,12 +119,19 @@ fn wasm_timings() {
         for _ in 0..200 {
             wbc.compute(&robot, &q, &u, &reference).expect("controls");
         }
+        // Per call (performance.now: node gives microsecond resolution).
         let n = 2000;
-        let t0 = js_sys::Date::now();
+        let mut times = Vec::with_capacity(n);
         for _ in 0..n {
+            let t0 = now_ms();
             wbc.compute(&robot, &q, &u, &reference).expect("controls");
+            times.push((now_ms() - t0) * 1e3);
         }
-        let us = (js_sys::Date::now() - t0) * 1e3 / n as f64;
-        console_log!("wasm-bench {{\"name\":\"{name}\",\"mean_us\":{us:.1}}}");
+        times.sort_by(f64::total_cmp);
+        let median = times[n / 2];
+        let p99 = times[(n - 1) * 99 / 100];
+        console_log!(
+            "wasm-bench {{\"name\":\"{name}\",\"median_us\":{median:.1},\"p99_us\":{p99:.1}}}"
+        );
     }
 }
