@@ -80,39 +80,28 @@ fn parse(args: &[String]) -> Result<Args, String> {
         estop: false,
         rt: true,
     };
-    let mut it = args.iter();
-    while let Some(flag) = it.next() {
-        let mut value = || {
-            it.next()
-                .cloned()
-                .ok_or_else(|| format!("bridge: {flag} needs a value"))
-        };
-        let number = |v: String| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("bridge: {flag} must be a finite number, not '{v}'"))
-        };
-        match flag.as_str() {
-            "--port" => a.port = value()?,
-            "--baud" => a.baud = number(value()?)? as u32,
-            "--robot" => a.robot = value()?,
-            "--gait" => a.gait = value()?,
-            "--rate" => a.rate = number(value()?)?,
-            "--vx" => a.v[0] = number(value()?)?,
-            "--vy" => a.v[1] = number(value()?)?,
-            "--wz" => a.v[2] = number(value()?)?,
-            "--stand" => a.stand = number(value()?)?,
-            "--duration" => a.duration = Some(number(value()?)?),
-            "--log" => a.log = Some(value()?),
-            "--max-missed" => a.max_missed = number(value()?)? as u32,
-            "--max-error-rate" => a.max_error_rate = number(value()?)? as f32,
-            "--max-tilt" => a.max_tilt = number(value()?)? as f32,
-            "--min-height" => a.min_height = Some(number(value()?)?),
-            "--joint-margin" => a.joint_margin = number(value()?)?,
+    let mut f = crate::flags::Flags::new("bridge", args);
+    while let Some(flag) = f.next_flag() {
+        match flag {
+            "--port" => a.port = f.value()?,
+            "--baud" => a.baud = f.number()? as u32,
+            "--robot" => a.robot = f.value()?,
+            "--gait" => a.gait = f.value()?,
+            "--rate" => a.rate = f.number()?,
+            "--vx" => a.v[0] = f.number()?,
+            "--vy" => a.v[1] = f.number()?,
+            "--wz" => a.v[2] = f.number()?,
+            "--stand" => a.stand = f.number()?,
+            "--duration" => a.duration = Some(f.number()?),
+            "--log" => a.log = Some(f.value()?),
+            "--max-missed" => a.max_missed = f.number()? as u32,
+            "--max-error-rate" => a.max_error_rate = f.number()? as f32,
+            "--max-tilt" => a.max_tilt = f.number()? as f32,
+            "--min-height" => a.min_height = Some(f.number()?),
+            "--joint-margin" => a.joint_margin = f.number()?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
-            other => return Err(format!("bridge: unknown option '{other}'")),
+            other => return Err(f.unknown(other)),
         }
     }
     if a.port.is_empty() {

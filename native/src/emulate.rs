@@ -48,30 +48,19 @@ fn parse(args: &[String]) -> Result<Args, String> {
         watchdog_ms: 50.0,
         rt: true,
     };
-    let mut it = args.iter();
-    while let Some(flag) = it.next() {
-        let mut value = || {
-            it.next()
-                .cloned()
-                .ok_or_else(|| format!("emulate: {flag} needs a value"))
-        };
-        let number = |v: String| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("emulate: {flag} must be a finite number, not '{v}'"))
-        };
-        match flag.as_str() {
+    let mut f = crate::flags::Flags::new("emulate", args);
+    while let Some(flag) = f.next_flag() {
+        match flag {
             "--pty" => a.pty = true,
-            "--port" => a.port = Some(value()?),
-            "--baud" => a.baud = number(value()?)? as u32,
-            "--robot" => a.robot = value()?,
+            "--port" => a.port = Some(f.value()?),
+            "--baud" => a.baud = f.number()? as u32,
+            "--robot" => a.robot = f.value()?,
             "--noise" => a.noise = true,
             "--no-rt" => a.rt = false,
-            "--duration" => a.duration = Some(number(value()?)?),
-            "--corrupt" => a.corrupt = number(value()?)?,
-            "--watchdog-ms" => a.watchdog_ms = number(value()?)?,
-            other => return Err(format!("emulate: unknown option '{other}'")),
+            "--duration" => a.duration = Some(f.number()?),
+            "--corrupt" => a.corrupt = f.number()?,
+            "--watchdog-ms" => a.watchdog_ms = f.number()?,
+            other => return Err(f.unknown(other)),
         }
     }
     if a.pty == a.port.is_some() {

@@ -3,6 +3,7 @@
 mod bridge;
 mod dynamics;
 mod emulate;
+mod flags;
 mod inspect;
 mod keyboard;
 mod link;

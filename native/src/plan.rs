@@ -46,28 +46,17 @@ fn parse(args: &[String]) -> Result<Args, String> {
         json: false,
         state: None,
     };
-    let mut it = args.iter();
-    while let Some(flag) = it.next() {
-        let mut value = |name: &str| {
-            it.next()
-                .cloned()
-                .ok_or_else(|| format!("plan: {name} needs a value"))
-        };
-        let number = |name: &str, v: String| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("plan: {name} must be a finite number, not '{v}'"))
-        };
-        match flag.as_str() {
-            "--robot" => a.robot = value("--robot")?,
-            "--gait" => a.gait = value("--gait")?,
-            "--vx" => a.vx = number("--vx", value("--vx")?)?,
-            "--vy" => a.vy = number("--vy", value("--vy")?)?,
-            "--wz" => a.wz = number("--wz", value("--wz")?)?,
-            "--state" => a.state = Some(value("--state")?),
+    let mut f = crate::flags::Flags::new("plan", args);
+    while let Some(flag) = f.next_flag() {
+        match flag {
+            "--robot" => a.robot = f.value()?,
+            "--gait" => a.gait = f.value()?,
+            "--vx" => a.vx = f.number()?,
+            "--vy" => a.vy = f.number()?,
+            "--wz" => a.wz = f.number()?,
+            "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
-            other => return Err(format!("plan: unknown option '{other}'")),
+            other => return Err(f.unknown(other)),
         }
     }
     Ok(a)

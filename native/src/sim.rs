@@ -59,31 +59,20 @@ fn parse(args: &[String]) -> Result<Args, String> {
         log: None,
         rate: 400.0,
     };
-    let mut it = args.iter();
-    while let Some(flag) = it.next() {
-        let mut value = || {
-            it.next()
-                .cloned()
-                .ok_or_else(|| format!("sim: {flag} needs a value"))
-        };
-        let number = |v: String| {
-            v.parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("sim: {flag} must be a finite number, not '{v}'"))
-        };
-        match flag.as_str() {
-            "--robot" => a.robot = value()?,
-            "--gait" => a.gait = value()?,
-            "--vx" => a.v[0] = number(value()?)?,
-            "--vy" => a.v[1] = number(value()?)?,
-            "--wz" => a.v[2] = number(value()?)?,
-            "--duration" => a.duration = number(value()?)?,
-            "--stand" => a.stand = number(value()?)?,
-            "--rate" => a.rate = number(value()?)?,
-            "--push" => a.push = Some(parse_push(&value()?)?),
-            "--log" => a.log = Some(value()?),
-            other => return Err(format!("sim: unknown option '{other}'")),
+    let mut f = crate::flags::Flags::new("sim", args);
+    while let Some(flag) = f.next_flag() {
+        match flag {
+            "--robot" => a.robot = f.value()?,
+            "--gait" => a.gait = f.value()?,
+            "--vx" => a.v[0] = f.number()?,
+            "--vy" => a.v[1] = f.number()?,
+            "--wz" => a.v[2] = f.number()?,
+            "--duration" => a.duration = f.number()?,
+            "--stand" => a.stand = f.number()?,
+            "--rate" => a.rate = f.number()?,
+            "--push" => a.push = Some(parse_push(&f.value()?)?),
+            "--log" => a.log = Some(f.value()?),
+            other => return Err(f.unknown(other)),
         }
     }
     if !(a.duration > 0.0 && a.duration <= 3600.0) {
