@@ -196,12 +196,12 @@ fn trot_once() -> Result<(), String> {
     Ok(())
 }
 
-#[test]
-fn bridge_stands_and_trots_the_emulated_robot() {
+/// Runs `once` up to `ATTEMPTS` times (printing every failure); panics when none passed.
+fn with_attempts(what: &str, once: fn() -> Result<(), String>) {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut failures = Vec::new();
     for attempt in 1..=ATTEMPTS {
-        match trot_once() {
+        match once() {
             Ok(()) => return,
             Err(why) => {
                 println!("attempt {attempt} failed: {why}");
@@ -209,7 +209,12 @@ fn bridge_stands_and_trots_the_emulated_robot() {
             }
         }
     }
-    panic!("the trot failed {ATTEMPTS} times: {failures:?}");
+    panic!("{what} failed {ATTEMPTS} times: {failures:?}");
+}
+
+#[test]
+fn bridge_stands_and_trots_the_emulated_robot() {
+    with_attempts("the trot", trot_once);
 }
 
 /// Trots 2 s, kills the bridge; Err when the bridge stopped by itself first.
@@ -261,18 +266,7 @@ fn kill_once() -> Result<(), String> {
 
 #[test]
 fn killing_the_bridge_trips_the_emulator_watchdog() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let mut failures = Vec::new();
-    for attempt in 1..=ATTEMPTS {
-        match kill_once() {
-            Ok(()) => return,
-            Err(why) => {
-                println!("attempt {attempt} failed: {why}");
-                failures.push(why);
-            }
-        }
-    }
-    panic!("failed {ATTEMPTS} times: {failures:?}");
+    with_attempts("killing the bridge", kill_once);
 }
 
 #[test]
