@@ -34,11 +34,7 @@ fn bench(substeps: usize) {
         ..PlantSettings::default()
     };
     let mut plant = Plant::new(&robot, settings).expect("default robot builds");
-    let h = robot.standing_height(&DEFAULT_STANDING_JOINTS);
-    let mut q = [0.0; 19];
-    q[2] = h + 0.01;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.01);
     plant.reset(&q, &[0.0; 18]).expect("valid state");
     for _ in 0..SETTLE {
         pd_step(&mut plant);

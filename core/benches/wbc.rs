@@ -22,10 +22,7 @@ use quadcore::sim::{Plant, PlantSettings};
 fn main() {
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;
@@ -82,10 +79,7 @@ fn percentiles(mut t: Vec<f64>) -> (f64, f64, usize) {
 /// The full control tick in the closed loop: 1 s standing, 6 s trotting.
 fn control_tick(robot: &quadcore::model::Quadruped) {
     let mut plant = Plant::new(robot, PlantSettings::default()).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&DEFAULT_STANDING_JOINTS) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let mut loco = Locomotion::new(
         robot.clone(),

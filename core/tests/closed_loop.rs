@@ -20,10 +20,7 @@ const MAX_TILT: f64 = 0.5;
 fn make_loop(gait: GaitPreset, joints: &[f64; 12], lift: f64) -> ClosedLoop {
     let robot = default_robot();
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(joints) + lift;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(joints);
+    let q = robot.standing_configuration(joints, lift);
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
     let control = Locomotion::new(robot, Gait::preset(gait), settings);
@@ -297,10 +294,7 @@ fn trots_on_the_state_estimate_with_sensor_noise() {
         ..PlantSettings::default()
     };
     let mut plant = Plant::new(&robot, settings).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&DEFAULT_STANDING_JOINTS) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let control = Locomotion::new(
         robot.clone(),
@@ -360,10 +354,7 @@ fn anymal_c_stands_and_trots() {
     let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
     let joints = robot.nominal_stance(0.85).expect("a standing pose");
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&joints) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&joints);
+    let q = robot.standing_configuration(&joints, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);

@@ -25,10 +25,7 @@ fn measure(plant: &mut Plant) -> Measurement {
 fn standing_trotter() -> (Quadruped, Plant, Locomotion) {
     let robot = default_robot();
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&DEFAULT_STANDING_JOINTS) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let mut loco = Locomotion::new(
         robot.clone(),

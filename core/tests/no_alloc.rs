@@ -58,10 +58,7 @@ fn whole_body_controller_ticks_do_not_allocate() {
     use quadcore::plan::swing::SwingPoint;
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;

@@ -90,10 +90,7 @@ fn wasm_timings() {
             preset.name()
         );
     }
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let u = vec![0.0; 18];
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
     for (name, contacts) in [

@@ -77,10 +77,7 @@ fn standing_reference(start: &PlanStart, robot: &quadcore::model::Quadruped) -> 
 fn standing_still_the_feet_carry_the_weight() {
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let u = vec![0.0; 18];
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
     let out = wbc
@@ -124,10 +121,7 @@ fn standing_still_the_feet_carry_the_weight() {
 fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let u = vec![0.0; 18];
     let mut reference = standing_reference(&start, &robot);
     reference.contacts = [false, true, true, true];
@@ -153,10 +147,7 @@ fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
 fn warm_started_ticks_match_a_fresh_controller() {
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = vec![0.0; 19];
-    q[2] = start.base_position.z;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&DEFAULT_STANDING_JOINTS);
+    let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;

@@ -99,10 +99,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         };
     }
     let mut plant = Plant::new(&robot, settings).map_err(|e| e.to_string())?;
-    let mut q0 = vec![0.0; 19];
-    q0[2] = robot.standing_height(&joints) + 0.005;
-    q0[3] = 1.0;
-    q0[7..].copy_from_slice(&joints);
+    let q0 = robot.standing_configuration(&joints, 0.005);
     plant.reset(&q0, &[0.0; 18]).map_err(|e| e.to_string())?;
 
     // With --pty the emulator keeps the slave end open too: the pty then

@@ -90,10 +90,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let gait = load_gait(&a.gait)?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut plant = Plant::new(&robot, PlantSettings::default()).map_err(|e| e.to_string())?;
-    let mut q = vec![0.0; 19];
-    q[2] = robot.standing_height(&joints) + 0.005;
-    q[3] = 1.0;
-    q[7..].copy_from_slice(&joints);
+    let q = robot.standing_configuration(&joints, 0.005);
     plant.reset(&q, &[0.0; 18]).map_err(|e| e.to_string())?;
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let control = Locomotion::new(robot, gait, settings);

@@ -201,10 +201,7 @@ impl Designer {
                 "the robot cannot stand: standing height {height} m"
             ));
         }
-        let mut q = [0.0; 19];
-        q[2] = height + START_LIFT;
-        q[3] = 1.0;
-        q[7..].copy_from_slice(joints);
+        let q = robot.standing_configuration(joints, START_LIFT);
         plant
             .reset(&q, &[0.0; 18])
             .map_err(|e| format!("the physics plant refused the start pose: {e}"))?;

@@ -143,6 +143,17 @@ impl Quadruped {
             .collect()
     }
 
+    /// The robot standing level on flat ground, base at x = y = 0 and yaw 0,
+    /// joint angles `joints`, the lowest foot `clearance` above the ground
+    /// (a little lets a plant settle onto its feet).
+    pub fn standing_configuration(&self, joints: &[f64; 12], clearance: f64) -> [f64; 19] {
+        let mut q = [0.0; 19];
+        q[2] = self.standing_height(joints) + clearance;
+        q[3] = 1.0;
+        q[7..].copy_from_slice(joints);
+        q
+    }
+
     /// Height of the base origin above flat ground when the robot stands on its
     /// feet at configuration `joints` with the base level.
     pub fn standing_height(&self, joints: &[f64]) -> f64 {
