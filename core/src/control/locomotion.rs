@@ -13,6 +13,8 @@
 //! ([`Locomotion::accept_plan`]): every tick then costs one controller solve
 //! (ALGORITHMS.md section 3: the optimization runs in parallel with the loop).
 
+use std::sync::Arc;
+
 use nalgebra::{Matrix3, Vector3};
 
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
@@ -151,9 +153,10 @@ pub struct PlanJob {
     pub time: f64,
     pub start: PlanStart,
     pub command: VelocityCommand,
-    gait: Gait,
+    // Shared with the loop, so posing a job copies no plan and no gait.
+    gait: Arc<Gait>,
     settings: PlannerSettings,
-    warm: Option<(MotionPlan, f64)>,
+    warm: Option<(Arc<MotionPlan>, f64)>,
 }
 
 impl PlanJob {
@@ -165,14 +168,15 @@ impl PlanJob {
             &self.start,
             &self.command,
             &self.settings,
-            self.warm.as_ref().map(|(p, dt)| (p, *dt)),
+            self.warm.as_ref().map(|(p, dt)| (&**p, *dt)),
         )
     }
 }
 
 pub struct Locomotion {
     pub robot: Quadruped,
-    pub gait: Gait,
+    /// The gait (shared with the planning jobs; [`Locomotion::set_gait`] replaces it).
+    pub gait: Arc<Gait>,
     pub settings: LocomotionSettings,
     wbc: WholeBodyController,
     data: Data,
@@ -181,7 +185,7 @@ pub struct Locomotion {
     mode_start: f64,
     stand_from: [f64; 12],
     gait_start: f64,
-    plan: Option<(MotionPlan, f64)>,
+    plan: Option<(Arc<MotionPlan>, f64)>,
     swings: [Option<SwingTrajectory>; 4],
     in_contact: [bool; 4],
     yaw_reference: f64,
@@ -216,7 +220,7 @@ impl Locomotion {
         let feet = FootKinematics::new(&robot.model);
         Self {
             robot,
-            gait,
+            gait: Arc::new(gait),
             settings,
             wbc,
             data,
@@ -289,7 +293,7 @@ impl Locomotion {
     }
 
     pub fn plan(&self) -> Option<&MotionPlan> {
-        self.plan.as_ref().map(|(p, _)| p)
+        self.plan.as_ref().map(|(p, _)| &**p)
     }
 
     /// Start with the joint-space stand-up from the measured pose.
@@ -324,7 +328,7 @@ impl Locomotion {
     /// Replaces the gait; the phase of the clock is kept.
     pub fn set_gait(&mut self, gait: Gait, m: &Measurement) {
         let phase = self.phase(m.time);
-        self.gait = gait;
+        self.gait = Arc::new(gait);
         self.gait_start = m.time - phase * self.gait.cycle;
         self.plan = None;
         self.forget_jobs();
@@ -448,8 +452,10 @@ impl Locomotion {
     fn plan_job(&mut self, m: &Measurement, command: &VelocityCommand) -> PlanJob {
         let model = &self.robot.model;
         let com = center_of_mass(model, &mut self.data, &m.q);
+        // CoM velocity J_com u, without a temporary vector.
         let jcom = &self.data.com_jacobian;
-        let v = jcom * nalgebra::DVector::from_column_slice(&m.u);
+        let v: Vector3<f64> =
+            Vector3::from_fn(|r, _| (0..m.u.len()).map(|c| jcom[(r, c)] * m.u[c]).sum());
         let a = self
             .plan
             .as_ref()
@@ -473,9 +479,12 @@ impl Locomotion {
             time: m.time,
             start,
             command: *command,
-            gait: self.gait.clone(),
+            gait: Arc::clone(&self.gait),
             settings: self.settings.planner,
-            warm: self.plan.as_ref().map(|(p, t0)| (p.clone(), m.time - t0)),
+            warm: self
+                .plan
+                .as_ref()
+                .map(|(p, t0)| (Arc::clone(p), m.time - t0)),
         }
     }
 
@@ -544,7 +553,7 @@ impl Locomotion {
                 }
             }
         }
-        self.plan = Some((plan, t0));
+        self.plan = Some((Arc::new(plan), t0));
     }
 
     fn replan(
