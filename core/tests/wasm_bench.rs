@@ -132,3 +132,72 @@ fn wasm_timings() {
         );
     }
 }
+
+/// The closed loop the page runs, in wasm: trot at 0.5 m/s for 6 s after 1 s
+/// standing, timed per part (physics steps, control ticks incl. re-plans), and
+/// given as the cost of one 60 fps frame of simulated time (1/60 s) and as the
+/// real-time factor. The page's frame budget is 16.7 ms for this plus drawing.
+#[wasm_bindgen_test]
+fn wasm_closed_loop() {
+    use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
+    use quadcore::sim::{Plant, PlantSettings};
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
+    let period = 0.0025;
+    let mut sim = ClosedLoop::new(plant, control, period);
+    // Standing first (same code path as walking for the physics).
+    sim.run_until(1.0, &VelocityCommand::default(), |_, _| {})
+        .expect("stands");
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    let (mut physics_ms, mut control_ms) = (0.0, 0.0);
+    let mut ticks = Vec::new();
+    let mut next = sim.plant.time();
+    let mut joint = None;
+    let wall0 = now_ms();
+    let end = sim.plant.time() + 6.0;
+    while sim.plant.time() < end {
+        if sim.plant.time() >= next - 1e-12 {
+            let t0 = now_ms();
+            let m = sim.measurement();
+            joint = Some(sim.control.step(&m, &cmd).expect("controls"));
+            let dt = now_ms() - t0;
+            control_ms += dt;
+            ticks.push(dt * 1e3);
+            next += period;
+        }
+        let t0 = now_ms();
+        let s = sim.plant.state();
+        let tau = joint
+            .as_ref()
+            .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
+            .unwrap_or([0.0; 12]);
+        sim.plant.step(&tau);
+        physics_ms += now_ms() - t0;
+    }
+    let wall = now_ms() - wall0;
+    let z = sim.plant.state().q[2];
+    assert!(
+        z > 0.35,
+        "the trot fell in the wasm bench (base at {z:.3} m)"
+    );
+    ticks.sort_by(f64::total_cmp);
+    let per_frame = |ms: f64| ms / 6.0 / 60.0;
+    console_log!(
+        "wasm-bench {{\"name\":\"closed_loop_trot\",\"real_time_factor\":{:.2},\"per_frame_ms\":{:.2},\"physics_per_frame_ms\":{:.2},\"control_per_frame_ms\":{:.2},\"control_tick_median_us\":{:.1},\"control_tick_p99_us\":{:.1}}}",
+        6000.0 / wall,
+        per_frame(wall),
+        per_frame(physics_ms),
+        per_frame(control_ms),
+        ticks[ticks.len() / 2],
+        ticks[(ticks.len() - 1) * 99 / 100]
+    );
+}
