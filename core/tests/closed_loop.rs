@@ -409,8 +409,16 @@ fn switches_between_trot_and_flying_trot() {
     }
 }
 
-/// 1.0 m/s needs a quicker step: a trot with a 0.5 s cycle (the published 0.8 s
-/// cycle asks for 0.8 m strides at this speed, and the swing feet land late).
+/// The published trot (0.8 s cycle: 0.8 m strides, 0.4 m steps at this speed)
+/// at 1.0 m/s from a standstill. The command reference accelerates at
+/// 1 m/s^2 (`max_command_acceleration`), and a foot that lands early stays down
+/// until its planned stance.
+#[test]
+fn trots_at_one_metre_per_second() {
+    check_walk(GaitPreset::Trot, 1.0, 0.0, 0.0);
+}
+
+/// 1.0 m/s with a quicker step too: a trot with a 0.5 s cycle.
 #[test]
 fn trots_at_one_metre_per_second_with_a_quicker_cycle() {
     let mut gait = Gait::preset(GaitPreset::Trot);
@@ -446,4 +454,159 @@ fn trots_at_one_metre_per_second_with_a_quicker_cycle() {
 #[test]
 fn paces() {
     check_walk(GaitPreset::Pace, 0.5, 0.0, 0.0);
+}
+
+/// When each swing foot of a trot lands in the plant, against its planned touchdown.
+#[derive(Debug, Default)]
+struct Landings {
+    /// First contact after mid-swing minus the planned touchdown (s), per swing.
+    lateness: Vec<f64>,
+    /// Swings whose foot was still on the ground at mid-swing.
+    dragged: usize,
+    /// Landed feet off the ground again for more than 5 ms before their planned liftoff.
+    relifted: usize,
+    /// Physics steps with fewer than two feet on the ground (the trot plans none).
+    flight_steps: usize,
+    steps: usize,
+}
+
+impl Landings {
+    fn percentile(&self, p: f64) -> f64 {
+        let mut v = self.lateness.clone();
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    }
+}
+
+/// Trots 20 s from a standstill with the given cycle, one physics step at a
+/// time, and times every landing from the plant's contact forces.
+fn trot_landings(cycle: f64, vx: f64) -> Landings {
+    let mut gait = Gait::preset(GaitPreset::Trot);
+    gait.cycle = cycle;
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.set_gait(gait.clone(), &m);
+    sim.control.walk(&m);
+    let start = m.time;
+    let cmd = VelocityCommand {
+        v: Vector2::new(vx, 0.0),
+        omega_z: 0.0,
+    };
+    let threshold = sim.plant.settings().contact_force_threshold;
+    let mut out = Landings::default();
+    // Per leg: the index of its next swing, and where it is in it.
+    #[derive(Clone, Copy)]
+    enum Stage {
+        /// Before mid-swing.
+        Lifting,
+        /// After mid-swing, not yet down.
+        Landing,
+        /// Down, until the next planned liftoff.
+        Landed,
+        /// Lifted again after landing; waits for the next planned liftoff.
+        Relifted,
+    }
+    let mut legs = [(0usize, Stage::Lifting); 4];
+    // Physics steps each landed foot has been off the ground in a row.
+    let mut air = [0usize; 4];
+    let dt = sim.plant.dt();
+    while sim.plant.time() < start + 20.0 {
+        let until = sim.plant.time() + dt;
+        r.run(&mut sim, until, &cmd);
+        let t = sim.plant.time();
+        let down = sim.plant.foot_forces().map(|f| f.z > threshold);
+        out.steps += 1;
+        if down.iter().filter(|&&d| d).count() < 2 {
+            out.flight_steps += 1;
+        }
+        for (leg, (n, stage)) in legs.iter_mut().enumerate() {
+            let phases = gait.legs[leg];
+            let liftoff = start + (*n as f64 + phases.liftoff) * cycle;
+            let mut touchdown = start + (*n as f64 + phases.touchdown) * cycle;
+            while touchdown <= liftoff + 1e-9 {
+                touchdown += cycle;
+            }
+            let next_liftoff = liftoff + cycle;
+            match *stage {
+                Stage::Lifting if t >= 0.5 * (liftoff + touchdown) => {
+                    if down[leg] {
+                        out.dragged += 1;
+                        *n += 1;
+                    } else {
+                        *stage = Stage::Landing;
+                    }
+                }
+                Stage::Landing if down[leg] => {
+                    out.lateness.push(t - touchdown);
+                    *stage = Stage::Landed;
+                }
+                Stage::Landed | Stage::Relifted if t >= next_liftoff - 1e-9 => {
+                    *n += 1;
+                    *stage = Stage::Lifting;
+                }
+                // Off the ground for more than two ticks (contacts flicker for a
+                // physics step or two).
+                Stage::Landed if t > touchdown && !down[leg] => {
+                    air[leg] += 1;
+                    if air[leg] > 5 {
+                        out.relifted += 1;
+                        *stage = Stage::Relifted;
+                    }
+                }
+                Stage::Landed => air[leg] = 0,
+                _ => {}
+            }
+        }
+        if r.min_height <= MIN_HEIGHT || r.max_tilt >= MAX_TILT {
+            break;
+        }
+    }
+    assert_upright(&r, "trot landings");
+    out
+}
+
+/// The swing feet land when the plan says, within two control ticks (5 ms:
+/// a contact is seen at the next tick, and the stance must start there): the
+/// median and the 90th percentile of (first contact - planned touchdown) for
+/// the trot at 0.5 and 1.0 m/s, and for the 0.5 s cycle at 1.0 m/s. A foot
+/// that lands is not lifted again before its planned liftoff, and the feet
+/// never leave fewer than two on the ground for more than one tick per pair
+/// switch on average (the trot plans no flight). Before the landing fix, the
+/// 0.5 s cycle lifted every early-landed foot again and landed it 10-20 ms
+/// after the plan, with ~19 ms of unplanned flight per pair switch.
+#[test]
+fn trot_swing_feet_land_on_time() {
+    for (cycle, vx) in [(0.8, 0.5), (0.8, 1.0), (0.5, 1.0)] {
+        let l = trot_landings(cycle, vx);
+        let (median, p90) = (l.percentile(0.5), l.percentile(0.9));
+        let switches = (20.0 / (0.5 * cycle)) as usize;
+        println!(
+            "trot {cycle} s at {vx} m/s: {} landings, lateness median {:.1} ms, p90 {:.1} ms, range {:.1}..{:.1} ms; {} dragged, {} lifted again; {} ms with < 2 feet down over {switches} pair switches",
+            l.lateness.len(),
+            median * 1e3,
+            p90 * 1e3,
+            l.percentile(0.0) * 1e3,
+            l.percentile(1.0) * 1e3,
+            l.dragged,
+            l.relifted,
+            l.flight_steps
+        );
+        let what = format!("trot {cycle} s at {vx} m/s");
+        let bound = 0.005;
+        assert!(
+            l.lateness.len() + l.dragged >= 4 * switches / 2 - 4,
+            "{what}: {l:?}"
+        );
+        assert!(median.abs() <= bound, "{what}: median lateness {median}");
+        assert!(p90 <= bound, "{what}: 90th percentile lateness {p90}");
+        assert_eq!(l.dragged, 0, "{what}: feet on the ground at mid-swing");
+        assert_eq!(l.relifted, 0, "{what}: landed feet lifted again");
+        let flight = l.flight_steps as f64 * 0.001;
+        assert!(
+            flight <= 0.0025 * switches as f64,
+            "{what}: {flight} s with fewer than two feet down"
+        );
+    }
 }

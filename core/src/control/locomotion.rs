@@ -48,6 +48,14 @@ pub struct LocomotionSettings {
     /// [`oscillating_axes`]), the footholds' inverted-pendulum term sees the
     /// command plus this share of the cycle-averaged velocity error.
     pub cycle_average_gain: f64,
+    /// The walk tracks the command through a reference that changes by at most
+    /// this much per second (m/s^2, norm of the planar velocity), as a real
+    /// robot accelerates: from a standstill straight to 1 m/s, the first
+    /// strides of the 0.8 s trot pitch the body over (2 m/s^2 falls in the
+    /// plant, 1.3 m/s^2 walks). NaN or not positive: no limit.
+    pub max_command_acceleration: f64,
+    /// The same for the yaw rate (rad/s^2).
+    pub max_yaw_acceleration: f64,
 }
 
 impl LocomotionSettings {
@@ -63,6 +71,8 @@ impl LocomotionSettings {
             early_touchdown_progress: 0.6,
             nominal_joints: *joints,
             cycle_average_gain: 1.0,
+            max_command_acceleration: 1.0,
+            max_yaw_acceleration: 2.0,
         }
     }
 }
@@ -140,6 +150,9 @@ pub struct TickReport {
     /// Inequality slack the whole-body controller needed, largest over its levels
     /// (0 when every limit and friction pyramid could be met).
     pub wbc_slack: f64,
+    /// The acceleration-limited command the walk tracked this tick
+    /// ([`LocomotionSettings::max_command_acceleration`]).
+    pub command_reference: VelocityCommand,
 }
 
 /// One re-planning problem, posed at a tick and solvable anywhere (it owns
@@ -188,6 +201,11 @@ pub struct Locomotion {
     plan: Option<(Arc<MotionPlan>, f64)>,
     swings: [Option<SwingTrajectory>; 4],
     in_contact: [bool; 4],
+    /// The foot touched down before its planned touchdown and stays down until
+    /// the planned stance begins (see `walk_tick`).
+    landed_early: [bool; 4],
+    /// The command the walk tracks, moving toward the given one at the limited rate.
+    command_reference: VelocityCommand,
     yaw_reference: f64,
     last_time: Option<f64>,
     /// Base positions of the last ticks (ring buffer, newest at `history_head - 1`),
@@ -232,6 +250,8 @@ impl Locomotion {
             plan: None,
             swings: [None, None, None, None],
             in_contact: [true; 4],
+            landed_early: [false; 4],
+            command_reference: VelocityCommand::default(),
             yaw_reference: 0.0,
             last_time: None,
             history: Box::new([[0.0; 3]; HISTORY]),
@@ -312,6 +332,9 @@ impl Locomotion {
             self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
             self.history_len = 0;
+            self.landed_early = [false; 4];
+            // Walking starts from standing: the reference accelerates from rest.
+            self.command_reference = VelocityCommand::default();
         }
     }
 
@@ -323,6 +346,7 @@ impl Locomotion {
         self.forget_jobs();
         self.swings = [None, None, None, None];
         self.yaw_reference = yaw_of(&m.q);
+        self.command_reference = VelocityCommand::default();
     }
 
     /// Replaces the gait; the phase of the clock is kept.
@@ -348,6 +372,35 @@ impl Locomotion {
         }
     }
 
+    /// Moves the command reference toward `command` by at most the settings'
+    /// accelerations times `dt`.
+    /// A non-finite command passes unchanged (the planner rejects it) and
+    /// leaves the reference as it was.
+    fn limit_command(&mut self, command: &VelocityCommand, dt: f64) -> VelocityCommand {
+        if !(command.v.iter().all(|x| x.is_finite()) && command.omega_z.is_finite()) {
+            return *command;
+        }
+        let unlimited = |a: f64| a.is_nan() || a <= 0.0;
+        let r = &mut self.command_reference;
+        let dv = command.v - r.v;
+        let a = self.settings.max_command_acceleration;
+        let step = a * dt;
+        r.v = if unlimited(a) || dv.norm() <= step {
+            command.v
+        } else {
+            r.v + dv * (step / dv.norm())
+        };
+        let dw = command.omega_z - r.omega_z;
+        let a = self.settings.max_yaw_acceleration;
+        let step = a * dt;
+        r.omega_z = if unlimited(a) || dw.abs() <= step {
+            command.omega_z
+        } else {
+            r.omega_z + step.copysign(dw)
+        };
+        *r
+    }
+
     /// One control tick.
     pub fn step(
         &mut self,
@@ -364,7 +417,11 @@ impl Locomotion {
         match self.mode {
             Mode::StandUp => Ok(self.stand_up_tick(m)),
             Mode::Stand => self.stand_tick(m),
-            Mode::Walk => self.walk_tick(m, command, dt),
+            Mode::Walk => {
+                let command = self.limit_command(command, dt);
+                self.last.command_reference = command;
+                self.walk_tick(m, &command, dt)
+            }
         }
     }
 
@@ -537,6 +594,28 @@ impl Locomotion {
         Vector3::new(cs * v.x - sn * v.y, sn * v.x + cs * v.y, measured.z)
     }
 
+    /// Time from `t` to the gait's next touchdown or liftoff (s), by its clock;
+    /// a cycle when it has none.
+    fn time_to_next_event(&self, t: f64) -> f64 {
+        let phase = self.phase(t);
+        let cycle = self.gait.cycle;
+        self.gait
+            .legs
+            .iter()
+            .flat_map(|l| [l.touchdown, l.liftoff])
+            .filter(|p| p.is_finite())
+            .map(|p| {
+                let d = (p - phase).rem_euclid(1.0);
+                // An event just passed (rounding) is not ahead.
+                if d > 1.0 - 1e-9 {
+                    cycle
+                } else {
+                    d * cycle
+                }
+            })
+            .fold(cycle, f64::min)
+    }
+
     /// Tracks `plan` from now on; its local time 0 is `t0`.
     fn install_plan(&mut self, plan: MotionPlan, t0: f64, now: f64) {
         // Active swings keep flying; they only re-aim at the new footholds.
@@ -576,9 +655,16 @@ impl Locomotion {
     ) -> Result<JointCommand, LocomotionError> {
         self.yaw_reference += command.omega_z * dt;
         self.record_base(m);
+        // A re-plan less than a minimum segment before a contact event would
+        // merge that event to the plan's start [section 2]: the liftoff would
+        // come up to 20 ms early, before the incoming feet are down (a flight
+        // the trot does not plan). It waits for the event instead.
         let due = match &self.plan {
             None => true,
-            Some((_, t0)) => m.time - t0 >= self.settings.replan_period,
+            Some((_, t0)) => {
+                m.time - t0 >= self.settings.replan_period
+                    && self.time_to_next_event(m.time) >= self.settings.planner.min_segment
+            }
         };
         // A failed re-plan keeps the previous plan (and says so); no plan at all is an error.
         let mut replanned = false;
@@ -611,6 +697,7 @@ impl Locomotion {
             // A foot within a centimetre of the ground counts as down (contact sensing flickers).
             let near_ground = self.feet.position[leg].z < self.robot.legs[leg].foot_radius + 0.01;
             let c = if planned {
+                self.landed_early[leg] = false;
                 // Late touchdown: a foot planned down that feels nothing and is still
                 // in the air keeps searching downward.
                 match (&mut self.swings[leg], m.contacts[leg] || near_ground) {
@@ -620,13 +707,21 @@ impl Locomotion {
                     }
                     _ => true,
                 }
+            } else if self.landed_early[leg] {
+                // A foot that touched down early stays down until its planned
+                // stance: taken for a liftoff, it would fly a second swing to the
+                // same foothold and land after the planned touchdown (a short
+                // flight at every pair switch of a fast trot).
+                true
             } else {
                 match &self.swings[leg] {
                     // Early touchdown: late in the swing, a felt contact is a contact.
                     Some(sw) if m.contacts[leg] => {
                         let progress = (m.time - sw.liftoff_time())
                             / (sw.touchdown_time() - sw.liftoff_time()).max(1e-6);
-                        progress > self.settings.early_touchdown_progress
+                        let early = progress > self.settings.early_touchdown_progress;
+                        self.landed_early[leg] = early;
+                        early
                     }
                     _ => false,
                 }
@@ -649,7 +744,10 @@ impl Locomotion {
                         plan.footholds[leg][k],
                         td.max(m.time + 0.02),
                         self.settings.planner.swing_apex,
-                    ) {
+                    )
+                    .and_then(|s| {
+                        s.with_touchdown_speed(self.settings.planner.swing_touchdown_speed)
+                    }) {
                         self.swings[leg] = Some(sw);
                     }
                 }

@@ -23,6 +23,11 @@ pub struct PlannerSettings {
     pub polygon: PolygonOptions,
     /// Swing apex above the higher end point (m).
     pub swing_apex: f64,
+    /// Downward foot speed at the planned touchdown (m/s; see
+    /// [`SwingTrajectory::with_touchdown_speed`]): the foot arrives moving, so
+    /// a millimetre of height error shifts the touchdown by 1 mm / speed
+    /// instead of the ~10 ms a foot coming to rest takes for its last millimetre.
+    pub swing_touchdown_speed: f64,
     /// CoM height above the ground the plan keeps (m).
     pub com_height: f64,
     /// Contact segments shorter than this are merged (s).
@@ -47,6 +52,13 @@ pub struct PlannerSettings {
     /// SQP may otherwise heave the body by 10 cm and more to ease a two-foot
     /// line's ZMP constraint, which stretches the legs straight.
     pub grounded_height_deviation: f64,
+    /// For statically stable gaits (three or more feet down at every instant,
+    /// see [`statically_stable`]), the footholds' velocity-tracking weight
+    /// `w_velocity` is scaled by this. The CoM of such a gait only moves
+    /// inside its support triangles, so the footholds lead it: with the
+    /// default weights the static walk's plan averages 0.083 m/s for a 0.1 m/s
+    /// command, with twice the weight on the neutral point 0.089 m/s.
+    pub static_gait_velocity_weight_scale: f64,
 }
 
 impl PlannerSettings {
@@ -63,6 +75,7 @@ impl PlannerSettings {
             footholds: FootholdParams::default(),
             polygon: PolygonOptions::default(),
             swing_apex: 0.08,
+            swing_touchdown_speed: 0.3,
             com_height: start.com.p.z,
             min_segment: DEFAULT_MIN_SEGMENT,
             horizon_cycles: 1.0,
@@ -70,6 +83,7 @@ impl PlannerSettings {
             line_gait_width_scale: 0.6,
             line_gait_ip_scale: 0.5,
             grounded_height_deviation: 0.04,
+            static_gait_velocity_weight_scale: 2.0,
         }
     }
 }
@@ -203,6 +217,32 @@ pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
     axes
 }
 
+/// Whether at least three feet of the gait are down at every phase (a static
+/// walk): its support is always a polygon with area, never a line or a point.
+pub fn statically_stable(gait: &Gait) -> bool {
+    let mut phases: Vec<f64> = gait
+        .legs
+        .iter()
+        .flat_map(|l| [l.touchdown, l.liftoff])
+        .filter(|p| p.is_finite())
+        .map(|p| p.rem_euclid(1.0))
+        .collect();
+    phases.sort_by(f64::total_cmp);
+    if phases.is_empty() {
+        return (0..4).filter(|&l| gait.in_stance(l, 0.0)).count() >= 3;
+    }
+    (0..phases.len()).all(|k| {
+        let a = phases[k];
+        let b = if k + 1 < phases.len() {
+            phases[k + 1]
+        } else {
+            phases[0] + 1.0
+        };
+        let mid = (0.5 * (a + b)).rem_euclid(1.0);
+        b - a < 1e-9 || (0..4).filter(|&l| gait.in_stance(l, mid)).count() >= 3
+    })
+}
+
 /// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).
 fn next_touchdown(gait: &Gait, start_phase: f64, leg: usize, t: f64) -> f64 {
     let phase = (start_phase + t / gait.cycle).rem_euclid(1.0);
@@ -288,6 +328,9 @@ pub fn plan_motion(
             h.y *= settings.line_gait_width_scale;
         }
         foothold_params.k_ip *= settings.line_gait_ip_scale;
+    }
+    if statically_stable(gait) {
+        foothold_params.w_velocity *= settings.static_gait_velocity_weight_scale;
     }
     let stance_duration = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
     for k in 0..rounds {
@@ -397,7 +440,8 @@ pub fn plan_motion(
                 footholds[leg][k - 1]
             };
             let trajectory =
-                SwingTrajectory::new(p0, t0, footholds[leg][k], t1, settings.swing_apex)?;
+                SwingTrajectory::new(p0, t0, footholds[leg][k], t1, settings.swing_apex)?
+                    .with_touchdown_speed(settings.swing_touchdown_speed)?;
             swings.push(Swing { leg, trajectory });
         }
     }

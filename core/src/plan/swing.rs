@@ -11,6 +11,13 @@
 //!   each rest-to-rest (zero vertical velocity and acceleration at the apex
 //!   too). Each piece is monotone, so the apex is the highest point and it is
 //!   reached exactly at mid-swing.
+//! - Touchdown speed: [`SwingTrajectory::with_touchdown_speed`] ends the
+//!   descent at `z1` moving down at that speed (zero acceleration) instead of
+//!   at rest; ALGORITHMS.md section 5's rest-to-rest swing is speed 0 (what
+//!   [`SwingTrajectory::new`] plans). A foot that comes to rest on its target
+//!   reaches the last millimetre over the last ~10 ms of the swing, so a
+//!   millimetre of tracking error or contact margin moves the touchdown by that
+//!   much; landing at a speed `v`, a height error `e` moves it by `e / v`.
 //!
 //! [`SwingTrajectory::retarget`] moves the foothold (and the touchdown time)
 //! during the swing: it re-plans the horizontal quintics from the current
@@ -28,7 +35,9 @@
 //!   [`SwingTrajectory::extend_downward`] was called: then it keeps moving down
 //!   at a small constant speed (reached and left through smooth ramps, so the
 //!   acceleration stays continuous) down to a maximum depth, while the
-//!   controller searches for the ground.
+//!   controller searches for the ground. With a touchdown speed the descent
+//!   starts at that speed, at `t1`, so the foot keeps moving down through the
+//!   planned touchdown without stopping.
 //!
 //! Times are absolute (the caller's clock, seconds). Outside `[t0, t1]` the
 //! trajectory is clamped: before `t0` the foot is at `p0` at rest. A NaN time
@@ -46,6 +55,11 @@ pub const MAX_APEX_HEIGHT: f64 = 10.0;
 pub const MAX_TIME: f64 = 1e9;
 /// Duration of each smooth speed ramp of the late-touchdown descent, s.
 pub const LATE_DESCENT_RAMP: f64 = 0.05;
+/// Largest accepted touchdown speed, m/s.
+pub const MAX_TOUCHDOWN_SPEED: f64 = 10.0;
+/// A late descent asked for within this time after the planned touchdown
+/// still starts at it (at the touchdown speed); later, it starts when asked.
+pub const DESCENT_CATCH_UP: f64 = 0.01;
 
 /// Position, velocity and acceleration of the foot (world frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -108,6 +122,11 @@ struct Piece {
 impl Piece {
     /// The quintic from `(p0, v0, a0)` at `start` to `(p1, 0, 0)` at `start + dur`.
     fn to_rest(start: f64, dur: f64, p0: f64, v0: f64, a0: f64, p1: f64) -> Self {
+        Self::to_state(start, dur, p0, v0, a0, p1, 0.0)
+    }
+
+    /// The quintic from `(p0, v0, a0)` at `start` to `(p1, v1, 0)` at `start + dur`.
+    fn to_state(start: f64, dur: f64, p0: f64, v0: f64, a0: f64, p1: f64, v1: f64) -> Self {
         let (t, d) = (dur, p1 - p0);
         let (t2, t3) = (t * t, t * t * t);
         Self {
@@ -116,9 +135,9 @@ impl Piece {
                 p0,
                 v0,
                 0.5 * a0,
-                (20.0 * d - 12.0 * v0 * t - 3.0 * a0 * t2) / (2.0 * t3),
-                (-30.0 * d + 16.0 * v0 * t + 3.0 * a0 * t2) / (2.0 * t3 * t),
-                (12.0 * d - 6.0 * v0 * t - a0 * t2) / (2.0 * t3 * t2),
+                (20.0 * d - (8.0 * v1 + 12.0 * v0) * t - 3.0 * a0 * t2) / (2.0 * t3),
+                (-30.0 * d + (14.0 * v1 + 16.0 * v0) * t + 3.0 * a0 * t2) / (2.0 * t3 * t),
+                (12.0 * d - 6.0 * (v1 + v0) * t - a0 * t2) / (2.0 * t3 * t2),
             ],
         }
     }
@@ -150,10 +169,13 @@ fn truncate_from<P>(pieces: &mut Vec<P>, t: f64, start: impl Fn(&P) -> f64) {
 }
 
 /// Late-touchdown search: straight down after `start` with a smooth
-/// trapezoidal speed profile of top speed `rate` down to `depth` below `p1`.
+/// trapezoidal speed profile from `v0` to the top speed `rate` down to `depth`
+/// below `p1`.
 #[derive(Clone, Copy, Debug)]
 struct Descent {
     start: f64,
+    /// Downward speed at `start` (the swing's touchdown speed, or 0).
+    v0: f64,
     rate: f64,
     depth: f64,
 }
@@ -161,35 +183,44 @@ struct Descent {
 impl Descent {
     /// (depth below p1, downward speed, downward acceleration) at `t`.
     fn eval(&self, t: f64) -> (f64, f64, f64) {
-        // Ramp duration r; the two ramps cover rate * r together, so a short
-        // depth lowers the top speed instead of shortening the ramps.
+        // Ramp duration r; the two ramps cover (v0 / 2 + rate) r together, so a
+        // short depth lowers the top speed instead of shortening the ramps (and
+        // the descent goes at least v0 r / 2 deep, slowing from v0 to rest).
         let r = LATE_DESCENT_RAMP;
-        let rate = self.rate.min(self.depth / r);
-        if rate <= 0.0 {
+        let v0 = self.v0;
+        let rate = self.rate.min(self.depth / r - 0.5 * v0).max(0.0);
+        if rate <= 0.0 && v0 <= 0.0 {
             return (0.0, 0.0, 0.0);
         }
-        let cruise = (self.depth - rate * r) / rate;
+        let up = 0.5 * r * (v0 + rate);
+        let down = 0.5 * r * rate;
+        let cruise = if rate > 0.0 {
+            ((self.depth - up - down) / rate).max(0.0)
+        } else {
+            0.0
+        };
+        let total = up + rate * cruise + down;
         let s = t - self.start;
-        // Smoothstep ramp: speed rate * (3x^2 - 2x^3), x in [0, 1].
-        let ramp = |x: f64| {
+        // Smoothstep ramp from speed a to b: a + (b - a) (3x^2 - 2x^3), x in [0, 1].
+        let ramp = |x: f64, a: f64, b: f64| {
             (
-                r * rate * (x * x * x - 0.5 * x * x * x * x),
-                rate * (3.0 * x * x - 2.0 * x * x * x),
-                rate / r * (6.0 * x - 6.0 * x * x),
+                r * (a * x + (b - a) * (x * x * x - 0.5 * x * x * x * x)),
+                a + (b - a) * (3.0 * x * x - 2.0 * x * x * x),
+                (b - a) / r * (6.0 * x - 6.0 * x * x),
             )
         };
         if s.is_nan() || s <= 0.0 {
-            (0.0, 0.0, 0.0)
+            (0.0, v0, 0.0)
         } else if s < r {
-            ramp(s / r)
+            ramp(s / r, v0, rate)
         } else if s < r + cruise {
-            (0.5 * r * rate + rate * (s - r), rate, 0.0)
+            (up + rate * (s - r), rate, 0.0)
         } else if s < 2.0 * r + cruise {
-            // Mirror image of the ramp-up about the end of the descent.
-            let (d, v, a) = ramp((2.0 * r + cruise - s) / r);
-            (self.depth - d, v, -a)
+            // Mirror image of a ramp from rest about the end of the descent.
+            let (d, v, a) = ramp((2.0 * r + cruise - s) / r, 0.0, rate);
+            (total - d, v, -a)
         } else {
-            (self.depth, 0.0, 0.0)
+            (total, 0.0, 0.0)
         }
     }
 }
@@ -202,6 +233,8 @@ pub struct SwingTrajectory {
     p1: Vector3<f64>,
     t1: f64,
     apex_height: f64,
+    /// Downward foot speed at the planned touchdown (0: at rest).
+    touchdown_speed: f64,
     /// Time at which the current plan reaches its apex (past it: descending).
     t_apex: f64,
     /// x and y pieces share their start times.
@@ -277,12 +310,38 @@ impl SwingTrajectory {
             p1,
             t1,
             apex_height,
+            touchdown_speed: 0.0,
             t_apex,
             horizontal,
             vertical,
             touchdown: None,
             descent: None,
         })
+    }
+
+    /// The same swing ending at its target moving down at `speed` (m/s, zero
+    /// acceleration) instead of at rest; re-targets keep that speed, and a late
+    /// descent starts from it (see the module documentation). Errors on a
+    /// non-finite, negative or absurd speed ([`MAX_TOUCHDOWN_SPEED`]).
+    pub fn with_touchdown_speed(mut self, speed: f64) -> Result<Self, SwingError> {
+        if !speed.is_finite() {
+            return Err(SwingError::NonFinite("touchdown speed"));
+        }
+        if !(0.0..=MAX_TOUCHDOWN_SPEED).contains(&speed) {
+            return Err(SwingError::OutOfRange("touchdown speed"));
+        }
+        self.touchdown_speed = speed;
+        // The descent piece is the last vertical one (new: there is no other).
+        if let Some(last) = self.vertical.last_mut() {
+            let (z, v, a) = last.eval(last.start);
+            *last = Piece::to_state(last.start, self.t1 - last.start, z, v, a, self.p1.z, -speed);
+        }
+        Ok(self)
+    }
+
+    /// Downward speed at the planned touchdown (m/s).
+    pub fn touchdown_speed(&self) -> f64 {
+        self.touchdown_speed
     }
 
     pub fn liftoff_position(&self) -> Vector3<f64> {
@@ -434,23 +493,25 @@ impl SwingTrajectory {
                 now.a.z,
                 z_apex,
             ));
-            self.vertical.push(Piece::to_rest(
+            self.vertical.push(Piece::to_state(
                 t_apex,
                 new_t1 - t_apex,
                 z_apex,
                 0.0,
                 0.0,
                 new_target.z,
+                -self.touchdown_speed,
             ));
             self.t_apex = t_apex;
         } else {
-            self.vertical.push(Piece::to_rest(
+            self.vertical.push(Piece::to_state(
                 t_now,
                 dur,
                 now.p.z,
                 now.v.z,
                 now.a.z,
                 new_target.z,
+                -self.touchdown_speed,
             ));
             self.t_apex = self.t_apex.min(t_now);
         }
@@ -480,8 +541,10 @@ impl SwingTrajectory {
     /// [`LATE_DESCENT_RAMP`] smooth ramp) until it is `max_depth` below `p1`,
     /// where it stops (again through a smooth ramp) and holds, or until
     /// [`Self::touchdown_early`] reports the contact. Velocity and acceleration
-    /// stay continuous. Errors on non-finite, negative or absurd numbers, or if
-    /// the contact was already reported.
+    /// stay continuous. With a touchdown speed, a descent asked for by
+    /// `t1 + DESCENT_CATCH_UP` starts at `t1` from that speed (the foot does
+    /// not stop at `p1`). Errors on non-finite, negative or absurd numbers, or
+    /// if the contact was already reported.
     pub fn extend_downward(
         &mut self,
         t_now: f64,
@@ -499,12 +562,17 @@ impl SwingTrajectory {
             return Err(SwingError::Finished);
         }
         // A descent already running keeps its start (moving it would jump).
-        let start = match self.descent {
-            Some(d) if t_now > d.start => d.start,
-            _ => t_now.max(self.t1),
+        let (start, v0) = match self.descent {
+            Some(d) if t_now > d.start => (d.start, d.v0),
+            // Moving at touchdown, the foot goes on down from the touchdown on.
+            _ if self.touchdown_speed > 0.0 && t_now <= self.t1 + DESCENT_CATCH_UP => {
+                (self.t1, self.touchdown_speed)
+            }
+            _ => (t_now.max(self.t1), 0.0),
         };
         self.descent = Some(Descent {
             start,
+            v0,
             rate,
             depth: max_depth,
         });
@@ -546,6 +614,43 @@ mod tests {
         assert_eq!(s.eval(f64::NAN).p, s.liftoff_position());
         assert_eq!(s.eval(5.0).p, s.target());
         assert!(s.is_finished(1.4) && !s.is_finished(1.3));
+    }
+
+    #[test]
+    fn touchdown_speed_lands_moving_and_the_descent_goes_on_from_it() {
+        let mut s = swing().with_touchdown_speed(0.3).unwrap();
+        let td = s.eval(1.4 - 1e-9);
+        assert!((td.p - s.target()).norm() < 1e-9);
+        assert!(
+            (td.v.z + 0.3).abs() < 1e-6 && td.v.xy().norm() < 1e-6,
+            "{:?}",
+            td.v
+        );
+        // Still the highest point at mid-swing, and monotone down after it.
+        assert!((s.eval(1.2).p.z - 0.13).abs() < 1e-12);
+        let mut z = s.eval(1.2).p.z;
+        for k in 1..=200 {
+            let zk = s.eval(1.2 + 0.001 * k as f64).p.z;
+            assert!(zk <= z + 1e-12);
+            z = zk;
+        }
+        // Asked for a tick after the touchdown, the descent starts at it, at that speed.
+        s.extend_downward(1.4025, 0.3, 0.04).unwrap();
+        let h = 1e-6;
+        for k in 0..100 {
+            let t = 1.3 + k as f64 * 0.002;
+            let (m, c, p) = (s.eval(t - h), s.eval(t), s.eval(t + h));
+            assert!(((p.p - m.p) / (2.0 * h) - c.v).norm() < 1e-5, "{t}");
+            assert!(((p.v - m.v) / (2.0 * h) - c.a).norm() < 1e-2, "{t}");
+        }
+        assert!((s.eval(10.0).p.z - (0.05 - 0.04)).abs() < 1e-12);
+        // Re-targets keep the speed.
+        let mut r = swing().with_touchdown_speed(0.3).unwrap();
+        r.retarget(1.1, Vector3::new(0.35, -0.1, 0.05), 1.45)
+            .unwrap();
+        assert!((r.eval(1.45 - 1e-9).v.z + 0.3).abs() < 1e-6);
+        assert!(swing().with_touchdown_speed(f64::NAN).is_err());
+        assert!(swing().with_touchdown_speed(-0.1).is_err());
     }
 
     #[test]
