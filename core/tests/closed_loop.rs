@@ -610,3 +610,167 @@ fn trot_swing_feet_land_on_time() {
         );
     }
 }
+
+/// Outcome of [`trot_with_latency`].
+#[derive(Debug)]
+struct LatencyRun {
+    min_height: f64,
+    max_tilt: f64,
+    velocity: Vector2<f64>,
+    finite: bool,
+    within_limits: bool,
+    stalls: usize,
+}
+
+/// The bridge's timing in the plant, deterministically: the controller runs on
+/// the state estimate from noisy sensors (noise seed `seed`), each joint
+/// command reaches the drives `delay` physics steps (ms) after its
+/// measurement, and at a tick with probability `1 / stall_every` (from a
+/// seeded generator) the loop stalls for `stall` ms: no sample, no new command,
+/// the drives keep the last one. Stands 1 s, trots 20 s at 0.5 m/s.
+fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) -> LatencyRun {
+    use quadcore::control::JointCommand;
+    use quadcore::estimate::{Estimator, EstimatorParams};
+    use quadcore::sim::NoiseSettings;
+    let robot = default_robot();
+    let settings = PlantSettings {
+        noise: NoiseSettings {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed,
+        },
+        ..PlantSettings::default()
+    };
+    let mut plant = Plant::new(&robot, settings).expect("plant");
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let control = Locomotion::new(
+        robot.clone(),
+        Gait::preset(GaitPreset::Trot),
+        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
+    );
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
+        .expect("estimator");
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    let limits: Vec<f64> = (0..12)
+        .map(|j| robot.model.bodies[j + 1].limits.effort)
+        .collect();
+    let mut rng = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    let mut out = LatencyRun {
+        min_height: f64::INFINITY,
+        max_tilt: 0.0,
+        velocity: Vector2::zeros(),
+        finite: true,
+        within_limits: true,
+        stalls: 0,
+    };
+    let (walk_at, end) = (1.0, 21.0);
+    let mut walking = false;
+    let mut pending: std::collections::VecDeque<(usize, JointCommand)> = Default::default();
+    let mut applied: Option<JointCommand> = None;
+    let mut stalled_until = 0;
+    let mut from: Option<(f64, [f64; 2])> = None;
+    let steps = (end * 1000.0) as usize;
+    // Ticks at 400 Hz on the 1 kHz physics steps (2 and 3 ms apart).
+    let mut next_tick_us = 0;
+    for step in 0..steps {
+        let tick = step * 1000 >= next_tick_us;
+        if tick {
+            next_tick_us += 2500;
+        }
+        if tick && step >= stalled_until {
+            if walking && next() % stall_every == 0 {
+                stalled_until = step + stall;
+                out.stalls += 1;
+            } else {
+                let m = sim.measurement();
+                if !walking && m.time >= walk_at - 1e-9 {
+                    sim.control.walk(&m);
+                    walking = true;
+                }
+                let v = if walking {
+                    cmd
+                } else {
+                    VelocityCommand::default()
+                };
+                let c = sim.control.step(&m, &v).expect("the control loop runs");
+                pending.push_back((step + delay, c));
+            }
+        }
+        while pending.front().is_some_and(|(at, _)| *at <= step) {
+            applied = pending.pop_front().map(|(_, c)| c);
+        }
+        let s = sim.plant.state();
+        let tau = match &applied {
+            Some(c) => c.torque(&s.q[7..19], &s.u[6..18]),
+            None => [0.0; 12],
+        };
+        out.within_limits &= tau.iter().zip(&limits).all(|(t, l)| t.abs() <= l + 1e-6);
+        let report = sim.plant.step(&tau);
+        let s = sim.plant.state();
+        out.finite &= report.state_finite && tau.iter().all(|t| t.is_finite());
+        if walking {
+            out.min_height = out.min_height.min(s.q[2]);
+            out.max_tilt = out.max_tilt.max(tilt(&s.q));
+            if from.is_none() && s.time >= walk_at + 3.0 {
+                from = Some((s.time, [s.q[0], s.q[1]]));
+            }
+        }
+        if !out.finite || out.min_height <= MIN_HEIGHT || out.max_tilt >= MAX_TILT {
+            return out;
+        }
+    }
+    let s = sim.plant.state();
+    if let Some((t0, p0)) = from {
+        out.velocity = Vector2::new(s.q[0] - p0[0], s.q[1] - p0[1]) / (s.time - t0);
+    }
+    out
+}
+
+/// Robust to the bridge's latency: on the state estimate, with every command
+/// applied 4 ms late and 5 ms stalls (about one every 0.25 s), the trot walks
+/// 20 s at 0.5 m/s within 10 % for three noise and stall seeds. (Before the
+/// landing fixes of `trot_swing_feet_land_on_time`, 13 of 16 seeds with this
+/// delay and stall rate fell within 10 s in a scratch harness of this loop.)
+#[test]
+fn trots_on_the_estimate_with_command_latency_and_stalls() {
+    for seed in [3, 7, 12] {
+        let r = trot_with_latency(seed, 4, 100, 5);
+        println!(
+            "seed {seed}: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m, max tilt {:.3} rad, {} stalls",
+            r.velocity.x, r.velocity.y, r.min_height, r.max_tilt, r.stalls
+        );
+        let what = format!("latency, seed {seed}");
+        assert!(r.finite, "{what}: NaN");
+        assert!(
+            r.min_height > MIN_HEIGHT,
+            "{what}: base fell to {:.3} m",
+            r.min_height
+        );
+        assert!(
+            r.max_tilt < MAX_TILT,
+            "{what}: base tilted {:.3} rad",
+            r.max_tilt
+        );
+        assert!(r.within_limits, "{what}: a torque over its limit");
+        assert!(r.stalls > 10, "{what}: only {} stalls", r.stalls);
+        assert!(
+            (r.velocity - Vector2::new(0.5, 0.0)).norm() <= 0.1 * 0.5,
+            "{what}: mean velocity {}",
+            r.velocity
+        );
+    }
+}
