@@ -214,11 +214,21 @@ fn pronks() {
     check_walk(GaitPreset::Pronk, 0.3, 0.0, 0.0);
 }
 
-/// The static walk's plan itself slows the CoM inside the three-foot triangles
-/// (about 0.09 m/s for a 0.1 m/s command): it is held to 15 %, not 10 %.
+/// The static walk's plan slows the CoM inside the three-foot triangles (alone
+/// it walks about 0.087 m/s for a 0.1 m/s command); the planner's velocity
+/// reference, corrected by the integral of the cycle-averaged velocity error,
+/// brings the average back to the command.
 #[test]
 fn static_walk() {
-    check_walk_within(GaitPreset::StaticWalk, 0.1, 0.0, 0.0, 0.15);
+    check_walk(GaitPreset::StaticWalk, 0.1, 0.0, 0.0);
+}
+
+/// The static walk slower, faster and sideways, each within 10 %.
+#[test]
+fn static_walk_at_other_speeds() {
+    check_walk(GaitPreset::StaticWalk, 0.05, 0.0, 0.0);
+    check_walk(GaitPreset::StaticWalk, 0.15, 0.0, 0.0);
+    check_walk(GaitPreset::StaticWalk, 0.0, 0.05, 0.0);
 }
 
 /// A lateral push of 25 N s (500 N for 50 ms) during a 0.5 m/s trot is survived.

@@ -48,6 +48,14 @@ pub struct LocomotionSettings {
     /// [`oscillating_axes`]), the footholds' inverted-pendulum term sees the
     /// command plus this share of the cycle-averaged velocity error.
     pub cycle_average_gain: f64,
+    /// Integral rate (1/s) of the planner's velocity correction: each second the
+    /// command the planner is given moves by this share of the cycle-averaged
+    /// velocity error (see [`Locomotion::planner_command`]).
+    pub velocity_correction_rate: f64,
+    /// The correction stays within this share of the commanded speed (so a
+    /// robot commanded to stand still is never driven, and a push or a stumble
+    /// cannot wind it up without bound).
+    pub velocity_correction_limit: f64,
 }
 
 impl LocomotionSettings {
@@ -63,6 +71,8 @@ impl LocomotionSettings {
             early_touchdown_progress: 0.6,
             nominal_joints: *joints,
             cycle_average_gain: 1.0,
+            velocity_correction_rate: 0.5,
+            velocity_correction_limit: 0.3,
         }
     }
 }
@@ -190,11 +200,14 @@ pub struct Locomotion {
     in_contact: [bool; 4],
     yaw_reference: f64,
     last_time: Option<f64>,
-    /// Base positions of the last ticks (ring buffer, newest at `history_head - 1`),
-    /// for the velocity averaged over a gait cycle.
-    history: Box<[[f64; 3]; HISTORY]>,
+    /// Time, base x, y and yaw of the last ticks (ring buffer, newest at
+    /// `history_head - 1`), for the velocity averaged over a gait cycle.
+    history: Box<[[f64; 4]; HISTORY]>,
     history_head: usize,
     history_len: usize,
+    /// What the planner's velocity reference adds to the command (yaw frame),
+    /// the integral of the cycle-averaged velocity error.
+    velocity_correction: nalgebra::Vector2<f64>,
     /// Plans are solved by the owner (see the module docs).
     external_planning: bool,
     /// A posed job not yet taken by the owner.
@@ -234,9 +247,10 @@ impl Locomotion {
             in_contact: [true; 4],
             yaw_reference: 0.0,
             last_time: None,
-            history: Box::new([[0.0; 3]; HISTORY]),
+            history: Box::new([[0.0; 4]; HISTORY]),
             history_head: 0,
             history_len: 0,
+            velocity_correction: nalgebra::Vector2::zeros(),
             external_planning: false,
             job_ready: None,
             job_outstanding: None,
@@ -312,6 +326,7 @@ impl Locomotion {
             self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
             self.history_len = 0;
+            self.velocity_correction = nalgebra::Vector2::zeros();
         }
     }
 
@@ -478,7 +493,7 @@ impl Locomotion {
             id: self.next_job_id,
             time: m.time,
             start,
-            command: *command,
+            command: self.planner_command(command),
             gait: Arc::clone(&self.gait),
             settings: self.settings.planner,
             warm: self
@@ -489,7 +504,7 @@ impl Locomotion {
     }
 
     fn record_base(&mut self, m: &Measurement) {
-        self.history[self.history_head] = [m.time, m.q[0], m.q[1]];
+        self.history[self.history_head] = [m.time, m.q[0], m.q[1], yaw_of(&m.q)];
         self.history_head = (self.history_head + 1) % HISTORY;
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
@@ -497,15 +512,61 @@ impl Locomotion {
     /// Base velocity averaged over the last gait cycle (world, horizontal), or
     /// `None` before a whole cycle has been recorded.
     fn cycle_velocity(&self, m: &Measurement) -> Option<nalgebra::Vector2<f64>> {
+        self.cycle_displacement(m)
+            .map(|(d, dt, _)| nalgebra::Vector2::new(d.x, d.y) / dt)
+    }
+
+    /// Base displacement over the last gait cycle (world, horizontal), its
+    /// duration and the yaw at its start.
+    fn cycle_displacement(&self, m: &Measurement) -> Option<(nalgebra::Vector2<f64>, f64, f64)> {
         let span = self.gait.cycle;
         for i in 1..=self.history_len {
             let s = self.history[(self.history_head + HISTORY - i) % HISTORY];
             if m.time - s[0] >= span - 1e-9 {
                 let dt = m.time - s[0];
-                return Some(nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]) / dt);
+                let d = nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]);
+                return Some((d, dt, s[3]));
             }
         }
         None
+    }
+
+    /// Integrates the cycle-averaged velocity error into the planner's
+    /// velocity correction. The average is taken in the yaw frame of the
+    /// cycle's middle heading (the chord of a circular arc points there), so a
+    /// walk on a curve compares like with like.
+    fn update_velocity_correction(&mut self, m: &Measurement, command: &VelocityCommand, dt: f64) {
+        let Some((d, span, yaw0)) = self.cycle_displacement(m) else {
+            return;
+        };
+        let turn = (yaw_of(&m.q) - yaw0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let (sn, cs) = (yaw0 + 0.5 * turn).sin_cos();
+        let average = nalgebra::Vector2::new(cs * d.x + sn * d.y, -sn * d.x + cs * d.y) / span;
+        let c = &mut self.velocity_correction;
+        *c += (command.v - average) * (self.settings.velocity_correction_rate * dt);
+        let limit = self.settings.velocity_correction_limit * command.v.norm();
+        let n = c.norm();
+        if !(n <= limit) {
+            *c = if n.is_finite() && n > 0.0 {
+                *c * (limit / n)
+            } else {
+                nalgebra::Vector2::zeros()
+            };
+        }
+    }
+
+    /// The velocity the planner aims at, the `v_ref` of the path regularizer
+    /// [2-2] and of the foothold references [2-20]: the command plus the
+    /// integral of the cycle-averaged velocity error. A plan only ever aims at its own
+    /// horizon, and where its ZMP constraints slow the CoM (a static walk's
+    /// three-foot triangles) the footholds follow the slower base and nothing
+    /// else brings the average speed back to the command.
+    pub fn planner_command(&self, command: &VelocityCommand) -> VelocityCommand {
+        VelocityCommand {
+            v: command.v + self.velocity_correction,
+            omega_z: command.omega_z,
+        }
     }
 
     /// The base velocity the footholds' inverted-pendulum term reacts to: the
@@ -576,6 +637,7 @@ impl Locomotion {
     ) -> Result<JointCommand, LocomotionError> {
         self.yaw_reference += command.omega_z * dt;
         self.record_base(m);
+        self.update_velocity_correction(m, command, dt);
         let due = match &self.plan {
             None => true,
             Some((_, t0)) => m.time - t0 >= self.settings.replan_period,
