@@ -419,6 +419,60 @@ fn switches_between_trot_and_flying_trot() {
     }
 }
 
+/// Gait transitions between diagonal and lateral pairs: standing -> trot ->
+/// pace -> trot at 0.5 m/s. Each switch waits for its moment (within two
+/// cycles of the gait walked), meanwhile the gait asked for is the requested
+/// one; each gait then tracks the command within 10 % over its last 4 s.
+#[test]
+fn switches_between_trot_and_pace() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 7.0, &cmd);
+    for (preset, until) in [(GaitPreset::Pace, 14.0), (GaitPreset::Trot, 21.0)] {
+        let m = sim.measurement();
+        let walked = sim.control.gait.clone();
+        sim.control.set_gait(Gait::preset(preset), &m);
+        assert_eq!(sim.control.requested_gait().name, preset.name());
+        assert_eq!(sim.control.gait.name, walked.name, "waits for its moment");
+        let at = sim.control.gait_switch_time().expect("a switch is waiting");
+        assert!(
+            at >= m.time && at < m.time + 2.0 * walked.cycle,
+            "{} -> {}: switch at {at} (asked at {})",
+            walked.name,
+            preset.name(),
+            m.time
+        );
+        r.run(&mut sim, at + 0.1, &cmd);
+        assert_eq!(sim.control.gait.name, preset.name());
+        assert!(sim.control.gait_switch_time().is_none());
+        r.run(&mut sim, until, &cmd);
+    }
+    assert_upright(&r, "trot <-> pace");
+    assert_within_limits(&sim, "trot <-> pace");
+    for (from, to) in [(4.0, 7.0), (10.0, 14.0), (17.0, 21.0)] {
+        let (v, _) = r.mean_motion(from, to);
+        println!(
+            "trot <-> pace, {from}-{to} s: mean velocity ({:.3}, {:.3}) m/s",
+            v.x, v.y
+        );
+        assert!(
+            (v - cmd.v).norm() <= 0.1 * 0.5,
+            "{from}-{to} s: mean velocity {v}"
+        );
+    }
+    println!(
+        "trot <-> pace: min height {:.3} m, max tilt {:.3} rad",
+        r.min_height, r.max_tilt
+    );
+}
+
 /// 1.0 m/s needs a quicker step: a trot with a 0.5 s cycle (the published 0.8 s
 /// cycle asks for 0.8 m strides at this speed, and the swing feet land late).
 #[test]

@@ -245,12 +245,15 @@ impl Designer {
         &self.joints
     }
 
+    /// The gait asked for last (walking, it may still wait for its moment to
+    /// take over: see `Locomotion::set_gait`).
     pub fn gait(&self) -> &Gait {
-        &self.sim.control.gait
+        self.sim.control.requested_gait()
     }
 
-    /// Uses `gait` from now on (the phase of the clock is kept); an invalid
-    /// gait is refused with its message and the current one stays.
+    /// Uses `gait` from now on (standing at once, walking at the next moment
+    /// the two gaits' contacts agree, within a cycle); an invalid gait is
+    /// refused with its message and the current one stays.
     pub fn set_gait(&mut self, gait: Gait) -> Result<(), String> {
         gait.validate().map_err(|e| e.to_string())?;
         let m = self.sim.measurement();

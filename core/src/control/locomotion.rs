@@ -18,12 +18,12 @@ use std::sync::Arc;
 use nalgebra::{Matrix3, Vector3};
 
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
-use crate::gait::Gait;
+use crate::gait::{transition, Gait};
 use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
 use crate::plan::com::ComState;
 use crate::plan::motion::{
-    oscillating_axes, plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings,
+    oscillating_axes, plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, SwitchAhead,
     VelocityCommand,
 };
 use crate::plan::swing::{SwingPoint, SwingTrajectory};
@@ -52,9 +52,10 @@ pub struct LocomotionSettings {
     /// command the planner is given moves by this share of the cycle-averaged
     /// velocity error (see [`Locomotion::planner_command`]).
     pub velocity_correction_rate: f64,
-    /// The correction stays within this share of the commanded speed (so a
-    /// robot commanded to stand still is never driven, and a push or a stumble
-    /// cannot wind it up without bound).
+    /// Along each axis of the yaw frame the correction stays within this share
+    /// of the command along it (so a robot is never driven along an axis it
+    /// is not commanded along, and a push, a stumble or a gait transition's
+    /// sideways sway cannot wind it up without bound).
     pub velocity_correction_limit: f64,
 }
 
@@ -183,10 +184,27 @@ impl PlanJob {
     }
 }
 
+/// A gait change waiting for its moment (see [`Locomotion::set_gait`]).
+#[derive(Clone, Debug)]
+struct PendingGait {
+    gait: Arc<Gait>,
+    /// When the switch happens (measurement time) and the new gait's phase then.
+    at: f64,
+    phase: f64,
+    /// When it was asked for.
+    asked: f64,
+    /// Phases of the new gait as good as `phase` by their stance sets; the
+    /// measured state picks among them at the switch.
+    alternatives: [f64; 4],
+    alternatives_len: usize,
+}
+
 pub struct Locomotion {
     pub robot: Quadruped,
-    /// The gait (shared with the planning jobs; [`Locomotion::set_gait`] replaces it).
+    /// The gait walked now (shared with the planning jobs; [`Locomotion::set_gait`]
+    /// replaces it, while walking at the next good moment).
     pub gait: Arc<Gait>,
+    pending_gait: Option<PendingGait>,
     pub settings: LocomotionSettings,
     wbc: WholeBodyController,
     data: Data,
@@ -234,6 +252,7 @@ impl Locomotion {
         Self {
             robot,
             gait: Arc::new(gait),
+            pending_gait: None,
             settings,
             wbc,
             data,
@@ -312,6 +331,7 @@ impl Locomotion {
 
     /// Start with the joint-space stand-up from the measured pose.
     pub fn stand_up(&mut self, m: &Measurement) {
+        self.take_pending_gait_now(m);
         self.mode = Mode::StandUp;
         self.mode_start = m.time;
         self.stand_from.copy_from_slice(&m.q[7..19]);
@@ -332,6 +352,7 @@ impl Locomotion {
 
     /// Stop walking: back to standing on four feet (at the next tick).
     pub fn stand(&mut self, m: &Measurement) {
+        self.take_pending_gait_now(m);
         self.mode = Mode::Stand;
         self.mode_start = m.time;
         self.plan = None;
@@ -340,13 +361,119 @@ impl Locomotion {
         self.yaw_reference = yaw_of(&m.q);
     }
 
-    /// Replaces the gait; the phase of the clock is kept.
+    /// Replaces the gait. Standing, at once (the phase of the clock is kept).
+    /// Walking, at the moment the two gaits' stance sets agree best and the
+    /// feet that stand on across it could be placed for it (see
+    /// [`transition`]: a trot touchdown 1 to 1.5 cycles away for a trot to a
+    /// pace, the pace's four-foot support for the way back), continued at the
+    /// new gait's phase that keeps the feet down that are down; where two
+    /// phases are as good (either diagonal of a trot), the one whose support
+    /// the body's motion fits (its capture point nearest the support line). Until then the
+    /// current gait is walked on, its steps placed for the switch
+    /// ([`SwitchAhead`]); then the plan is dropped and the first plan of the
+    /// new gait starts from the measured state [2-19]. A second call before the
+    /// switch replaces the waiting gait (the moment is counted afresh), and
+    /// [`Locomotion::requested_gait`] is the gait asked for last. Jobs posed
+    /// before the call are stale either way.
     pub fn set_gait(&mut self, gait: Gait, m: &Measurement) {
-        let phase = self.phase(m.time);
-        self.gait = Arc::new(gait);
-        self.gait_start = m.time - phase * self.gait.cycle;
+        self.forget_jobs();
+        if self.mode != Mode::Walk || !m.time.is_finite() {
+            self.pending_gait = None;
+            self.install_gait(Arc::new(gait), m.time, self.phase(m.time));
+            return;
+        }
+        let t = transition(&self.gait, self.phase(m.time), &gait);
+        self.pending_gait = Some(PendingGait {
+            gait: Arc::new(gait),
+            at: m.time + t.delay,
+            phase: t.phase,
+            asked: m.time,
+            alternatives: t.alternatives,
+            alternatives_len: t.alternatives_len.min(4),
+        });
+    }
+
+    /// The gait asked for last: the one walked, or the one waiting to take over.
+    pub fn requested_gait(&self) -> &Gait {
+        match &self.pending_gait {
+            Some(p) => &p.gait,
+            None => &self.gait,
+        }
+    }
+
+    /// When a gait waiting to take over will (measurement time), if one is.
+    pub fn gait_switch_time(&self) -> Option<f64> {
+        self.pending_gait.as_ref().map(|p| p.at)
+    }
+
+    /// The new gait's clock reads `phase` at time `at`.
+    fn install_gait(&mut self, gait: Arc<Gait>, at: f64, phase: f64) {
+        self.gait = gait;
+        if at.is_finite() && phase.is_finite() {
+            self.gait_start = at - phase * self.gait.cycle;
+        }
         self.plan = None;
         self.forget_jobs();
+    }
+
+    /// Leaving the walk, a waiting gait is not lost: it takes over at once.
+    fn take_pending_gait_now(&mut self, m: &Measurement) {
+        if let Some(p) = self.pending_gait.take() {
+            self.install_gait(p.gait, m.time, self.phase(m.time));
+        }
+    }
+
+    /// Switches to the waiting gait once its moment has come. Its clock is set
+    /// from the moment, not the tick, so the phase never reads before the
+    /// chosen one (just before a touchdown the stance set is another).
+    fn switch_gait_if_due(&mut self, m: &Measurement) {
+        if self.pending_gait.as_ref().is_some_and(|p| m.time >= p.at) {
+            if let Some(p) = self.pending_gait.take() {
+                let mut phase = p.phase;
+                let mut fit = self.support_fit(m, &p.gait, phase);
+                for &alt in &p.alternatives[..p.alternatives_len] {
+                    let f = self.support_fit(m, &p.gait, alt);
+                    if f < fit - 1e-9 {
+                        (phase, fit) = (alt, f);
+                    }
+                }
+                self.install_gait(p.gait, p.at, phase);
+            }
+        }
+    }
+
+    /// How far the capture point `c + v / omega` [2-20's inverted pendulum]
+    /// lies from the support the new gait starts on at `phase` (0 for three
+    /// feet or more, or none): a pace's four-foot support ends with the body
+    /// swaying towards the pair just landed, and of the two diagonals a trot
+    /// may go on with, the one along that motion keeps it, the other has the
+    /// body tip off its line at once.
+    fn support_fit(&self, m: &Measurement, gait: &Gait, phase: f64) -> f64 {
+        let mut feet = [nalgebra::Vector2::zeros(); 4];
+        let mut n = 0;
+        for leg in 0..4 {
+            if gait.in_stance(leg, phase) {
+                feet[n] = self.feet.position[leg].xy();
+                n += 1;
+            }
+        }
+        let h = self.settings.planner.com_height.max(1e-3);
+        let omega = (9.81 / h).sqrt();
+        let capture = nalgebra::Vector2::new(m.q[0] + m.u[0] / omega, m.q[1] + m.u[1] / omega);
+        match n {
+            1 => (capture - feet[0]).norm(),
+            2 => {
+                let d = feet[1] - feet[0];
+                let len = d.norm();
+                if len < 1e-6 {
+                    (capture - feet[0]).norm()
+                } else {
+                    let normal = nalgebra::Vector2::new(-d.y, d.x) / len;
+                    (capture - feet[0]).dot(&normal).abs()
+                }
+            }
+            _ => 0.0,
+        }
     }
 
     pub fn phase(&self, t: f64) -> f64 {
@@ -476,6 +603,8 @@ impl Locomotion {
             .as_ref()
             .map(|(p, t0)| p.com_acceleration(m.time - t0))
             .unwrap_or_else(Vector3::zeros);
+        let mut settings = self.settings.planner;
+        settings.switch_ahead = self.switch_ahead(m);
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
@@ -495,12 +624,48 @@ impl Locomotion {
             start,
             command: self.planner_command(command),
             gait: Arc::clone(&self.gait),
-            settings: self.settings.planner,
+            settings,
             warm: self
                 .plan
                 .as_ref()
                 .map(|(p, t0)| (Arc::clone(p), m.time - t0)),
         }
+    }
+
+    /// What the steps landing before a waiting gait switch must know of it
+    /// (only those whose swing starts after the switch was asked for: a foot
+    /// retargeted late in its swing lands moving and pushes the body): how
+    /// long each of them will stand (the rest of the current gait's stance
+    /// until the switch, then the new gait's until its liftoff) and whether
+    /// they take the new gait's stance width.
+    fn switch_ahead(&self, m: &Measurement) -> Option<SwitchAhead> {
+        let p = self.pending_gait.as_ref()?;
+        let (old, new) = (&*self.gait, &*p.gait);
+        let phase = self.phase(m.time);
+        let line_gait = oscillating_axes(new)[1];
+        let mut ahead = SwitchAhead {
+            stance_duration: [None; 4],
+            line_gait: [false; 4],
+        };
+        for leg in 0..4 {
+            let touchdown = m.time + (old.legs[leg].touchdown - phase).rem_euclid(1.0) * old.cycle;
+            let liftoff = touchdown - (1.0 - old.stance_fraction(leg)) * old.cycle;
+            if liftoff < p.asked - 1e-6 {
+                continue;
+            }
+            ahead.line_gait[leg] = line_gait;
+            if touchdown <= p.at + 1e-6 {
+                // Which of the equally good phases the switch takes is known only
+                // then: a foot is placed for the longest stance it may get.
+                let after = p.alternatives[..p.alternatives_len]
+                    .iter()
+                    .filter(|&&phase| new.in_stance(leg, phase))
+                    .map(|&phase| (new.legs[leg].liftoff - phase).rem_euclid(1.0) * new.cycle)
+                    .fold(0.0, f64::max);
+                ahead.stance_duration[leg] = Some(p.at - touchdown + after);
+            }
+        }
+        Some(ahead)
     }
 
     fn record_base(&mut self, m: &Measurement) {
@@ -543,15 +708,15 @@ impl Locomotion {
             - std::f64::consts::PI;
         let (sn, cs) = (yaw0 + 0.5 * turn).sin_cos();
         let average = nalgebra::Vector2::new(cs * d.x + sn * d.y, -sn * d.x + cs * d.y) / span;
-        let c = &mut self.velocity_correction;
-        *c += (command.v - average) * (self.settings.velocity_correction_rate * dt);
-        let limit = self.settings.velocity_correction_limit * command.v.norm();
-        let n = c.norm();
-        if !(n <= limit) {
-            *c = if n.is_finite() && n > 0.0 {
-                *c * (limit / n)
+        let rate = self.settings.velocity_correction_rate * dt;
+        for ax in 0..2 {
+            let limit = self.settings.velocity_correction_limit * command.v[ax].abs();
+            let c = self.velocity_correction[ax] + (command.v[ax] - average[ax]) * rate;
+            // NaN (a non-finite command) ends at 0.
+            self.velocity_correction[ax] = if c.is_finite() {
+                c.clamp(-limit, limit)
             } else {
-                nalgebra::Vector2::zeros()
+                0.0
             };
         }
     }
@@ -562,6 +727,11 @@ impl Locomotion {
     /// horizon, and where its ZMP constraints slow the CoM (a static walk's
     /// three-foot triangles) the footholds follow the slower base and nothing
     /// else brings the average speed back to the command.
+    /// What [`Locomotion::planner_command`] adds to the command now (yaw frame, m/s).
+    pub fn velocity_correction(&self) -> nalgebra::Vector2<f64> {
+        self.velocity_correction
+    }
+
     pub fn planner_command(&self, command: &VelocityCommand) -> VelocityCommand {
         VelocityCommand {
             v: command.v + self.velocity_correction,
@@ -636,6 +806,7 @@ impl Locomotion {
         dt: f64,
     ) -> Result<JointCommand, LocomotionError> {
         self.yaw_reference += command.omega_z * dt;
+        self.switch_gait_if_due(m);
         self.record_base(m);
         self.update_velocity_correction(m, command, dt);
         let due = match &self.plan {

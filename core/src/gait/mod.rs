@@ -7,7 +7,8 @@
 //! - [`polygon`]: [`SupportPolygon`], the convex support region as half-planes [2-15],
 //!   including the line, point and flight cases;
 //! - [`sequence`]: the [`SupportSequence`], one polygon per contact segment, for the CoM motion
-//!   optimization of section 3.
+//!   optimization of section 3;
+//! - [`transition`]: when and at which phase to switch from one gait to another on the fly.
 //!
 //! Legs are indexed 0..4 in the order LF, RF, LH, RH (see [`crate::model::LegId`]).
 
@@ -16,6 +17,7 @@ pub mod pattern;
 pub mod polygon;
 pub mod schedule;
 pub mod sequence;
+pub mod transition;
 
 pub use error::{leg_name, GaitError};
 pub use pattern::{
@@ -30,3 +32,4 @@ pub use schedule::{
     MAX_CYCLES_IN_HORIZON, MIN_SEGMENT_FLOOR,
 };
 pub use sequence::{SupportSegment, SupportSequence};
+pub use transition::{transition, Transition};

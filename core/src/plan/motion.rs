@@ -47,6 +47,29 @@ pub struct PlannerSettings {
     /// SQP may otherwise heave the body by 10 cm and more to ease a two-foot
     /// line's ZMP constraint, which stretches the legs straight.
     pub grounded_height_deviation: f64,
+    /// A gait switch ahead (set by the control loop while one waits, `None`
+    /// otherwise): the feet that land before it are placed for it.
+    pub switch_ahead: Option<SwitchAhead>,
+}
+
+/// What the footholds of the steps that land before a gait switch must know
+/// about the gait after it (see [`Locomotion::set_gait`](crate::control::Locomotion::set_gait)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SwitchAhead {
+    /// Per leg, how long the stance that its next touchdown begins lasts (s),
+    /// where that stance runs into the new gait (the rest of the current
+    /// gait's stance plus the new gait's until its liftoff); `None` where the
+    /// current gait's own stance applies. The velocity-tracking foothold puts
+    /// the foot half of it ahead [2-20], so a foot that stands on across the
+    /// switch is not left behind its hip.
+    pub stance_duration: [Option<f64>; 4],
+    /// Per leg, whether the new gait's stance width applies to its next
+    /// step already: the new gait stands on one side's pair (pace), whose
+    /// narrower stance (`line_gait_width_scale`) it then starts on, rather than
+    /// on the current gait's wider support lines. The control loop sets it only
+    /// for steps whose swing starts after the switch was asked for (moving a
+    /// landing foot sideways late in its swing would push the body).
+    pub line_gait: [bool; 4],
 }
 
 impl PlannerSettings {
@@ -70,6 +93,7 @@ impl PlannerSettings {
             line_gait_width_scale: 0.6,
             line_gait_ip_scale: 0.5,
             grounded_height_deviation: 0.04,
+            switch_ahead: None,
         }
     }
 }
@@ -283,13 +307,16 @@ pub fn plan_motion(
     let mut reach: [Vec<(Vector2<f64>, f64, f64)>; 4] = Default::default();
     let mut hips = settings.nominal_feet;
     let mut foothold_params = settings.footholds;
-    if oscillating_axes(gait)[1] {
-        for h in hips.iter_mut() {
+    let line_gait = oscillating_axes(gait)[1];
+    for (leg, h) in hips.iter_mut().enumerate() {
+        if line_gait || settings.switch_ahead.is_some_and(|s| s.line_gait[leg]) {
             h.y *= settings.line_gait_width_scale;
         }
+    }
+    if line_gait {
         foothold_params.k_ip *= settings.line_gait_ip_scale;
     }
-    let stance_duration = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
+    let own_stance: [f64; 4] = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
     for k in 0..rounds {
         let touchdown_in = std::array::from_fn(|leg| {
             let t = &touchdown_times[leg];
@@ -312,7 +339,12 @@ pub fn plan_motion(
             omega_ref: command.omega_z,
             hips_in_base: hips,
             touchdown_in,
-            stance_duration,
+            stance_duration: std::array::from_fn(|leg| match settings.switch_ahead {
+                Some(a) if k == 0 => a.stance_duration[leg]
+                    .filter(|d| d.is_finite() && *d >= 0.0)
+                    .unwrap_or(own_stance[leg]),
+                _ => own_stance[leg],
+            }),
             previous: None,
             terrain_height: 0.0,
         };
