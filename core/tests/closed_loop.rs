@@ -473,6 +473,44 @@ fn switches_between_trot_and_pace() {
     );
 }
 
+/// A gait asked for while walking waits for its moment but is not lost: asking
+/// again for the same footfalls keeps that moment, and stopping before it
+/// makes the gait take over at once.
+#[test]
+fn a_waiting_gait_survives_a_second_request_and_a_stop() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.3, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 2.5, &cmd);
+    let m = sim.measurement();
+    sim.control.set_gait(Gait::preset(GaitPreset::Pace), &m);
+    let at = sim.control.gait_switch_time().expect("waiting");
+    r.run(&mut sim, 2.7, &cmd);
+    let mut slower = Gait::preset(GaitPreset::Pace);
+    slower.cycle = 1.0;
+    let m = sim.measurement();
+    sim.control.set_gait(slower, &m);
+    assert_eq!(
+        sim.control.gait_switch_time(),
+        Some(at),
+        "the moment stands"
+    );
+    assert_eq!(sim.control.requested_gait().cycle, 1.0);
+    assert_eq!(sim.control.gait.name, "trot");
+    sim.control.stand(&m);
+    assert_eq!(sim.control.gait.name, "pace");
+    assert_eq!(sim.control.gait.cycle, 1.0);
+    assert!(sim.control.gait_switch_time().is_none());
+    r.run(&mut sim, 4.0, &VelocityCommand::default());
+    assert_upright(&r, "stop with a waiting gait");
+}
+
 /// 1.0 m/s needs a quicker step: a trot with a 0.5 s cycle (the published 0.8 s
 /// cycle asks for 0.8 m strides at this speed, and the swing feet land late).
 #[test]

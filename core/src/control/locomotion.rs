@@ -368,11 +368,12 @@ impl Locomotion {
     /// pace, the pace's four-foot support for the way back), continued at the
     /// new gait's phase that keeps the feet down that are down; where two
     /// phases are as good (either diagonal of a trot), the one whose support
-    /// the body's motion fits (its capture point nearest the support line). Until then the
-    /// current gait is walked on, its steps placed for the switch
-    /// ([`SwitchAhead`]); then the plan is dropped and the first plan of the
+    /// the body's motion fits (its capture point nearest the support line).
+    /// Until then the current gait is walked on, its steps placed for the
+    /// switch ([`SwitchAhead`]); then the plan is dropped and the first plan of the
     /// new gait starts from the measured state [2-19]. A second call before the
-    /// switch replaces the waiting gait (the moment is counted afresh), and
+    /// switch replaces the waiting gait (the moment is counted afresh unless
+    /// only its cycle differs), and
     /// [`Locomotion::requested_gait`] is the gait asked for last. Jobs posed
     /// before the call are stale either way.
     pub fn set_gait(&mut self, gait: Gait, m: &Measurement) {
@@ -381,6 +382,14 @@ impl Locomotion {
             self.pending_gait = None;
             self.install_gait(Arc::new(gait), m.time, self.phase(m.time));
             return;
+        }
+        // The same footfall pattern again (the preset picked twice, only the
+        // cycle edited): its moment stands, so edits do not put it off.
+        if let Some(p) = &mut self.pending_gait {
+            if p.gait.legs == gait.legs {
+                p.gait = Arc::new(gait);
+                return;
+            }
         }
         let t = transition(&self.gait, self.phase(m.time), &gait);
         self.pending_gait = Some(PendingGait {
@@ -442,8 +451,8 @@ impl Locomotion {
         }
     }
 
-    /// How far the capture point `c + v / omega` [2-20's inverted pendulum]
-    /// lies from the support the new gait starts on at `phase` (0 for three
+    /// How far the capture point `c + v / omega` (the inverted-pendulum term
+    /// of the footholds [2-20]) lies from the support the new gait starts on at `phase` (0 for three
     /// feet or more, or none): a pace's four-foot support ends with the body
     /// swaying towards the pair just landed, and of the two diagonals a trot
     /// may go on with, the one along that motion keeps it, the other has the
@@ -458,7 +467,7 @@ impl Locomotion {
             }
         }
         let h = self.settings.planner.com_height.max(1e-3);
-        let omega = (9.81 / h).sqrt();
+        let omega = (self.settings.planner.com.gravity.abs() / h).sqrt();
         let capture = nalgebra::Vector2::new(m.q[0] + m.u[0] / omega, m.q[1] + m.u[1] / omega);
         match n {
             1 => (capture - feet[0]).norm(),
@@ -710,28 +719,29 @@ impl Locomotion {
         let average = nalgebra::Vector2::new(cs * d.x + sn * d.y, -sn * d.x + cs * d.y) / span;
         let rate = self.settings.velocity_correction_rate * dt;
         for ax in 0..2 {
-            let limit = self.settings.velocity_correction_limit * command.v[ax].abs();
+            // max / min rather than clamp: a NaN or negative limit must not panic.
+            let limit = (self.settings.velocity_correction_limit * command.v[ax].abs()).max(0.0);
             let c = self.velocity_correction[ax] + (command.v[ax] - average[ax]) * rate;
-            // NaN (a non-finite command) ends at 0.
+            // A non-finite command leaves no correction.
             self.velocity_correction[ax] = if c.is_finite() {
-                c.clamp(-limit, limit)
+                c.max(-limit).min(limit)
             } else {
                 0.0
             };
         }
     }
 
-    /// The velocity the planner aims at, the `v_ref` of the path regularizer
-    /// [2-2] and of the foothold references [2-20]: the command plus the
-    /// integral of the cycle-averaged velocity error. A plan only ever aims at its own
-    /// horizon, and where its ZMP constraints slow the CoM (a static walk's
-    /// three-foot triangles) the footholds follow the slower base and nothing
-    /// else brings the average speed back to the command.
     /// What [`Locomotion::planner_command`] adds to the command now (yaw frame, m/s).
     pub fn velocity_correction(&self) -> nalgebra::Vector2<f64> {
         self.velocity_correction
     }
 
+    /// The velocity the planner aims at, the `v_ref` of the path regularizer
+    /// [2-2] and of the foothold references [2-20]: the command plus the
+    /// integral of the cycle-averaged velocity error. A plan only ever aims at
+    /// its own horizon, and where its ZMP constraints slow the CoM (a static
+    /// walk's three-foot triangles) the footholds follow the slower base and
+    /// nothing else brings the average speed back to the command.
     pub fn planner_command(&self, command: &VelocityCommand) -> VelocityCommand {
         VelocityCommand {
             v: command.v + self.velocity_correction,
