@@ -214,11 +214,21 @@ fn pronks() {
     check_walk(GaitPreset::Pronk, 0.3, 0.0, 0.0);
 }
 
-/// The static walk's plan itself slows the CoM inside the three-foot triangles
-/// (about 0.09 m/s for a 0.1 m/s command): it is held to 15 %, not 10 %.
+/// The static walk's plan slows the CoM inside the three-foot triangles (alone
+/// it walks about 0.087 m/s for a 0.1 m/s command); the planner's velocity
+/// reference, corrected by the integral of the cycle-averaged velocity error,
+/// brings the average back to the command.
 #[test]
 fn static_walk() {
-    check_walk_within(GaitPreset::StaticWalk, 0.1, 0.0, 0.0, 0.15);
+    check_walk(GaitPreset::StaticWalk, 0.1, 0.0, 0.0);
+}
+
+/// The static walk slower, faster and sideways, each within 10 %.
+#[test]
+fn static_walk_at_other_speeds() {
+    check_walk(GaitPreset::StaticWalk, 0.05, 0.0, 0.0);
+    check_walk(GaitPreset::StaticWalk, 0.15, 0.0, 0.0);
+    check_walk(GaitPreset::StaticWalk, 0.0, 0.05, 0.0);
 }
 
 /// A lateral push of 25 N s (500 N for 50 ms) during a 0.5 m/s trot is survived.
@@ -416,6 +426,98 @@ fn switches_between_trot_and_flying_trot() {
 #[test]
 fn trots_at_one_metre_per_second() {
     check_walk(GaitPreset::Trot, 1.0, 0.0, 0.0);
+}
+
+/// Gait transitions between diagonal and lateral pairs: standing -> trot ->
+/// pace -> trot at 0.5 m/s. Each switch waits for its moment (within two
+/// cycles of the gait walked), meanwhile the gait asked for is the requested
+/// one; each gait then tracks the command within 10 % over its last 4 s.
+#[test]
+fn switches_between_trot_and_pace() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 7.0, &cmd);
+    for (preset, until) in [(GaitPreset::Pace, 14.0), (GaitPreset::Trot, 21.0)] {
+        let m = sim.measurement();
+        let walked = sim.control.gait.clone();
+        sim.control.set_gait(Gait::preset(preset), &m);
+        assert_eq!(sim.control.requested_gait().name, preset.name());
+        assert_eq!(sim.control.gait.name, walked.name, "waits for its moment");
+        let at = sim.control.gait_switch_time().expect("a switch is waiting");
+        assert!(
+            at >= m.time && at < m.time + 2.0 * walked.cycle,
+            "{} -> {}: switch at {at} (asked at {})",
+            walked.name,
+            preset.name(),
+            m.time
+        );
+        r.run(&mut sim, at + 0.1, &cmd);
+        assert_eq!(sim.control.gait.name, preset.name());
+        assert!(sim.control.gait_switch_time().is_none());
+        r.run(&mut sim, until, &cmd);
+    }
+    assert_upright(&r, "trot <-> pace");
+    assert_within_limits(&sim, "trot <-> pace");
+    for (from, to) in [(4.0, 7.0), (10.0, 14.0), (17.0, 21.0)] {
+        let (v, _) = r.mean_motion(from, to);
+        println!(
+            "trot <-> pace, {from}-{to} s: mean velocity ({:.3}, {:.3}) m/s",
+            v.x, v.y
+        );
+        assert!(
+            (v - cmd.v).norm() <= 0.1 * 0.5,
+            "{from}-{to} s: mean velocity {v}"
+        );
+    }
+    println!(
+        "trot <-> pace: min height {:.3} m, max tilt {:.3} rad",
+        r.min_height, r.max_tilt
+    );
+}
+
+/// A gait asked for while walking waits for its moment but is not lost: asking
+/// again for the same footfalls keeps that moment, and stopping before it
+/// makes the gait take over at once.
+#[test]
+fn a_waiting_gait_survives_a_second_request_and_a_stop() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.3, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 2.5, &cmd);
+    let m = sim.measurement();
+    sim.control.set_gait(Gait::preset(GaitPreset::Pace), &m);
+    let at = sim.control.gait_switch_time().expect("waiting");
+    r.run(&mut sim, 2.7, &cmd);
+    let mut slower = Gait::preset(GaitPreset::Pace);
+    slower.cycle = 1.0;
+    let m = sim.measurement();
+    sim.control.set_gait(slower, &m);
+    assert_eq!(
+        sim.control.gait_switch_time(),
+        Some(at),
+        "the moment stands"
+    );
+    assert_eq!(sim.control.requested_gait().cycle, 1.0);
+    assert_eq!(sim.control.gait.name, "trot");
+    sim.control.stand(&m);
+    assert_eq!(sim.control.gait.name, "pace");
+    assert_eq!(sim.control.gait.cycle, 1.0);
+    assert!(sim.control.gait_switch_time().is_none());
+    r.run(&mut sim, 4.0, &VelocityCommand::default());
+    assert_upright(&r, "stop with a waiting gait");
 }
 
 /// 1.0 m/s with a quicker step too: a trot with a 0.5 s cycle.

@@ -18,12 +18,12 @@ use std::sync::Arc;
 use nalgebra::{Matrix3, Vector3};
 
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
-use crate::gait::Gait;
+use crate::gait::{transition, Gait};
 use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
 use crate::plan::com::ComState;
 use crate::plan::motion::{
-    oscillating_axes, plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings,
+    oscillating_axes, plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, SwitchAhead,
     VelocityCommand,
 };
 use crate::plan::swing::{SwingPoint, SwingTrajectory};
@@ -56,6 +56,15 @@ pub struct LocomotionSettings {
     pub max_command_acceleration: f64,
     /// The same for the yaw rate (rad/s^2).
     pub max_yaw_acceleration: f64,
+    /// Integral rate (1/s) of the planner's velocity correction: each second the
+    /// command the planner is given moves by this share of the cycle-averaged
+    /// velocity error (see [`Locomotion::planner_command`]).
+    pub velocity_correction_rate: f64,
+    /// Along each axis of the yaw frame the correction stays within this share
+    /// of the command along it (so a robot is never driven along an axis it
+    /// is not commanded along, and a push, a stumble or a gait transition's
+    /// sideways sway cannot wind it up without bound).
+    pub velocity_correction_limit: f64,
 }
 
 impl LocomotionSettings {
@@ -73,6 +82,8 @@ impl LocomotionSettings {
             cycle_average_gain: 1.0,
             max_command_acceleration: 1.0,
             max_yaw_acceleration: 2.0,
+            velocity_correction_rate: 0.5,
+            velocity_correction_limit: 0.3,
         }
     }
 }
@@ -186,10 +197,27 @@ impl PlanJob {
     }
 }
 
+/// A gait change waiting for its moment (see [`Locomotion::set_gait`]).
+#[derive(Clone, Debug)]
+struct PendingGait {
+    gait: Arc<Gait>,
+    /// When the switch happens (measurement time) and the new gait's phase then.
+    at: f64,
+    phase: f64,
+    /// When it was asked for.
+    asked: f64,
+    /// Phases of the new gait as good as `phase` by their stance sets; the
+    /// measured state picks among them at the switch.
+    alternatives: [f64; 4],
+    alternatives_len: usize,
+}
+
 pub struct Locomotion {
     pub robot: Quadruped,
-    /// The gait (shared with the planning jobs; [`Locomotion::set_gait`] replaces it).
+    /// The gait walked now (shared with the planning jobs; [`Locomotion::set_gait`]
+    /// replaces it, while walking at the next good moment).
     pub gait: Arc<Gait>,
+    pending_gait: Option<PendingGait>,
     pub settings: LocomotionSettings,
     wbc: WholeBodyController,
     data: Data,
@@ -208,11 +236,18 @@ pub struct Locomotion {
     command_reference: VelocityCommand,
     yaw_reference: f64,
     last_time: Option<f64>,
-    /// Base positions of the last ticks (ring buffer, newest at `history_head - 1`),
-    /// for the velocity averaged over a gait cycle.
-    history: Box<[[f64; 3]; HISTORY]>,
+    /// Time, base x, y, yaw and the commanded distance (yaw frame x, y) of the
+    /// last ticks (ring buffer, newest at `history_head - 1`), for the
+    /// velocities averaged over a gait cycle.
+    history: Box<[[f64; 6]; HISTORY]>,
+    /// Integral of the (rate-limited) command's planar velocity since walking
+    /// began (yaw frame, m): what the cycle averages are compared with.
+    commanded_distance: nalgebra::Vector2<f64>,
     history_head: usize,
     history_len: usize,
+    /// What the planner's velocity reference adds to the command (yaw frame),
+    /// the integral of the cycle-averaged velocity error.
+    velocity_correction: nalgebra::Vector2<f64>,
     /// Plans are solved by the owner (see the module docs).
     external_planning: bool,
     /// A posed job not yet taken by the owner.
@@ -221,6 +256,22 @@ pub struct Locomotion {
     job_outstanding: Option<(u64, f64)>,
     next_job_id: u64,
     pub last: TickReport,
+}
+
+/// How close (m/s) the cycle-averaged command must be to the command for the
+/// command to count as steady (see `update_velocity_correction`).
+const STEADY_COMMAND: f64 = 1e-3;
+
+/// Base and command displacement over the last gait cycle.
+struct CycleDisplacement {
+    /// Base displacement (world, horizontal, m).
+    base: nalgebra::Vector2<f64>,
+    /// Commanded displacement (yaw frame, m).
+    commanded: nalgebra::Vector2<f64>,
+    /// Its duration (s).
+    span: f64,
+    /// Base yaw at its start (rad).
+    yaw_at_start: f64,
 }
 
 /// Ticks of base position kept for the cycle-averaged velocity (2.56 s at 400 Hz).
@@ -239,6 +290,7 @@ impl Locomotion {
         Self {
             robot,
             gait: Arc::new(gait),
+            pending_gait: None,
             settings,
             wbc,
             data,
@@ -254,9 +306,11 @@ impl Locomotion {
             command_reference: VelocityCommand::default(),
             yaw_reference: 0.0,
             last_time: None,
-            history: Box::new([[0.0; 3]; HISTORY]),
+            history: Box::new([[0.0; 6]; HISTORY]),
+            commanded_distance: nalgebra::Vector2::zeros(),
             history_head: 0,
             history_len: 0,
+            velocity_correction: nalgebra::Vector2::zeros(),
             external_planning: false,
             job_ready: None,
             job_outstanding: None,
@@ -318,6 +372,7 @@ impl Locomotion {
 
     /// Start with the joint-space stand-up from the measured pose.
     pub fn stand_up(&mut self, m: &Measurement) {
+        self.take_pending_gait_now(m);
         self.mode = Mode::StandUp;
         self.mode_start = m.time;
         self.stand_from.copy_from_slice(&m.q[7..19]);
@@ -332,14 +387,17 @@ impl Locomotion {
             self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
             self.history_len = 0;
+            self.commanded_distance = nalgebra::Vector2::zeros();
             self.landed_early = [false; 4];
             // Walking starts from standing: the reference accelerates from rest.
             self.command_reference = VelocityCommand::default();
+            self.velocity_correction = nalgebra::Vector2::zeros();
         }
     }
 
     /// Stop walking: back to standing on four feet (at the next tick).
     pub fn stand(&mut self, m: &Measurement) {
+        self.take_pending_gait_now(m);
         self.mode = Mode::Stand;
         self.mode_start = m.time;
         self.plan = None;
@@ -349,13 +407,128 @@ impl Locomotion {
         self.command_reference = VelocityCommand::default();
     }
 
-    /// Replaces the gait; the phase of the clock is kept.
+    /// Replaces the gait. Standing, at once (the phase of the clock is kept).
+    /// Walking, at the moment the two gaits' stance sets agree best and the
+    /// feet that stand on across it could be placed for it (see
+    /// [`transition`]: a trot touchdown 1 to 1.5 cycles away for a trot to a
+    /// pace, the pace's four-foot support for the way back), continued at the
+    /// new gait's phase that keeps the feet down that are down; where two
+    /// phases are as good (either diagonal of a trot), the one whose support
+    /// the body's motion fits (its capture point nearest the support line).
+    /// Until then the current gait is walked on, its steps placed for the
+    /// switch ([`SwitchAhead`]); then the plan is dropped and the first plan of the
+    /// new gait starts from the measured state [2-19]. A second call before the
+    /// switch replaces the waiting gait (the moment is counted afresh unless
+    /// only its cycle differs), and
+    /// [`Locomotion::requested_gait`] is the gait asked for last. Jobs posed
+    /// before the call are stale either way.
     pub fn set_gait(&mut self, gait: Gait, m: &Measurement) {
-        let phase = self.phase(m.time);
-        self.gait = Arc::new(gait);
-        self.gait_start = m.time - phase * self.gait.cycle;
+        self.forget_jobs();
+        if self.mode != Mode::Walk || !m.time.is_finite() {
+            self.pending_gait = None;
+            self.install_gait(Arc::new(gait), m.time, self.phase(m.time));
+            return;
+        }
+        // The same footfall pattern again (the preset picked twice, only the
+        // cycle edited): its moment stands, so edits do not put it off.
+        if let Some(p) = &mut self.pending_gait {
+            if p.gait.legs == gait.legs {
+                p.gait = Arc::new(gait);
+                return;
+            }
+        }
+        let t = transition(&self.gait, self.phase(m.time), &gait);
+        self.pending_gait = Some(PendingGait {
+            gait: Arc::new(gait),
+            at: m.time + t.delay,
+            phase: t.phase,
+            asked: m.time,
+            alternatives: t.alternatives,
+            alternatives_len: t.alternatives_len.min(4),
+        });
+    }
+
+    /// The gait asked for last: the one walked, or the one waiting to take over.
+    pub fn requested_gait(&self) -> &Gait {
+        match &self.pending_gait {
+            Some(p) => &p.gait,
+            None => &self.gait,
+        }
+    }
+
+    /// When a gait waiting to take over will (measurement time), if one is.
+    pub fn gait_switch_time(&self) -> Option<f64> {
+        self.pending_gait.as_ref().map(|p| p.at)
+    }
+
+    /// The new gait's clock reads `phase` at time `at`.
+    fn install_gait(&mut self, gait: Arc<Gait>, at: f64, phase: f64) {
+        self.gait = gait;
+        if at.is_finite() && phase.is_finite() {
+            self.gait_start = at - phase * self.gait.cycle;
+        }
         self.plan = None;
         self.forget_jobs();
+    }
+
+    /// Leaving the walk, a waiting gait is not lost: it takes over at once.
+    fn take_pending_gait_now(&mut self, m: &Measurement) {
+        if let Some(p) = self.pending_gait.take() {
+            self.install_gait(p.gait, m.time, self.phase(m.time));
+        }
+    }
+
+    /// Switches to the waiting gait once its moment has come. Its clock is set
+    /// from the moment, not the tick, so the phase never reads before the
+    /// chosen one (just before a touchdown the stance set is another).
+    fn switch_gait_if_due(&mut self, m: &Measurement) {
+        if self.pending_gait.as_ref().is_some_and(|p| m.time >= p.at) {
+            if let Some(p) = self.pending_gait.take() {
+                let mut phase = p.phase;
+                let mut fit = self.support_fit(m, &p.gait, phase);
+                for &alt in &p.alternatives[..p.alternatives_len] {
+                    let f = self.support_fit(m, &p.gait, alt);
+                    if f < fit - 1e-9 {
+                        (phase, fit) = (alt, f);
+                    }
+                }
+                self.install_gait(p.gait, p.at, phase);
+            }
+        }
+    }
+
+    /// How far the capture point `c + v / omega` (the inverted-pendulum term
+    /// of the footholds [2-20]) lies from the support the new gait starts on at `phase` (0 for three
+    /// feet or more, or none): a pace's four-foot support ends with the body
+    /// swaying towards the pair just landed, and of the two diagonals a trot
+    /// may go on with, the one along that motion keeps it, the other has the
+    /// body tip off its line at once.
+    fn support_fit(&self, m: &Measurement, gait: &Gait, phase: f64) -> f64 {
+        let mut feet = [nalgebra::Vector2::zeros(); 4];
+        let mut n = 0;
+        for leg in 0..4 {
+            if gait.in_stance(leg, phase) {
+                feet[n] = self.feet.position[leg].xy();
+                n += 1;
+            }
+        }
+        let h = self.settings.planner.com_height.max(1e-3);
+        let omega = (self.settings.planner.com.gravity.abs() / h).sqrt();
+        let capture = nalgebra::Vector2::new(m.q[0] + m.u[0] / omega, m.q[1] + m.u[1] / omega);
+        match n {
+            1 => (capture - feet[0]).norm(),
+            2 => {
+                let d = feet[1] - feet[0];
+                let len = d.norm();
+                if len < 1e-6 {
+                    (capture - feet[0]).norm()
+                } else {
+                    let normal = nalgebra::Vector2::new(-d.y, d.x) / len;
+                    (capture - feet[0]).dot(&normal).abs()
+                }
+            }
+            _ => 0.0,
+        }
     }
 
     pub fn phase(&self, t: f64) -> f64 {
@@ -518,6 +691,8 @@ impl Locomotion {
             .as_ref()
             .map(|(p, t0)| p.com_acceleration(m.time - t0))
             .unwrap_or_else(Vector3::zeros);
+        let mut settings = self.settings.planner;
+        settings.switch_ahead = self.switch_ahead(m);
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
@@ -535,9 +710,9 @@ impl Locomotion {
             id: self.next_job_id,
             time: m.time,
             start,
-            command: *command,
+            command: self.planner_command(command),
             gait: Arc::clone(&self.gait),
-            settings: self.settings.planner,
+            settings,
             warm: self
                 .plan
                 .as_ref()
@@ -545,8 +720,48 @@ impl Locomotion {
         }
     }
 
-    fn record_base(&mut self, m: &Measurement) {
-        self.history[self.history_head] = [m.time, m.q[0], m.q[1]];
+    /// What the steps landing before a waiting gait switch must know of it
+    /// (only those whose swing starts after the switch was asked for: a foot
+    /// retargeted late in its swing lands moving and pushes the body): how
+    /// long each of them will stand (the rest of the current gait's stance
+    /// until the switch, then the new gait's until its liftoff) and whether
+    /// they take the new gait's stance width.
+    fn switch_ahead(&self, m: &Measurement) -> Option<SwitchAhead> {
+        let p = self.pending_gait.as_ref()?;
+        let (old, new) = (&*self.gait, &*p.gait);
+        let phase = self.phase(m.time);
+        let line_gait = oscillating_axes(new)[1];
+        let mut ahead = SwitchAhead {
+            stance_duration: [None; 4],
+            line_gait: [false; 4],
+        };
+        for leg in 0..4 {
+            let touchdown = m.time + (old.legs[leg].touchdown - phase).rem_euclid(1.0) * old.cycle;
+            let liftoff = touchdown - (1.0 - old.stance_fraction(leg)) * old.cycle;
+            if liftoff < p.asked - 1e-6 {
+                continue;
+            }
+            ahead.line_gait[leg] = line_gait;
+            if touchdown <= p.at + 1e-6 {
+                // Which of the equally good phases the switch takes is known only
+                // then: a foot is placed for the longest stance it may get.
+                let after = p.alternatives[..p.alternatives_len]
+                    .iter()
+                    .filter(|&&phase| new.in_stance(leg, phase))
+                    .map(|&phase| (new.legs[leg].liftoff - phase).rem_euclid(1.0) * new.cycle)
+                    .fold(0.0, f64::max);
+                ahead.stance_duration[leg] = Some(p.at - touchdown + after);
+            }
+        }
+        Some(ahead)
+    }
+
+    fn record_base(&mut self, m: &Measurement, command: &VelocityCommand, dt: f64) {
+        if command.v.iter().all(|x| x.is_finite()) {
+            self.commanded_distance += command.v * dt;
+        }
+        let c = self.commanded_distance;
+        self.history[self.history_head] = [m.time, m.q[0], m.q[1], yaw_of(&m.q), c.x, c.y];
         self.history_head = (self.history_head + 1) % HISTORY;
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
@@ -554,15 +769,97 @@ impl Locomotion {
     /// Base velocity averaged over the last gait cycle (world, horizontal), or
     /// `None` before a whole cycle has been recorded.
     fn cycle_velocity(&self, m: &Measurement) -> Option<nalgebra::Vector2<f64>> {
+        self.cycle_displacement(m).map(|c| c.base / c.span)
+    }
+
+    /// Base displacement over the last gait cycle (world, horizontal), with
+    /// the command's over the same span, or `None` before a whole cycle has
+    /// been recorded.
+    fn cycle_displacement(&self, m: &Measurement) -> Option<CycleDisplacement> {
         let span = self.gait.cycle;
         for i in 1..=self.history_len {
             let s = self.history[(self.history_head + HISTORY - i) % HISTORY];
             if m.time - s[0] >= span - 1e-9 {
-                let dt = m.time - s[0];
-                return Some(nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]) / dt);
+                return Some(CycleDisplacement {
+                    base: nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]),
+                    commanded: self.commanded_distance - nalgebra::Vector2::new(s[4], s[5]),
+                    span: m.time - s[0],
+                    yaw_at_start: s[3],
+                });
             }
         }
         None
+    }
+
+    /// The command averaged over the last gait cycle (yaw frame): what the
+    /// cycle-averaged base velocity should be. While the command ramps
+    /// (`max_command_acceleration`) it lags the command by half a cycle
+    /// times the ramp; comparing the average with the command itself would
+    /// read that lag as an error (0.4 m/s for the 0.8 s trot ramping to
+    /// 1 m/s) and wind the velocity correction up.
+    fn cycle_command(&self, m: &Measurement, command: &VelocityCommand) -> nalgebra::Vector2<f64> {
+        self.cycle_displacement(m)
+            .map(|c| c.commanded / c.span)
+            .unwrap_or(command.v)
+    }
+
+    /// Integrates the cycle-averaged velocity error into the planner's
+    /// velocity correction. The average is taken in the yaw frame of the
+    /// cycle's middle heading (the chord of a circular arc points there), so a
+    /// walk on a curve compares like with like.
+    fn update_velocity_correction(&mut self, m: &Measurement, command: &VelocityCommand, dt: f64) {
+        let Some(CycleDisplacement {
+            base: d,
+            commanded,
+            span,
+            yaw_at_start: yaw0,
+        }) = self.cycle_displacement(m)
+        else {
+            return;
+        };
+        let expected = commanded / span;
+        // Only a command held for a whole cycle is integrated against: while it
+        // ramps, and for a cycle after, the base lags it the way any body
+        // accelerated by its legs does, and integrating that lag winds the
+        // correction up (the 0.8 s trot ramped to 1 m/s then overshoots to
+        // 1.3 m/s and falls). The correction is for a steady shortfall.
+        if (expected - command.v).norm() > STEADY_COMMAND {
+            return;
+        }
+        let turn = (yaw_of(&m.q) - yaw0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let (sn, cs) = (yaw0 + 0.5 * turn).sin_cos();
+        let average = nalgebra::Vector2::new(cs * d.x + sn * d.y, -sn * d.x + cs * d.y) / span;
+        let rate = self.settings.velocity_correction_rate * dt;
+        for ax in 0..2 {
+            // max / min rather than clamp: a NaN or negative limit must not panic.
+            let limit = (self.settings.velocity_correction_limit * command.v[ax].abs()).max(0.0);
+            let c = self.velocity_correction[ax] + (expected[ax] - average[ax]) * rate;
+            // A non-finite command leaves no correction.
+            self.velocity_correction[ax] = if c.is_finite() {
+                c.max(-limit).min(limit)
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// What [`Locomotion::planner_command`] adds to the command now (yaw frame, m/s).
+    pub fn velocity_correction(&self) -> nalgebra::Vector2<f64> {
+        self.velocity_correction
+    }
+
+    /// The velocity the planner aims at, the `v_ref` of the path regularizer
+    /// [2-2] and of the foothold references [2-20]: the command plus the
+    /// integral of the cycle-averaged velocity error. A plan only ever aims at
+    /// its own horizon, and where its ZMP constraints slow the CoM (a static
+    /// walk's three-foot triangles) the footholds follow the slower base and
+    /// nothing else brings the average speed back to the command.
+    pub fn planner_command(&self, command: &VelocityCommand) -> VelocityCommand {
+        VelocityCommand {
+            v: command.v + self.velocity_correction,
+            omega_z: command.omega_z,
+        }
     }
 
     /// The base velocity the footholds' inverted-pendulum term reacts to: the
@@ -585,9 +882,10 @@ impl Locomotion {
         let mut v = to_yaw(measured.xy());
         // Before a whole cycle is recorded, the command stands in for the average.
         let avg = self.cycle_velocity(m).map(to_yaw);
+        let expected = self.cycle_command(m, command);
         for (ax, &osc) in axes.iter().enumerate() {
             if osc {
-                let error = avg.map(|a| a[ax] - command.v[ax]).unwrap_or(0.0);
+                let error = avg.map(|a| a[ax] - expected[ax]).unwrap_or(0.0);
                 v[ax] = command.v[ax] + self.settings.cycle_average_gain * error;
             }
         }
@@ -654,11 +952,13 @@ impl Locomotion {
         dt: f64,
     ) -> Result<JointCommand, LocomotionError> {
         self.yaw_reference += command.omega_z * dt;
-        self.record_base(m);
+        self.switch_gait_if_due(m);
+        self.record_base(m, command, dt);
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [section 2]: the liftoff would
         // come up to 20 ms early, before the incoming feet are down (a flight
         // the trot does not plan). It waits for the event instead.
+        self.update_velocity_correction(m, command, dt);
         let due = match &self.plan {
             None => true,
             Some((_, t0)) => {
