@@ -364,6 +364,11 @@ fn a_signal_makes_the_bridge_disable_or_estop_the_robot() {
             "30",
             "--duration",
             "0",
+            // This test is about the signal, not about a State gap: on a loaded
+            // machine the bridge twice stopped within the first 1.5 s, most
+            // likely on the default 25 ms gap (the trot test's reason too).
+            "--max-missed",
+            "40",
         ];
         args.extend(extra);
         let mut bridge = spawn(&args);
