@@ -6,7 +6,7 @@ use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::zmp::outside_distance;
 use quadcore::plan::foothold::reach_polygon;
 use quadcore::plan::motion::{
-    plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
+    oscillating_axes, plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
 };
 
 fn commands() -> [(&'static str, VelocityCommand); 4] {
@@ -99,14 +99,20 @@ fn every_preset_plans_for_every_command() {
             let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, None)
                 .unwrap_or_else(|e| panic!("{} {name}: {e}", preset.name()));
             let what = format!("{} {name}", preset.name());
-            // ZMP at 4x the constraint samples: inside the nominal polygons but for the
-            // reported slack and the dense tolerance (1 mm) plus the coarser grid (1 mm).
+            // ZMP at 4x the constraint samples: inside the nominal polygons but for what
+            // the plan reports (its slack; for the gaits on one end's feet, which grow
+            // their polygons and pitch instead, see `quadcore::plan::tilt`, also the
+            // growth it used), the dense tolerance (1 mm) and the coarser grid (1 mm).
             let v = dense_zmp_violation(&plan, 4);
             assert!(
-                v <= plan.com.zmp_slack + 2e-3,
-                "{what}: dense {v} vs slack {}",
-                plan.com.zmp_slack
+                v <= plan.zmp_outside_support + 2e-3,
+                "{what}: dense {v} vs reported {}",
+                plan.zmp_outside_support
             );
+            assert!(plan.zmp_outside_support >= plan.com.zmp_slack);
+            if !oscillating_axes(&gait)[0] {
+                assert_eq!(plan.zmp_outside_support, plan.com.zmp_slack, "{what}");
+            }
             let (jp, jv) = continuity(&plan);
             assert!(jp < 1e-9 && jv < 1e-9, "{what}: junction jumps {jp} {jv}");
             for (k, seg) in plan.support.segments().iter().enumerate() {
@@ -288,5 +294,75 @@ fn random_gaits_and_commands_never_panic() {
     assert!(
         planned > 100 && refused > 10,
         "planned {planned}, refused {refused}"
+    );
+}
+
+/// The base tilt a plan implies: level wherever the supports hold the ZMP
+/// (trot, pace, pronk, walk); for the bound from a standstill the front pair's
+/// push pitches the nose up (negative pitch rate change) and the hind pair's
+/// down, about a level mean.
+#[test]
+fn the_bound_plan_pitches_and_the_others_stay_level() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    for preset in [
+        GaitPreset::Trot,
+        GaitPreset::Pace,
+        GaitPreset::Pronk,
+        GaitPreset::StaticWalk,
+    ] {
+        let plan = plan_motion(&robot, &Gait::preset(preset), &start, &cmd, &settings, None)
+            .expect("plans");
+        assert!(plan.tilt.is_level(), "{}", preset.name());
+    }
+    let plan = plan_motion(
+        &robot,
+        &Gait::preset(GaitPreset::Bound),
+        &start,
+        &cmd,
+        &settings,
+        None,
+    )
+    .expect("plans");
+    assert!(!plan.tilt.is_level());
+    // The plan says its ZMP leaves the front and hind lines (the base pitches for it).
+    println!(
+        "bound: ZMP up to {:.3} m outside the support",
+        plan.zmp_outside_support
+    );
+    assert!(
+        plan.zmp_outside_support > 0.05,
+        "{}",
+        plan.zmp_outside_support
+    );
+    assert!(plan.tilt.peak > 0.02 && plan.tilt.peak <= settings.tilt.max_angle + 1e-12);
+    let (mut front, mut hind, mut mean, mut n) = (0.0, 0.0, 0.0, 0);
+    let mut t = 0.0;
+    while t < plan.horizon() {
+        let p = plan.tilt.at(t);
+        let stance: Vec<bool> = (0..4).map(|l| plan.in_stance(l, t)).collect();
+        if stance == [true, true, false, false] {
+            front += p.acceleration.y;
+        } else if stance == [false, false, true, true] {
+            hind += p.acceleration.y;
+        } else if (0..4).all(|l| !plan.in_stance(l, t - 0.003) && !plan.in_stance(l, t + 0.003)) {
+            // (a sample from a touchdown or liftoff: the reference is linear between samples)
+            assert!(p.acceleration.norm() < 1e-9, "no moment in flight");
+        }
+        assert!(p.acceleration.x.abs() < 1e-6, "no roll in a straight bound");
+        mean += p.angle.y;
+        n += 1;
+        t += 0.001;
+    }
+    assert!(front < 0.0 && hind > 0.0, "front {front}, hind {hind}");
+    assert!(
+        (mean / n as f64).abs() < 0.01,
+        "mean pitch {}",
+        mean / n as f64
     );
 }

@@ -182,6 +182,7 @@ fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
         "segments": segments,
         "footholds": footholds,
         "zmp_slack": plan.com.zmp_slack,
+        "zmp_outside_support": plan.zmp_outside_support,
         "height_slack": plan.com.height_slack,
         "fully_softened": plan.com.fully_softened,
         "sqp_iterations": plan.com.iterations,

@@ -27,6 +27,7 @@ use crate::plan::motion::{
     VelocityCommand,
 };
 use crate::plan::swing::{SwingPoint, SwingTrajectory};
+use crate::plan::tilt::tilt_acceleration;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LocomotionSettings {
@@ -65,6 +66,24 @@ pub struct LocomotionSettings {
     /// is not commanded along, and a push, a stumble or a gait transition's
     /// sideways sway cannot wind it up without bound).
     pub velocity_correction_limit: f64,
+    /// For gaits whose base pitches or rolls through the cycle (the plan's
+    /// tilt, [`crate::plan::tilt::TiltPlan`]), the walk starts with the base
+    /// leaning on four feet for this long (s) to `entry_lean_scale` times the
+    /// plan's extreme tilt, and the gait clock then starts at that extreme's
+    /// phase: the periodic motion has its rate near zero there, so it is
+    /// joined from rest without the offset a level start leaves (a bound
+    /// started level on its front pair pitches nose-up by 0.5 rad and more).
+    pub entry_lean_duration: f64,
+    pub entry_lean_scale: f64,
+    /// For the gaits whose base tilts (the plan's [`crate::plan::tilt::TiltPlan`]
+    /// is not level), a swing foot's reference stays within this distance (m)
+    /// of its HAA joint (the legs reach about 0.6 m, see `FootholdParams::l_max`). A
+    /// bound's pitching lifts the front hips in the hind stance until a swing
+    /// reference near the ground is out of reach; tracked anyway, the knee
+    /// runs to its stop and the straight leg's singular Jacobian flings the
+    /// foot 0.6 m ahead of its reference (measured: 0.93 m ahead of the CoM,
+    /// the reference 0.5 m), and the pair lands late or not at all.
+    pub swing_reach: f64,
 }
 
 impl LocomotionSettings {
@@ -84,6 +103,9 @@ impl LocomotionSettings {
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.3,
+            swing_reach: 0.55,
+            entry_lean_duration: 0.5,
+            entry_lean_scale: 0.8,
         }
     }
 }
@@ -125,6 +147,20 @@ pub enum Mode {
     Walk,
 }
 
+/// The start of a walk (see [`LocomotionSettings::entry_lean_duration`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Entry {
+    /// Decided at the first walking tick (it knows the command).
+    Pending,
+    /// Leaning on four feet from `start` to `end` to the tilt `target`.
+    Lean {
+        start: f64,
+        end: f64,
+        target: nalgebra::Vector2<f64>,
+    },
+    Done,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum LocomotionError {
     Plan(PlanError),
@@ -155,6 +191,8 @@ pub struct TickReport {
     pub com_velocity_reference: Vector3<f64>,
     pub com_acceleration_reference: Vector3<f64>,
     pub zmp_reference: Option<nalgebra::Vector2<f64>>,
+    /// How far the tracked plan's ZMP leaves its support polygons (m; see
+    /// [`MotionPlan::zmp_outside_support`]).
     pub plan_slack: f64,
     /// The last re-plan failed (the previous plan is still tracked).
     pub plan_error: Option<String>,
@@ -164,6 +202,10 @@ pub struct TickReport {
     /// The acceleration-limited command the walk tracked this tick
     /// ([`LocomotionSettings::max_command_acceleration`]).
     pub command_reference: VelocityCommand,
+    /// The base roll and pitch reference (world x, y axes, rad) and its rate
+    /// (rad/s): the tilt the plan implies ([`crate::plan::tilt::TiltPlan`]).
+    pub tilt_reference: nalgebra::Vector2<f64>,
+    pub tilt_rate_reference: nalgebra::Vector2<f64>,
 }
 
 /// One re-planning problem, posed at a tick and solvable anywhere (it owns
@@ -235,6 +277,7 @@ pub struct Locomotion {
     /// The command the walk tracks, moving toward the given one at the limited rate.
     command_reference: VelocityCommand,
     yaw_reference: f64,
+    entry: Entry,
     last_time: Option<f64>,
     /// Time, base x, y, yaw and the commanded distance (yaw frame x, y) of the
     /// last ticks (ring buffer, newest at `history_head - 1`), for the
@@ -282,6 +325,41 @@ fn yaw_of(q: &[f64]) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
+/// The swing point `p` moved onto the sphere of radius `reach` about `hip`
+/// where it lies outside, its outward velocity and acceleration removed: a
+/// pitching base lifts a hip beyond the leg's reach of the ground (a bound's
+/// front hips in the hind stance), and a target out of reach drives the knee
+/// to its stop, where the straight leg's singular Jacobian flings the foot.
+fn within_reach(p: SwingPoint, hip: &Vector3<f64>, reach: f64) -> SwingPoint {
+    let d = p.p - hip;
+    let n = d.norm();
+    if !(reach > 0.0 && n > reach) {
+        return p;
+    }
+    let u = d / n;
+    let outward = |v: Vector3<f64>| v - u * v.dot(&u).max(0.0);
+    SwingPoint {
+        p: hip + u * reach,
+        v: outward(p.v),
+        a: outward(p.a),
+    }
+}
+
+/// Roll and pitch as the rotation vector (world x, y) of the base's rotation
+/// with its yaw taken off: `R = exp([tilt, 0]) R_z(yaw)`, as the reference is built.
+fn tilt_of(q: &[f64]) -> nalgebra::Vector2<f64> {
+    let r = crate::model::config::base_rotation(q);
+    let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw_of(q));
+    let tilt = nalgebra::Rotation3::from_matrix_unchecked(r * yaw.matrix().transpose());
+    tilt.scaled_axis().xy()
+}
+
+/// World x, y components of the base's angular velocity (`u[3..6]` is in the base frame).
+fn tilt_rate_of(q: &[f64], u: &[f64]) -> nalgebra::Vector2<f64> {
+    let r = crate::model::config::base_rotation(q);
+    (r * Vector3::new(u[3], u[4], u[5])).xy()
+}
+
 impl Locomotion {
     pub fn new(robot: Quadruped, gait: Gait, settings: LocomotionSettings) -> Self {
         let wbc = WholeBodyController::new(&robot, settings.wbc);
@@ -305,6 +383,7 @@ impl Locomotion {
             landed_early: [false; 4],
             command_reference: VelocityCommand::default(),
             yaw_reference: 0.0,
+            entry: Entry::Done,
             last_time: None,
             history: Box::new([[0.0; 6]; HISTORY]),
             commanded_distance: nalgebra::Vector2::zeros(),
@@ -392,6 +471,7 @@ impl Locomotion {
             // Walking starts from standing: the reference accelerates from rest.
             self.command_reference = VelocityCommand::default();
             self.velocity_correction = nalgebra::Vector2::zeros();
+            self.entry = Entry::Pending;
         }
     }
 
@@ -405,6 +485,7 @@ impl Locomotion {
         self.swings = [None, None, None, None];
         self.yaw_reference = yaw_of(&m.q);
         self.command_reference = VelocityCommand::default();
+        self.entry = Entry::Done;
     }
 
     /// Replaces the gait. Standing, at once (the phase of the clock is kept).
@@ -646,7 +727,25 @@ impl Locomotion {
         *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw_reference).matrix()
     }
 
+    /// The yaw reference tilted by roll and pitch `tilt` (world axes).
+    fn tilted_reference(&self, tilt: &nalgebra::Vector2<f64>) -> Matrix3<f64> {
+        let tilt = nalgebra::Rotation3::new(Vector3::new(tilt.x, tilt.y, 0.0));
+        tilt.matrix() * self.orientation_reference()
+    }
+
     fn stand_tick(&mut self, m: &Measurement) -> Result<JointCommand, LocomotionError> {
+        let zero = nalgebra::Vector2::zeros();
+        self.four_feet_tick(m, &zero, &zero)
+    }
+
+    /// Standing on four feet with the base at roll and pitch `tilt` (world
+    /// axes), turning at `rate`.
+    fn four_feet_tick(
+        &mut self,
+        m: &Measurement,
+        tilt: &nalgebra::Vector2<f64>,
+        rate: &nalgebra::Vector2<f64>,
+    ) -> Result<JointCommand, LocomotionError> {
         let centre = self
             .feet
             .position
@@ -658,8 +757,8 @@ impl Locomotion {
             com_position: target,
             com_velocity: Vector3::zeros(),
             com_acceleration: Vector3::zeros(),
-            base_orientation: self.orientation_reference(),
-            base_angular_velocity: Vector3::zeros(),
+            base_orientation: self.tilted_reference(tilt),
+            base_angular_velocity: Vector3::new(rate.x, rate.y, 0.0),
             base_angular_acceleration: Vector3::zeros(),
             feet: std::array::from_fn(|k| SwingPoint {
                 p: self.feet.position[k],
@@ -914,6 +1013,52 @@ impl Locomotion {
             .fold(cycle, f64::min)
     }
 
+    /// The entry lean of a walk (see [`LocomotionSettings::entry_lean_duration`]):
+    /// the tick's command while leaning, `None` once walking.
+    fn entry_tick(
+        &mut self,
+        m: &Measurement,
+        command: &VelocityCommand,
+    ) -> Option<Result<JointCommand, LocomotionError>> {
+        if self.entry == Entry::Pending {
+            self.entry = Entry::Done;
+            let duration = self.settings.entry_lean_duration;
+            if oscillating_axes(&self.gait)[0] && duration.is_finite() && duration > 0.0 {
+                let phase = self.phase(m.time);
+                let job = self.plan_job(m, command);
+                let extreme = job
+                    .solve(&self.robot)
+                    .ok()
+                    .and_then(|plan| plan.tilt.extreme(self.gait.cycle));
+                if let Some((t, angle)) = extreme {
+                    let end = m.time + duration;
+                    self.gait_start = end - (phase * self.gait.cycle + t);
+                    let target = angle * self.settings.entry_lean_scale;
+                    self.entry = Entry::Lean {
+                        start: m.time,
+                        end,
+                        target,
+                    };
+                }
+            }
+        }
+        let Entry::Lean { start, end, target } = self.entry else {
+            return None;
+        };
+        if m.time >= end {
+            self.entry = Entry::Done;
+            self.plan = None;
+            self.history_len = 0;
+            return None;
+        }
+        // Quintic blend from level, at rest at both ends.
+        let d = end - start;
+        let s = ((m.time - start) / d).clamp(0.0, 1.0);
+        let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let blend_rate = 30.0 * s * s * (1.0 - s) * (1.0 - s) / d;
+        Some(self.four_feet_tick(m, &(target * blend), &(target * blend_rate)))
+    }
+
     /// Tracks `plan` from now on; its local time 0 is `t0`.
     fn install_plan(&mut self, plan: MotionPlan, t0: f64, now: f64) {
         // Active swings keep flying; they only re-aim at the new footholds.
@@ -951,6 +1096,9 @@ impl Locomotion {
         command: &VelocityCommand,
         dt: f64,
     ) -> Result<JointCommand, LocomotionError> {
+        if let Some(out) = self.entry_tick(m, command) {
+            return out;
+        }
         self.yaw_reference += command.omega_z * dt;
         self.switch_gait_if_due(m);
         self.record_base(m, command, dt);
@@ -1055,21 +1203,55 @@ impl Locomotion {
             contacts[leg] = c;
         }
         self.in_contact = contacts;
+        let base_rotation = crate::model::config::base_rotation(&m.q);
+        let base = Vector3::new(m.q[0], m.q[1], m.q[2]);
+        // Only where the base tilts: a level base keeps its hips at standing
+        // height. Applied to every gait, the flying trot, the pronk, the
+        // sideways trot and the trot/flying-trot switch fell (not analysed).
+        let reach = if plan.tilt.is_level() {
+            0.0
+        } else {
+            self.settings.swing_reach
+        };
+        let robot = &self.robot;
         let feet = std::array::from_fn(|leg| match &self.swings[leg] {
-            Some(sw) => sw.eval(m.time),
+            Some(sw) => {
+                let hip_in_base = robot.legs[leg].hip_in_base;
+                let hip = base
+                    + base_rotation * Vector3::new(hip_in_base.x, hip_in_base.y, hip_in_base.z);
+                within_reach(sw.eval(m.time), &hip, reach)
+            }
             None => SwingPoint {
                 p: self.feet.position[leg],
                 v: Vector3::zeros(),
                 a: Vector3::zeros(),
             },
         });
+        // The base turns where the plan's contact forces cannot pass through
+        // the CoM: roll and pitch get the acceleration that follows the plan's
+        // tilt within what the contacts can give; the yaw keeps its PD.
+        let tilt = plan.tilt.at(t);
+        let (angle, rate, alpha) = if plan.tilt.is_level() {
+            (tilt.angle, tilt.rate, tilt.acceleration)
+        } else {
+            let (angle, rate) = (tilt_of(&m.q), tilt_rate_of(&m.q, &m.u));
+            let tm = &self.settings.planner.tilt;
+            let g = self.settings.planner.com.gravity;
+            let normal = if contacts.iter().any(|&c| c) {
+                tm.mass * (g + plan.com_acceleration(t).z)
+            } else {
+                0.0
+            };
+            let alpha = tilt_acceleration(&tilt, &angle, &rate, normal, self.yaw_reference, tm);
+            (angle, rate, alpha)
+        };
         let reference = MotionReference {
             com_position: plan.com_position(t),
             com_velocity: plan.com_velocity(t),
             com_acceleration: plan.com_acceleration(t),
-            base_orientation: self.orientation_reference(),
-            base_angular_velocity: Vector3::new(0.0, 0.0, command.omega_z),
-            base_angular_acceleration: Vector3::zeros(),
+            base_orientation: self.tilted_reference(&angle),
+            base_angular_velocity: Vector3::new(rate.x, rate.y, command.omega_z),
+            base_angular_acceleration: Vector3::new(alpha.x, alpha.y, 0.0),
             feet,
             contacts,
         };
@@ -1078,7 +1260,9 @@ impl Locomotion {
         self.last.com_velocity_reference = reference.com_velocity;
         self.last.com_acceleration_reference = reference.com_acceleration;
         self.last.zmp_reference = plan.zmp(t);
-        self.last.plan_slack = plan.com.zmp_slack;
+        self.last.tilt_reference = tilt.angle;
+        self.last.tilt_rate_reference = tilt.rate;
+        self.last.plan_slack = plan.zmp_outside_support;
         let out = self
             .wbc
             .compute(&self.robot, &m.q, &m.u, &reference)

@@ -3,3 +3,4 @@ pub mod com;
 pub mod foothold;
 pub mod motion;
 pub mod swing;
+pub mod tilt;

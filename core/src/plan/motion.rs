@@ -9,6 +9,7 @@ use super::com::{
 };
 use super::foothold::{optimize_footholds, FootholdError, FootholdInput, FootholdParams};
 use super::swing::{SwingError, SwingPoint, SwingTrajectory};
+use super::tilt::{TiltModel, TiltPlan};
 use crate::gait::{
     ContactSchedule, EventKind, Gait, GaitError, PolygonOptions, SupportSequence,
     DEFAULT_MIN_SEGMENT,
@@ -59,6 +60,34 @@ pub struct PlannerSettings {
     /// default weights the static walk's plan averages 0.083 m/s for a 0.1 m/s
     /// command, with twice the weight on the neutral point 0.089 m/s.
     pub static_gait_velocity_weight_scale: f64,
+    /// For gaits that stand on one end's feet (bound, gallop: see
+    /// [`oscillating_axes`]), the support polygons the CoM plan's ZMP must
+    /// stay in are grown by this (m). A line of two feet 0.4 m ahead of the
+    /// CoM (0.51 m high) holds the point-mass ZMP only with a backward push
+    /// of 0.77 times the normal force, outside the friction cone: there the
+    /// body pitches instead, and [`TiltPlan`] turns the ZMP's offset from the
+    /// feet into the pitch reference (0.35: bound steady cycles pitch about
+    /// +-0.29 rad; 0.2 and less leave the plan braking at the friction limit).
+    pub end_support_growth: f64,
+    /// For the same gaits, the forward offsets of `nominal_feet` are scaled
+    /// by this: the nearer the feet to the CoM, the smaller the moment of
+    /// their push and the pitching.
+    pub end_support_length_scale: f64,
+    /// For the same gaits, the CoM height the plan keeps is shifted by this
+    /// (m). Two effects pull against each other: straighter legs have a
+    /// shorter knee lever (each end's pair carries the whole weight for 0.4 of
+    /// the cycle, and at the standing knee bend the 80 N m knees hold only
+    /// 1.75 times a pair's share), but a pitching base lifts the far end's
+    /// hips, and with the CoM at standing height a bound's front hips rise
+    /// beyond the legs' reach of the ground in the hind stance. Measured in
+    /// the plant at 0.5 m/s: +0.03 falls in the third cycle, 0 near 2.4 s,
+    /// -0.03 bounds 20 s, -0.05 falls in the first cycle.
+    pub end_support_height: f64,
+    /// The robot's mass and locked inertia for the base tilt the plan implies
+    /// ([`TiltPlan`]); `max_angle` 0 keeps the base level. For the bound 0.25
+    /// rad (0.3 lifts the front hips out of reach and collapses within 20 s,
+    /// 0.2 pitches too little for the plan's moments).
+    pub tilt: TiltModel,
     /// A gait switch ahead (set by the control loop while one waits, `None`
     /// otherwise): the feet that land before it are placed for it.
     pub switch_ahead: Option<SwitchAhead>,
@@ -108,6 +137,18 @@ impl PlannerSettings {
             grounded_height_deviation: 0.04,
             static_gait_velocity_weight_scale: 2.0,
             switch_ahead: None,
+            end_support_growth: 0.35,
+            end_support_length_scale: 0.85,
+            end_support_height: -0.03,
+            tilt: TiltModel {
+                mass: robot.model.total_mass(),
+                inertia: locked_inertia(robot, joints),
+                max_angle: 0.25,
+                dt: 0.0025,
+                kp: 144.0,
+                kd: 24.0,
+                authority: 0.1,
+            },
         }
     }
 }
@@ -154,6 +195,14 @@ pub struct MotionPlan {
     /// Reachability polygon of each foothold [2-22]: centre, circumradius, heading.
     pub reach: [Vec<(Vector2<f64>, f64, f64)>; 4],
     pub swings: Vec<Swing>,
+    /// The base roll and pitch the CoM plan implies where its ZMP leaves the support.
+    pub tilt: TiltPlan,
+    /// How far the plan's ZMP leaves the support polygons of its segments (m,
+    /// at the constraint samples): the ZMP slack, and for the gaits whose
+    /// polygons the plan grows ([`PlannerSettings::end_support_growth`]) what
+    /// the growth lets it use, for which the base tilt ([`MotionPlan::tilt`])
+    /// stands in. What the page and the logs report as the plan's slack.
+    pub zmp_outside_support: f64,
 }
 
 /// Why a horizon could not be planned; each part says what was wrong.
@@ -347,7 +396,8 @@ pub fn plan_motion(
     let mut reach: [Vec<(Vector2<f64>, f64, f64)>; 4] = Default::default();
     let mut hips = settings.nominal_feet;
     let mut foothold_params = settings.footholds;
-    let line_gait = oscillating_axes(gait)[1];
+    let axes = oscillating_axes(gait);
+    let line_gait = axes[1] && !axes[0];
     for (leg, h) in hips.iter_mut().enumerate() {
         if line_gait || settings.switch_ahead.is_some_and(|s| s.line_gait[leg]) {
             h.y *= settings.line_gait_width_scale;
@@ -358,6 +408,11 @@ pub fn plan_motion(
     }
     if statically_stable(gait) {
         foothold_params.w_velocity *= settings.static_gait_velocity_weight_scale;
+    }
+    if axes[0] {
+        for h in hips.iter_mut() {
+            h.x *= settings.end_support_length_scale;
+        }
     }
     let own_stance: [f64; 4] = std::array::from_fn(|leg| gait.stance_fraction(leg) * gait.cycle);
     for k in 0..rounds {
@@ -415,6 +470,11 @@ pub fn plan_motion(
     let support = SupportSequence::new(&schedule, current_xy, &in_horizon, &settings.polygon)?;
 
     // CoM motion.
+    let growth = if axes[0] {
+        settings.end_support_growth.max(0.0)
+    } else {
+        0.0
+    };
     let segments: Vec<ComSegment> = support
         .segments()
         .iter()
@@ -425,12 +485,15 @@ pub fn plan_motion(
                 .polygon
                 .edges
                 .iter()
-                .map(|e| (e.normal, e.offset))
+                .map(|e| (e.normal, e.offset + growth))
                 .collect(),
             acceleration_may_jump: support.acceleration_may_jump(k),
         })
         .collect();
-    let reference = path_reference(&support, start, command, settings, horizon);
+    let mut reference = path_reference(&support, start, command, settings, horizon);
+    if axes[0] {
+        reference.height += settings.end_support_height;
+    }
     let mut com_options = settings.com;
     if !gait.has_flight_phase() {
         com_options.max_height_deviation = com_options
@@ -478,7 +541,13 @@ pub fn plan_motion(
         }
     }
 
-    Ok(MotionPlan {
+    // Elsewhere the supports hold the ZMP (or a little slack does): level base as before.
+    let tilt = if axes[0] {
+        TiltPlan::from_plan(&com, &support, start.base_yaw, &settings.tilt)
+    } else {
+        TiltPlan::level()
+    };
+    let mut plan = MotionPlan {
         gait: gait.clone(),
         start: *start,
         command: *command,
@@ -489,7 +558,42 @@ pub fn plan_motion(
         touchdown_times,
         reach,
         swings,
-    })
+        tilt,
+        zmp_outside_support: 0.0,
+    };
+    plan.zmp_outside_support = if growth > 0.0 {
+        plan.com.zmp_slack.max(zmp_outside_support(
+            &plan,
+            8 * settings.com.samples_per_segment,
+        ))
+    } else {
+        plan.com.zmp_slack
+    };
+    Ok(plan)
+}
+
+/// The largest distance of the plan's ZMP outside its segments' support
+/// polygons (flights excluded) at `samples` points per segment [2-16] (the
+/// plan passes 8 per constraint sample: the largest excursion falls between them).
+fn zmp_outside_support(plan: &MotionPlan, samples: usize) -> f64 {
+    let n = samples.max(1);
+    let g = super::foothold::GRAVITY;
+    let mut worst: f64 = 0.0;
+    for seg in plan.support.segments() {
+        if seg.polygon.is_flight() {
+            continue;
+        }
+        for j in 0..=n {
+            let t = seg.start + seg.duration * (j as f64 / n as f64).clamp(1e-9, 1.0 - 1e-9);
+            let (p, a) = (plan.com_position(t), plan.com_acceleration(t));
+            for e in &seg.polygon.edges {
+                worst = worst.max(super::com::zmp::outside_distance(
+                    &e.normal, e.offset, &p, &a, g,
+                ));
+            }
+        }
+    }
+    worst
 }
 
 /// The path regularizer [2-2]: it passes the time-averaged footprint centre at
@@ -529,6 +633,18 @@ fn path_reference(
         omega_z: command.omega_z,
         height: settings.com_height,
     }
+}
+
+/// Rotational inertia of the whole robot about its CoM, base frame, with the
+/// joints locked at `joints` (the composite inertia of the CRBA's root).
+pub fn locked_inertia(robot: &Quadruped, joints: &[f64; 12]) -> nalgebra::Matrix3<f64> {
+    use crate::model::{config, crba, Data};
+    let model = &robot.model;
+    let mut q = config::neutral(model);
+    q.as_mut_slice()[7..19].copy_from_slice(joints);
+    let mut data = Data::new(model);
+    crba(model, &mut data, q.as_slice());
+    data.ic[0].inertia_about_com()
 }
 
 impl PlanStart {
