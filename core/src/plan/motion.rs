@@ -565,6 +565,7 @@ pub fn plan_motion(
         plan.com.zmp_slack.max(zmp_outside_support(
             &plan,
             8 * settings.com.samples_per_segment,
+            settings.com.gravity,
         ))
     } else {
         plan.com.zmp_slack
@@ -575,9 +576,8 @@ pub fn plan_motion(
 /// The largest distance of the plan's ZMP outside its segments' support
 /// polygons (flights excluded) at `samples` points per segment [2-16] (the
 /// plan passes 8 per constraint sample: the largest excursion falls between them).
-fn zmp_outside_support(plan: &MotionPlan, samples: usize) -> f64 {
+fn zmp_outside_support(plan: &MotionPlan, samples: usize, g: f64) -> f64 {
     let n = samples.max(1);
-    let g = super::foothold::GRAVITY;
     let mut worst: f64 = 0.0;
     for seg in plan.support.segments() {
         if seg.polygon.is_flight() {
