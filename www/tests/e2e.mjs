@@ -26,7 +26,7 @@ const SCREENSHOT_DIR = path.resolve(process.env.SCREENSHOT_DIR || path.join(WWW,
 const CASE_TIMEOUT_MS = 60_000;
 const TOTAL_TIMEOUT_MS = 720_000;
 // Presets the core's controller does not yet keep upright (checked, reported, not failed).
-const KNOWN_UNSTABLE = new Set(['bound', 'gallop']);
+const KNOWN_UNSTABLE = new Set(['gallop']);
 const VIEWPORT = { width: 960, height: 640 };
 
 // Colours the renderer uses (display-referred, written unchanged to a non-sRGB target).
