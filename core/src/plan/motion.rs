@@ -257,35 +257,15 @@ impl From<SwingError> for PlanError {
 /// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
 /// three or four feet, and flight leave the horizontal velocity nearly steady.
 pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
-    let mut phases: Vec<f64> = gait
-        .legs
-        .iter()
-        .flat_map(|l| [l.touchdown, l.liftoff])
-        .filter(|p| p.is_finite())
-        .map(|p| p.rem_euclid(1.0))
-        .collect();
-    phases.sort_by(f64::total_cmp);
     let mut axes = [false; 2];
-    for k in 0..phases.len() {
-        let a = phases[k];
-        let b = if k + 1 < phases.len() {
-            phases[k + 1]
-        } else {
-            phases[0] + 1.0
-        };
-        if b - a < 1e-9 {
-            continue;
-        }
-        let mid = (0.5 * (a + b)).rem_euclid(1.0);
-        let stance: Vec<usize> = (0..4).filter(|&l| gait.in_stance(l, mid)).collect();
-        if stance.is_empty() {
+    for stance in support_phases(gait) {
+        let legs: Vec<usize> = (0..4).filter(|&l| stance[l]).collect();
+        if legs.is_empty() {
             continue;
         }
         // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
-        let one_side = stance.iter().all(|&l| l % 2 == stance[0] % 2);
-        let one_end = stance.iter().all(|&l| (l < 2) == (stance[0] < 2));
-        axes[0] |= one_end;
-        axes[1] |= one_side;
+        axes[0] |= legs.iter().all(|&l| (l < 2) == (legs[0] < 2));
+        axes[1] |= legs.iter().all(|&l| l % 2 == legs[0] % 2);
     }
     axes
 }
@@ -293,6 +273,13 @@ pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
 /// Whether at least three feet of the gait are down at every phase (a static
 /// walk): its support is always a polygon with area, never a line or a point.
 pub fn statically_stable(gait: &Gait) -> bool {
+    support_phases(gait).all(|stance| stance.iter().filter(|&&s| s).count() >= 3)
+}
+
+/// The stance set of each phase of the cycle between two consecutive gait
+/// events (taken at its middle; the set only changes at events), or the one
+/// set of a gait without events.
+fn support_phases(gait: &Gait) -> impl Iterator<Item = [bool; 4]> + '_ {
     let mut phases: Vec<f64> = gait
         .legs
         .iter()
@@ -301,19 +288,19 @@ pub fn statically_stable(gait: &Gait) -> bool {
         .map(|p| p.rem_euclid(1.0))
         .collect();
     phases.sort_by(f64::total_cmp);
-    if phases.is_empty() {
-        return (0..4).filter(|&l| gait.in_stance(l, 0.0)).count() >= 3;
-    }
-    (0..phases.len()).all(|k| {
-        let a = phases[k];
-        let b = if k + 1 < phases.len() {
-            phases[k + 1]
-        } else {
-            phases[0] + 1.0
-        };
-        let mid = (0.5 * (a + b)).rem_euclid(1.0);
-        b - a < 1e-9 || (0..4).filter(|&l| gait.in_stance(l, mid)).count() >= 3
-    })
+    let mids: Vec<f64> = if phases.is_empty() {
+        vec![0.0]
+    } else {
+        (0..phases.len())
+            .filter_map(|k| {
+                let a = phases[k];
+                let b = phases.get(k + 1).copied().unwrap_or(phases[0] + 1.0);
+                (b - a >= 1e-9).then(|| (0.5 * (a + b)).rem_euclid(1.0))
+            })
+            .collect()
+    };
+    mids.into_iter()
+        .map(move |mid| std::array::from_fn(|l| gait.in_stance(l, mid)))
 }
 
 /// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).
