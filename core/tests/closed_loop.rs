@@ -878,14 +878,16 @@ fn trots_on_the_estimate_with_command_latency_and_stalls() {
 }
 
 /// The bound (published 0.4 s stride, 0.6 swing fraction: two flights) at
-/// 0.3 and 0.5 m/s from a standstill. The base pitches as the plan's forces
+/// 0.3 to 1 m/s from a standstill. The base pitches as the plan's forces
 /// imply (`quadcore::plan::tilt`, at most 0.25 rad; grown end supports, feet at
 /// 0.85 of the nominal length, CoM 0.03 m lower), the walk starts with a lean
-/// on four feet into the periodic pitch, and swing references stay within the
-/// legs' reach of the hips. Bounds from 0 to 0.5 m/s; from 0.55 m/s it
-/// collapses within 20 s (the knees run at their 80 N m limit).
+/// on four feet into the periodic pitch (the command's ramp waits for it: a
+/// ramp run during the lean made the first stride start 0.5 m/s short of its
+/// command, and from 0.55 m/s the bound reared up and fell within 1.5 s),
+/// and swing references stay within the legs' reach of the hips.
 #[test]
 fn bounds() {
-    check_walk(GaitPreset::Bound, 0.3, 0.0, 0.0);
-    check_walk(GaitPreset::Bound, 0.5, 0.0, 0.0);
+    for vx in [0.3, 0.5, 0.6, 0.7, 1.0] {
+        check_walk(GaitPreset::Bound, vx, 0.0, 0.0);
+    }
 }

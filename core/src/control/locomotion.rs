@@ -73,6 +73,8 @@ pub struct LocomotionSettings {
     /// phase: the periodic motion has its rate near zero there, so it is
     /// joined from rest without the offset a level start leaves (a bound
     /// started level on its front pair pitches nose-up by 0.5 rad and more).
+    /// The command reference (`max_command_acceleration`) holds while leaning,
+    /// so the first stride starts the ramp from rest as the base does.
     pub entry_lean_duration: f64,
     pub entry_lean_scale: f64,
     /// For the gaits whose base tilts (the plan's [`crate::plan::tilt::TiltPlan`]
@@ -672,7 +674,14 @@ impl Locomotion {
             Mode::StandUp => Ok(self.stand_up_tick(m)),
             Mode::Stand => self.stand_tick(m),
             Mode::Walk => {
-                let command = self.limit_command(command, dt);
+                // While leaning on four feet the base stays put: ramping the
+                // reference then hands the first stride 0.5 m/s more than the
+                // base has (the bound from 0.55 m/s reared up and fell).
+                let command = if matches!(self.entry, Entry::Lean { .. }) {
+                    self.command_reference
+                } else {
+                    self.limit_command(command, dt)
+                };
                 self.last.command_reference = command;
                 self.walk_tick(m, &command, dt)
             }
