@@ -883,11 +883,91 @@ fn trots_on_the_estimate_with_command_latency_and_stalls() {
 /// 0.85 of the nominal length, CoM 0.03 m lower), the walk starts with a lean
 /// on four feet into the periodic pitch (the command's ramp waits for it: a
 /// ramp run during the lean made the first stride start 0.5 m/s short of its
-/// command, and from 0.55 m/s the bound reared up and fell within 1.5 s),
-/// and swing references stay within the legs' reach of the hips.
+/// command, and from 0.55 m/s the bound reared up and fell within 1.5 s), the
+/// command ramps at 0.5 m/s^2, and swing references stay within the legs'
+/// reach of the hips.
 #[test]
 fn bounds() {
     for vx in [0.3, 0.5, 0.6, 0.7, 1.0] {
         check_walk(GaitPreset::Bound, vx, 0.0, 0.0);
     }
+}
+
+/// The bound's command reference stays at rest while the base leans on four
+/// feet, then rises at `end_support_command_acceleration`, not faster.
+#[test]
+fn the_bound_ramps_its_command_from_the_end_of_the_lean() {
+    let mut sim = make_loop(GaitPreset::Bound, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let lean_end = m.time + sim.control.settings.entry_lean_duration;
+    let a = sim.control.settings.end_support_command_acceleration;
+    assert!(a > 0.0 && a < sim.control.settings.max_command_acceleration);
+    let cmd = VelocityCommand {
+        v: Vector2::new(1.0, 0.0),
+        omega_z: 0.0,
+    };
+    let mut refs = Vec::new();
+    sim.run_until(lean_end + 1.0 / a + 0.5, &cmd, |l, log| {
+        refs.push((log.time, l.control.last.command_reference.v.x));
+    })
+    .expect("the control loop runs");
+    for &(t, v) in refs.iter().filter(|(t, _)| *t < lean_end - 0.01) {
+        assert!(v < 0.01, "reference {v} m/s at {t:.3} s, while leaning");
+    }
+    for w in refs.windows(2) {
+        let (dt, dv) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+        assert!(dv <= a * dt + 1e-9, "reference rose {dv} m/s in {dt} s");
+    }
+    let last = refs.last().expect("ticks").1;
+    assert!((last - 1.0).abs() < 1e-9, "reference {last} m/s at the end");
+}
+
+/// The bound on the state estimator fed by noisy encoders and IMU, at 0.7 m/s.
+#[test]
+fn bounds_on_the_state_estimate_with_sensor_noise() {
+    use quadcore::estimate::{Estimator, EstimatorParams};
+    use quadcore::sim::NoiseSettings;
+    let robot = default_robot();
+    let settings = PlantSettings {
+        noise: NoiseSettings {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed: 11,
+        },
+        ..PlantSettings::default()
+    };
+    let mut plant = Plant::new(&robot, settings).expect("plant");
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let control = Locomotion::new(
+        robot.clone(),
+        Gait::preset(GaitPreset::Bound),
+        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
+    );
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
+        .expect("estimator");
+    let mut r = Record::new();
+    r.run(&mut sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.7, 0.0),
+        omega_z: 0.0,
+    };
+    r.run(&mut sim, 21.0, &cmd);
+    assert_upright(&r, "bound on the estimate");
+    assert_within_limits(&sim, "bound on the estimate");
+    let (v, _) = r.mean_motion(4.0, 21.0);
+    println!(
+        "bound on the estimate: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m, max tilt {:.3} rad",
+        v.x, v.y, r.min_height, r.max_tilt
+    );
+    assert!((v - cmd.v).norm() <= 0.1 * 0.7, "mean velocity {v}");
 }

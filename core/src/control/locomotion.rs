@@ -55,6 +55,14 @@ pub struct LocomotionSettings {
     /// strides of the 0.8 s trot pitch the body over (2 m/s^2 falls in the
     /// plant, 1.3 m/s^2 walks). NaN or not positive: no limit.
     pub max_command_acceleration: f64,
+    /// For gaits that stand on one end's feet (forward in [`oscillating_axes`]:
+    /// the bound), the planar limit is at most this (m/s^2). Each pair pushes
+    /// for 0.16 s of the bound's 0.4 s cycle; from rest at 1 m/s^2 the knees
+    /// ran at their 80 N m limit through the first strides (tilt 0.38 rad,
+    /// base down to 0.454 m at 0.5 m/s; 2 m/s^2 fell at 1 m/s), at 0.5 m/s^2
+    /// they stay below it (tilt 0.31 rad, 0.48 m, 0 to 1 m/s). NaN or not
+    /// positive: `max_command_acceleration` alone.
+    pub end_support_command_acceleration: f64,
     /// The same for the yaw rate (rad/s^2).
     pub max_yaw_acceleration: f64,
     /// Integral rate (1/s) of the planner's velocity correction: each second the
@@ -102,6 +110,7 @@ impl LocomotionSettings {
             nominal_joints: *joints,
             cycle_average_gain: 1.0,
             max_command_acceleration: 1.0,
+            end_support_command_acceleration: 0.5,
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.3,
@@ -261,6 +270,9 @@ pub struct Locomotion {
     /// The gait walked now (shared with the planning jobs; [`Locomotion::set_gait`]
     /// replaces it, while walking at the next good moment).
     pub gait: Arc<Gait>,
+    /// `oscillating_axes(gait)[0]` of the gait installed by `new` or
+    /// `install_gait` (read per tick, where computing it would allocate).
+    surging_gait: bool,
     pending_gait: Option<PendingGait>,
     pub settings: LocomotionSettings,
     wbc: WholeBodyController,
@@ -367,9 +379,11 @@ impl Locomotion {
         let wbc = WholeBodyController::new(&robot, settings.wbc);
         let data = Data::new(&robot.model);
         let feet = FootKinematics::new(&robot.model);
+        let surging_gait = oscillating_axes(&gait)[0];
         Self {
             robot,
             gait: Arc::new(gait),
+            surging_gait,
             pending_gait: None,
             settings,
             wbc,
@@ -546,6 +560,7 @@ impl Locomotion {
 
     /// The new gait's clock reads `phase` at time `at`.
     fn install_gait(&mut self, gait: Arc<Gait>, at: f64, phase: f64) {
+        self.surging_gait = oscillating_axes(&gait)[0];
         self.gait = gait;
         if at.is_finite() && phase.is_finite() {
             self.gait_start = at - phase * self.gait.cycle;
@@ -639,7 +654,11 @@ impl Locomotion {
         let unlimited = |a: f64| a.is_nan() || a <= 0.0;
         let r = &mut self.command_reference;
         let dv = command.v - r.v;
-        let a = self.settings.max_command_acceleration;
+        let mut a = self.settings.max_command_acceleration;
+        let end = self.settings.end_support_command_acceleration;
+        if self.surging_gait && end > 0.0 && (unlimited(a) || a > end) {
+            a = end;
+        }
         let step = a * dt;
         r.v = if unlimited(a) || dv.norm() <= step {
             command.v
