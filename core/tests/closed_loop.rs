@@ -889,3 +889,14 @@ fn bounds() {
     check_walk(GaitPreset::Bound, 0.3, 0.0, 0.0);
     check_walk(GaitPreset::Bound, 0.5, 0.0, 0.0);
 }
+
+/// The rotary gallop (0.4 s cycle, duty 0.4, LH, RH, RF, LF with 0.05 cycle
+/// between the feet of a pair, two flights: see `Gait::preset`) at 0.3 and
+/// 0.5 m/s from a standstill, on the bound's machinery (grown end supports,
+/// the tilt reference, the entry lean). Its single-foot phases are where it
+/// stops: a lead of 0.06 cycle tips it over in the first strides.
+#[test]
+fn gallops() {
+    check_walk(GaitPreset::Gallop, 0.3, 0.0, 0.0);
+    check_walk(GaitPreset::Gallop, 0.5, 0.0, 0.0);
+}

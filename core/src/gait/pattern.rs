@@ -160,11 +160,21 @@ impl Gait {
     /// | `pace`        | 0.95 s | 0.6  | LF+LH [0, 0.6), RF+RH [0.5, 0.1): double support       |
     /// | `bound`       | 0.4 s  | 0.4  | LF+RF [0, 0.4), LH+RH [0.5, 0.9): two flights          |
     /// | `pronk`       | 0.5 s  | 0.6  | all four [0, 0.6), flight [0.6, 1)                     |
-    /// | `gallop`      | 0.45 s | 0.3  | rotary gallop LH [0, 0.3), RH [0.1, 0.4), RF [0.5, 0.8), LF [0.6, 0.9): two flights |
+    /// | `gallop`      | 0.4 s  | 0.4  | rotary gallop LH [0, 0.4), RH [0.05, 0.45), RF [0.5, 0.9), LF [0.55, 0.95): two flights |
     ///
     /// The gallop is the rotary (dog / cheetah) gallop: the footfalls go round the body,
-    /// LH, RH, RF, LF, with the hind pair and the fore pair each 0.1 cycle apart and a flight
-    /// after each pair. Its timings are this project's choice (no ANYmal figures exist).
+    /// LH, RH, RF, LF, the hind pair and the fore pair each 0.05 cycle (20 ms) apart, a flight
+    /// after each pair. Its timings are this project's choice (no ANYmal figures exist), made
+    /// for what the default robot (49 kg, 80 N m knees) carries. Over a cycle the feet's
+    /// vertical impulse is `m g T`, shared by four stances of `duty T`: each foot averages
+    /// `m g / (4 duty)` in stance, 0.83 mg (about 400 N) at duty 0.3, the most the knees hold
+    /// at the standing bend, so the earlier 0.45 s / 0.3 gallop collapsed in the first stride;
+    /// at duty 0.4 it is 0.625 mg (about 300 N), as in the bound that walks. The lead between
+    /// the two feet of a pair is bounded by the single-foot phases it opens (the support is a
+    /// point): measured in the plant at 0.5 m/s over 20 s with the 0.4 s cycle and duty 0.4,
+    /// leads of 0.04 and 0.05 gallop (max tilt 0.31, 0.36 rad), 0.06 and 0.1 tip over in the
+    /// first strides; a 0.45 s cycle (lead 0.05) collapses, duty 0.45 (no flight) rolls over,
+    /// and so does the transverse order LH, RH, LF, RF.
     pub fn preset(p: GaitPreset) -> Gait {
         let (cycle, legs) = match p {
             // LF, RF, LH, RH
@@ -190,8 +200,8 @@ impl Gait {
             ),
             GaitPreset::Pronk => (0.5, [lp(0.0, 0.6); 4]),
             GaitPreset::Gallop => (
-                0.45,
-                [lp(0.6, 0.9), lp(0.5, 0.8), lp(0.0, 0.3), lp(0.1, 0.4)],
+                0.4,
+                [lp(0.55, 0.95), lp(0.5, 0.9), lp(0.0, 0.4), lp(0.05, 0.45)],
             ),
         };
         Gait {
