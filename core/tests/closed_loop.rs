@@ -890,11 +890,13 @@ fn bounds() {
     check_walk(GaitPreset::Bound, 0.5, 0.0, 0.0);
 }
 
-/// The rotary gallop (0.4 s cycle, duty 0.4, LH, RH, RF, LF with 0.05 cycle
-/// between the feet of a pair, two flights: see `Gait::preset`) at 0.3 and
-/// 0.5 m/s from a standstill, on the bound's machinery (grown end supports,
-/// the tilt reference, the entry lean). Its single-foot phases are where it
-/// stops: a lead of 0.06 cycle tips it over in the first strides.
+/// The rotary gallop (0.4 s cycle, duty 0.38, LH, RH, RF, LF with 0.1 cycle
+/// between the feet of a pair, two short flights: see `Gait::preset`) at 0.3
+/// and 0.5 m/s from a standstill, on the bound's machinery (grown end
+/// supports, the tilt reference, the entry lean), with the single-foot
+/// supports grown less than the end pairs'
+/// (`PlannerSettings::single_foot_support_growth`): grown as much, it tips
+/// over in its first strides. Gallops from 0 to 0.8 m/s; 0.9 falls.
 #[test]
 fn gallops() {
     check_walk(GaitPreset::Gallop, 0.3, 0.0, 0.0);

@@ -160,21 +160,21 @@ impl Gait {
     /// | `pace`        | 0.95 s | 0.6  | LF+LH [0, 0.6), RF+RH [0.5, 0.1): double support       |
     /// | `bound`       | 0.4 s  | 0.4  | LF+RF [0, 0.4), LH+RH [0.5, 0.9): two flights          |
     /// | `pronk`       | 0.5 s  | 0.6  | all four [0, 0.6), flight [0.6, 1)                     |
-    /// | `gallop`      | 0.4 s  | 0.4  | rotary gallop LH [0, 0.4), RH [0.05, 0.45), RF [0.5, 0.9), LF [0.55, 0.95): two flights |
+    /// | `gallop`      | 0.4 s  | 0.38 | rotary gallop LH [0, 0.38), RH [0.1, 0.48), RF [0.5, 0.88), LF [0.6, 0.98): two flights |
     ///
     /// The gallop is the rotary (dog / cheetah) gallop: the footfalls go round the body,
-    /// LH, RH, RF, LF, the hind pair and the fore pair each 0.05 cycle (20 ms) apart, a flight
-    /// after each pair. Its timings are this project's choice (no ANYmal figures exist), made
-    /// for what the default robot (49 kg, 80 N m knees) carries. Over a cycle the feet's
-    /// vertical impulse is `m g T`, shared by four stances of `duty T`: each foot averages
-    /// `m g / (4 duty)` in stance, 0.83 mg (about 400 N) at duty 0.3, the most the knees hold
-    /// at the standing bend, so the earlier 0.45 s / 0.3 gallop collapsed in the first stride;
-    /// at duty 0.4 it is 0.625 mg (about 300 N), as in the bound that walks. The lead between
-    /// the two feet of a pair is bounded by the single-foot phases it opens (the support is a
-    /// point): measured in the plant at 0.5 m/s over 20 s with the 0.4 s cycle and duty 0.4,
-    /// leads of 0.04 and 0.05 gallop (max tilt 0.31, 0.36 rad), 0.06 and 0.1 tip over in the
-    /// first strides; a 0.45 s cycle (lead 0.05) collapses, duty 0.45 (no flight) rolls over,
-    /// and so does the transverse order LH, RH, LF, RF.
+    /// LH, RH, RF, LF, the hind pair and the fore pair each 0.1 cycle (40 ms) apart, a short
+    /// flight (0.02 cycle) after each pair. Its timings are this project's choice (no ANYmal
+    /// figures exist), made for what the default robot (49 kg, 80 N m knees) carries. Over a
+    /// cycle the feet's vertical impulse is `m g T`, shared by four stances of `duty T`: each
+    /// foot averages `m g / (4 duty)` in stance, 0.83 mg (about 400 N) at duty 0.3, all that
+    /// the knees hold at the standing bend, so the earlier 0.45 s / duty 0.3 gallop collapsed
+    /// in its first strides (as it still does with this cycle and lead). At duty 0.38 it is
+    /// 0.66 mg (about 320 N), near the bound's 0.625 mg. Measured in the plant, 20 s from
+    /// standing (with `PlannerSettings::single_foot_support_growth` 0.1): 0 to 0.8 m/s gallop
+    /// (min height 0.45 m, max tilt 0.38 rad), 0.9 falls; at 0.5 m/s duty 0.35 tips over and
+    /// 0.3 collapses; duty 0.4 with a lead of 0.08 (flights of
+    /// 0.02) or 0.1 (none) also gallops.
     pub fn preset(p: GaitPreset) -> Gait {
         let (cycle, legs) = match p {
             // LF, RF, LH, RH
@@ -201,7 +201,7 @@ impl Gait {
             GaitPreset::Pronk => (0.5, [lp(0.0, 0.6); 4]),
             GaitPreset::Gallop => (
                 0.4,
-                [lp(0.55, 0.95), lp(0.5, 0.9), lp(0.0, 0.4), lp(0.05, 0.45)],
+                [lp(0.6, 0.98), lp(0.5, 0.88), lp(0.0, 0.38), lp(0.1, 0.48)],
             ),
         };
         Gait {

@@ -69,6 +69,18 @@ pub struct PlannerSettings {
     /// feet into the pitch reference (0.35: bound steady cycles pitch about
     /// +-0.29 rad; 0.2 and less leave the plan braking at the friction limit).
     pub end_support_growth: f64,
+    /// For the same gaits, the growth of the polygon around a single foot
+    /// (m) instead of [`end_support_growth`](Self::end_support_growth), as in
+    /// the gallop's phases between the two feet of a pair. Grown as far as an
+    /// end pair's line, it lets the ZMP sit 0.4 m to the side of the one foot:
+    /// a roll moment that the tilt bound (and the roll inertia, a fifth of the
+    /// pitch's) cannot follow, and the body falls off the foot. Measured in
+    /// the plant, 20 s at 0.5 m/s of a 0.4 s rotary gallop, duty 0.4, 0.1
+    /// cycle between a pair's feet: 0 and 0.05 tip over, 0.08 to 0.12 gallop
+    /// (min height 0.47 m, max tilt 0.33 rad), 0.15 sinks to 0.26 m at
+    /// 0.3 m/s, 0.2 and more fall, as does 0.35 (the end pairs' growth). With
+    /// 0.35 the lead between a pair's feet could be at most 0.05 cycle.
+    pub single_foot_support_growth: f64,
     /// For the same gaits, the forward offsets of `nominal_feet` are scaled
     /// by this: the nearer the feet to the CoM, the smaller the moment of
     /// their push and the pitching.
@@ -138,6 +150,7 @@ impl PlannerSettings {
             static_gait_velocity_weight_scale: 2.0,
             switch_ahead: None,
             end_support_growth: 0.35,
+            single_foot_support_growth: 0.1,
             end_support_length_scale: 0.85,
             end_support_height: -0.03,
             tilt: TiltModel {
@@ -457,10 +470,14 @@ pub fn plan_motion(
     let support = SupportSequence::new(&schedule, current_xy, &in_horizon, &settings.polygon)?;
 
     // CoM motion.
-    let growth = if axes[0] {
-        settings.end_support_growth.max(0.0)
-    } else {
-        0.0
+    let growth = |stance: &[bool; 4]| {
+        if !axes[0] {
+            0.0
+        } else if stance.iter().filter(|&&s| s).count() == 1 {
+            settings.single_foot_support_growth.max(0.0)
+        } else {
+            settings.end_support_growth.max(0.0)
+        }
     };
     let segments: Vec<ComSegment> = support
         .segments()
@@ -472,7 +489,7 @@ pub fn plan_motion(
                 .polygon
                 .edges
                 .iter()
-                .map(|e| (e.normal, e.offset + growth))
+                .map(|e| (e.normal, e.offset + growth(&s.stance)))
                 .collect(),
             acceleration_may_jump: support.acceleration_may_jump(k),
         })
@@ -548,7 +565,8 @@ pub fn plan_motion(
         tilt,
         zmp_outside_support: 0.0,
     };
-    plan.zmp_outside_support = if growth > 0.0 {
+    let grown = settings.end_support_growth > 0.0 || settings.single_foot_support_growth > 0.0;
+    plan.zmp_outside_support = if axes[0] && grown {
         plan.com.zmp_slack.max(zmp_outside_support(
             &plan,
             8 * settings.com.samples_per_segment,
