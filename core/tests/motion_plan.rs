@@ -366,3 +366,63 @@ fn the_bound_plan_pitches_and_the_others_stay_level() {
         mean / n as f64
     );
 }
+
+/// The largest distance (m) of the plan's ZMP from the one foot down, over the
+/// single-foot segments of its horizon after the first (a standing start put
+/// straight onto one foot is out of reach of any ZMP plan: the slack takes it;
+/// the walk enters the gait through a lean instead).
+fn zmp_off_single_foot(plan: &MotionPlan) -> f64 {
+    let mut worst: f64 = 0.0;
+    for seg in plan.support.segments().iter().filter(|s| s.start > 0.0) {
+        let feet: Vec<Vector2<f64>> = seg.feet.iter().flatten().copied().collect();
+        if feet.len() != 1 {
+            continue;
+        }
+        for j in 1..100 {
+            let t = seg.start + seg.duration * j as f64 / 100.0;
+            if let Some(z) = plan.zmp(t) {
+                worst = worst.max((z - feet[0]).norm());
+            }
+        }
+    }
+    worst
+}
+
+/// The gallop's single-foot supports are grown by their own setting, less than
+/// the end pairs': the ZMP stays near the one foot (a point support, a polygon
+/// of `point_sides` sides and circumradius `point_radius`), where with the end
+/// pairs' growth it would sit far beside it. The bound has no single-foot
+/// support: its plan does not depend on the setting.
+#[test]
+fn single_foot_supports_keep_the_zmp_near_the_foot() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let wide = PlannerSettings {
+        single_foot_support_growth: settings.end_support_growth,
+        ..settings.clone()
+    };
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    let gallop = Gait::preset(GaitPreset::Gallop);
+    let near = plan_motion(&robot, &gallop, &start, &cmd, &settings, None).expect("plans");
+    let far = plan_motion(&robot, &gallop, &start, &cmd, &wide, None).expect("plans");
+    let (d_near, d_far) = (zmp_off_single_foot(&near), zmp_off_single_foot(&far));
+    println!("gallop: ZMP up to {d_near:.3} m from the one foot ({d_far:.3} m with the end pairs' growth)");
+    // The grown polygon's corners: its edges move out by the growth.
+    let p = &settings.polygon;
+    let half_angle = std::f64::consts::PI / p.point_sides as f64;
+    let corner = p.point_radius + settings.single_foot_support_growth / half_angle.cos();
+    // (between the constraint samples the ZMP may pass a little beyond)
+    assert!(
+        d_near > 0.0 && d_near <= corner + 0.01,
+        "{d_near} vs {corner}"
+    );
+    assert!(d_far > corner + 0.1, "{d_far} vs {corner}");
+    let bound_gait = Gait::preset(GaitPreset::Bound);
+    let a = plan_motion(&robot, &bound_gait, &start, &cmd, &settings, None).expect("plans");
+    let b = plan_motion(&robot, &bound_gait, &start, &cmd, &wide, None).expect("plans");
+    assert_eq!(a.com, b.com, "the bound's plan");
+}
