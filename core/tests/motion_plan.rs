@@ -400,7 +400,7 @@ fn single_foot_supports_keep_the_zmp_near_the_foot() {
     let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
     let wide = PlannerSettings {
         single_foot_support_growth: settings.end_support_growth,
-        ..settings.clone()
+        ..settings
     };
     let cmd = VelocityCommand {
         v: Vector2::new(0.5, 0.0),
