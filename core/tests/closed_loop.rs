@@ -971,3 +971,16 @@ fn bounds_on_the_state_estimate_with_sensor_noise() {
     );
     assert!((v - cmd.v).norm() <= 0.1 * 0.7, "mean velocity {v}");
 }
+
+/// The rotary gallop (0.4 s cycle, duty 0.38, LH, RH, RF, LF with 0.1 cycle
+/// between the feet of a pair, two short flights: see `Gait::preset`) at 0.3
+/// and 0.5 m/s from a standstill, on the bound's machinery (grown end
+/// supports, the tilt reference, the entry lean), with the single-foot
+/// supports grown less than the end pairs'
+/// (`PlannerSettings::single_foot_support_growth`): grown as much, it tips
+/// over in its first strides. Gallops from 0 to 0.8 m/s; 0.9 falls.
+#[test]
+fn gallops() {
+    check_walk(GaitPreset::Gallop, 0.3, 0.0, 0.0);
+    check_walk(GaitPreset::Gallop, 0.5, 0.0, 0.0);
+}
