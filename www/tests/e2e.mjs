@@ -25,8 +25,6 @@ const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
 const SCREENSHOT_DIR = path.resolve(process.env.SCREENSHOT_DIR || path.join(WWW, '..', 'target', 'screenshots'));
 const CASE_TIMEOUT_MS = 60_000;
 const TOTAL_TIMEOUT_MS = 720_000;
-// Presets the core's controller does not yet keep upright (checked, reported, not failed).
-const KNOWN_UNSTABLE = new Set(['gallop']);
 const VIEWPORT = { width: 960, height: 640 };
 
 // Colours the renderer uses (display-referred, written unchanged to a non-sRGB target).
@@ -343,7 +341,6 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   }
 
   await check(results, `${c.name}: each preset changes the timeline and the robot keeps walking`, async () => {
-    const notes = [];
     for (const preset of await page.evaluate(() => window.quadcore.presets)) {
       const before = await page.locator('#timeline').getAttribute('data-gait');
       await page.getByLabel('Gait preset').selectOption(preset);
@@ -368,13 +365,8 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       await page.screenshot({ path: path.join(SCREENSHOT_DIR, `preset-${preset}.png`) });
       const line = `${preset}: dx ${dx.toFixed(3)} m in 2 s at 0.3 m/s, lowest base ${minZ.toFixed(3)} m${s.sim_error ? `, stopped: ${s.sim_error}` : ''}${s.plan_error ? `, plan error: ${s.plan_error}` : ''}`;
       console.log(`  ${c.name}: ${line}`);
-      if (KNOWN_UNSTABLE.has(preset)) {
-        if (!ok) notes.push(preset);
-      } else {
-        assert(ok, `the robot does not keep walking with ${line}`);
-      }
+      assert(ok, `the robot does not keep walking with ${line}`);
     }
-    if (notes.length) console.log(`  ${c.name}: note: the core's controller does not keep the robot up with ${notes.join(', ')} (known, not a page failure)`);
   });
 
   await check(results, `${c.name}: with a zero command the robot stays put`, async () => {
