@@ -113,6 +113,37 @@ fn assert_within_limits(sim: &ClosedLoop, what: &str) {
     }
 }
 
+/// Plant settings with the sensor noise of the real robot's data path (seed `seed`).
+fn noisy_plant(seed: u64) -> PlantSettings {
+    PlantSettings {
+        noise: quadcore::sim::NoiseSettings {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed,
+        },
+        ..PlantSettings::default()
+    }
+}
+
+/// The closed loop with `gait` on the state estimator fed by the noisy
+/// sensors of [`noisy_plant`], standing.
+fn loop_on_the_estimate(gait: GaitPreset, seed: u64) -> ClosedLoop {
+    use quadcore::estimate::{Estimator, EstimatorParams};
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, noisy_plant(seed)).expect("plant");
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let control = Locomotion::new(robot.clone(), Gait::preset(gait), settings);
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
+        .expect("estimator");
+    sim
+}
+
 /// Stands 1 s, walks 20 s with the command; returns the record and the loop.
 fn walk(gait: GaitPreset, cmd: VelocityCommand) -> (Record, ClosedLoop) {
     let mut sim = make_loop(gait, &DEFAULT_STANDING_JOINTS, 0.005);
@@ -289,31 +320,7 @@ fn contact_forces_stay_in_the_friction_pyramid() {
 /// close to the ground truth.
 #[test]
 fn trots_on_the_state_estimate_with_sensor_noise() {
-    use quadcore::estimate::{Estimator, EstimatorParams};
-    use quadcore::sim::NoiseSettings;
-    let robot = default_robot();
-    let settings = PlantSettings {
-        noise: NoiseSettings {
-            encoder_position_std: 1e-3,
-            encoder_velocity_std: 0.05,
-            gyro_std: 0.01,
-            accel_std: 0.1,
-            orientation_std: 0.002,
-            seed: 11,
-        },
-        ..PlantSettings::default()
-    };
-    let mut plant = Plant::new(&robot, settings).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let control = Locomotion::new(
-        robot.clone(),
-        Gait::preset(GaitPreset::Trot),
-        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
-    );
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
-    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
-        .expect("estimator");
+    let mut sim = loop_on_the_estimate(GaitPreset::Trot, 11);
     let mut r = Record::new();
     r.run(&mut sim, 1.0, &VelocityCommand::default());
     let m = sim.measurement();
@@ -733,19 +740,8 @@ struct LatencyRun {
 fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) -> LatencyRun {
     use quadcore::control::JointCommand;
     use quadcore::estimate::{Estimator, EstimatorParams};
-    use quadcore::sim::NoiseSettings;
     let robot = default_robot();
-    let settings = PlantSettings {
-        noise: NoiseSettings {
-            encoder_position_std: 1e-3,
-            encoder_velocity_std: 0.05,
-            gyro_std: 0.01,
-            accel_std: 0.1,
-            orientation_std: 0.002,
-            seed,
-        },
-        ..PlantSettings::default()
-    };
+    let settings = noisy_plant(seed);
     let mut plant = Plant::new(&robot, settings).expect("plant");
     let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
@@ -928,31 +924,7 @@ fn the_bound_ramps_its_command_from_the_end_of_the_lean() {
 /// The bound on the state estimator fed by noisy encoders and IMU, at 0.7 m/s.
 #[test]
 fn bounds_on_the_state_estimate_with_sensor_noise() {
-    use quadcore::estimate::{Estimator, EstimatorParams};
-    use quadcore::sim::NoiseSettings;
-    let robot = default_robot();
-    let settings = PlantSettings {
-        noise: NoiseSettings {
-            encoder_position_std: 1e-3,
-            encoder_velocity_std: 0.05,
-            gyro_std: 0.01,
-            accel_std: 0.1,
-            orientation_std: 0.002,
-            seed: 11,
-        },
-        ..PlantSettings::default()
-    };
-    let mut plant = Plant::new(&robot, settings).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let control = Locomotion::new(
-        robot.clone(),
-        Gait::preset(GaitPreset::Bound),
-        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
-    );
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
-    sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
-        .expect("estimator");
+    let mut sim = loop_on_the_estimate(GaitPreset::Bound, 11);
     let mut r = Record::new();
     r.run(&mut sim, 1.0, &VelocityCommand::default());
     let m = sim.measurement();
