@@ -122,3 +122,72 @@ fn whole_body_controller_ticks_do_not_allocate() {
         "the tight torque limits should need slack somewhere"
     );
 }
+
+/// The control loop's ticks that do not re-plan allocate nothing, walking every
+/// preset in the plant (swing starts and landings, early and late touchdowns,
+/// the bound's and gallop's tilt tracking and reach limit included): only a
+/// re-plan (the planner builds its problem) may allocate. 3 s of each gait.
+#[test]
+fn control_ticks_between_replans_do_not_allocate() {
+    let _serial = serial();
+    use nalgebra::Vector2;
+    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
+    use quadcore::gait::{Gait, GaitPreset};
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+    use quadcore::plan::motion::VelocityCommand;
+    use quadcore::sim::{Plant, PlantSettings};
+    for preset in GaitPreset::ALL {
+        let robot = default_robot();
+        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+        plant.reset(&q, &[0.0; 18]).expect("reset");
+        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+        let control = Locomotion::new(robot, Gait::preset(preset), settings);
+        let period = 0.0025;
+        let mut sim = ClosedLoop::new(plant, control, period);
+        let m = sim.measurement();
+        sim.control.walk(&m);
+        let cmd = VelocityCommand {
+            v: Vector2::new(0.3, 0.0),
+            omega_z: 0.0,
+        };
+        let mut joint: Option<JointCommand> = None;
+        let mut next = 0.0;
+        let (mut plain, mut replans) = (0, 0);
+        while sim.plant.time() < 3.0 {
+            if sim.plant.time() >= next - 1e-12 {
+                let m = sim.measurement();
+                let mut out = None;
+                let n = count(|| out = Some(sim.control.step(&m, &cmd)));
+                joint = Some(out.expect("ran").expect("controls"));
+                if sim.control.last.replanned {
+                    replans += 1;
+                } else {
+                    plain += 1;
+                    assert_eq!(
+                        n,
+                        0,
+                        "{}: a tick without a re-plan allocated {n} times at {:.4} s ({:?})",
+                        preset.name(),
+                        m.time,
+                        sim.control.last.plan_error
+                    );
+                }
+                next += period;
+            }
+            let s = sim.plant.state();
+            let tau = joint
+                .as_ref()
+                .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
+                .unwrap_or([0.0; 12]);
+            sim.plant.step(&tau);
+        }
+        let z = sim.plant.state().q[2];
+        assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());
+        assert!(
+            plain > 900 && replans > 20,
+            "{}: {plain} plain, {replans} re-plans",
+            preset.name()
+        );
+    }
+}

@@ -1048,12 +1048,15 @@ impl Locomotion {
         m: &Measurement,
         command: &VelocityCommand,
     ) -> Option<Result<JointCommand, LocomotionError>> {
+        // The tick that decides the entry solves a plan: reported as a re-plan.
+        let mut planned = false;
         if self.entry == Entry::Pending {
             self.entry = Entry::Done;
             let duration = self.settings.entry_lean_duration;
             if oscillating_axes(&self.gait)[0] && duration.is_finite() && duration > 0.0 {
                 let phase = self.phase(m.time);
                 let job = self.plan_job(m, command);
+                planned = true;
                 let extreme = job
                     .solve(&self.robot)
                     .ok()
@@ -1084,7 +1087,9 @@ impl Locomotion {
         let s = ((m.time - start) / d).clamp(0.0, 1.0);
         let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
         let blend_rate = 30.0 * s * s * (1.0 - s) * (1.0 - s) / d;
-        Some(self.four_feet_tick(m, &(target * blend), &(target * blend_rate)))
+        let out = self.four_feet_tick(m, &(target * blend), &(target * blend_rate));
+        self.last.replanned = planned;
+        Some(out)
     }
 
     /// Tracks `plan` from now on; its local time 0 is `t0`.

@@ -270,15 +270,16 @@ impl From<SwingError> for PlanError {
 /// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
 /// three or four feet, and flight leave the horizontal velocity nearly steady.
 pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
+    let (sets, n) = support_phases(gait);
     let mut axes = [false; 2];
-    for stance in support_phases(gait) {
-        let legs: Vec<usize> = (0..4).filter(|&l| stance[l]).collect();
-        if legs.is_empty() {
-            continue;
-        }
+    for stance in &sets[..n] {
         // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
-        axes[0] |= legs.iter().all(|&l| (l < 2) == (legs[0] < 2));
-        axes[1] |= legs.iter().all(|&l| l % 2 == legs[0] % 2);
+        let Some(first) = (0..4).find(|&l| stance[l]) else {
+            continue;
+        };
+        let down = || (0..4).filter(|&l| stance[l]);
+        axes[0] |= down().all(|l| (l < 2) == (first < 2));
+        axes[1] |= down().all(|l| l % 2 == first % 2);
     }
     axes
 }
@@ -286,34 +287,43 @@ pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
 /// Whether at least three feet of the gait are down at every phase (a static
 /// walk): its support is always a polygon with area, never a line or a point.
 pub fn statically_stable(gait: &Gait) -> bool {
-    support_phases(gait).all(|stance| stance.iter().filter(|&&s| s).count() >= 3)
+    let (sets, n) = support_phases(gait);
+    sets[..n]
+        .iter()
+        .all(|stance| stance.iter().filter(|&&s| s).count() >= 3)
 }
 
 /// The stance set of each phase of the cycle between two consecutive gait
 /// events (taken at its middle; the set only changes at events), or the one
-/// set of a gait without events.
-fn support_phases(gait: &Gait) -> impl Iterator<Item = [bool; 4]> + '_ {
-    let mut phases: Vec<f64> = gait
-        .legs
-        .iter()
-        .flat_map(|l| [l.touchdown, l.liftoff])
-        .filter(|p| p.is_finite())
-        .map(|p| p.rem_euclid(1.0))
-        .collect();
+/// set of a gait without events; the first `n` of the array. Allocation-free:
+/// the control loop asks this on its ticks.
+fn support_phases(gait: &Gait) -> ([[bool; 4]; 8], usize) {
+    let mut phases = [0.0; 8];
+    let mut count = 0;
+    for p in gait.legs.iter().flat_map(|l| [l.touchdown, l.liftoff]) {
+        if p.is_finite() {
+            phases[count] = p.rem_euclid(1.0);
+            count += 1;
+        }
+    }
+    let phases = &mut phases[..count];
     phases.sort_by(f64::total_cmp);
-    let mids: Vec<f64> = if phases.is_empty() {
-        vec![0.0]
-    } else {
-        (0..phases.len())
-            .filter_map(|k| {
-                let a = phases[k];
-                let b = phases.get(k + 1).copied().unwrap_or(phases[0] + 1.0);
-                (b - a >= 1e-9).then(|| (0.5 * (a + b)).rem_euclid(1.0))
-            })
-            .collect()
-    };
-    mids.into_iter()
-        .map(move |mid| std::array::from_fn(|l| gait.in_stance(l, mid)))
+    let mut sets = [[false; 4]; 8];
+    if phases.is_empty() {
+        sets[0] = std::array::from_fn(|l| gait.in_stance(l, 0.0));
+        return (sets, 1);
+    }
+    let mut n = 0;
+    for k in 0..phases.len() {
+        let a = phases[k];
+        let b = phases.get(k + 1).copied().unwrap_or(phases[0] + 1.0);
+        if b - a >= 1e-9 {
+            let mid = (0.5 * (a + b)).rem_euclid(1.0);
+            sets[n] = std::array::from_fn(|l| gait.in_stance(l, mid));
+            n += 1;
+        }
+    }
+    (sets, n)
 }
 
 /// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).

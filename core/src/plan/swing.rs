@@ -153,19 +153,58 @@ impl Piece {
     }
 }
 
-/// The piece of `pieces` (sorted by start, never empty) in force at `t`.
-fn piece_at(pieces: &[Piece], t: f64) -> &Piece {
-    pieces
-        .iter()
-        .rev()
-        .find(|p| p.start <= t)
-        .unwrap_or(&pieces[0])
+/// The pieces of one trajectory, sorted by start, never empty, stored inline:
+/// a swing is re-aimed at every re-plan and starts at every liftoff, on the
+/// control tick, which must not allocate. When full, the oldest piece goes
+/// (the trajectory before the second-oldest start then reads that one; a swing
+/// lasts a few re-plans, so only a long one re-aimed often loses any).
+#[derive(Clone, Copy, Debug)]
+struct Pieces<P: Copy> {
+    items: [P; MAX_PIECES],
+    len: usize,
 }
 
-/// Keeps the pieces that start before `t`.
-fn truncate_from<P>(pieces: &mut Vec<P>, t: f64, start: impl Fn(&P) -> f64) {
-    let keep = pieces.iter().take_while(|p| start(p) < t).count();
-    pieces.truncate(keep);
+/// Pieces kept per axis group: the start, then up to two per re-aim (every
+/// 50 ms re-plan), which a swing of 0.4 s with pieces cut at each re-aim stays
+/// well within.
+const MAX_PIECES: usize = 16;
+
+impl<P: Copy> Pieces<P> {
+    fn new(first: P) -> Self {
+        Self {
+            items: [first; MAX_PIECES],
+            len: 1,
+        }
+    }
+
+    fn as_slice(&self) -> &[P] {
+        &self.items[..self.len]
+    }
+
+    fn push(&mut self, p: P) {
+        if self.len == MAX_PIECES {
+            self.items.rotate_left(1);
+            self.len -= 1;
+        }
+        self.items[self.len] = p;
+        self.len += 1;
+    }
+
+    fn last_mut(&mut self) -> &mut P {
+        &mut self.items[self.len - 1]
+    }
+
+    /// The piece in force at `t` (the first one before its start).
+    fn at(&self, t: f64, start: impl Fn(&P) -> f64) -> &P {
+        let s = self.as_slice();
+        s.iter().rev().find(|p| start(p) <= t).unwrap_or(&s[0])
+    }
+
+    /// Keeps the pieces that start before `t`; the caller pushes the
+    /// replacement at once (the list may be empty until then).
+    fn truncate_from(&mut self, t: f64, start: impl Fn(&P) -> f64) {
+        self.len = self.as_slice().iter().take_while(|p| start(p) < t).count();
+    }
 }
 
 /// Late-touchdown search: straight down after `start` with a smooth
@@ -238,8 +277,8 @@ pub struct SwingTrajectory {
     /// Time at which the current plan reaches its apex (past it: descending).
     t_apex: f64,
     /// x and y pieces share their start times.
-    horizontal: Vec<[Piece; 2]>,
-    vertical: Vec<Piece>,
+    horizontal: Pieces<[Piece; 2]>,
+    vertical: Pieces<Piece>,
     touchdown: Option<(f64, Vector3<f64>)>,
     descent: Option<Descent>,
 }
@@ -296,14 +335,12 @@ impl SwingTrajectory {
         let dur = t1 - t0;
         let t_apex = t0 + 0.5 * dur;
         let z_apex = p0.z.max(p1.z) + apex_height;
-        let horizontal = vec![[
+        let horizontal = Pieces::new([
             Piece::to_rest(t0, dur, p0.x, 0.0, 0.0, p1.x),
             Piece::to_rest(t0, dur, p0.y, 0.0, 0.0, p1.y),
-        ]];
-        let vertical = vec![
-            Piece::to_rest(t0, t_apex - t0, p0.z, 0.0, 0.0, z_apex),
-            Piece::to_rest(t_apex, t1 - t_apex, z_apex, 0.0, 0.0, p1.z),
-        ];
+        ]);
+        let mut vertical = Pieces::new(Piece::to_rest(t0, t_apex - t0, p0.z, 0.0, 0.0, z_apex));
+        vertical.push(Piece::to_rest(t_apex, t1 - t_apex, z_apex, 0.0, 0.0, p1.z));
         Ok(Self {
             p0,
             t0,
@@ -332,10 +369,9 @@ impl SwingTrajectory {
         }
         self.touchdown_speed = speed;
         // The descent piece is the last vertical one (new: there is no other).
-        if let Some(last) = self.vertical.last_mut() {
-            let (z, v, a) = last.eval(last.start);
-            *last = Piece::to_state(last.start, self.t1 - last.start, z, v, a, self.p1.z, -speed);
-        }
+        let last = self.vertical.last_mut();
+        let (z, v, a) = last.eval(last.start);
+        *last = Piece::to_state(last.start, self.t1 - last.start, z, v, a, self.p1.z, -speed);
         Ok(self)
     }
 
@@ -401,13 +437,10 @@ impl SwingTrajectory {
         if t >= self.t1 {
             return SwingPoint::at_rest(self.p1);
         }
-        let [hx, hy] = match self.horizontal.iter().rev().find(|h| h[0].start <= t) {
-            Some(h) => h,
-            None => &self.horizontal[0],
-        };
+        let [hx, hy] = self.horizontal.at(t, |h| h[0].start);
         let (x, vx, ax) = hx.eval(t);
         let (y, vy, ay) = hy.eval(t);
-        let (z, vz, az) = piece_at(&self.vertical, t).eval(t);
+        let (z, vz, az) = self.vertical.at(t, |p| p.start).eval(t);
         SwingPoint {
             p: Vector3::new(x, y, z),
             v: Vector3::new(vx, vy, vz),
@@ -474,7 +507,7 @@ impl SwingTrajectory {
         }
         let now = self.eval_plan(t_now);
         let dur = new_t1 - t_now;
-        truncate_from(&mut self.horizontal, t_now, |p| p[0].start);
+        self.horizontal.truncate_from(t_now, |p| p[0].start);
         self.horizontal.push([
             Piece::to_rest(t_now, dur, now.p.x, now.v.x, now.a.x, new_target.x),
             Piece::to_rest(t_now, dur, now.p.y, now.v.y, now.a.y, new_target.y),
@@ -482,7 +515,7 @@ impl SwingTrajectory {
 
         let z_apex = self.p0.z.max(new_target.z) + self.apex_height;
         let rising = t_now < self.t_apex;
-        truncate_from(&mut self.vertical, t_now, |p| p.start);
+        self.vertical.truncate_from(t_now, |p| p.start);
         if rising && now.p.z < z_apex {
             let t_apex = (0.5 * (self.t0 + new_t1)).max(t_now + dur / 3.0);
             self.vertical.push(Piece::to_rest(
