@@ -191,3 +191,74 @@ fn control_ticks_between_replans_do_not_allocate() {
         );
     }
 }
+
+/// With the planner off the tick (the bridge's set-up: `set_external_planning`),
+/// every tick after the first allocates nothing, also those that pose a
+/// planning job; the jobs are solved and handed back outside the count.
+#[test]
+fn ticks_with_external_planning_do_not_allocate() {
+    let _serial = serial();
+    use nalgebra::Vector2;
+    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
+    use quadcore::gait::{Gait, GaitPreset};
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+    use quadcore::plan::motion::VelocityCommand;
+    use quadcore::sim::{Plant, PlantSettings};
+    for preset in [GaitPreset::Trot, GaitPreset::Bound] {
+        let robot = default_robot();
+        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+        plant.reset(&q, &[0.0; 18]).expect("reset");
+        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+        let mut control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
+        control.set_external_planning(true);
+        let period = 0.0025;
+        let mut sim = ClosedLoop::new(plant, control, period);
+        let m = sim.measurement();
+        sim.control.walk(&m);
+        let cmd = VelocityCommand {
+            v: Vector2::new(0.3, 0.0),
+            omega_z: 0.0,
+        };
+        let mut joint: Option<JointCommand> = None;
+        let (mut next, mut ticks, mut jobs) = (0.0, 0, 0);
+        while sim.plant.time() < 3.0 {
+            if sim.plant.time() >= next - 1e-12 {
+                let m = sim.measurement();
+                let mut out = None;
+                let n = count(|| out = Some(sim.control.step(&m, &cmd)));
+                joint = Some(out.expect("ran").expect("controls"));
+                // The first tick (and the bound's entry) plans inline: nothing to track before.
+                if !sim.control.last.replanned {
+                    assert_eq!(
+                        n,
+                        0,
+                        "{}: tick at {:.4} s allocated {n} times",
+                        preset.name(),
+                        m.time
+                    );
+                }
+                ticks += 1;
+                if let Some(job) = sim.control.take_plan_job() {
+                    jobs += 1;
+                    let plan = job.solve(&robot);
+                    sim.control.accept_plan(job.id, plan);
+                }
+                next += period;
+            }
+            let s = sim.plant.state();
+            let tau = joint
+                .as_ref()
+                .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
+                .unwrap_or([0.0; 12]);
+            sim.plant.step(&tau);
+        }
+        let z = sim.plant.state().q[2];
+        assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());
+        assert!(
+            ticks > 1000 && jobs > 20,
+            "{}: {ticks} ticks, {jobs} jobs",
+            preset.name()
+        );
+    }
+}
