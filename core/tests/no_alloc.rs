@@ -123,6 +123,88 @@ fn whole_body_controller_ticks_do_not_allocate() {
     );
 }
 
+/// One control tick as counted: its time, the allocations of `step`, and
+/// whether it (re-)planned.
+struct CountedTick {
+    time: f64,
+    allocations: usize,
+    replanned: bool,
+}
+
+/// Walks `preset` at 0.3 m/s in the plant for 3 s from the standing pose and
+/// counts the allocations of every control tick. With `external`, the planner
+/// is off the tick (as the bridge runs it): each posed job is solved and handed
+/// back outside the count. Returns the ticks and the number of jobs.
+fn counted_walk(preset: quadcore::gait::GaitPreset, external: bool) -> (Vec<CountedTick>, usize) {
+    use nalgebra::Vector2;
+    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
+    use quadcore::gait::Gait;
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+    use quadcore::plan::motion::VelocityCommand;
+    use quadcore::sim::{Plant, PlantSettings};
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let mut control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
+    control.set_external_planning(external);
+    let period = 0.0025;
+    let mut sim = ClosedLoop::new(plant, control, period);
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.3, 0.0),
+        omega_z: 0.0,
+    };
+    let mut joint: Option<JointCommand> = None;
+    let (mut next, mut jobs) = (0.0, 0);
+    let mut ticks = Vec::new();
+    while sim.plant.time() < 3.0 {
+        if sim.plant.time() >= next - 1e-12 {
+            let m = sim.measurement();
+            let mut out = None;
+            let allocations = count(|| out = Some(sim.control.step(&m, &cmd)));
+            joint = Some(out.expect("ran").expect("controls"));
+            ticks.push(CountedTick {
+                time: m.time,
+                allocations,
+                replanned: sim.control.last.replanned,
+            });
+            if let Some(job) = sim.control.take_plan_job() {
+                jobs += 1;
+                let plan = job.solve(&robot);
+                sim.control.accept_plan(job.id, plan);
+            }
+            next += period;
+        }
+        let s = sim.plant.state();
+        let tau = joint
+            .as_ref()
+            .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
+            .unwrap_or([0.0; 12]);
+        sim.plant.step(&tau);
+    }
+    let z = sim.plant.state().q[2];
+    assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());
+    (ticks, jobs)
+}
+
+/// How many ticks of `ticks` allocated without (re-)planning, and the first
+/// few of them as "time: count".
+fn allocating_plain_ticks(ticks: &[CountedTick]) -> (usize, Vec<String>) {
+    let bad: Vec<&CountedTick> = ticks
+        .iter()
+        .filter(|t| !t.replanned && t.allocations > 0)
+        .collect();
+    let first = bad
+        .iter()
+        .take(5)
+        .map(|t| format!("{:.4} s: {}", t.time, t.allocations))
+        .collect();
+    (bad.len(), first)
+}
+
 /// The control loop's ticks that do not re-plan allocate nothing, walking every
 /// preset in the plant (swing starts and landings, early and late touchdowns,
 /// the bound's and gallop's tilt tracking and reach limit included): only a
@@ -130,134 +212,46 @@ fn whole_body_controller_ticks_do_not_allocate() {
 #[test]
 fn control_ticks_between_replans_do_not_allocate() {
     let _serial = serial();
-    use nalgebra::Vector2;
-    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
-    use quadcore::gait::{Gait, GaitPreset};
-    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-    use quadcore::plan::motion::VelocityCommand;
-    use quadcore::sim::{Plant, PlantSettings};
-    for preset in GaitPreset::ALL {
-        let robot = default_robot();
-        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-        plant.reset(&q, &[0.0; 18]).expect("reset");
-        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-        let control = Locomotion::new(robot, Gait::preset(preset), settings);
-        let period = 0.0025;
-        let mut sim = ClosedLoop::new(plant, control, period);
-        let m = sim.measurement();
-        sim.control.walk(&m);
-        let cmd = VelocityCommand {
-            v: Vector2::new(0.3, 0.0),
-            omega_z: 0.0,
-        };
-        let mut joint: Option<JointCommand> = None;
-        let mut next = 0.0;
-        let (mut plain, mut replans) = (0, 0);
-        while sim.plant.time() < 3.0 {
-            if sim.plant.time() >= next - 1e-12 {
-                let m = sim.measurement();
-                let mut out = None;
-                let n = count(|| out = Some(sim.control.step(&m, &cmd)));
-                joint = Some(out.expect("ran").expect("controls"));
-                if sim.control.last.replanned {
-                    replans += 1;
-                } else {
-                    plain += 1;
-                    assert_eq!(
-                        n,
-                        0,
-                        "{}: a tick without a re-plan allocated {n} times at {:.4} s ({:?})",
-                        preset.name(),
-                        m.time,
-                        sim.control.last.plan_error
-                    );
-                }
-                next += period;
-            }
-            let s = sim.plant.state();
-            let tau = joint
-                .as_ref()
-                .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
-                .unwrap_or([0.0; 12]);
-            sim.plant.step(&tau);
-        }
-        let z = sim.plant.state().q[2];
-        assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());
+    for preset in quadcore::gait::GaitPreset::ALL {
+        let (ticks, _) = counted_walk(preset, false);
+        let replans = ticks.iter().filter(|t| t.replanned).count();
         assert!(
-            plain > 900 && replans > 20,
-            "{}: {plain} plain, {replans} re-plans",
+            ticks.len() > 1000 && replans > 20,
+            "{}: {} ticks, {replans} re-plans",
+            preset.name(),
+            ticks.len()
+        );
+        let (n, first) = allocating_plain_ticks(&ticks);
+        assert_eq!(
+            n,
+            0,
+            "{}: {n} ticks allocated, first {first:?}",
             preset.name()
         );
     }
 }
 
 /// With the planner off the tick (the bridge's set-up: `set_external_planning`),
-/// every tick after the first allocates nothing, also those that pose a
-/// planning job; the jobs are solved and handed back outside the count.
+/// no tick allocates but the first (and the bound's entry), which plan inline
+/// with nothing to track before; also those that pose a planning job.
 #[test]
 fn ticks_with_external_planning_do_not_allocate() {
     let _serial = serial();
-    use nalgebra::Vector2;
-    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
-    use quadcore::gait::{Gait, GaitPreset};
-    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-    use quadcore::plan::motion::VelocityCommand;
-    use quadcore::sim::{Plant, PlantSettings};
+    use quadcore::gait::GaitPreset;
     for preset in [GaitPreset::Trot, GaitPreset::Bound] {
-        let robot = default_robot();
-        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-        plant.reset(&q, &[0.0; 18]).expect("reset");
-        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-        let mut control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
-        control.set_external_planning(true);
-        let period = 0.0025;
-        let mut sim = ClosedLoop::new(plant, control, period);
-        let m = sim.measurement();
-        sim.control.walk(&m);
-        let cmd = VelocityCommand {
-            v: Vector2::new(0.3, 0.0),
-            omega_z: 0.0,
-        };
-        let mut joint: Option<JointCommand> = None;
-        let (mut next, mut ticks, mut jobs) = (0.0, 0, 0);
-        while sim.plant.time() < 3.0 {
-            if sim.plant.time() >= next - 1e-12 {
-                let m = sim.measurement();
-                let mut out = None;
-                let n = count(|| out = Some(sim.control.step(&m, &cmd)));
-                joint = Some(out.expect("ran").expect("controls"));
-                // The first tick (and the bound's entry) plans inline: nothing to track before.
-                if !sim.control.last.replanned {
-                    assert_eq!(
-                        n,
-                        0,
-                        "{}: tick at {:.4} s allocated {n} times",
-                        preset.name(),
-                        m.time
-                    );
-                }
-                ticks += 1;
-                if let Some(job) = sim.control.take_plan_job() {
-                    jobs += 1;
-                    let plan = job.solve(&robot);
-                    sim.control.accept_plan(job.id, plan);
-                }
-                next += period;
-            }
-            let s = sim.plant.state();
-            let tau = joint
-                .as_ref()
-                .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
-                .unwrap_or([0.0; 12]);
-            sim.plant.step(&tau);
-        }
-        let z = sim.plant.state().q[2];
-        assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());
+        let (ticks, jobs) = counted_walk(preset, true);
         assert!(
-            ticks > 1000 && jobs > 20,
-            "{}: {ticks} ticks, {jobs} jobs",
+            ticks.len() > 1000 && jobs > 20,
+            "{}: {} ticks, {jobs} jobs",
+            preset.name(),
+            ticks.len()
+        );
+        assert!(ticks.iter().filter(|t| t.replanned).count() <= 2);
+        let (n, first) = allocating_plain_ticks(&ticks);
+        assert_eq!(
+            n,
+            0,
+            "{}: {n} ticks allocated, first {first:?}",
             preset.name()
         );
     }
