@@ -144,13 +144,27 @@ fn loop_on_the_estimate(gait: GaitPreset, seed: u64) -> ClosedLoop {
     sim
 }
 
+/// Straight ahead at `vx` (m/s).
+fn forward(vx: f64) -> VelocityCommand {
+    VelocityCommand {
+        v: Vector2::new(vx, 0.0),
+        omega_z: 0.0,
+    }
+}
+
+/// Stands 1 s, then starts the walk: the record of the stand.
+fn stand_then_walk(sim: &mut ClosedLoop) -> Record {
+    let mut r = Record::new();
+    r.run(sim, 1.0, &VelocityCommand::default());
+    let m = sim.measurement();
+    sim.control.walk(&m);
+    r
+}
+
 /// Stands 1 s, walks 20 s with the command; returns the record and the loop.
 fn walk(gait: GaitPreset, cmd: VelocityCommand) -> (Record, ClosedLoop) {
     let mut sim = make_loop(gait, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
+    let mut r = stand_then_walk(&mut sim);
     r.run(&mut sim, 21.0, &cmd);
     (r, sim)
 }
@@ -266,14 +280,8 @@ fn static_walk_at_other_speeds() {
 #[test]
 fn survives_a_lateral_push_while_trotting() {
     let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.5);
     r.run(&mut sim, 4.0, &cmd);
     let y_before = sim.plant.state().q[1];
     sim.push(Vector3::new(0.0, 500.0, 0.0), 0.05);
@@ -292,14 +300,8 @@ fn survives_a_lateral_push_while_trotting() {
 #[test]
 fn contact_forces_stay_in_the_friction_pyramid() {
     let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    stand_then_walk(&mut sim);
+    let cmd = forward(0.5);
     let mut worst: f64 = 0.0;
     let mut seen = 0;
     sim.run_until(5.0, &cmd, |l, _| {
@@ -321,14 +323,8 @@ fn contact_forces_stay_in_the_friction_pyramid() {
 #[test]
 fn trots_on_the_state_estimate_with_sensor_noise() {
     let mut sim = loop_on_the_estimate(GaitPreset::Trot, 11);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.5);
     r.run(&mut sim, 11.0, &cmd);
     assert_upright(&r, "trot on the estimate");
     assert_within_limits(&sim, "trot on the estimate");
@@ -380,10 +376,7 @@ fn anymal_c_stands_and_trots() {
     r.run(&mut sim, 3.0, &VelocityCommand::default());
     let m = sim.measurement();
     sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = forward(0.5);
     r.run(&mut sim, 23.0, &cmd);
     assert_upright(&r, "ANYmal C");
     assert_within_limits(&sim, "ANYmal C");
@@ -399,14 +392,8 @@ fn anymal_c_stands_and_trots() {
 #[test]
 fn switches_between_trot_and_flying_trot() {
     let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.5);
     r.run(&mut sim, 7.0, &cmd);
     let m = sim.measurement();
     sim.control
@@ -442,14 +429,8 @@ fn trots_at_one_metre_per_second() {
 #[test]
 fn switches_between_trot_and_pace() {
     let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.5);
     r.run(&mut sim, 7.0, &cmd);
     for (preset, until) in [(GaitPreset::Pace, 14.0), (GaitPreset::Trot, 21.0)] {
         let m = sim.measurement();
@@ -495,14 +476,8 @@ fn switches_between_trot_and_pace() {
 #[test]
 fn a_waiting_gait_survives_a_second_request_and_a_stop() {
     let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.3, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.3);
     r.run(&mut sim, 2.5, &cmd);
     let m = sim.measurement();
     sim.control.set_gait(Gait::preset(GaitPreset::Pace), &m);
@@ -538,10 +513,7 @@ fn trots_at_one_metre_per_second_with_a_quicker_cycle() {
     let m = sim.measurement();
     sim.control.set_gait(gait, &m);
     sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(1.0, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = forward(1.0);
     r.run(&mut sim, 21.0, &cmd);
     assert_upright(&r, "fast trot");
     assert_within_limits(&sim, "fast trot");
@@ -753,10 +725,7 @@ fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) ->
     let mut sim = ClosedLoop::new(plant, control, 0.0025);
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = forward(0.5);
     let limits: Vec<f64> = (0..12)
         .map(|j| robot.model.bodies[j + 1].limits.effort)
         .collect();
@@ -894,17 +863,11 @@ fn bounds() {
 #[test]
 fn the_bound_ramps_its_command_from_the_end_of_the_lean() {
     let mut sim = make_loop(GaitPreset::Bound, &DEFAULT_STANDING_JOINTS, 0.005);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let lean_end = m.time + sim.control.settings.entry_lean_duration;
+    stand_then_walk(&mut sim);
+    let lean_end = sim.plant.time() + sim.control.settings.entry_lean_duration;
     let a = sim.control.settings.end_support_command_acceleration;
     assert!(a > 0.0 && a < sim.control.settings.max_command_acceleration);
-    let cmd = VelocityCommand {
-        v: Vector2::new(1.0, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = forward(1.0);
     let mut refs = Vec::new();
     sim.run_until(lean_end + 1.0 / a + 0.5, &cmd, |l, log| {
         refs.push((log.time, l.control.last.command_reference.v.x));
@@ -925,14 +888,8 @@ fn the_bound_ramps_its_command_from_the_end_of_the_lean() {
 #[test]
 fn bounds_on_the_state_estimate_with_sensor_noise() {
     let mut sim = loop_on_the_estimate(GaitPreset::Bound, 11);
-    let mut r = Record::new();
-    r.run(&mut sim, 1.0, &VelocityCommand::default());
-    let m = sim.measurement();
-    sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.7, 0.0),
-        omega_z: 0.0,
-    };
+    let mut r = stand_then_walk(&mut sim);
+    let cmd = forward(0.7);
     r.run(&mut sim, 21.0, &cmd);
     assert_upright(&r, "bound on the estimate");
     assert_within_limits(&sim, "bound on the estimate");

@@ -137,7 +137,7 @@ struct CountedTick {
 /// back outside the count. Returns the ticks and the number of jobs.
 fn counted_walk(preset: quadcore::gait::GaitPreset, external: bool) -> (Vec<CountedTick>, usize) {
     use nalgebra::Vector2;
-    use quadcore::control::{ClosedLoop, JointCommand, Locomotion, LocomotionSettings};
+    use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
     use quadcore::gait::Gait;
     use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
     use quadcore::plan::motion::VelocityCommand;
@@ -157,15 +157,13 @@ fn counted_walk(preset: quadcore::gait::GaitPreset, external: bool) -> (Vec<Coun
         v: Vector2::new(0.3, 0.0),
         omega_z: 0.0,
     };
-    let mut joint: Option<JointCommand> = None;
-    let (mut next, mut jobs) = (0.0, 0);
+    let mut jobs = 0;
     let mut ticks = Vec::new();
     while sim.plant.time() < 3.0 {
-        if sim.plant.time() >= next - 1e-12 {
-            let m = sim.measurement();
+        if sim.control_due() {
             let mut out = None;
-            let allocations = count(|| out = Some(sim.control.step(&m, &cmd)));
-            joint = Some(out.expect("ran").expect("controls"));
+            let allocations = count(|| out = Some(sim.control_tick(&cmd)));
+            let m = out.expect("ran").expect("controls");
             ticks.push(CountedTick {
                 time: m.time,
                 allocations,
@@ -176,14 +174,8 @@ fn counted_walk(preset: quadcore::gait::GaitPreset, external: bool) -> (Vec<Coun
                 let plan = job.solve(&robot);
                 sim.control.accept_plan(job.id, plan);
             }
-            next += period;
         }
-        let s = sim.plant.state();
-        let tau = joint
-            .as_ref()
-            .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
-            .unwrap_or([0.0; 12]);
-        sim.plant.step(&tau);
+        sim.physics_step().expect("the plant steps");
     }
     let z = sim.plant.state().q[2];
     assert!(z > 0.35, "{}: fell to {z:.3} m", preset.name());

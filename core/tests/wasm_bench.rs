@@ -147,8 +147,7 @@ fn wasm_closed_loop() {
     plant.reset(&q, &[0.0; 18]).expect("reset");
     let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
     let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
-    let period = 0.0025;
-    let mut sim = ClosedLoop::new(plant, control, period);
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
     // Standing first (same code path as walking for the physics).
     sim.run_until(1.0, &VelocityCommand::default(), |_, _| {})
         .expect("stands");
@@ -160,27 +159,18 @@ fn wasm_closed_loop() {
     };
     let (mut physics_ms, mut control_ms) = (0.0, 0.0);
     let mut ticks = Vec::new();
-    let mut next = sim.plant.time();
-    let mut joint = None;
     let wall0 = now_ms();
     let end = sim.plant.time() + 6.0;
     while sim.plant.time() < end {
-        if sim.plant.time() >= next - 1e-12 {
+        if sim.control_due() {
             let t0 = now_ms();
-            let m = sim.measurement();
-            joint = Some(sim.control.step(&m, &cmd).expect("controls"));
+            sim.control_tick(&cmd).expect("controls");
             let dt = now_ms() - t0;
             control_ms += dt;
             ticks.push(dt * 1e3);
-            next += period;
         }
         let t0 = now_ms();
-        let s = sim.plant.state();
-        let tau = joint
-            .as_ref()
-            .map(|j| j.torque(&s.q[7..19], &s.u[6..18]))
-            .unwrap_or([0.0; 12]);
-        sim.plant.step(&tau);
+        sim.physics_step().expect("the plant steps");
         physics_ms += now_ms() - t0;
     }
     let wall = now_ms() - wall0;

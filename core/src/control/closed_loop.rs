@@ -145,10 +145,8 @@ impl ClosedLoop {
         mut on_tick: F,
     ) -> Result<(), LocomotionError> {
         while self.plant.time() < until - 1e-12 {
-            if self.plant.time() >= self.next_control - 1e-12 {
-                let m = self.measurement();
-                self.command = self.control.step(&m, velocity)?;
-                self.next_control += self.control_period;
+            if self.control_due() {
+                let m = self.control_tick(velocity)?;
                 let torques = self.command.torque(&m.q[7..19], &m.u[6..18]);
                 let log = TickLog {
                     time: m.time,
@@ -162,19 +160,43 @@ impl ClosedLoop {
                 };
                 on_tick(self, &log);
             }
-            // The drives apply the command's PD on their own measurement, every physics step.
-            let s = self.plant.state();
-            let tau = self.command.torque(&s.q[7..19], &s.u[6..18]);
-            for (p, t) in self.peak_torque.iter_mut().zip(&tau) {
-                *p = p.max(t.abs());
-            }
-            let report = self.plant.step(&tau);
-            self.clamped += report.clamped_torques as u64;
-            if !report.state_finite {
-                return Err(LocomotionError::InvalidMeasurement(
-                    "the plant diverged".into(),
-                ));
-            }
+            self.physics_step()?;
+        }
+        Ok(())
+    }
+
+    /// Whether the controller's next tick is due at the plant's time.
+    pub fn control_due(&self) -> bool {
+        self.plant.time() >= self.next_control - 1e-12
+    }
+
+    /// One control tick: samples the plant (through the estimator where one is
+    /// set), steps the controller and holds its command for the drives until
+    /// the next tick. Returns the measurement the controller saw.
+    pub fn control_tick(
+        &mut self,
+        velocity: &VelocityCommand,
+    ) -> Result<Measurement, LocomotionError> {
+        let m = self.measurement();
+        self.command = self.control.step(&m, velocity)?;
+        self.next_control += self.control_period;
+        Ok(m)
+    }
+
+    /// One physics step under the held command: the drives apply its PD on
+    /// their own measurement, every physics step.
+    pub fn physics_step(&mut self) -> Result<(), LocomotionError> {
+        let s = self.plant.state();
+        let tau = self.command.torque(&s.q[7..19], &s.u[6..18]);
+        for (p, t) in self.peak_torque.iter_mut().zip(&tau) {
+            *p = p.max(t.abs());
+        }
+        let report = self.plant.step(&tau);
+        self.clamped += report.clamped_torques as u64;
+        if !report.state_finite {
+            return Err(LocomotionError::InvalidMeasurement(
+                "the plant diverged".into(),
+            ));
         }
         Ok(())
     }

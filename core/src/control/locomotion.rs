@@ -213,10 +213,6 @@ pub struct TickReport {
     /// The acceleration-limited command the walk tracked this tick
     /// ([`LocomotionSettings::max_command_acceleration`]).
     pub command_reference: VelocityCommand,
-    /// The base roll and pitch reference (world x, y axes, rad) and its rate
-    /// (rad/s): the tilt the plan implies ([`crate::plan::tilt::TiltPlan`]).
-    pub tilt_reference: nalgebra::Vector2<f64>,
-    pub tilt_rate_reference: nalgebra::Vector2<f64>,
 }
 
 /// One re-planning problem, posed at a tick and solvable anywhere (it owns
@@ -270,9 +266,6 @@ pub struct Locomotion {
     /// The gait walked now (shared with the planning jobs; [`Locomotion::set_gait`]
     /// replaces it, while walking at the next good moment).
     pub gait: Arc<Gait>,
-    /// `oscillating_axes(gait)[0]` of the gait installed by `new` or
-    /// `install_gait` (read per tick, where computing it would allocate).
-    surging_gait: bool,
     pending_gait: Option<PendingGait>,
     pub settings: LocomotionSettings,
     wbc: WholeBodyController,
@@ -379,11 +372,9 @@ impl Locomotion {
         let wbc = WholeBodyController::new(&robot, settings.wbc);
         let data = Data::new(&robot.model);
         let feet = FootKinematics::new(&robot.model);
-        let surging_gait = oscillating_axes(&gait)[0];
         Self {
             robot,
             gait: Arc::new(gait),
-            surging_gait,
             pending_gait: None,
             settings,
             wbc,
@@ -560,7 +551,6 @@ impl Locomotion {
 
     /// The new gait's clock reads `phase` at time `at`.
     fn install_gait(&mut self, gait: Arc<Gait>, at: f64, phase: f64) {
-        self.surging_gait = oscillating_axes(&gait)[0];
         self.gait = gait;
         if at.is_finite() && phase.is_finite() {
             self.gait_start = at - phase * self.gait.cycle;
@@ -656,7 +646,7 @@ impl Locomotion {
         let dv = command.v - r.v;
         let mut a = self.settings.max_command_acceleration;
         let end = self.settings.end_support_command_acceleration;
-        if self.surging_gait && end > 0.0 && (unlimited(a) || a > end) {
+        if end > 0.0 && (unlimited(a) || a > end) && oscillating_axes(&self.gait)[0] {
             a = end;
         }
         let step = a * dt;
@@ -971,11 +961,6 @@ impl Locomotion {
         }
     }
 
-    /// What [`Locomotion::planner_command`] adds to the command now (yaw frame, m/s).
-    pub fn velocity_correction(&self) -> nalgebra::Vector2<f64> {
-        self.velocity_correction
-    }
-
     /// The velocity the planner aims at, the `v_ref` of the path regularizer
     /// [2-2] and of the foothold references [2-20]: the command plus the
     /// integral of the cycle-averaged velocity error. A plan only ever aims at
@@ -1135,11 +1120,11 @@ impl Locomotion {
         self.yaw_reference += command.omega_z * dt;
         self.switch_gait_if_due(m);
         self.record_base(m, command, dt);
+        self.update_velocity_correction(m, command, dt);
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [section 2]: the liftoff would
         // come up to 20 ms early, before the incoming feet are down (a flight
         // the trot does not plan). It waits for the event instead.
-        self.update_velocity_correction(m, command, dt);
         let due = match &self.plan {
             None => true,
             Some((_, t0)) => {
@@ -1249,9 +1234,7 @@ impl Locomotion {
         let robot = &self.robot;
         let feet = std::array::from_fn(|leg| match &self.swings[leg] {
             Some(sw) => {
-                let hip_in_base = robot.legs[leg].hip_in_base;
-                let hip = base
-                    + base_rotation * Vector3::new(hip_in_base.x, hip_in_base.y, hip_in_base.z);
+                let hip = base + base_rotation * robot.legs[leg].hip_in_base;
                 within_reach(sw.eval(m.time), &hip, reach)
             }
             None => SwingPoint {
@@ -1293,8 +1276,6 @@ impl Locomotion {
         self.last.com_velocity_reference = reference.com_velocity;
         self.last.com_acceleration_reference = reference.com_acceleration;
         self.last.zmp_reference = plan.zmp(t);
-        self.last.tilt_reference = tilt.angle;
-        self.last.tilt_rate_reference = tilt.rate;
         self.last.plan_slack = plan.zmp_outside_support;
         let out = self
             .wbc

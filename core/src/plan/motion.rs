@@ -210,11 +210,12 @@ pub struct MotionPlan {
     pub swings: Vec<Swing>,
     /// The base roll and pitch the CoM plan implies where its ZMP leaves the support.
     pub tilt: TiltPlan,
-    /// How far the plan's ZMP leaves the support polygons of its segments (m,
-    /// at the constraint samples): the ZMP slack, and for the gaits whose
-    /// polygons the plan grows ([`PlannerSettings::end_support_growth`]) what
-    /// the growth lets it use, for which the base tilt ([`MotionPlan::tilt`])
-    /// stands in. What the page and the logs report as the plan's slack.
+    /// How far the plan's ZMP leaves the support polygons of its segments (m):
+    /// the ZMP slack, and for the gaits whose polygons the plan grows
+    /// ([`PlannerSettings::end_support_growth`]) also what the growth lets it
+    /// use (sampled 8 times as densely as the constraints), for which the base
+    /// tilt ([`MotionPlan::tilt`]) stands in. What the page and the logs
+    /// report as the plan's slack.
     pub zmp_outside_support: f64,
 }
 
