@@ -17,8 +17,10 @@ use quadcore::sim::{Plant, PlantSettings};
 pub const CONTROL_PERIOD: f64 = 0.0025;
 /// Simulated time standing before walking starts (s).
 pub const STAND_BEFORE_WALK: f64 = 0.5;
-/// The most simulated time one frame advances (s).
-pub const MAX_SIM_PER_FRAME: f64 = 0.05;
+/// The most simulated time one frame advances (s): the simulation keeps real
+/// time down to 10 fps (a CPU rasterizer, a busy machine); past it the robot
+/// slows down rather than jumping after a stall.
+pub const MAX_SIM_PER_FRAME: f64 = 0.1;
 /// The most wall time one frame spends simulating (ms); past it the frame
 /// stops early and the real-time factor drops below the speed asked for.
 pub const FRAME_COMPUTE_BUDGET_MS: f64 = 25.0;
@@ -154,6 +156,9 @@ pub struct Designer {
     plan_tick_ms: Option<f64>,
     tick_ms: f64,
     rtf: f64,
+    /// Simulated time the wall clock is owed (s), carried between frames so
+    /// that whole control ticks add up to real time (60 fps is 6.67 ticks).
+    owed: f64,
     sim_error: Option<String>,
     /// Feet positions at the last `foot_positions` update (world).
     feet: [Vector3<f64>; 4],
@@ -183,6 +188,7 @@ impl Designer {
             plan_tick_ms: None,
             tick_ms: 0.0,
             rtf: 0.0,
+            owed: 0.0,
             sim_error: None,
             feet: [Vector3::zeros(); 4],
             com: Vector3::zeros(),
@@ -227,6 +233,7 @@ impl Designer {
         self.plan_t0 = None;
         self.plan_tick_ms = None;
         self.sim_error = None;
+        self.owed = 0.0;
         self.update_feet();
     }
 
@@ -368,8 +375,10 @@ impl Designer {
     }
 
     /// Advances by a frame of `wall_dt` seconds: `wall_dt x speed` of simulated
-    /// time, at most [`MAX_SIM_PER_FRAME`] and at most
-    /// [`FRAME_COMPUTE_BUDGET_MS`] of computing. Returns the simulated time advanced.
+    /// time in whole control ticks, the remainder carried to the next frame; at
+    /// most [`MAX_SIM_PER_FRAME`] and at most [`FRAME_COMPUTE_BUDGET_MS`] of
+    /// computing, and what those cut off is dropped (the robot slows down
+    /// rather than racing to catch up). Returns the simulated time advanced.
     pub fn advance(&mut self, wall_dt: f64, now_ms: &dyn Fn() -> f64) -> f64 {
         let wall_dt = if wall_dt.is_finite() {
             wall_dt.clamp(0.0, 1.0)
@@ -377,6 +386,7 @@ impl Designer {
             0.0
         };
         if self.paused || self.sim_error.is_some() || wall_dt <= 0.0 {
+            self.owed = 0.0;
             self.rtf = if self.paused || self.sim_error.is_some() {
                 0.0
             } else {
@@ -384,12 +394,15 @@ impl Designer {
             };
             return 0.0;
         }
-        let want = (wall_dt * self.speed).min(MAX_SIM_PER_FRAME);
+        self.owed = (self.owed + wall_dt * self.speed).min(MAX_SIM_PER_FRAME);
         let start = self.time();
-        let until = start + want;
         let t0 = now_ms();
-        while self.time() < until - 0.5 * CONTROL_PERIOD {
-            if !self.tick(now_ms) || now_ms() - t0 > FRAME_COMPUTE_BUDGET_MS {
+        while self.owed >= 0.5 * CONTROL_PERIOD {
+            let before = self.time();
+            let ok = self.tick(now_ms);
+            self.owed -= self.time() - before;
+            if !ok || now_ms() - t0 > FRAME_COMPUTE_BUDGET_MS {
+                self.owed = self.owed.min(0.0);
                 break;
             }
         }
@@ -746,5 +759,43 @@ mod tests {
         d.reset().unwrap();
         assert!(d.time() < 1e-9);
         assert!(d.state().base_position[0].abs() < 1e-9);
+    }
+
+    #[test]
+    fn frames_keep_real_time_down_to_ten_fps_within_the_compute_budget() {
+        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        d.set_command(0.3, 0.0, 0.0);
+        // A clock that stands still: the compute budget is never reached, so
+        // only the per-frame cap limits a frame.
+        let frozen = || 0.0;
+        for wall in [1.0 / 60.0, 0.1] {
+            let done = d.advance(wall, &frozen);
+            assert!(
+                (done - wall).abs() <= CONTROL_PERIOD,
+                "{wall} s frame ran {done} s"
+            );
+        }
+        // Whole ticks add up to real time: a second at 60 fps is a second.
+        let t = d.time();
+        for _ in 0..60 {
+            d.advance(1.0 / 60.0, &frozen);
+        }
+        let ran = d.time() - t;
+        assert!((ran - 1.0).abs() <= 0.5 * CONTROL_PERIOD + 1e-9, "{ran}");
+        let after_stall = d.advance(0.8, &frozen);
+        assert!(
+            (after_stall - MAX_SIM_PER_FRAME).abs() <= CONTROL_PERIOD,
+            "{after_stall}"
+        );
+        // A clock that jumps past the budget at every reading: the frame stops
+        // after its first tick instead of taking the tab down with it.
+        let t = std::cell::Cell::new(0.0);
+        let racing = || {
+            t.set(t.get() + 2.0 * FRAME_COMPUTE_BUDGET_MS);
+            t.get()
+        };
+        let done = d.advance(0.1, &racing);
+        assert!(done > 0.0 && done <= 2.0 * CONTROL_PERIOD, "{done}");
+        assert!(d.state().sim_error.is_none());
     }
 }
