@@ -33,6 +33,14 @@ pub struct WbcSettings {
     pub du_weight: f64,
     /// Scale on the URDF torque limits [3-7].
     pub torque_limit_scale: f64,
+    /// Weight of the vertical CoM row in level 2 against its other rows (CoM
+    /// x, y, base orientation, swing feet: 1). Where the contacts cannot give
+    /// every level-2 task (the gallop's single feet asked for a yaw moment),
+    /// equal weights took the shortfall from the height as much as from the
+    /// turn, and each re-plan started from the lower CoM: the turning gallop
+    /// sank to the ground in seconds. At 2 it turns at 0.5 rad/s at its
+    /// height; at 10 (nearly a priority of its own) it bounced and fell.
+    pub com_height_weight: f64,
 }
 
 impl Default for WbcSettings {
@@ -49,6 +57,7 @@ impl Default for WbcSettings {
             },
             du_weight: 1e-3,
             torque_limit_scale: 1.0,
+            com_height_weight: 2.0,
         }
     }
 }
@@ -287,6 +296,11 @@ impl WholeBodyController {
             + (reference.com_position - com) * g.kp_com
             - com_bias;
         l2.b_task[..3].copy_from_slice(com_acc.as_slice());
+        let wz = self.settings.com_height_weight;
+        for v in &mut l2.a_task[2 * n..3 * n] {
+            *v *= wz;
+        }
+        l2.b_task[2] *= wz;
         let err = rotation_log(&(rot.transpose() * reference.base_orientation));
         let omega_d_b = rot.transpose() * reference.base_angular_velocity;
         let ang_acc = rot.transpose() * reference.base_angular_acceleration
