@@ -202,6 +202,31 @@ fn check_walk_within(gait: GaitPreset, vx: f64, vy: f64, wz: f64, tolerance: f64
     println!("{what}: mean velocity ({:.3}, {:.3}) m/s, yaw rate {w:.3} rad/s, min height {:.3} m, max tilt {:.3} rad", v.x, v.y, r.min_height, r.max_tilt);
 }
 
+/// A robot that starts standing facing anywhere (an IMU's yaw is arbitrary)
+/// stands facing that way: the stand holds the yaw it finds at its first tick.
+#[test]
+fn stands_facing_the_way_it_starts() {
+    let yaw0 = 1.0_f64;
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    q[3] = (0.5 * yaw0).cos();
+    q[6] = (0.5 * yaw0).sin();
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut r = Record::new();
+    r.run(&mut sim, 3.0, &VelocityCommand::default());
+    assert_upright(&r, "standing at a yaw");
+    let turned = r
+        .samples
+        .iter()
+        .map(|s| (s.2 - yaw0).abs())
+        .fold(0.0, f64::max);
+    assert!(turned < 0.01, "the stand turned the base by {turned} rad");
+}
+
 #[test]
 fn stands_up_from_a_crouch_and_stands_ten_seconds() {
     let crouch = [

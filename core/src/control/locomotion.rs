@@ -673,6 +673,11 @@ impl Locomotion {
         command: &VelocityCommand,
     ) -> Result<JointCommand, LocomotionError> {
         Self::check(m)?;
+        if self.last_time.is_none() && self.mode == Mode::Stand {
+            // Built standing: hold the heading the robot has (an IMU's yaw is
+            // arbitrary), not yaw 0, which the stand turned the base to.
+            self.yaw_reference = yaw_of(&m.q);
+        }
         let dt = self
             .last_time
             .map(|t| (m.time - t).clamp(0.0, 0.1))
