@@ -734,8 +734,14 @@ struct LatencyRun {
 /// command reaches the drives `delay` physics steps (ms) after its
 /// measurement, and at a tick with probability `1 / stall_every` (from a
 /// seeded generator) the loop stalls for `stall` ms: no sample, no new command,
-/// the drives keep the last one. Stands 1 s, trots 20 s at 0.5 m/s.
-fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) -> LatencyRun {
+/// the drives keep the last one. Stands 1 s, trots 20 s at `vx`.
+fn trot_with_latency(
+    seed: u64,
+    vx: f64,
+    delay: usize,
+    stall_every: u64,
+    stall: usize,
+) -> LatencyRun {
     use quadcore::control::JointCommand;
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
@@ -751,7 +757,7 @@ fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) ->
     let mut sim = ClosedLoop::new(plant, control, 0.0025);
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
-    let cmd = forward(0.5);
+    let cmd = forward(vx);
     let limits: Vec<f64> = (0..12)
         .map(|j| robot.model.bodies[j + 1].limits.effort)
         .collect();
@@ -840,13 +846,27 @@ fn trot_with_latency(seed: u64, delay: usize, stall_every: u64, stall: usize) ->
 /// delay and stall rate fell within 10 s in a scratch harness of this loop.)
 #[test]
 fn trots_on_the_estimate_with_command_latency_and_stalls() {
-    for seed in [3, 7, 12] {
-        let r = trot_with_latency(seed, 4, 100, 5);
+    check_latency_runs(0.5, &[3, 7, 12]);
+}
+
+/// The same at 1.0 m/s, on seeds that fell before the controller's
+/// joint-limit rows (`WbcSettings::joint_limit_margin`): 4 of 16 seeds with
+/// this latency fell, 7 of 16 on the estimate without latency; the hind knee
+/// ran against its stop through the swing and the impacts rolled the base
+/// over. With the rows 16 of 16 walk, with and without the latency.
+#[test]
+fn trots_fast_on_the_estimate_with_command_latency_and_stalls() {
+    check_latency_runs(1.0, &[6, 7, 12]);
+}
+
+fn check_latency_runs(vx: f64, seeds: &[u64]) {
+    for &seed in seeds {
+        let r = trot_with_latency(seed, vx, 4, 100, 5);
         println!(
             "seed {seed}: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m, max tilt {:.3} rad, {} stalls",
             r.velocity.x, r.velocity.y, r.min_height, r.max_tilt, r.stalls
         );
-        let what = format!("latency, seed {seed}");
+        let what = format!("latency, {vx} m/s, seed {seed}");
         assert!(r.finite, "{what}: NaN");
         assert!(
             r.min_height > MIN_HEIGHT,
@@ -861,7 +881,7 @@ fn trots_on_the_estimate_with_command_latency_and_stalls() {
         assert!(r.within_limits, "{what}: a torque over its limit");
         assert!(r.stalls > 10, "{what}: only {} stalls", r.stalls);
         assert!(
-            (r.velocity - Vector2::new(0.5, 0.0)).norm() <= 0.1 * 0.5,
+            (r.velocity - Vector2::new(vx, 0.0)).norm() <= 0.1 * vx,
             "{what}: mean velocity {}",
             r.velocity
         );

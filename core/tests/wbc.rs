@@ -189,3 +189,51 @@ fn warm_started_ticks_match_a_fresh_controller() {
         }
     }
 }
+
+/// A swing leg whose knee runs at its limit, with a swing task that does not
+/// stop it (the foot asked to keep its velocity): with the joint-limit rows
+/// the controller brakes the knee so that, run on over the lookahead, it stops
+/// at the limit; without them it runs on past it.
+#[test]
+fn joint_limits_brake_a_knee_running_into_its_stop() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    // LF knee (joint 2, limits -2.7..0.1) 0.15 rad inside its upper limit,
+    // straightening at 4 rad/s: 0.05 s on it is 0.05 rad past the stop.
+    let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let knee = robot.model.bodies[3].limits;
+    q[7 + 2] = knee.upper - 0.15;
+    let mut u = vec![0.0; 18];
+    u[6 + 2] = 4.0;
+    let mut data = quadcore::model::Data::new(&robot.model);
+    let mut feet = quadcore::model::FootKinematics::new(&robot.model);
+    feet.update(&robot, &mut data, &q, &u);
+    let foot_velocity = &feet.jacobian[0] * nalgebra::DVector::from_column_slice(&u);
+    let mut reference = standing_reference(&start, &robot);
+    reference.contacts = [false, true, true, true];
+    reference.feet[0] = SwingPoint {
+        p: feet.position[0],
+        v: Vector3::new(foot_velocity[0], foot_velocity[1], foot_velocity[2]),
+        a: Vector3::zeros(),
+    };
+    let t = WbcSettings::default().joint_limit_lookahead;
+    let knee_after_lookahead = |settings: WbcSettings| {
+        let mut wbc = WholeBodyController::new(&robot, settings);
+        let out = wbc.compute(&robot, &q, &u, &reference).expect("controls");
+        q[9] + u[8] * t + 0.5 * out.du[8] * t * t
+    };
+    let with_rows = knee_after_lookahead(WbcSettings::default());
+    assert!(
+        with_rows <= knee.upper + 1e-6,
+        "the knee runs to {with_rows}, past its limit {}",
+        knee.upper
+    );
+    let without = knee_after_lookahead(WbcSettings {
+        joint_limit_margin: 0.0,
+        ..WbcSettings::default()
+    });
+    assert!(
+        without > knee.upper + 0.02,
+        "without the rows the knee should run past its limit: {without}"
+    );
+}

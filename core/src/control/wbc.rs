@@ -41,6 +41,15 @@ pub struct WbcSettings {
     /// sank to the ground in seconds. At 2 it turns at 0.5 rad/s at its
     /// height; at 10 (nearly a priority of its own) it bounced and fell.
     pub com_height_weight: f64,
+    /// Joint position limits in level 1: a joint whose position, run on at its
+    /// velocity for `joint_limit_lookahead` seconds, comes within
+    /// `joint_limit_margin` (rad) of a URDF limit gets the row
+    /// `q + u T + du T^2 / 2 <= limit` (T the lookahead). Without them the
+    /// plant's limit stops took the swing legs (the 1.0 m/s trot's hind knee
+    /// ran against its stop through the swing), with forces the controller
+    /// knew nothing of, and the impacts rolled the base over. 0 turns them off.
+    pub joint_limit_margin: f64,
+    pub joint_limit_lookahead: f64,
 }
 
 impl Default for WbcSettings {
@@ -58,6 +67,8 @@ impl Default for WbcSettings {
             du_weight: 1e-3,
             torque_limit_scale: 1.0,
             com_height_weight: 2.0,
+            joint_limit_margin: 0.2,
+            joint_limit_lookahead: 0.05,
         }
     }
 }
@@ -130,6 +141,8 @@ pub struct WholeBodyController {
     levels: [LevelBuffers; LEVELS],
     hierarchy: HierarchyWorkspace,
     last_contacts: [bool; 4],
+    /// The joint-limit rows of the last tick: bit 2j upper, 2j+1 lower of joint j.
+    last_limit_rows: u32,
 }
 
 /// Rotation vector of `r` (log map of SO(3)).
@@ -141,7 +154,8 @@ pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
 impl WholeBodyController {
     pub fn new(robot: &Quadruped, settings: WbcSettings) -> Self {
         let n = NV + 12;
-        let (eq1, in1, task2) = (6 + 12, 16 + 2 * (NV - 6), 6 + 12);
+        // Inequalities: friction pyramids, torque limits, joint position limits.
+        let (eq1, in1, task2) = (6 + 12, 16 + 2 * (NV - 6) + (NV - 6), 6 + 12);
         Self {
             settings,
             data: Data::new(&robot.model),
@@ -153,7 +167,34 @@ impl WholeBodyController {
             ],
             hierarchy: HierarchyWorkspace::new(n, eq1, n, in1),
             last_contacts: [false; 4],
+            last_limit_rows: 0,
         }
+    }
+
+    /// Which joint-limit rows this tick has (see `WbcSettings::joint_limit_margin`).
+    fn limit_rows(&self, model: &crate::model::Model, q: &[f64], u: &[f64]) -> u32 {
+        let (margin, t) = (
+            self.settings.joint_limit_margin,
+            self.settings.joint_limit_lookahead,
+        );
+        if !(margin > 0.0 && t > 0.0) {
+            return 0;
+        }
+        let mut rows = 0;
+        for jn in 0..(NV - 6) {
+            let l = &model.bodies[jn + 1].limits;
+            if !(l.lower.is_finite() && l.upper.is_finite() && l.upper > l.lower) {
+                continue;
+            }
+            let ahead = q[7 + jn] + u[6 + jn] * t;
+            if l.upper - ahead < margin {
+                rows |= 1 << (2 * jn);
+            }
+            if ahead - l.lower < margin {
+                rows |= 1 << (2 * jn + 1);
+            }
+        }
+        rows
     }
 
     /// Joint torques that track `reference` at the measured state `(q, u)`.
@@ -188,11 +229,14 @@ impl WholeBodyController {
         }
         let contacts = &contacts[..nc];
         let swing = &swing[..ns];
-        if reference.contacts != self.last_contacts {
-            // Same row counts, other feet: the last working sets say nothing.
+        let limit_rows = self.limit_rows(model, q, u);
+        if reference.contacts != self.last_contacts || limit_rows != self.last_limit_rows {
+            // Other feet or other limit rows: the last working sets say nothing.
             self.hierarchy.forget_warm_start();
             self.last_contacts = reference.contacts;
+            self.last_limit_rows = limit_rows;
         }
+        let nl = limit_rows.count_ones() as usize;
         let n = nv + 3 * nc;
         crba(model, &mut self.data, q);
         nonlinear_effects(model, &mut self.data, q, u);
@@ -220,7 +264,7 @@ impl WholeBodyController {
         // Level 1: floating-base equations of motion [3-1], no contact motion [3-2],
         // friction pyramids [3-3..3-6], torque limits [3-7]. Row-major rows of length n.
         let [l1, l2, l3] = &mut self.levels;
-        l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj);
+        l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);
         for r in 0..6 {
             let row = &mut l1.a_eq[r * n..(r + 1) * n];
             // M is symmetric: row r is column r.
@@ -279,6 +323,26 @@ impl WholeBodyController {
             }
             l1.f[r0] = limit - h[row];
             l1.f[r0 + 1] = limit + h[row];
+        }
+        // Joint position limits: +-du_j <= 2 (room left after u T) / T^2.
+        let t = self.settings.joint_limit_lookahead;
+        let mut r = 4 * nc + 2 * nj;
+        for jn in 0..nj {
+            for side in 0..2 {
+                if limit_rows & (1 << (2 * jn + side)) == 0 {
+                    continue;
+                }
+                let l = &model.bodies[jn + 1].limits;
+                let (qj, uj) = (q[7 + jn], u[6 + jn]);
+                let (sign, room) = if side == 0 {
+                    (1.0, l.upper - qj - uj * t)
+                } else {
+                    (-1.0, qj + uj * t - l.lower)
+                };
+                l1.d[r * n + 6 + jn] = sign;
+                l1.f[r] = 2.0 * room / (t * t);
+                r += 1;
+            }
         }
 
         // Level 2: CoM [3-8], base orientation [3-9], swing feet.
