@@ -798,4 +798,33 @@ mod tests {
         assert!(done > 0.0 && done <= 2.0 * CONTROL_PERIOD, "{done}");
         assert!(d.state().sim_error.is_none());
     }
+
+    /// What the page's end-to-end test asks of each preset, natively and in
+    /// seconds: from a reset (the page's 0.5 s stand), at 0.3 m/s, the robot
+    /// advances and stays up. (The bound fell here and in the page with the
+    /// controller's height row weighed 2, while the closed-loop tests, which
+    /// stand 1 s, passed.)
+    #[test]
+    fn every_preset_walks_from_a_reset() {
+        let frozen = || 0.0;
+        for preset in quadcore::gait::GaitPreset::ALL {
+            let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+            d.set_preset(preset.name()).unwrap();
+            d.reset().unwrap();
+            d.set_command(0.3, 0.0, 0.0);
+            d.run_for(1.0, &frozen);
+            let x0 = d.state().base_position[0];
+            let mut lowest = f64::INFINITY;
+            for _ in 0..100 {
+                d.run_for(0.02, &frozen);
+                lowest = lowest.min(d.state().base_position[2]);
+            }
+            let s = d.state();
+            let dx = s.base_position[0] - x0;
+            let what = preset.name();
+            assert!(s.sim_error.is_none(), "{what}: {:?}", s.sim_error);
+            assert!(lowest > 0.35, "{what}: the base sank to {lowest:.3} m");
+            assert!(dx > 0.15, "{what}: advanced {dx:.3} m in 2 s at 0.3 m/s");
+        }
+    }
 }

@@ -38,8 +38,10 @@ pub struct WbcSettings {
     /// every level-2 task (the gallop's single feet asked for a yaw moment),
     /// equal weights took the shortfall from the height as much as from the
     /// turn, and each re-plan started from the lower CoM: the turning gallop
-    /// sank to the ground in seconds. At 2 it turns at 0.5 rad/s at its
-    /// height; at 10 (nearly a priority of its own) it bounced and fell.
+    /// sank to the ground in seconds. From 1.5 it turns at 0.5 rad/s at its
+    /// height; at 1.75 the bound started after a 0.5 s stand (the page's)
+    /// sagged to 0.46 m, at 2 it fell, at 10 (nearly a priority of its own)
+    /// the gallop bounced and fell.
     pub com_height_weight: f64,
     /// Joint position limits in level 1: a joint whose position, run on at its
     /// velocity for `joint_limit_lookahead` seconds, comes within
@@ -66,7 +68,7 @@ impl Default for WbcSettings {
             },
             du_weight: 1e-3,
             torque_limit_scale: 1.0,
-            com_height_weight: 2.0,
+            com_height_weight: 1.5,
             joint_limit_margin: 0.2,
             joint_limit_lookahead: 0.05,
         }
