@@ -207,15 +207,11 @@ fn check_walk_within(gait: GaitPreset, vx: f64, vy: f64, wz: f64, tolerance: f64
 #[test]
 fn stands_facing_the_way_it_starts() {
     let yaw0 = 1.0_f64;
-    let robot = default_robot();
-    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut q = sim.plant.state().q;
     q[3] = (0.5 * yaw0).cos();
     q[6] = (0.5 * yaw0).sin();
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    sim.plant.reset(&q, &[0.0; 18]).expect("reset");
     let mut r = Record::new();
     r.run(&mut sim, 3.0, &VelocityCommand::default());
     assert_upright(&r, "standing at a yaw");
