@@ -264,7 +264,8 @@ impl WholeBodyController {
         let omega_b = Vector3::new(u[3], u[4], u[5]);
 
         // Level 1: floating-base equations of motion [3-1], no contact motion [3-2],
-        // friction pyramids [3-3..3-6], torque limits [3-7]. Row-major rows of length n.
+        // friction pyramids [3-3..3-6], torque limits [3-7], and (beyond section 6)
+        // the position limits of the joints near one. Row-major rows of length n.
         let [l1, l2, l3] = &mut self.levels;
         l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);
         for r in 0..6 {
