@@ -13,6 +13,9 @@ use std::time::{Duration, Instant};
 
 static SERIAL: Mutex<()> = Mutex::new(());
 
+/// Emulator arguments for the tests that are not about the link's timing.
+const STALL_TOLERANT_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
+
 fn rate() -> String {
     std::env::var("QUADCTL_TEST_RATE").unwrap_or_else(|_| "400".into())
 }
@@ -353,7 +356,9 @@ fn a_signal_makes_the_bridge_disable_or_estop_the_robot() {
         (None, "Disable", "Disabled"),
         (Some("--estop"), "EStop", "EStopped"),
     ] {
-        let (emu, path) = emulator(&[]);
+        // Without the bridge's Disable the 500 ms watchdog would still trip
+        // (and fail the count below); it rides out a stall of this machine.
+        let (emu, path) = emulator(&STALL_TOLERANT_WATCHDOG);
         let mut args = vec![
             "bridge",
             "--port",
@@ -454,7 +459,10 @@ fn keys_on_a_terminal_drive_and_estop_the_robot() {
         assert_eq!(libc::tcsetattr(slave_fd, libc::TCSANOW, &t), 0);
         t.c_lflag
     };
-    let (emu, path) = emulator(&[]);
+    // The keys are under test here, not the link's timing: a 500 ms watchdog
+    // rides out a stall of this machine (once, the bridge's tick came 54 ms
+    // late and the default 50 ms watchdog ended the run before the keys did).
+    let (emu, path) = emulator(&STALL_TOLERANT_WATCHDOG);
     let r = rate();
     let log = std::env::temp_dir().join(format!("quadctl-keys-{}.jsonl", std::process::id()));
     let log_s = log.to_string_lossy().to_string();
