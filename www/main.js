@@ -199,9 +199,10 @@ async function main() {
       const dz = (v) => (Math.abs(v || 0) > DEADZONE ? v : 0);
       const [lx, ly, rx] = [dz(a[0]), dz(a[1]), dz(a[2])];
       if (lx || ly || rx) {
-        vx = -ly * 0.6;
-        vy = -lx * 0.4;
-        wz = -rx * 1.0;
+        // Full stick is the sliders' range.
+        vx = -ly * Number($('vx').max);
+        vy = -lx * Number($('vy').max);
+        wz = -rx * Number($('wz').max);
         src = `gamepad (${pad.id.slice(0, 24)})`;
         break;
       }
@@ -347,6 +348,10 @@ async function main() {
       lines.push(mm >= 0.5
         ? `<span class="${mm >= 10 ? 'bad' : 'warn'}">Slack used: the plan had to let the ZMP leave its support polygon by up to ${mm >= 10 ? `${(mm / 10).toFixed(1)} cm` : `${mm.toFixed(1)} mm`}${mm >= 10 ? ' — the gait is hard to balance at this speed' : ''}</span>`
         : `Slack used: ${mm > 1e-3 ? 'under half a millimetre' : 'none'}, the plan keeps the ZMP inside its support polygons`);
+    }
+    const limited = s.torque_limited_joints || [];
+    if (s.mode === 'walk' && limited.length) {
+      lines.push(`<span class="${limited.length >= 4 ? 'bad' : 'warn'}">At the torque limit: ${limited.map(escapeHtml).join(', ')} — the legs cannot push harder; slower, or a quicker cycle, asks less</span>`);
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);

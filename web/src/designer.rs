@@ -24,6 +24,10 @@ pub const MAX_SIM_PER_FRAME: f64 = 0.1;
 /// The most wall time one frame spends simulating (ms); past it the frame
 /// stops early and the real-time factor drops below the speed asked for.
 pub const FRAME_COMPUTE_BUDGET_MS: f64 = 25.0;
+/// A joint counts as at its torque limit from this fraction of the limit on.
+pub const TORQUE_LIMIT_FRACTION: f64 = 0.98;
+/// How long (simulated s) a joint is reported at its limit after it was last there.
+pub const TORQUE_LIMIT_HOLD: f64 = 0.5;
 /// Lift of the base above its standing height at a (re)start (m).
 pub const START_LIFT: f64 = 0.005;
 
@@ -66,6 +70,9 @@ pub struct DesignerState {
     pub foot_forces: [[f64; 3]; 4],
     pub joint_torques: [f64; 12],
     pub torque_limits: [f64; 12],
+    /// The joints (URDF names) at their torque limit within the last
+    /// [`TORQUE_LIMIT_HOLD`] seconds: the legs cannot give more than this.
+    pub torque_limited_joints: Vec<String>,
     /// Distance of the measured ZMP inside the active support polygon (m, negative outside).
     pub zmp_margin: Option<f64>,
     pub plans: u64,
@@ -159,6 +166,8 @@ pub struct Designer {
     /// Simulated time the wall clock is owed (s), carried between frames so
     /// that whole control ticks add up to real time (60 fps is 6.67 ticks).
     owed: f64,
+    /// Per joint, the simulated time until which it counts as at its torque limit.
+    torque_limited_until: [f64; 12],
     sim_error: Option<String>,
     /// Feet positions at the last `foot_positions` update (world).
     feet: [Vector3<f64>; 4],
@@ -189,6 +198,7 @@ impl Designer {
             tick_ms: 0.0,
             rtf: 0.0,
             owed: 0.0,
+            torque_limited_until: [f64::NEG_INFINITY; 12],
             sim_error: None,
             feet: [Vector3::zeros(); 4],
             com: Vector3::zeros(),
@@ -234,6 +244,7 @@ impl Designer {
         self.plan_tick_ms = None;
         self.sim_error = None;
         self.owed = 0.0;
+        self.torque_limited_until = [f64::NEG_INFINITY; 12];
         self.update_feet();
     }
 
@@ -343,9 +354,16 @@ impl Designer {
         let until = self.time() + CONTROL_PERIOD;
         let mut replanned_at = None;
         let t0 = now_ms();
+        let limited = &mut self.torque_limited_until;
         let r = self.sim.run_until(until, &self.command, |l, log| {
             if l.control.last.replanned {
                 replanned_at = Some(log.time);
+            }
+            let limits = l.plant.effort_limits();
+            for (j, until) in limited.iter_mut().enumerate() {
+                if log.joint_torques[j].abs() >= TORQUE_LIMIT_FRACTION * limits[j] {
+                    *until = log.time + TORQUE_LIMIT_HOLD;
+                }
             }
         });
         let dt_ms = (now_ms() - t0).max(0.0);
@@ -512,6 +530,10 @@ impl Designer {
             foot_forces: std::array::from_fn(|k| [f[k].x, f[k].y, f[k].z]),
             joint_torques: *self.sim.plant.applied_torques(),
             torque_limits: *self.sim.plant.effort_limits(),
+            torque_limited_joints: (0..12)
+                .filter(|&j| self.time() < self.torque_limited_until[j])
+                .map(|j| self.robot.model.bodies[j + 1].joint_name.clone())
+                .collect(),
             zmp_margin,
             plans: self.plans,
         }
@@ -826,5 +848,39 @@ mod tests {
             assert!(lowest > 0.35, "{what}: the base sank to {lowest:.3} m");
             assert!(dx > 0.15, "{what}: advanced {dx:.3} m in 2 s at 0.3 m/s");
         }
+    }
+
+    /// The page says which joints run at their torque limit: none standing;
+    /// with the 0.8 s trot pushed to 1.2 m/s, where it falls (README), the
+    /// first joints to saturate are named well before the base leaves its
+    /// height band, and not every joint at once.
+    #[test]
+    fn reports_the_joints_at_their_torque_limit_before_a_fall() {
+        let frozen = || 0.0;
+        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        d.run_for(1.0, &frozen);
+        let standing = d.state().torque_limited_joints;
+        assert!(standing.is_empty(), "standing: {standing:?}");
+        d.set_command(1.2, 0.0, 0.0);
+        let mut first: Option<(f64, Vec<String>)> = None;
+        let mut fell_at = None;
+        while d.time() < 8.0 && fell_at.is_none() {
+            d.run_for(0.01, &frozen);
+            let s = d.state();
+            if first.is_none() && !s.torque_limited_joints.is_empty() {
+                first = Some((s.time, s.torque_limited_joints));
+            }
+            if !(0.5..0.6).contains(&s.base_position[2]) {
+                fell_at = Some(s.time);
+            }
+        }
+        let (warned_at, joints) = first.expect("some joint reaches its torque limit");
+        let fell_at = fell_at.expect("the 0.8 s trot falls at 1.2 m/s");
+        println!("at the torque limit at {warned_at:.2} s: {joints:?}; base out of its band at {fell_at:.2} s");
+        assert!(
+            warned_at + 0.2 < fell_at,
+            "warned at {warned_at}, fell at {fell_at}"
+        );
+        assert!(joints.len() < 12, "{joints:?}");
     }
 }

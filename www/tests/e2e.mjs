@@ -412,6 +412,26 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(minZ > 0.35 && !s.sim_error, `the robot fell after the push: lowest base ${minZ}, ${s.sim_error}`);
   });
 
+  await check(results, `${c.name}: the status names the joints at their torque limit`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await waitSim(page, 1.0);
+    const calm = await page.locator('#status').textContent();
+    assert(!calm.includes('At the torque limit'), `standing: ${calm}`);
+    // The 0.8 s trot cannot hold 1.2 m/s: a hip, then the knees, saturate before it falls.
+    await setCommand(page, 1.2);
+    const t0 = (await simState(page)).time;
+    const got = await page.waitForFunction(() => {
+      const text = document.getElementById('status').textContent;
+      return text.includes('At the torque limit') ? text : null;
+    }, null, { timeout: 30_000, polling: 100 });
+    const text = await got.jsonValue();
+    const s = await simState(page);
+    console.log(`  ${c.name}: torque limit named ${(s.time - t0).toFixed(2)} s after 1.2 m/s was asked: ${text.split('\n').find((l) => l.includes('torque limit'))}`);
+    assert(/_(HAA|HFE|KFE)/.test(text), `no joint named: ${text}`);
+    await setCommand(page, 0);
+  });
+
   await check(results, `${c.name}: dragging a timeline edge changes the gait the core uses`, async () => {
     await restart(page, 'trot');
     const before = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
