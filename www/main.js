@@ -19,6 +19,8 @@ const DEADZONE = 0.15;
 
 function showError(message) {
   errorBox.textContent = message;
+  // The panel scrolls when the window is short: bring the message into sight.
+  if (message) errorBox.scrollIntoView({ block: 'nearest' });
 }
 
 const errText = (err) => String(err && err.message ? err.message : err);
