@@ -530,9 +530,13 @@ impl Designer {
             foot_forces: std::array::from_fn(|k| [f[k].x, f[k].y, f[k].z]),
             joint_torques: *self.sim.plant.applied_torques(),
             torque_limits: *self.sim.plant.effort_limits(),
-            torque_limited_joints: (0..12)
-                .filter(|&j| self.time() < self.torque_limited_until[j])
-                .map(|j| self.robot.model.bodies[j + 1].joint_name.clone())
+            torque_limited_joints: self
+                .robot
+                .joint_names()
+                .into_iter()
+                .zip(&self.torque_limited_until)
+                .filter(|(_, until)| self.time() < **until)
+                .map(|(name, _)| name)
                 .collect(),
             zmp_margin,
             plans: self.plans,
