@@ -1,4 +1,6 @@
-// Ground grid lines at z = 0, fading into the background with distance.
+// Ground grid lines at z = 0, fading into the background with distance; also
+// the flat-coloured overlays. The fade is computed per vertex (the pieces are
+// short, so it looks the same) to keep the pixel work of CPU rasterisers small.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -19,25 +21,23 @@ struct VertexIn {
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) color: vec4<f32>,
-    @location(1) world: vec3<f32>,
 };
 
 @vertex
 fn vs_main(v: VertexIn) -> VertexOut {
     var out: VertexOut;
     out.clip = globals.view_proj * vec4<f32>(v.position, 1.0);
-    out.color = v.color;
-    out.world = v.position;
+    let d = distance(v.position, globals.eye.xyz);
+    let fade = clamp(d / max(globals.background.a, 1e-3), 0.0, 1.0);
+    var c = mix(v.color.rgb, globals.background.rgb, fade * fade);
+    if (globals.eye.w > 0.5) {
+        c = pow(c, vec3<f32>(2.2));
+    }
+    out.color = vec4<f32>(c, 1.0);
     return out;
 }
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    let d = distance(in.world, globals.eye.xyz);
-    let fade = clamp(d / max(globals.background.a, 1e-3), 0.0, 1.0);
-    var c = mix(in.color.rgb, globals.background.rgb, fade * fade);
-    if (globals.eye.w > 0.5) {
-        c = pow(c, vec3<f32>(2.2));
-    }
-    return vec4<f32>(c, 1.0);
+    return in.color;
 }

@@ -1,4 +1,9 @@
 // Lit triangles with per-vertex colour (Lambert + ambient, z-up world).
+//
+// Lit per vertex: with a directional light a flat face shades the same either
+// way and the smooth sides are finely cut, while a CPU rasteriser (SwiftShader:
+// headless Chromium, machines without a GPU) pays for every instruction per pixel.
+// Back faces are culled by the pipeline, so no two-sided lighting is needed.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -21,20 +26,8 @@ struct VertexIn {
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) normal: vec3<f32>,
-    @location(1) color: vec4<f32>,
-    @location(2) world: vec3<f32>,
+    @location(0) color: vec4<f32>,
 };
-
-@vertex
-fn vs_main(v: VertexIn) -> VertexOut {
-    var out: VertexOut;
-    out.clip = globals.view_proj * vec4<f32>(v.position, 1.0);
-    out.normal = v.normal;
-    out.color = v.color;
-    out.world = v.position;
-    return out;
-}
 
 fn to_target(c: vec3<f32>) -> vec3<f32> {
     if (globals.eye.w > 0.5) {
@@ -43,17 +36,20 @@ fn to_target(c: vec3<f32>) -> vec3<f32> {
     return c;
 }
 
-@fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    var n = normalize(in.normal);
-    // Two-sided: flip normals of faces seen from behind.
-    let to_eye = normalize(globals.eye.xyz - in.world);
-    if (dot(n, to_eye) < 0.0) {
-        n = -n;
-    }
+@vertex
+fn vs_main(v: VertexIn) -> VertexOut {
+    var out: VertexOut;
+    out.clip = globals.view_proj * vec4<f32>(v.position, 1.0);
+    let n = v.normal;
     let key = max(dot(n, globals.light_dir.xyz), 0.0);
     // Soft fill from the sky, a little bounce from below.
     let sky = 0.5 + 0.5 * n.z;
     let shade = 0.28 + 0.62 * key + 0.18 * sky;
-    return vec4<f32>(to_target(in.color.rgb * shade), in.color.a);
+    out.color = vec4<f32>(to_target(v.color.rgb * shade), v.color.a);
+    return out;
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    return in.color;
 }

@@ -144,6 +144,8 @@ mod wasm {
                 self.camera.target.y = base.y + self.offset.y;
             }
             let eye = self.camera.eye();
+            let target = self.camera.target;
+            self.renderer.centre_grid(target.x, target.y);
             if self.overlays {
                 self.designer.overlay_segments(&mut self.segments);
             } else {

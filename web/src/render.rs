@@ -2,7 +2,7 @@
 //! it, WebGL2 otherwise. Draws the ground grid and the robot's triangles
 //! that [`crate::scene`] builds on the CPU, and the planner's overlays.
 
-use crate::scene::{as_bytes, LineVertex, MeshVertex};
+use crate::scene::{as_bytes, GridLayout, LineVertex, MeshVertex};
 use glam::{Mat4, Vec3};
 use wasm_bindgen::JsValue;
 use web_sys::HtmlCanvasElement;
@@ -65,6 +65,11 @@ pub struct Renderer {
     mesh_count: u32,
     grid_buf: wgpu::Buffer,
     grid_count: u32,
+    grid_layout: GridLayout,
+    /// The major cell the grid is built around, and its vertices (kept to
+    /// rebuild without allocating when the view moves to another cell).
+    grid_centre: [i32; 2],
+    grid_vertices: Vec<LineVertex>,
     srgb_target: bool,
     backend: &'static str,
     max_dim: u32,
@@ -131,6 +136,7 @@ fn pipeline(
     attributes: &[wgpu::VertexAttribute],
     stride: usize,
     topology: wgpu::PrimitiveTopology,
+    cull_mode: Option<wgpu::Face>,
     format: wgpu::TextureFormat,
     depth_test: bool,
 ) -> wgpu::RenderPipeline {
@@ -153,7 +159,7 @@ fn pipeline(
         },
         primitive: wgpu::PrimitiveState {
             topology,
-            cull_mode: None,
+            cull_mode,
             ..Default::default()
         },
         depth_stencil: Some(wgpu::DepthStencilState {
@@ -313,6 +319,10 @@ impl Renderer {
             &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
             MeshVertex::SIZE,
             wgpu::PrimitiveTopology::TriangleList,
+            // The robot's primitives are closed and wound outwards (tested in
+            // scene.rs): their back faces are hidden, and skipping them halves
+            // the pixels a CPU rasteriser shades.
+            Some(wgpu::Face::Back),
             format,
             true,
         );
@@ -324,6 +334,7 @@ impl Renderer {
             &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
             LineVertex::SIZE,
             wgpu::PrimitiveTopology::LineList,
+            None,
             format,
             true,
         );
@@ -336,6 +347,7 @@ impl Renderer {
             &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
             LineVertex::SIZE,
             wgpu::PrimitiveTopology::TriangleList,
+            None,
             format,
             false,
         );
@@ -346,11 +358,14 @@ impl Renderer {
             mapped_at_creation: false,
         });
 
-        let grid = crate::scene::grid_lines(10.0, 0.25, 4);
+        let grid_layout = GridLayout::default();
+        let grid_centre = [0, 0];
+        let mut grid = Vec::new();
+        grid_layout.lines(grid_centre, &mut grid);
         let grid_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("grid"),
             contents: as_bytes(&grid),
-            usage: wgpu::BufferUsages::VERTEX,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         });
         let mesh_buf = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("robot"),
@@ -378,6 +393,9 @@ impl Renderer {
             mesh_count: 0,
             grid_buf,
             grid_count: grid.len() as u32,
+            grid_layout,
+            grid_centre,
+            grid_vertices: grid,
             srgb_target: format.is_srgb(),
             backend,
             max_dim,
@@ -439,6 +457,19 @@ impl Renderer {
             self.queue.write_buffer(&self.overlay_buf, 0, bytes);
         }
         self.overlay_count = vertices.len() as u32;
+    }
+
+    /// Keeps the ground grid around the world point `(x, y)` (the view's
+    /// target): rebuilt only when that point moves to another major cell.
+    pub fn centre_grid(&mut self, x: f32, y: f32) {
+        let centre = self.grid_layout.cell_of(x, y);
+        if centre == self.grid_centre {
+            return;
+        }
+        self.grid_centre = centre;
+        self.grid_layout.lines(centre, &mut self.grid_vertices);
+        self.queue
+            .write_buffer(&self.grid_buf, 0, as_bytes(&self.grid_vertices));
     }
 
     /// Draws one frame with the given camera.

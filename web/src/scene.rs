@@ -209,50 +209,116 @@ pub fn push_placed(out: &mut Vec<MeshVertex>, local: &[LocalVertex], pose: &Pose
     }));
 }
 
-/// Ground grid at z = 0: lines every `spacing` metres over `[-half, half]^2`,
-/// with darker major lines every `major` cells and red/green x/y axes.
+/// The ground grid's extent, which moves with the view: dense minor lines
+/// near the view's centre, major lines out to where they have faded.
 ///
-/// Each line is split into pieces one cell long: long lines that reach behind
-/// the camera get dropped by some rasterisers (SwiftShader, in both its WebGL
-/// and WebGPU paths), short pieces are clipped correctly.
-pub fn grid_lines(half: f32, spacing: f32, major: usize) -> Vec<LineVertex> {
-    let n = (half / spacing).round() as i32;
-    let minor = [0.66, 0.69, 0.74, 1.0];
-    let majorc = [0.50, 0.53, 0.59, 1.0];
-    let mut out = Vec::with_capacity(((2 * n + 1) * 2 * (2 * n) * 2) as usize);
-    for i in -n..=n {
-        let c = i as f32 * spacing;
-        let is_major = major > 0 && i.rem_euclid(major as i32) == 0;
-        let (cx, cy) = if i == 0 {
-            ([0.80, 0.25, 0.25, 1.0], [0.25, 0.65, 0.30, 1.0])
-        } else if is_major {
-            (majorc, majorc)
-        } else {
-            (minor, minor)
-        };
-        for k in -n..n {
-            let (a, b) = (k as f32 * spacing, (k + 1) as f32 * spacing);
-            // Along x at y = c (the x axis when i == 0).
-            out.push(LineVertex {
-                position: [a, c, 0.0],
-                color: cx,
-            });
-            out.push(LineVertex {
-                position: [b, c, 0.0],
-                color: cx,
-            });
-            // Along y at x = c (the y axis when i == 0).
-            out.push(LineVertex {
-                position: [c, a, 0.0],
-                color: cy,
-            });
-            out.push(LineVertex {
-                position: [c, b, 0.0],
-                color: cy,
-            });
+/// Drawn as lines rather than shaded per pixel: SwiftShader (headless
+/// Chromium, machines without a GPU) pays about a microsecond per line piece
+/// and far more per pixel covered, so the count of pieces sets the grid's cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridLayout {
+    /// Distance between minor lines, metres.
+    pub spacing: f32,
+    /// Minor cells per major cell.
+    pub per_major: i32,
+    /// Half-width of the minor lines' square, in major cells.
+    pub minor_half: i32,
+    /// Half-width of the major lines' square, in major cells.
+    pub major_half: i32,
+}
+
+impl Default for GridLayout {
+    /// 0.25 m cells within 4 m of the centre, 1 m cells out to 14 m (where
+    /// the renderer's distance fade has reached the background).
+    fn default() -> Self {
+        Self {
+            spacing: 0.25,
+            per_major: 4,
+            minor_half: 4,
+            major_half: 14,
         }
     }
-    out
+}
+
+impl GridLayout {
+    /// Length of a major cell, metres.
+    pub fn major_spacing(&self) -> f32 {
+        self.spacing * self.per_major as f32
+    }
+
+    /// The major cell under a world point: the grid's centre for a view of it.
+    pub fn cell_of(&self, x: f32, y: f32) -> [i32; 2] {
+        let m = self.major_spacing();
+        let cell = |v: f32| {
+            let c = (v / m).round();
+            // A non-finite or absurd target keeps the grid at the origin.
+            if c.is_finite() && c.abs() < 1e6 {
+                c as i32
+            } else {
+                0
+            }
+        };
+        [cell(x), cell(y)]
+    }
+
+    /// Vertices (two per piece) of the grid around major cell `centre`.
+    pub fn vertex_count(&self) -> usize {
+        let n_major = 2 * self.major_half + 1;
+        let n_minor = 2 * self.minor_half * (self.per_major - 1);
+        let pieces = n_major * 2 * self.major_half + n_minor * 2 * self.minor_half;
+        (2 * 2 * pieces) as usize
+    }
+
+    /// The grid at z = 0 around major cell `centre`, into `out` (cleared):
+    /// darker major lines, the world's x and y axes red and green.
+    ///
+    /// Each line is split into pieces one major cell long: long lines that
+    /// reach behind the camera get dropped by some rasterisers (SwiftShader,
+    /// in both its WebGL and WebGPU paths), short pieces are clipped correctly.
+    pub fn lines(&self, centre: [i32; 2], out: &mut Vec<LineVertex>) {
+        const MINOR: [f32; 4] = [0.66, 0.69, 0.74, 1.0];
+        const MAJOR: [f32; 4] = [0.50, 0.53, 0.59, 1.0];
+        const X_AXIS: [f32; 4] = [0.80, 0.25, 0.25, 1.0];
+        const Y_AXIS: [f32; 4] = [0.25, 0.65, 0.30, 1.0];
+        out.clear();
+        out.reserve(self.vertex_count());
+        let pm = self.per_major;
+        let (s, m) = (self.spacing, self.major_spacing());
+        // Lines along `axis` (0: along x, 1: along y) at minor index `i` of the
+        // other coordinate, relative to the centre, spanning +-`half` majors.
+        let line = |axis: usize, i: i32, half: i32, out: &mut Vec<LineVertex>| {
+            let world = centre[1 - axis] * pm + i;
+            let color = if world == 0 {
+                [X_AXIS, Y_AXIS][axis]
+            } else if world.rem_euclid(pm) == 0 {
+                MAJOR
+            } else {
+                MINOR
+            };
+            let across = world as f32 * s;
+            for k in -half..half {
+                for along in [
+                    (centre[axis] + k) as f32 * m,
+                    (centre[axis] + k + 1) as f32 * m,
+                ] {
+                    let mut p = [0.0; 3];
+                    p[axis] = along;
+                    p[1 - axis] = across;
+                    out.push(LineVertex { position: p, color });
+                }
+            }
+        };
+        for axis in 0..2 {
+            for j in -self.major_half..=self.major_half {
+                line(axis, j * pm, self.major_half, out);
+            }
+            for i in -self.minor_half * pm..=self.minor_half * pm {
+                if i.rem_euclid(pm) != 0 {
+                    line(axis, i, self.minor_half, out);
+                }
+            }
+        }
+    }
 }
 
 /// Turns world-space segments into camera-facing ribbons (two triangles each,
@@ -605,26 +671,121 @@ mod tests {
     }
 
     #[test]
-    fn grid_has_axes_and_lies_on_ground() {
-        let g = grid_lines(5.0, 0.5, 2);
-        // 21 lines each way, 20 pieces per line, 2 vertices per piece.
-        assert_eq!(g.len(), 2 * 21 * 20 * 2);
-        assert!(g.iter().all(|v| v.position[2] == 0.0));
-        assert!(g
-            .iter()
-            .all(|v| v.position[0].abs() <= 5.0 && v.position[1].abs() <= 5.0));
-        // Every piece is one cell long.
-        for p in g.chunks(2) {
-            let d = Vec3::from(p[1].position) - Vec3::from(p[0].position);
-            assert!((d.length() - 0.5).abs() < 1e-5);
+    fn grid_surrounds_its_centre_with_axes_at_the_world_origin() {
+        let layout = GridLayout {
+            spacing: 0.5,
+            per_major: 2,
+            minor_half: 1,
+            major_half: 3,
+        };
+        let mut g = Vec::new();
+        for centre in [[0, 0], [2, -1], [-7, 5]] {
+            layout.lines(centre, &mut g);
+            assert_eq!(g.len(), layout.vertex_count());
+            // 7 major lines each way of 6 pieces, 2 minor lines each way of 2 pieces.
+            assert_eq!(g.len(), 2 * 2 * (7 * 6 + 2 * 2));
+            let (cx, cy) = (centre[0] as f32, centre[1] as f32);
+            assert!(g.iter().all(|v| v.position[2] == 0.0));
+            assert!(g.iter().all(|v| {
+                (v.position[0] - cx).abs() <= 3.0 + 1e-6 && (v.position[1] - cy).abs() <= 3.0 + 1e-6
+            }));
+            for p in g.chunks(2) {
+                let d = Vec3::from(p[1].position) - Vec3::from(p[0].position);
+                // Every piece is one major cell long, along x or y.
+                assert!((d.length() - 1.0).abs() < 1e-5, "{d:?}");
+                assert!(d.x == 0.0 || d.y == 0.0);
+                // Minor lines (off the 1 m lattice) stay within a cell of the centre.
+                let across = if d.x == 0.0 {
+                    p[0].position[0]
+                } else {
+                    p[0].position[1]
+                };
+                if (across - across.round()).abs() > 1e-6 {
+                    let c = if d.x == 0.0 { cx } else { cy };
+                    assert!((across - c).abs() <= 1.0 + 1e-6, "{across} {c}");
+                    let along = if d.x == 0.0 {
+                        p[0].position[1] - cy
+                    } else {
+                        p[0].position[0] - cx
+                    };
+                    assert!(along.abs() <= 1.0 + 1e-6);
+                }
+            }
+            // The world's axes are red along x, green along y, where in range.
+            let red_x = g
+                .iter()
+                .any(|v| v.position[1] == 0.0 && v.color[0] > 0.7 && v.color[1] < 0.3);
+            let green_y = g
+                .iter()
+                .any(|v| v.position[0] == 0.0 && v.color[1] > 0.6 && v.color[0] < 0.3);
+            assert_eq!(red_x, cy.abs() <= 3.0, "{centre:?}");
+            assert_eq!(green_y, cx.abs() <= 3.0, "{centre:?}");
+            // Nothing but the axes is coloured.
+            assert!(g.iter().all(|v| {
+                let axis = (v.color[0] - v.color[1]).abs() > 0.3;
+                !axis || v.position[0] == 0.0 || v.position[1] == 0.0
+            }));
         }
-        // The axes are coloured: red along x, green along y.
-        assert!(g
-            .iter()
-            .any(|v| v.position[1] == 0.0 && v.color[0] > 0.7 && v.color[1] < 0.3));
-        assert!(g
-            .iter()
-            .any(|v| v.position[0] == 0.0 && v.color[1] > 0.6 && v.color[0] < 0.3));
+    }
+
+    #[test]
+    fn grid_centre_is_the_major_cell_under_a_point() {
+        let layout = GridLayout::default();
+        assert_eq!(layout.major_spacing(), 1.0);
+        assert_eq!(layout.cell_of(0.4, -0.6), [0, -1]);
+        assert_eq!(layout.cell_of(12.6, 3.49), [13, 3]);
+        assert_eq!(layout.cell_of(f32::NAN, f32::INFINITY), [0, 0]);
+        // The default grid is far smaller than the old fixed one (12 960 pieces).
+        assert!(layout.vertex_count() / 2 < 2500);
+    }
+
+    /// The renderer culls back faces: every triangle must wind counter-
+    /// clockwise seen from the side its normals point to.
+    fn assert_wound_outwards(tris: &[[Vec3; 4]]) {
+        let mut checked = 0;
+        for [a, b, c, n] in tris {
+            let face = (*b - *a).cross(*c - *a);
+            if face.length() < 1e-9 {
+                continue; // the degenerate triangles at a sphere's poles
+            }
+            assert!(
+                face.normalize().dot(n.normalize()) > 0.2,
+                "{a:?} {b:?} {c:?} normal {n:?}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 0);
+    }
+
+    #[test]
+    fn primitives_and_the_placed_robot_wind_outwards() {
+        let local = |v: &[LocalVertex]| -> Vec<[Vec3; 4]> {
+            v.chunks(3)
+                .map(|t| {
+                    let n = t[0].normal + t[1].normal + t[2].normal;
+                    [t[0].position, t[1].position, t[2].position, n]
+                })
+                .collect()
+        };
+        assert_wound_outwards(&local(&box_mesh([0.3, 0.2, 0.1])));
+        assert_wound_outwards(&local(&cylinder_mesh(0.05, 0.2, 16)));
+        assert_wound_outwards(&local(&sphere_mesh(0.05, 8, 12)));
+        assert_wound_outwards(&local(&capsule_mesh(0.05, 0.2, 12)));
+        // And after placement by the robot's kinematics (rotations keep the winding).
+        let mut scene = RobotScene::new(default_robot(), Some(&DEFAULT_STANDING_JOINTS));
+        let s = 0.2f64.sqrt();
+        scene.q[3..7].copy_from_slice(&[2.0 * s, s, 0.0, 0.0]); // roll about x
+        let mut v = Vec::new();
+        scene.build_vertices(&mut v);
+        let placed: Vec<[Vec3; 4]> = v
+            .chunks(3)
+            .map(|t| {
+                let p = |i: usize| Vec3::from(t[i].position);
+                let n = Vec3::from(t[0].normal) + Vec3::from(t[1].normal) + Vec3::from(t[2].normal);
+                [p(0), p(1), p(2), n]
+            })
+            .collect();
+        assert_wound_outwards(&placed);
     }
 
     #[test]
