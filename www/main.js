@@ -242,6 +242,9 @@ async function main() {
     try { designer.reset(); resets++; showError(''); } catch (err) { showError(errText(err)); }
   });
   $('speed').addEventListener('change', () => designer.set_speed(Number($('speed').value)));
+  $('resolution').addEventListener('change', () => {
+    try { designer.set_resolution($('resolution').value); showError(''); } catch (err) { showError(errText(err)); }
+  });
   const pushRobot = (fwd, left) => {
     const yaw = designer.state().yaw;
     const [c, s] = [Math.cos(yaw), Math.sin(yaw)];
@@ -339,7 +342,7 @@ async function main() {
     lines.push(`${head} · sim time ${s.time.toFixed(2)} s`);
     const rtf = s.real_time_factor;
     const slow = !s.paused && rtf < 0.95 * s.speed;
-    lines.push(`<span class="${slow ? 'warn' : ''}">Real-time factor ${rtf.toFixed(2)}×${s.speed < 1 ? ` (slow motion ${s.speed}×)` : ''}${slow ? ' — this browser cannot simulate in real time' : ''} · ${fps.toFixed(0)} fps</span>`);
+    lines.push(`<span class="${slow ? 'warn' : ''}">Real-time factor ${rtf.toFixed(2)}×${s.speed < 1 ? ` (slow motion ${s.speed}×)` : ''}${slow ? ' — this browser cannot simulate in real time' : ''} · ${fps.toFixed(0)} fps${resolutionText()}</span>`);
     if (s.plan_solve_ms != null) {
       lines.push(`Planner ≈ ${s.plan_solve_ms.toFixed(1)} ms per plan (re-plan tick ${s.plan_tick_ms.toFixed(1)} ms, plain tick ${s.tick_ms.toFixed(2)} ms)`);
     } else if (s.mode === 'walk') {
@@ -360,6 +363,12 @@ async function main() {
     if (s.base_position[2] < 0.3) lines.push('<span class="bad">The robot has fallen (base below 0.30 m). Press Reset.</span>');
     return lines.join('\n');
   }
+  const resolutionText = () => {
+    const scale = designer.render_scale();
+    if (scale >= 1) return '';
+    const auto = designer.resolution() === 'auto';
+    return ` · ${Math.round(100 * scale)} % resolution${auto ? ' (auto)' : ''}`;
+  };
   let lastT = performance.now();
   let failed = false;
   // Time spent per frame in the simulation and in drawing, for the benchmark.
@@ -428,6 +437,7 @@ async function main() {
     encodeGait,
     decodeGait,
     fps: () => fps,
+    renderScale: () => designer.render_scale(),
     legs: LEGS,
     plotSamples: () => plots.samples(),
     topView: () => plots.topView(),

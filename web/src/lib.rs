@@ -9,6 +9,7 @@
 //! [`GaitDesigner`] exist on wasm32 only.
 
 pub mod designer;
+pub mod resolution;
 pub mod scene;
 
 #[cfg(target_arch = "wasm32")]
@@ -21,6 +22,7 @@ pub use wasm::{default_robot_urdf, gait_presets, GaitDesigner};
 mod wasm {
     use crate::designer::{Designer, Segment};
     use crate::render::{BackendChoice, Renderer};
+    use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
     use crate::scene::{LineVertex, MeshVertex, OrbitCamera, RobotScene};
     use quadcore::gait::{Gait, GaitPreset};
     use quadcore::model::default_robot::default_robot;
@@ -82,6 +84,10 @@ mod wasm {
         overlays: bool,
         /// Camera target relative to the robot when following.
         offset: glam::Vec3,
+        /// The canvas's size in device pixels; the drawing buffer is this
+        /// times the governor's scale.
+        full_size: (u32, u32),
+        resolution: ResolutionGovernor,
     }
 
     #[wasm_bindgen]
@@ -95,6 +101,7 @@ mod wasm {
         ) -> Result<GaitDesigner, JsValue> {
             let choice = BackendChoice::parse(backend.as_deref()).map_err(js_err)?;
             let renderer = Renderer::new(canvas, choice).await?;
+            let full_size = renderer.size();
             let robot = default_robot();
             let designer =
                 Designer::new(robot.clone(), Gait::preset(GaitPreset::Trot)).map_err(js_err)?;
@@ -110,6 +117,8 @@ mod wasm {
                 follow: true,
                 overlays: true,
                 offset: glam::Vec3::ZERO,
+                full_size,
+                resolution: ResolutionGovernor::default(),
             };
             d.frame_robot();
             Ok(d)
@@ -123,7 +132,11 @@ mod wasm {
         /// Advances the simulation by one frame of `wall_dt` seconds (times the
         /// speed factor, capped per frame and by a compute budget). Returns the
         /// simulated seconds advanced.
+        /// The frame interval also feeds the resolution governor.
         pub fn advance(&mut self, wall_dt: f64) -> f64 {
+            if self.resolution.frame(wall_dt) {
+                self.fit_drawing_buffer();
+            }
             self.designer.advance(wall_dt, &now_ms)
         }
 
@@ -158,9 +171,34 @@ mod wasm {
             self.renderer.render(vp, eye);
         }
 
-        /// Sets the drawing-buffer size in device pixels.
+        /// Sets the canvas's size in device pixels (the drawing buffer is this
+        /// times the render scale).
         pub fn resize(&mut self, width: u32, height: u32) {
-            self.renderer.resize(width, height);
+            self.full_size = (width.max(1), height.max(1));
+            self.fit_drawing_buffer();
+        }
+
+        /// "auto" (the default: lowered while frames come too slowly) or a
+        /// fixed fraction of full resolution from 0.25 to 1. A bad value is
+        /// refused and the current mode stays.
+        pub fn set_resolution(&mut self, mode: &str) -> Result<(), JsValue> {
+            let mode = ResolutionMode::parse(mode).map_err(js_err)?;
+            self.resolution.set_mode(mode);
+            self.fit_drawing_buffer();
+            Ok(())
+        }
+
+        /// The resolution mode: "auto" or the fixed scale.
+        pub fn resolution(&self) -> String {
+            match self.resolution.mode() {
+                ResolutionMode::Auto => "auto".into(),
+                ResolutionMode::Fixed(s) => s.to_string(),
+            }
+        }
+
+        /// The fraction of full resolution drawn now.
+        pub fn render_scale(&self) -> f32 {
+            self.resolution.scale()
         }
 
         /// Velocity command in the robot's yaw frame: forward and lateral (m/s), yaw rate (rad/s).
@@ -274,8 +312,10 @@ mod wasm {
 
         /// Pans the camera by a drag of `dx, dy` pixels.
         pub fn pan(&mut self, dx: f32, dy: f32) {
-            let (_, h) = self.renderer.size();
-            let o = self.camera.pan_offset(dx, dy, h as f32);
+            // Drags come in CSS pixels: the canvas's CSS height, whatever its
+            // pixel ratio and render scale.
+            let h = self.renderer.css_height();
+            let o = self.camera.pan_offset(dx, dy, h);
             self.camera.target += o;
             self.offset += o;
         }
@@ -327,6 +367,11 @@ mod wasm {
     }
 
     impl GaitDesigner {
+        fn fit_drawing_buffer(&mut self) {
+            let (w, h) = scaled_size(self.full_size, self.resolution.scale());
+            self.renderer.resize(w, h);
+        }
+
         /// Points the camera at the robot and backs off to see all of it.
         fn frame_robot(&mut self) {
             self.scene.build_vertices(&mut self.vertices);

@@ -411,6 +411,14 @@ impl Renderer {
         (self.config.width, self.config.height)
     }
 
+    /// The canvas's height in CSS pixels (the drawing buffer's before layout).
+    pub fn css_height(&self) -> f32 {
+        match self.canvas.client_height() {
+            h if h > 0 => h as f32,
+            _ => self.config.height as f32,
+        }
+    }
+
     /// Resizes the canvas drawing buffer and the swap chain (pixels).
     pub fn resize(&mut self, width: u32, height: u32) {
         let (w, h) = (width.clamp(1, self.max_dim), height.clamp(1, self.max_dim));

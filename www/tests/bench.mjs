@@ -23,10 +23,39 @@ const [VW, VH] = (process.env.BENCH_VIEWPORT || '960x640').split('x').map(Number
 const VIEWPORT = { width: VW || 960, height: VH || 640 };
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
+// Each backend at full resolution, then with the page's default (auto: the
+// resolution is lowered while frames come too slowly; given longer to settle).
 const CASES = [
-  { name: 'webgl2', query: 'backend=webgl', flags: BASE_FLAGS },
-  { name: 'webgpu', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS] },
+  { name: 'webgl2 full', query: 'backend=webgl', flags: BASE_FLAGS, resolution: '1', settleMs: 3000 },
+  { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 8000 },
+  { name: 'webgpu full', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: '1', settleMs: 3000 },
+  { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 8000 },
 ];
+
+// CPU time (ms) used so far by Chromium's GPU process and its renderers, read
+// from /proc (Linux); null where that cannot be read or where another Chromium
+// runs beside ours (two GPU processes). Frames are capped at the display's
+// 60 Hz, so the CPU a frame costs says more than the frame rate about where
+// time goes.
+function chromiumCpuMs() {
+  try {
+    const hz = 100; // USER_HZ: clock ticks per second in /proc/<pid>/stat
+    const out = { gpu: 0, renderer: 0, gpuProcesses: 0 };
+    for (const pid of fs.readdirSync('/proc').filter((d) => /^\d+$/.test(d))) {
+      let cmd;
+      try { cmd = fs.readFileSync(`/proc/${pid}/cmdline`, 'utf8'); } catch { continue; }
+      const type = cmd.includes('--type=gpu-process') ? 'gpu' : cmd.includes('--type=renderer') ? 'renderer' : null;
+      if (!type || !/chrom/.test(cmd.split('\0')[0])) continue;
+      const stat = fs.readFileSync(`/proc/${pid}/stat`, 'utf8');
+      const f = stat.slice(stat.lastIndexOf(')') + 2).split(' ');
+      out[type] += ((Number(f[11]) + Number(f[12])) * 1000) / hz;
+      if (type === 'gpu') out.gpuProcesses++;
+    }
+    return out.gpuProcesses === 1 ? out : null;
+  } catch {
+    return null;
+  }
+}
 
 function percentile(xs, p) {
   if (!xs.length) return NaN;
@@ -54,9 +83,12 @@ async function runCase(browserPath, baseUrl, c) {
     await page.getByLabel('Gait preset').selectOption('trot');
     await page.getByRole('button', { name: 'Reset' }).evaluate((el) => el.click());
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+    await page.getByLabel('Drawing resolution').selectOption(c.resolution);
     await page.evaluate(() => document.activeElement && document.activeElement.blur());
-    // Let it stand up and start walking, then measure.
-    await sleep(3000);
+    // Let it stand up and start walking (and auto settle), then measure.
+    await sleep(c.settleMs);
+    const scale0 = await page.evaluate(() => window.quadcore.renderScale());
+    const cpu0 = chromiumCpuMs();
     const a = await page.evaluate(() => {
       window.quadcore.frameCost();
       return { t: window.quadcore.state().time, w: performance.now() };
@@ -81,8 +113,13 @@ async function runCase(browserPath, baseUrl, c) {
       w: performance.now(),
       cost: window.quadcore.frameCost(),
       s: window.quadcore.state(),
+      scale: window.quadcore.renderScale(),
+      buffer: [document.getElementById('view').width, document.getElementById('view').height],
     }));
+    const cpu1 = chromiumCpuMs();
     const rtf = (b.t - a.t) / ((b.w - a.w) / 1000);
+    const frames = Math.max(1, b.cost.frames);
+    const cpu = cpu0 && cpu1 ? { gpu: (cpu1.gpu - cpu0.gpu) / frames, renderer: (cpu1.renderer - cpu0.renderer) / frames } : null;
     return {
       name: c.name,
       backend: start.backend,
@@ -95,6 +132,10 @@ async function runCase(browserPath, baseUrl, c) {
       planP99: percentile(plans, 0.99),
       plans: plans.length,
       mode: b.s.mode,
+      cpu,
+      scale0,
+      scale: b.scale,
+      buffer: b.buffer,
       height: b.s.base_position[2],
       errors,
     };
@@ -122,8 +163,10 @@ async function main() {
       try {
         const r = await withTimeout(runCase(browserPath, baseUrl, c), 120_000, `page-bench ${c.name}`);
         console.log(`page-bench: ${r.name} (${r.backend}) at ${VIEWPORT.width}x${VIEWPORT.height}: first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
+        console.log(`page-bench: ${r.name}: drawn at ${Math.round(100 * r.scale)} % resolution (${r.buffer.join('x')} pixels${r.scale0 !== r.scale ? `; ${Math.round(100 * r.scale0)} % when measuring began` : ''})`);
         console.log(`page-bench: ${r.name}: ${r.fpsMean.toFixed(1)} fps mean, ${r.fpsMin.toFixed(1)} min over ${SECONDS} s (goal 60), sim real-time factor ${r.rtf.toFixed(2)} (goal >= 1)`);
         console.log(`page-bench: ${r.name}: per frame ${r.cost.frameMs.toFixed(1)} ms of script: ${r.cost.advanceMs.toFixed(1)} simulating, ${r.cost.renderMs.toFixed(1)} drawing, ${r.cost.stateMs.toFixed(1)} reading the state (${r.cost.frames} frames; the rest of ${(1000 / Math.max(r.fpsMean, 1e-9)).toFixed(0)} ms a frame is the browser's)`);
+        if (r.cpu) console.log(`page-bench: ${r.name}: CPU a frame: ${r.cpu.gpu.toFixed(1)} ms in the browser's GPU process (drawing, present, compositing), ${r.cpu.renderer.toFixed(1)} ms in the page's renderer process`);
         console.log(`page-bench: ${r.name}: plan solve in wasm ${r.planMedian.toFixed(2)} ms median, ${r.planP99.toFixed(2)} ms p99 (${r.plans} plans sampled); robot ${r.mode}, base at ${r.height.toFixed(2)} m`);
         if (r.errors.length) console.log(`page-bench: ${r.name}: page errors: ${r.errors.join('; ')}`);
       } catch (err) {

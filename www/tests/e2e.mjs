@@ -523,6 +523,34 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(after.t >= before.t, `the simulation restarted (time ${before.t} -> ${after.t})`);
   });
 
+  await check(results, `${c.name}: the resolution control sets the drawing buffer; a bad value is refused`, async () => {
+    const size = () => page.evaluate(() => {
+      const v = document.getElementById('view');
+      const dpr = window.devicePixelRatio || 1;
+      return { w: v.width, h: v.height, fw: Math.round(v.clientWidth * dpr), fh: Math.round(v.clientHeight * dpr), scale: window.quadcore.renderScale(), mode: window.quadcore.designer.resolution() };
+    });
+    await page.getByLabel('Drawing resolution').selectOption('0.5');
+    const half = await size();
+    console.log(`  ${c.name}: resolution 1/2: drawing buffer ${half.w}x${half.h} for a ${half.fw}x${half.fh} canvas`);
+    assert(half.scale === 0.5 && half.mode === '0.5', `scale ${half.scale}, mode ${half.mode}`);
+    assert(Math.abs(half.w - half.fw / 2) <= 1 && Math.abs(half.h - half.fh / 2) <= 1, `drawing buffer ${half.w}x${half.h} for ${half.fw}x${half.fh}`);
+    await sleep(400);
+    const status = await page.locator('#status').textContent();
+    assert(/50 % resolution/.test(status), `status does not name the resolution: ${status}`);
+    const stats = await hideShot(`${c.name}-half-resolution.png`);
+    assert(stats.orangeAll >= 150, `robot not visible at half resolution (${stats.orangeAll} orange px)`);
+    const refused = await page.evaluate(() => {
+      try { window.quadcore.designer.set_resolution('2'); return null; } catch (e) { return String(e.message || e); }
+    });
+    assert(refused && /resolution/.test(refused), `set_resolution('2') was accepted (${refused})`);
+    assert((await size()).mode === '0.5', 'a refused resolution changed the mode');
+    await page.getByLabel('Drawing resolution').selectOption('1');
+    const full = await size();
+    assert(full.w === full.fw && full.h === full.fh, `full resolution: ${full.w}x${full.h} for ${full.fw}x${full.fh}`);
+    await page.getByLabel('Drawing resolution').selectOption('auto');
+    assert((await size()).mode === 'auto', 'auto mode not restored');
+  });
+
   // Main-view screenshots, one per preset, after walking a little.
   await check(results, `${c.name}: screenshots of the main view for each preset`, async () => {
     for (const preset of await page.evaluate(() => window.quadcore.presets)) {
