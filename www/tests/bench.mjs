@@ -7,7 +7,8 @@
 // fails only when the page cannot run.
 //
 //   cd www && node tests/bench.mjs        (BENCH_SECONDS: measuring time, default 10;
-//                                          BENCH_VIEWPORT: page size, default 960x640)
+//                                          BENCH_VIEWPORT: page size, default 960x640;
+//                                          BENCH_CASES: a comma-separated list of cases)
 
 import fs from 'node:fs';
 import path from 'node:path';
@@ -25,12 +26,15 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 // Each backend at full resolution, then with the page's default (auto: the
 // resolution is lowered while frames come too slowly; given longer to settle).
-const CASES = [
+const ALL_CASES = [
   { name: 'webgl2 full', query: 'backend=webgl', flags: BASE_FLAGS, resolution: '1', settleMs: 3000 },
   { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 8000 },
   { name: 'webgpu full', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: '1', settleMs: 3000 },
   { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 8000 },
 ];
+// BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
+const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
+const CASES = WANTED.length ? ALL_CASES.filter((c) => WANTED.includes(c.name)) : ALL_CASES;
 
 // CPU time (ms) used so far by Chromium's GPU process and its renderers, read
 // from /proc (Linux); null where that cannot be read or where another Chromium
@@ -145,6 +149,10 @@ async function runCase(browserPath, baseUrl, c) {
 }
 
 async function main() {
+  if (!CASES.length) {
+    console.error(`page-bench: BENCH_CASES names no case (the cases: ${ALL_CASES.map((c) => c.name).join(', ')})`);
+    process.exit(1);
+  }
   const wasm = path.join(WWW, 'pkg', 'web_bg.wasm');
   if (!fs.existsSync(wasm)) {
     console.error(`page-bench: ${wasm} is missing: build the page first (make wasm)`);
