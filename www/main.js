@@ -243,7 +243,8 @@ async function main() {
   });
   $('speed').addEventListener('change', () => designer.set_speed(Number($('speed').value)));
   $('resolution').addEventListener('change', () => {
-    try { designer.set_resolution($('resolution').value); showError(''); } catch (err) { showError(errText(err)); }
+    // An error shown for something else (a refused file) stays.
+    try { designer.set_resolution($('resolution').value); } catch (err) { showError(errText(err)); }
   });
   const pushRobot = (fwd, left) => {
     const yaw = designer.state().yaw;

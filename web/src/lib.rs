@@ -130,9 +130,9 @@ mod wasm {
         }
 
         /// Advances the simulation by one frame of `wall_dt` seconds (times the
-        /// speed factor, capped per frame and by a compute budget). Returns the
-        /// simulated seconds advanced.
-        /// The frame interval also feeds the resolution governor.
+        /// speed factor, capped per frame and by a compute budget), and counts
+        /// the frame for the resolution governor. Returns the simulated
+        /// seconds advanced.
         pub fn advance(&mut self, wall_dt: f64) -> f64 {
             if self.resolution.frame(wall_dt) {
                 self.fit_drawing_buffer();

@@ -212,9 +212,10 @@ pub fn push_placed(out: &mut Vec<MeshVertex>, local: &[LocalVertex], pose: &Pose
 /// The ground grid's extent, which moves with the view: dense minor lines
 /// near the view's centre, major lines out to where they have faded.
 ///
-/// Drawn as lines rather than shaded per pixel: SwiftShader (headless
-/// Chromium, machines without a GPU) pays about a microsecond per line piece
-/// and far more per pixel covered, so the count of pieces sets the grid's cost.
+/// Drawn as lines rather than as a ground plane shaded per pixel: SwiftShader
+/// (headless Chromium, machines without a GPU) pays about a microsecond per
+/// line piece, so the count of pieces sets the grid's cost, and shading the
+/// half a million ground pixels of a 960x640 view would cost more.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridLayout {
     /// Distance between minor lines, metres.
@@ -261,7 +262,7 @@ impl GridLayout {
         [cell(x), cell(y)]
     }
 
-    /// Vertices (two per piece) of the grid around major cell `centre`.
+    /// Vertices (two per piece) of the grid, wherever its centre.
     pub fn vertex_count(&self) -> usize {
         let n_major = 2 * self.major_half + 1;
         let n_minor = 2 * self.minor_half * (self.per_major - 1);
