@@ -1,4 +1,5 @@
-// Lit triangles with per-vertex colour (Lambert + ambient, z-up world).
+// The robot: lit triangles with per-vertex colour (Lambert + ambient, z-up
+// world), each vertex placed by its visual's pose.
 //
 // Lit per vertex: with a directional light a flat face shades the same either
 // way and the smooth sides are finely cut, while a CPU rasteriser (SwiftShader:
@@ -18,10 +19,21 @@ struct Globals {
 
 @group(0) @binding(0) var<uniform> globals: Globals;
 
+// The world poses of one draw's visuals (VISUALS_PER_DRAW in scene.rs: 256
+// rigid poses fill the 16 KiB uniform block WebGL2 guarantees).
+struct Poses {
+    m: array<mat4x4<f32>, 256>,
+};
+
+@group(1) @binding(0) var<uniform> poses: Poses;
+
 struct VertexIn {
+    // In the visual's frame.
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) color: vec4<f32>,
+    // Index of the visual's pose in `poses`.
+    @location(3) visual: u32,
 };
 
 struct VertexOut {
@@ -39,8 +51,10 @@ fn to_target(c: vec3<f32>) -> vec3<f32> {
 @vertex
 fn vs_main(v: VertexIn) -> VertexOut {
     var out: VertexOut;
-    out.clip = globals.view_proj * vec4<f32>(v.position, 1.0);
-    let n = v.normal;
+    let m = poses.m[min(v.visual, 255u)];
+    out.clip = globals.view_proj * (m * vec4<f32>(v.position, 1.0));
+    // Rigid poses: the rotation turns normals as it turns positions.
+    let n = normalize((m * vec4<f32>(v.normal, 0.0)).xyz);
     let key = max(dot(n, globals.light_dir.xyz), 0.0);
     // Soft fill from the sky, a little bounce from below.
     let sky = 0.5 + 0.5 * n.z;

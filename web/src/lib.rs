@@ -23,7 +23,7 @@ mod wasm {
     use crate::designer::{Designer, Segment};
     use crate::render::{BackendChoice, Renderer};
     use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
-    use crate::scene::{LineVertex, MeshVertex, OrbitCamera, RobotScene};
+    use crate::scene::{LineVertex, MeshVertex, OrbitCamera, PoseMatrix, RobotScene};
     use quadcore::gait::{Gait, GaitPreset};
     use quadcore::model::default_robot::default_robot;
     use quadcore::model::Quadruped;
@@ -77,7 +77,10 @@ mod wasm {
         scene: RobotScene,
         camera: OrbitCamera,
         designer: Designer,
+        /// World-space robot triangles, for framing the view on a new model.
         vertices: Vec<MeshVertex>,
+        /// Each visual's world pose, uploaded every frame.
+        poses: Vec<PoseMatrix>,
         segments: Vec<Segment>,
         ribbons: Vec<LineVertex>,
         follow: bool,
@@ -112,6 +115,7 @@ mod wasm {
                 camera: OrbitCamera::default(),
                 designer,
                 vertices: Vec::new(),
+                poses: Vec::new(),
                 segments: Vec::new(),
                 ribbons: Vec::new(),
                 follow: true,
@@ -149,8 +153,8 @@ mod wasm {
         pub fn render(&mut self) {
             let s = self.designer.sim.plant.state();
             self.scene.q.copy_from_slice(&s.q);
-            self.scene.build_vertices(&mut self.vertices);
-            self.renderer.upload_mesh(&self.vertices);
+            self.scene.visual_poses(&mut self.poses);
+            self.renderer.upload_poses(&self.poses);
             let base = self.scene.base_position();
             if self.follow {
                 self.camera.target.x = base.x + self.offset.x;
@@ -360,9 +364,8 @@ mod wasm {
         }
 
         /// Number of triangles drawn for the robot.
-        pub fn triangle_count(&mut self) -> u32 {
-            self.scene.build_vertices(&mut self.vertices);
-            (self.vertices.len() / 3) as u32
+        pub fn triangle_count(&self) -> u32 {
+            (self.scene.mesh.vertices.len() / 3) as u32
         }
     }
 
@@ -384,7 +387,7 @@ mod wasm {
                 ..OrbitCamera::default()
             };
             self.offset = glam::Vec3::ZERO;
-            self.renderer.upload_mesh(&self.vertices);
+            self.renderer.upload_robot(&self.scene.mesh);
         }
     }
 }

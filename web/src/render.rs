@@ -1,10 +1,13 @@
 //! wgpu renderer for the browser (wasm32 only): WebGPU when the browser has
-//! it, WebGL2 otherwise. Draws the ground grid and the robot's triangles
-//! that [`crate::scene`] builds on the CPU, and the planner's overlays.
+//! it, WebGL2 otherwise. Draws the ground grid, the robot's mesh (uploaded
+//! once per model, placed each frame by one pose per visual) and the
+//! planner's overlays, all of which [`crate::scene`] builds.
 
-use crate::scene::{as_bytes, GridLayout, LineVertex, MeshVertex};
+use crate::scene::{
+    as_bytes, GridLayout, LineVertex, PoseMatrix, RobotMesh, RobotVertex, VISUALS_PER_DRAW,
+};
 use glam::{Mat4, Vec3};
-use wasm_bindgen::JsValue;
+use wasm_bindgen::{JsCast, JsValue};
 use web_sys::HtmlCanvasElement;
 use wgpu::util::DeviceExt;
 
@@ -13,6 +16,8 @@ pub const BACKGROUND: [f32; 3] = [0.84, 0.87, 0.91];
 /// Distance over which grid lines fade into the background, metres.
 const GRID_FADE: f32 = 14.0;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Bytes of one draw's block of visual poses (the uniform `poses` in mesh.wgsl).
+const POSE_BLOCK_BYTES: u64 = (VISUALS_PER_DRAW * std::mem::size_of::<PoseMatrix>()) as u64;
 
 /// Which backend to ask for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,7 +67,12 @@ pub struct Renderer {
     globals_buf: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     mesh_buf: wgpu::Buffer,
-    mesh_count: u32,
+    /// The vertex range of each draw of the robot; draw k is placed by the
+    /// k-th block of poses.
+    mesh_draws: Vec<std::ops::Range<u32>>,
+    poses_layout: wgpu::BindGroupLayout,
+    poses_buf: wgpu::Buffer,
+    poses_bind_group: wgpu::BindGroup,
     grid_buf: wgpu::Buffer,
     grid_count: u32,
     grid_layout: GridLayout,
@@ -86,6 +96,21 @@ fn has_navigator_gpu() -> bool {
     js_sys::Reflect::get(&window.navigator(), &JsValue::from_str("gpu"))
         .map(|g| !g.is_undefined() && !g.is_null())
         .unwrap_or(false)
+}
+
+/// Whether a WebGL2 context can be had, asked of a scratch canvas (the real
+/// one must stay free for whichever context is chosen).
+fn has_webgl2() -> bool {
+    let Some(document) = web_sys::window().and_then(|w| w.document()) else {
+        return false;
+    };
+    let Ok(Ok(canvas)) = document
+        .create_element("canvas")
+        .map(|e| e.dyn_into::<HtmlCanvasElement>())
+    else {
+        return false;
+    };
+    matches!(canvas.get_context("webgl2"), Ok(Some(_)))
 }
 
 fn instance(backends: wgpu::Backends) -> wgpu::Instance {
@@ -125,6 +150,34 @@ fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureVi
             view_formats: &[],
         })
         .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+/// A uniform buffer of `blocks` blocks of visual poses, and its bind group
+/// (one block seen at a time, at a dynamic offset).
+fn pose_blocks(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    blocks: u64,
+) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("poses"),
+        size: blocks * POSE_BLOCK_BYTES,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("poses"),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &buffer,
+                offset: 0,
+                size: wgpu::BufferSize::new(POSE_BLOCK_BYTES),
+            }),
+        }],
+    });
+    (buffer, bind_group)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -194,11 +247,21 @@ impl Renderer {
         let width = canvas.width().max(1);
         let height = canvas.height().max(1);
 
-        // WebGPU first (unless WebGL is asked for), then WebGL2.
+        // A GPU's WebGPU first (unless WebGL is asked for), then WebGL2, then
+        // a software WebGPU adapter: Chromium's SwiftShader WebGPU composites
+        // through emulated Vulkan and gave half WebGL2's frame rate (`make
+        // bench`, 960x640 on two cores, Auto resolution: 27-29 vs 58-60 fps).
         let webgpu = match choice {
             BackendChoice::WebGl => None,
             BackendChoice::WebGpu => Some(webgpu_adapter().await.map_err(err)?),
             BackendChoice::Auto => match webgpu_adapter().await {
+                Ok((_, a)) if a.get_info().device_type == wgpu::DeviceType::Cpu && has_webgl2() => {
+                    web_sys::console::info_1(
+                        &"quadcore: the WebGPU adapter is a software fallback; WebGL2 draws faster there, using WebGL2"
+                            .into(),
+                    );
+                    None
+                }
                 Ok(x) => Some(x),
                 Err(e) => {
                     web_sys::console::info_1(&format!("quadcore: {e}; using WebGL2").into());
@@ -311,13 +374,33 @@ impl Renderer {
             bind_group_layouts: &[Some(&bgl)],
             immediate_size: 0,
         });
+        // The robot's visual poses: one block per draw, chosen by a dynamic offset.
+        let poses_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("poses"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(POSE_BLOCK_BYTES),
+                },
+                count: None,
+            }],
+        });
+        let (poses_buf, poses_bind_group) = pose_blocks(&device, &poses_layout, 1);
+        let mesh_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("robot"),
+            bind_group_layouts: &[Some(&bgl), Some(&poses_layout)],
+            immediate_size: 0,
+        });
         let mesh_pipeline = pipeline(
             &device,
-            &layout,
+            &mesh_layout,
             "mesh",
             include_str!("../../shaders/mesh.wgsl"),
-            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
-            MeshVertex::SIZE,
+            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4, 3 => Uint32],
+            RobotVertex::SIZE,
             wgpu::PrimitiveTopology::TriangleList,
             // The robot's primitives are closed and wound outwards (tested in
             // scene.rs): their back faces are hidden, and skipping them halves
@@ -369,7 +452,7 @@ impl Renderer {
         });
         let mesh_buf = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("robot"),
-            size: (MeshVertex::SIZE * 4096) as u64,
+            size: (RobotVertex::SIZE * 4096) as u64,
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -390,7 +473,10 @@ impl Renderer {
             globals_buf,
             bind_group,
             mesh_buf,
-            mesh_count: 0,
+            mesh_draws: Vec::new(),
+            poses_layout,
+            poses_buf,
+            poses_bind_group,
             grid_buf,
             grid_count: grid.len() as u32,
             grid_layout,
@@ -433,9 +519,10 @@ impl Renderer {
         self.depth_view = depth_view(&self.device, w, h);
     }
 
-    /// Replaces the robot's triangles.
-    pub fn upload_mesh(&mut self, vertices: &[MeshVertex]) {
-        let bytes = as_bytes(vertices);
+    /// Replaces the robot's mesh (a new model); its poses come each frame
+    /// from [`Self::upload_poses`].
+    pub fn upload_robot(&mut self, mesh: &RobotMesh) {
+        let bytes = as_bytes(&mesh.vertices);
         if bytes.len() as u64 > self.mesh_buf.size() {
             self.mesh_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("robot"),
@@ -447,7 +534,21 @@ impl Renderer {
         if !bytes.is_empty() {
             self.queue.write_buffer(&self.mesh_buf, 0, bytes);
         }
-        self.mesh_count = vertices.len() as u32;
+        let blocks = mesh.draws.len().max(1) as u64;
+        if blocks * POSE_BLOCK_BYTES > self.poses_buf.size() {
+            (self.poses_buf, self.poses_bind_group) =
+                pose_blocks(&self.device, &self.poses_layout, blocks);
+        }
+        self.mesh_draws.clone_from(&mesh.draws);
+    }
+
+    /// The world pose of every visual, in visual order, for the next frame.
+    pub fn upload_poses(&mut self, poses: &[PoseMatrix]) {
+        let room = (self.poses_buf.size() / POSE_BLOCK_BYTES) as usize * VISUALS_PER_DRAW;
+        let poses = &poses[..poses.len().min(room)];
+        if !poses.is_empty() {
+            self.queue.write_buffer(&self.poses_buf, 0, as_bytes(poses));
+        }
     }
 
     /// Replaces the overlay triangles (flat colour, drawn over the scene).
@@ -550,10 +651,14 @@ impl Renderer {
             pass.set_pipeline(&self.grid_pipeline);
             pass.set_vertex_buffer(0, self.grid_buf.slice(..));
             pass.draw(0..self.grid_count, 0..1);
-            if self.mesh_count > 0 {
+            if !self.mesh_draws.is_empty() {
                 pass.set_pipeline(&self.mesh_pipeline);
                 pass.set_vertex_buffer(0, self.mesh_buf.slice(..));
-                pass.draw(0..self.mesh_count, 0..1);
+                for (k, draw) in self.mesh_draws.iter().enumerate() {
+                    let offset = k as u32 * POSE_BLOCK_BYTES as u32;
+                    pass.set_bind_group(1, &self.poses_bind_group, &[offset]);
+                    pass.draw(draw.clone(), 0..1);
+                }
             }
             if self.overlay_count > 0 {
                 pass.set_pipeline(&self.overlay_pipeline);

@@ -1,14 +1,15 @@
 //! Platform-independent scene building: triangle meshes for the URDF
-//! primitives, the ground grid, the robot's world-space geometry and the
-//! orbit camera. Everything here compiles and is tested natively; the wgpu
-//! renderer in `render.rs` only uploads what this module produces.
+//! primitives, the robot's mesh and the poses that place it, the ground grid
+//! and the orbit camera. Everything here compiles and is tested natively; the
+//! wgpu renderer in `render.rs` only uploads what this module produces.
 
 use glam::{Mat4, Vec3};
 use quadcore::model::spatial::Pose;
 use quadcore::model::{forward_kinematics, Data, Quadruped, Shape};
 
-/// One vertex of the lit mesh pipeline (matches `shaders/mesh.wgsl`).
-#[repr(C)]
+/// A robot vertex placed in the world: what `shaders/mesh.wgsl` computes
+/// from a [`RobotVertex`] and its visual's pose, done on the CPU for bounds
+/// and tests.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeshVertex {
     pub position: [f32; 3],
@@ -16,9 +17,81 @@ pub struct MeshVertex {
     pub color: [f32; 4],
 }
 
-impl MeshVertex {
+/// One vertex of the lit mesh pipeline (matches `shaders/mesh.wgsl`), in the
+/// frame of the visual it belongs to. The GPU places it with that visual's
+/// pose, so a frame uploads one matrix per visual rather than every vertex
+/// (9,540 of them, 380 kB, for the default robot).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobotVertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    pub color: [f32; 4],
+    /// Index of the visual's pose within its draw's block of poses.
+    pub visual: u32,
+}
+
+impl RobotVertex {
     /// Size in bytes of one vertex in the vertex buffer.
-    pub const SIZE: usize = std::mem::size_of::<MeshVertex>();
+    pub const SIZE: usize = std::mem::size_of::<RobotVertex>();
+}
+
+/// Visuals placed by one draw: 256 poses of 64 bytes fill the 16 KiB uniform
+/// block every WebGL2 implementation offers. A robot with more visuals is
+/// drawn in several draws.
+pub const VISUALS_PER_DRAW: usize = 256;
+
+/// A rigid pose as a column-major 4x4 matrix (WGSL's `mat4x4<f32>` layout).
+pub type PoseMatrix = [[f32; 4]; 4];
+
+/// The column-major matrix of `pose`.
+pub fn pose_matrix(pose: &Pose) -> PoseMatrix {
+    let r = &pose.rot;
+    let t = &pose.trans;
+    let col = |j: usize| [r[(0, j)] as f32, r[(1, j)] as f32, r[(2, j)] as f32, 0.0];
+    [
+        col(0),
+        col(1),
+        col(2),
+        [t.x as f32, t.y as f32, t.z as f32, 1.0],
+    ]
+}
+
+/// `m * (v, w)`: a point (`w` = 1) or a direction (`w` = 0) placed by `m`,
+/// as the mesh shader does it.
+pub fn place(m: &PoseMatrix, v: [f32; 3], w: f32) -> Vec3 {
+    let c = |j: usize| Vec3::new(m[j][0], m[j][1], m[j][2]);
+    c(0) * v[0] + c(1) * v[1] + c(2) * v[2] + c(3) * w
+}
+
+/// The robot's triangles, each vertex in its visual's frame, and the vertex
+/// range of each draw ([`VISUALS_PER_DRAW`] visuals each, in order).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RobotMesh {
+    pub vertices: Vec<RobotVertex>,
+    pub draws: Vec<std::ops::Range<u32>>,
+}
+
+impl RobotMesh {
+    /// The mesh of `visuals`, each shape meshed by [`shape_mesh`].
+    pub fn new(visuals: &[quadcore::model::Geometry]) -> Self {
+        let mut vertices = Vec::new();
+        let mut draws = Vec::new();
+        for (k, chunk) in visuals.chunks(VISUALS_PER_DRAW).enumerate() {
+            let start = vertices.len() as u32;
+            for (i, g) in chunk.iter().enumerate() {
+                vertices.extend(shape_mesh(&g.shape).iter().map(|v| RobotVertex {
+                    position: v.position.to_array(),
+                    normal: v.normal.to_array(),
+                    color: g.color,
+                    visual: i as u32,
+                }));
+            }
+            debug_assert_eq!(k, draws.len());
+            draws.push(start..vertices.len() as u32);
+        }
+        Self { vertices, draws }
+    }
 }
 
 /// One vertex of the grid line pipeline (matches `shaders/grid.wgsl`).
@@ -33,10 +106,11 @@ impl LineVertex {
     pub const SIZE: usize = std::mem::size_of::<LineVertex>();
 }
 
-/// Views a slice of plain `#[repr(C)]` f32 vertices as bytes for upload.
+/// Views a slice of plain `#[repr(C)]` vertices or matrices as bytes for upload.
 pub fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
-    // SAFETY: the vertex types are `#[repr(C)]` aggregates of f32 with no
-    // padding, so every byte is initialised; the length covers exactly the slice.
+    // SAFETY: the types uploaded are `#[repr(C)]` aggregates of 4-byte f32 and
+    // u32 fields with no padding, so every byte is initialised; the length
+    // covers exactly the slice.
     unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
 }
 
@@ -187,26 +261,6 @@ pub fn shape_mesh(shape: &Shape) -> Vec<LocalVertex> {
         Shape::Sphere { radius } => sphere_mesh(*radius, SPHERE_RINGS, ROUND_SEGMENTS),
         Shape::Mesh { .. } => box_mesh([0.04, 0.04, 0.04]),
     }
-}
-
-/// Appends `local` placed by the world pose `pose`, coloured `color`.
-pub fn push_placed(out: &mut Vec<MeshVertex>, local: &[LocalVertex], pose: &Pose, color: [f32; 4]) {
-    let r = pose.rot;
-    let t = pose.trans;
-    let rot = |v: Vec3| -> Vec3 {
-        let (x, y, z) = (v.x as f64, v.y as f64, v.z as f64);
-        Vec3::new(
-            (r[(0, 0)] * x + r[(0, 1)] * y + r[(0, 2)] * z) as f32,
-            (r[(1, 0)] * x + r[(1, 1)] * y + r[(1, 2)] * z) as f32,
-            (r[(2, 0)] * x + r[(2, 1)] * y + r[(2, 2)] * z) as f32,
-        )
-    };
-    let tv = Vec3::new(t.x as f32, t.y as f32, t.z as f32);
-    out.extend(local.iter().map(|v| MeshVertex {
-        position: (rot(v.position) + tv).to_array(),
-        normal: rot(v.normal).normalize_or_zero().to_array(),
-        color,
-    }));
 }
 
 /// The ground grid's extent, which moves with the view: dense minor lines
@@ -461,8 +515,8 @@ pub struct RobotScene {
     data: Data,
     /// Generalized position: base xyz, quaternion (w, x, y, z), joints.
     pub q: Vec<f64>,
-    /// Primitive meshes of every visual, in visual order.
-    local_meshes: Vec<Vec<LocalVertex>>,
+    /// The triangles of every visual, in its own frame.
+    pub mesh: RobotMesh,
 }
 
 impl RobotScene {
@@ -488,18 +542,13 @@ impl RobotScene {
         let height = if height.is_finite() { height } else { 0.5 };
         let mut q = vec![0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0];
         q.extend_from_slice(&joints);
-        let local_meshes = robot
-            .model
-            .visuals
-            .iter()
-            .map(|g| shape_mesh(&g.shape))
-            .collect();
+        let mesh = RobotMesh::new(&robot.model.visuals);
         let data = Data::new(&robot.model);
         Self {
             robot,
             data,
             q,
-            local_meshes,
+            mesh,
         }
     }
 
@@ -548,13 +597,40 @@ impl RobotScene {
         Ok(())
     }
 
-    /// World-space triangles of every visual at the current configuration.
-    pub fn build_vertices(&mut self, out: &mut Vec<MeshVertex>) {
+    /// The world pose of every visual at the current configuration, into
+    /// `out` (cleared; no allocation once it has grown to the visual count).
+    pub fn visual_poses(&mut self, out: &mut Vec<PoseMatrix>) {
         out.clear();
         forward_kinematics(&self.robot.model, &mut self.data, &self.q);
-        for (g, local) in self.robot.model.visuals.iter().zip(&self.local_meshes) {
-            let pose = self.data.x_world[g.body].compose(&g.placement);
-            push_placed(out, local, &pose, g.color);
+        out.extend(
+            self.robot
+                .model
+                .visuals
+                .iter()
+                .map(|g| pose_matrix(&self.data.x_world[g.body].compose(&g.placement))),
+        );
+    }
+
+    /// World-space triangles of every visual at the current configuration
+    /// (the mesh placed by [`Self::visual_poses`] on the CPU).
+    pub fn build_vertices(&mut self, out: &mut Vec<MeshVertex>) {
+        let mut poses = Vec::new();
+        self.visual_poses(&mut poses);
+        out.clear();
+        for (k, draw) in self.mesh.draws.iter().enumerate() {
+            let block = &poses[k * VISUALS_PER_DRAW..];
+            out.extend(
+                self.mesh.vertices[draw.start as usize..draw.end as usize]
+                    .iter()
+                    .map(|v| {
+                        let m = &block[v.visual as usize];
+                        MeshVertex {
+                            position: place(m, v.position, 1.0).to_array(),
+                            normal: place(m, v.normal, 0.0).normalize_or_zero().to_array(),
+                            color: v.color,
+                        }
+                    }),
+            );
         }
     }
 
@@ -865,13 +941,101 @@ mod tests {
 
     #[test]
     fn as_bytes_covers_all_vertices() {
-        let v = [MeshVertex {
+        let v = [RobotVertex {
             position: [1.0; 3],
             normal: [0.0; 3],
             color: [0.5; 4],
+            visual: 7,
         }; 3];
-        assert_eq!(as_bytes(&v).len(), 3 * MeshVertex::SIZE);
-        assert_eq!(MeshVertex::SIZE, 40);
+        let bytes = as_bytes(&v);
+        assert_eq!(bytes.len(), 3 * RobotVertex::SIZE);
+        // The layout the mesh pipeline declares: 3 + 3 + 4 floats, then the index.
+        assert_eq!(RobotVertex::SIZE, 44);
+        assert_eq!(&bytes[40..44], &7u32.to_ne_bytes());
+        assert_eq!(&bytes[44 + 12..44 + 16], &0f32.to_ne_bytes());
         assert_eq!(LineVertex::SIZE, 28);
+        assert_eq!(as_bytes(&[pose_matrix(&Pose::IDENTITY)]).len(), 64);
+    }
+
+    /// The pose matrices place a visual's vertices where the model's own pose
+    /// arithmetic puts them (`Pose::transform_point`, rotation for normals).
+    #[test]
+    fn visual_poses_place_the_mesh_as_the_kinematics_does() {
+        let mut scene = RobotScene::new(default_robot(), Some(&DEFAULT_STANDING_JOINTS));
+        let s = 0.2f64.sqrt();
+        scene.q[..7].copy_from_slice(&[0.3, -0.2, 0.5, 2.0 * s, s, 0.0, 0.0]);
+        scene.q[8] += 0.4;
+        let mut poses = Vec::new();
+        scene.visual_poses(&mut poses);
+        let model = &scene.robot.model;
+        assert_eq!(poses.len(), model.visuals.len());
+        let mut data = Data::new(model);
+        forward_kinematics(model, &mut data, &scene.q);
+        let mut worst = 0.0f64;
+        let mut k = 0;
+        for (i, g) in model.visuals.iter().enumerate() {
+            let pose = data.x_world[g.body].compose(&g.placement);
+            for local in shape_mesh(&g.shape) {
+                let v = scene.mesh.vertices[k];
+                k += 1;
+                assert_eq!(v.visual as usize, i);
+                let p = local.position;
+                let want = pose.transform_point(&quadcore::model::spatial::Vec3::new(
+                    p.x as f64, p.y as f64, p.z as f64,
+                ));
+                let got = place(&poses[i], v.position, 1.0);
+                worst =
+                    worst.max((got.as_dvec3() - glam::DVec3::new(want.x, want.y, want.z)).length());
+                let n = local.normal;
+                let n_want = pose.rot
+                    * quadcore::model::spatial::Vec3::new(n.x as f64, n.y as f64, n.z as f64);
+                let n_got = place(&poses[i], v.normal, 0.0);
+                worst = worst.max(
+                    (n_got.as_dvec3() - glam::DVec3::new(n_want.x, n_want.y, n_want.z)).length(),
+                );
+            }
+        }
+        assert_eq!(k, scene.mesh.vertices.len());
+        assert!(worst < 1e-5, "placement off by {worst}");
+    }
+
+    #[test]
+    fn a_robot_with_many_visuals_is_drawn_in_blocks_of_poses() {
+        let mut robot = default_robot();
+        let n0 = robot.model.visuals.len();
+        let extra = robot.model.visuals[0].clone();
+        // 600 visuals: three draws of 256, 256 and 88 poses.
+        robot.model.visuals.resize(600, extra);
+        let scene = RobotScene::new(robot, Some(&DEFAULT_STANDING_JOINTS));
+        let mesh = &scene.mesh;
+        assert_eq!(mesh.draws.len(), 3);
+        assert_eq!(mesh.draws[0].start, 0);
+        assert_eq!(mesh.draws[2].end as usize, mesh.vertices.len());
+        for w in mesh.draws.windows(2) {
+            assert_eq!(w[0].end, w[1].start);
+        }
+        for (k, draw) in mesh.draws.iter().enumerate() {
+            let vs = &mesh.vertices[draw.start as usize..draw.end as usize];
+            assert_eq!(vs[0].visual, 0);
+            let last = (600 - k * VISUALS_PER_DRAW).min(VISUALS_PER_DRAW) - 1;
+            assert_eq!(vs.last().unwrap().visual as usize, last, "draw {k}");
+        }
+        // Placed on the CPU the same way, every block lands on its own poses:
+        // the copies of the base's first visual all coincide with it.
+        let mut scene = scene;
+        let mut v = Vec::new();
+        scene.build_vertices(&mut v);
+        let first = shape_mesh(&scene.robot.model.visuals[0].shape).len();
+        let copy = |i: usize| {
+            let per = first;
+            let before: usize = scene.robot.model.visuals[..i]
+                .iter()
+                .map(|g| shape_mesh(&g.shape).len())
+                .sum();
+            &v[before..before + per]
+        };
+        assert!(n0 < 300);
+        assert_eq!(copy(0), copy(599));
+        assert_eq!(copy(0), copy(300));
     }
 }

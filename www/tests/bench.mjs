@@ -25,12 +25,15 @@ const VIEWPORT = { width: VW || 960, height: VH || 640 };
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 // Each backend at full resolution, then with the page's default (auto: the
-// resolution is lowered while frames come too slowly; given longer to settle).
+// resolution is lowered while frames come too slowly; given longer to settle);
+// last the page as it opens, in a browser that has WebGPU (the page picks
+// the backend).
 const ALL_CASES = [
   { name: 'webgl2 full', query: 'backend=webgl', flags: BASE_FLAGS, resolution: '1', settleMs: 3000 },
-  { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 8000 },
+  { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 15000 },
   { name: 'webgpu full', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: '1', settleMs: 3000 },
-  { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 8000 },
+  { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
+  { name: 'default', query: '', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
@@ -90,57 +93,112 @@ async function runCase(browserPath, baseUrl, c) {
     await page.getByLabel('Drawing resolution').selectOption(c.resolution);
     await page.evaluate(() => document.activeElement && document.activeElement.blur());
     // Let it stand up and start walking (and auto settle), then measure.
+    // Record what auto does meanwhile: each change of scale, and the frame
+    // rate of the second before it.
+    await page.evaluate(() => {
+      const q = window.quadcore;
+      const start = performance.now();
+      const frames = [];
+      let scale = q.renderScale();
+      window.__benchSteps = [];
+      const tick = (now) => {
+        frames.push(now);
+        while (frames.length && frames[0] < now - 1000) frames.shift();
+        const s = q.renderScale();
+        if (s !== scale) {
+          window.__benchSteps.push({ at: (now - start) / 1000, from: scale, to: s, fps: frames.length });
+          scale = s;
+        }
+        if (!window.__benchStop) requestAnimationFrame(tick);
+      };
+      requestAnimationFrame(tick);
+    });
     await sleep(c.settleMs);
+    const steps = await page.evaluate(() => {
+      window.__benchStop = true;
+      return window.__benchSteps;
+    });
     const scale0 = await page.evaluate(() => window.quadcore.renderScale());
     const cpu0 = chromiumCpuMs();
-    const a = await page.evaluate(() => {
-      window.quadcore.frameCost();
-      return { t: window.quadcore.state().time, w: performance.now() };
-    });
-    const fps = [];
-    const plans = [];
-    let lastPlans = -1;
-    for (let i = 0; i < SECONDS * 4; i++) {
-      await sleep(250);
-      const s = await page.evaluate(() => {
-        const st = window.quadcore.state();
-        return { fps: window.quadcore.fps(), plans: st.plans, solve: st.plan_solve_ms, mode: st.mode };
+    // Measured inside the page, with no round trip to it meanwhile (each one
+    // takes the page's main thread and would cost frames): every frame's
+    // time, and the planner's figures a few times a second.
+    const m = await page.evaluate(async (seconds) => {
+      const q = window.quadcore;
+      q.frameCost();
+      const t0 = q.state().time;
+      const w0 = performance.now();
+      const frames = [];
+      const plans = [];
+      let lastPlans = -1;
+      const sampler = setInterval(() => {
+        const st = q.state();
+        if (st.plans !== lastPlans && st.plan_solve_ms != null) {
+          plans.push(st.plan_solve_ms);
+          lastPlans = st.plans;
+        }
+      }, 250);
+      await new Promise((done) => {
+        const end = performance.now() + 1000 * seconds;
+        const tick = (now) => {
+          frames.push(now);
+          if (now < end) requestAnimationFrame(tick);
+          else done();
+        };
+        requestAnimationFrame(tick);
       });
-      if (i % 4 === 3) fps.push(s.fps);
-      if (s.plans !== lastPlans && s.solve != null) {
-        plans.push(s.solve);
-        lastPlans = s.plans;
+      clearInterval(sampler);
+      const s = q.state();
+      return {
+        frames,
+        plans,
+        simS: s.time - t0,
+        wallS: (performance.now() - w0) / 1000,
+        cost: q.frameCost(),
+        s,
+        scale: q.renderScale(),
+        buffer: [document.getElementById('view').width, document.getElementById('view').height],
+      };
+    }, SECONDS);
+    const cpu1 = chromiumCpuMs();
+    const intervals = m.frames.slice(1).map((t, i) => t - m.frames[i]);
+    const wallS = (m.frames.at(-1) - m.frames[0]) / 1000;
+    // A frame is missed when an interval spans more than one display period
+    // (taken as the shortest common interval: frames that keep up).
+    const period = percentile(intervals, 0.05);
+    const missed = intervals.reduce((n, d) => n + Math.max(0, Math.round(d / period) - 1), 0);
+    // Frame rate over each whole second.
+    const perSecond = [];
+    for (let i = 0, j = 0; j < m.frames.length; j++) {
+      if (m.frames[j] - m.frames[i] >= 1000) {
+        perSecond.push((1000 * (j - i)) / (m.frames[j] - m.frames[i]));
+        i = j;
       }
     }
-    const b = await page.evaluate(() => ({
-      t: window.quadcore.state().time,
-      w: performance.now(),
-      cost: window.quadcore.frameCost(),
-      s: window.quadcore.state(),
-      scale: window.quadcore.renderScale(),
-      buffer: [document.getElementById('view').width, document.getElementById('view').height],
-    }));
-    const cpu1 = chromiumCpuMs();
-    const rtf = (b.t - a.t) / ((b.w - a.w) / 1000);
-    const frames = Math.max(1, b.cost.frames);
+    const rtf = m.simS / m.wallS;
+    const frames = Math.max(1, m.cost.frames);
     const cpu = cpu0 && cpu1 ? { gpu: (cpu1.gpu - cpu0.gpu) / frames, renderer: (cpu1.renderer - cpu0.renderer) / frames } : null;
     return {
       name: c.name,
       backend: start.backend,
       firstFrameMs: start.firstFrameAtMs,
-      fpsMean: fps.reduce((x, y) => x + y, 0) / Math.max(1, fps.length),
-      fpsMin: Math.min(...fps),
+      fpsMean: intervals.length / wallS,
+      fpsMin: Math.min(...perSecond),
+      missed,
+      intervals: intervals.length,
+      periodMs: period,
       rtf,
-      cost: b.cost,
-      planMedian: percentile(plans, 0.5),
-      planP99: percentile(plans, 0.99),
-      plans: plans.length,
-      mode: b.s.mode,
+      cost: m.cost,
+      planMedian: percentile(m.plans, 0.5),
+      planP99: percentile(m.plans, 0.99),
+      plans: m.plans.length,
+      mode: m.s.mode,
       cpu,
       scale0,
-      scale: b.scale,
-      buffer: b.buffer,
-      height: b.s.base_position[2],
+      steps,
+      scale: m.scale,
+      buffer: m.buffer,
+      height: m.s.base_position[2],
       errors,
     };
   } finally {
@@ -172,7 +230,9 @@ async function main() {
         const r = await withTimeout(runCase(browserPath, baseUrl, c), 120_000, `page-bench ${c.name}`);
         console.log(`page-bench: ${r.name} (${r.backend}) at ${VIEWPORT.width}x${VIEWPORT.height}: first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
         console.log(`page-bench: ${r.name}: drawn at ${Math.round(100 * r.scale)} % resolution (${r.buffer.join('x')} pixels${r.scale0 !== r.scale ? `; ${Math.round(100 * r.scale0)} % when measuring began` : ''})`);
-        console.log(`page-bench: ${r.name}: ${r.fpsMean.toFixed(1)} fps mean, ${r.fpsMin.toFixed(1)} min over ${SECONDS} s (goal 60), sim real-time factor ${r.rtf.toFixed(2)} (goal >= 1)`);
+        if (r.steps.length) console.log(`page-bench: ${r.name}: resolution steps while settling: ${r.steps.map((x) => `${Math.round(100 * x.from)} -> ${Math.round(100 * x.to)} % at ${x.at.toFixed(1)} s (${x.fps} fps the second before)`).join(', ')}`);
+        console.log(`page-bench: ${r.name}: ${r.fpsMean.toFixed(1)} fps mean, ${r.fpsMin.toFixed(1)} in the slowest second of ${SECONDS} s (goal 60), sim real-time factor ${r.rtf.toFixed(2)} (goal >= 1)`);
+        console.log(`page-bench: ${r.name}: ${r.missed} display frames missed of ${r.intervals + r.missed} (${((100 * r.missed) / (r.intervals + r.missed)).toFixed(1)} %; display period ${r.periodMs.toFixed(1)} ms)`);
         console.log(`page-bench: ${r.name}: per frame ${r.cost.frameMs.toFixed(1)} ms of script: ${r.cost.advanceMs.toFixed(1)} simulating, ${r.cost.renderMs.toFixed(1)} drawing, ${r.cost.stateMs.toFixed(1)} reading the state (${r.cost.frames} frames; the rest of ${(1000 / Math.max(r.fpsMean, 1e-9)).toFixed(0)} ms a frame is the browser's)`);
         if (r.cpu) console.log(`page-bench: ${r.name}: CPU a frame: ${r.cpu.gpu.toFixed(1)} ms in the browser's GPU process (drawing, present, compositing), ${r.cpu.renderer.toFixed(1)} ms in the page's renderer process`);
         console.log(`page-bench: ${r.name}: plan solve in wasm ${r.planMedian.toFixed(2)} ms median, ${r.planP99.toFixed(2)} ms p99 (${r.plans} plans sampled); robot ${r.mode}, base at ${r.height.toFixed(2)} m`);
