@@ -7,7 +7,7 @@ use crate::scene::{
     as_bytes, GridLayout, LineVertex, PoseMatrix, RobotMesh, RobotVertex, VISUALS_PER_DRAW,
 };
 use glam::{Mat4, Vec3};
-use wasm_bindgen::{JsCast, JsValue};
+use wasm_bindgen::JsValue;
 use web_sys::HtmlCanvasElement;
 use wgpu::util::DeviceExt;
 
@@ -96,21 +96,6 @@ fn has_navigator_gpu() -> bool {
     js_sys::Reflect::get(&window.navigator(), &JsValue::from_str("gpu"))
         .map(|g| !g.is_undefined() && !g.is_null())
         .unwrap_or(false)
-}
-
-/// Whether a WebGL2 context can be had, asked of a scratch canvas (the real
-/// one must stay free for whichever context is chosen).
-fn has_webgl2() -> bool {
-    let Some(document) = web_sys::window().and_then(|w| w.document()) else {
-        return false;
-    };
-    let Ok(Ok(canvas)) = document
-        .create_element("canvas")
-        .map(|e| e.dyn_into::<HtmlCanvasElement>())
-    else {
-        return false;
-    };
-    matches!(canvas.get_context("webgl2"), Ok(Some(_)))
 }
 
 fn instance(backends: wgpu::Backends) -> wgpu::Instance {
@@ -247,21 +232,11 @@ impl Renderer {
         let width = canvas.width().max(1);
         let height = canvas.height().max(1);
 
-        // A GPU's WebGPU first (unless WebGL is asked for), then WebGL2, then
-        // a software WebGPU adapter: Chromium's SwiftShader WebGPU composites
-        // through emulated Vulkan and gave half WebGL2's frame rate (`make
-        // bench`, 960x640 on two cores, Auto resolution: 27-29 vs 58-60 fps).
+        // WebGPU first (unless WebGL is asked for), then WebGL2.
         let webgpu = match choice {
             BackendChoice::WebGl => None,
             BackendChoice::WebGpu => Some(webgpu_adapter().await.map_err(err)?),
             BackendChoice::Auto => match webgpu_adapter().await {
-                Ok((_, a)) if a.get_info().device_type == wgpu::DeviceType::Cpu && has_webgl2() => {
-                    web_sys::console::info_1(
-                        &"quadcore: the WebGPU adapter is a software fallback; WebGL2 draws faster there, using WebGL2"
-                            .into(),
-                    );
-                    None
-                }
                 Ok(x) => Some(x),
                 Err(e) => {
                     web_sys::console::info_1(&format!("quadcore: {e}; using WebGL2").into());

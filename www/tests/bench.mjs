@@ -25,15 +25,12 @@ const VIEWPORT = { width: VW || 960, height: VH || 640 };
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
 // Each backend at full resolution, then with the page's default (auto: the
-// resolution is lowered while frames come too slowly; given longer to settle);
-// last the page as it opens, in a browser that has WebGPU (the page picks
-// the backend).
+// resolution is lowered while frames come too slowly; given longer to settle).
 const ALL_CASES = [
   { name: 'webgl2 full', query: 'backend=webgl', flags: BASE_FLAGS, resolution: '1', settleMs: 3000 },
   { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 15000 },
   { name: 'webgpu full', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: '1', settleMs: 3000 },
   { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
-  { name: 'default', query: '', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);

@@ -335,29 +335,6 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(s1.base_position[2] > 0.35, `base height ${s1.base_position[2]}`);
   });
 
-  if (c.expect === 'webgpu') {
-    await check(results, `${c.name}: without a backend asked for, a software WebGPU adapter gives way to WebGL2`, async () => {
-      const auto = await context.newPage();
-      const infos = [];
-      auto.on('console', (msg) => infos.push(msg.text()));
-      try {
-        await auto.goto(`${baseUrl}/index.html`, { waitUntil: 'load' });
-        await auto.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: CASE_TIMEOUT_MS });
-        const r = await auto.evaluate(async () => ({
-          ready: window.quadcore.ready,
-          backend: window.quadcore.backend,
-          fallback: (await navigator.gpu.requestAdapter()).info.isFallbackAdapter,
-        }));
-        console.log(`  ${c.name}: no backend asked for: the WebGPU adapter is ${r.fallback ? 'a software fallback' : 'a GPU'}, the page chose ${r.backend}`);
-        assert(r.ready, 'the page did not start');
-        assert(r.backend === (r.fallback ? 'webgl2' : 'webgpu'), `backend ${r.backend} with a ${r.fallback ? 'fallback' : 'GPU'} adapter`);
-        if (r.fallback) assert(infos.some((t) => /software fallback/.test(t)), `no console note of the choice: ${infos.join(' | ')}`);
-      } finally {
-        await auto.close();
-      }
-    });
-  }
-
   if (!c.full) {
     assert(problems.length === 0, `errors in the designer:\n    ${problems.join('\n    ')}`);
     return;
