@@ -11,8 +11,14 @@ const XY_WINDOW_S = 2;
 const XY_SPAN_M = 0.9;
 
 export function createPlots(canvas, xyCanvas) {
-  const ctx = canvas.getContext('2d');
-  const xy = xyCanvas ? xyCanvas.getContext('2d') : null;
+  // CPU-backed canvases (what `willReadFrequently` asks of Chromium): a few
+  // hundred line segments five times a second draw quickly on the CPU, while
+  // a GPU-backed 2D canvas costs the most where the browser's "GPU" is itself
+  // emulated on the CPU. Headless Chromium with WebGPU (SwiftShader Vulkan):
+  // 27-33 -> 45-47 fps at 960x640 for this change alone.
+  const canvasOptions = { willReadFrequently: true };
+  const ctx = canvas.getContext('2d', canvasOptions);
+  const xy = xyCanvas ? xyCanvas.getContext('2d', canvasOptions) : null;
   let samples = [];
   let polygon = [];
   let centre = [0, 0];
