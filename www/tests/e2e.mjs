@@ -56,12 +56,15 @@ function analyse(png) {
   const isOrange = ([r, g, b]) => r > 110 && r - g > 45 && g - b > 20 && b < 110;
   let orangeCentre = 0;
   let orangeAll = 0;
+  // Orange pixels per quarter of the image (top-left, top-right, bottom-left, bottom-right).
+  const orangeQuarters = [0, 0, 0, 0];
   const [cx0, cx1] = [Math.floor(width * 0.2), Math.floor(width * 0.8)];
   const [cy0, cy1] = [Math.floor(height * 0.2), Math.floor(height * 0.8)];
   for (let y = 0; y < height; y++) {
     for (let x = 0; x < width; x++) {
       if (isOrange(px(x, y))) {
         orangeAll++;
+        orangeQuarters[(y < height / 2 ? 0 : 2) + (x < width / 2 ? 0 : 1)]++;
         if (x >= cx0 && x < cx1 && y >= cy0 && y < cy1) orangeCentre++;
       }
     }
@@ -80,7 +83,7 @@ function analyse(png) {
     for (let y = y0; y < y0 + patch; y++) for (let x = x0; x < x0 + patch; x++) n += isBackground(px(x, y)) ? 1 : 0;
     corners[name] = n / (patch * patch);
   }
-  return { width, height, distinctColours: colours.size, orangeCentre, orangeAll, corners, centre: px(width >> 1, height >> 1) };
+  return { width, height, distinctColours: colours.size, orangeCentre, orangeAll, orangeQuarters, corners, centre: px(width >> 1, height >> 1) };
 }
 
 async function runCase(browserPath, baseUrl, c, results) {
@@ -202,6 +205,40 @@ async function runCase(browserPath, baseUrl, c, results) {
     assert(loadedStats.orangeAll >= 150, `loaded robot not visible (${loadedStats.orangeAll} orange pixels)`);
     assert(problems.length === 0, `errors after loading a valid URDF:\n    ${problems.join('\n    ')}`);
     results.push({ name: `${c.name}: load_urdf replaces the robot with a valid URDF`, ok: true });
+
+    // The robot's poses reach the GPU in blocks of 256 visuals. The same robot with 300 small
+    // boxes hidden inside its base, ahead of every other visual, puts all its legs in the second
+    // block: paused where a load starts, it must look like the robot without them.
+    await check(results, `${c.name}: a robot of more than 256 visuals is drawn as the same robot with fewer`, async () => {
+      const shot = async (extra) => {
+        const r = await page.evaluate((extra) => {
+          const v = window.quadcore.viewer;
+          const box = '<visual><geometry><box size="0.01 0.01 0.01"/></geometry></visual>';
+          // Next to the base's own visuals (the parser wants a link's visuals together).
+          const urdf = window.quadcore.defaultUrdf();
+          const at = urdf.indexOf('<visual', urdf.indexOf('<link name="base">'));
+          const text = urdf.slice(0, at) + box.repeat(extra) + urdf.slice(at);
+          let error = null;
+          try { v.load_urdf(text); } catch (e) { error = String((e && e.message) || e); }
+          v.pause();
+          return { error, triangles: v.triangle_count() };
+        }, extra);
+        assert(!r.error, `load_urdf with ${extra} extra visuals: ${r.error}`);
+        await frames();
+        const png = PNG.sync.read(await page.locator('#view').screenshot({ path: path.join(SCREENSHOT_DIR, `${c.name}-visuals-${extra}.png`) }));
+        return { ...r, stats: analyse(png) };
+      };
+      const few = await shot(0);
+      const many = await shot(300);
+      await page.evaluate(() => window.quadcore.viewer.resume());
+      console.log(`  ${c.name}: ${few.triangles} / ${many.triangles} triangles; orange px per quarter ${few.stats.orangeQuarters} / ${many.stats.orangeQuarters}`);
+      assert(many.triangles === few.triangles + 300 * 12, `triangles ${few.triangles} -> ${many.triangles}`);
+      assert(few.stats.orangeAll >= 150, `robot not visible (${few.stats.orangeAll} orange px)`);
+      few.stats.orangeQuarters.forEach((n, i) => {
+        const m = many.stats.orangeQuarters[i];
+        assert(Math.abs(n - m) <= 0.15 * Math.max(n, m) + 30, `quarter ${i}: ${n} orange px without the extra visuals, ${m} with them`);
+      });
+    });
 
     await designerChecks(page, baseUrl, c, results, problems, context);
   } finally {
