@@ -77,7 +77,7 @@ impl RobotMesh {
     pub fn new(visuals: &[quadcore::model::Geometry]) -> Self {
         let mut vertices = Vec::new();
         let mut draws = Vec::new();
-        for (k, chunk) in visuals.chunks(VISUALS_PER_DRAW).enumerate() {
+        for chunk in visuals.chunks(VISUALS_PER_DRAW) {
             let start = vertices.len() as u32;
             for (i, g) in chunk.iter().enumerate() {
                 vertices.extend(shape_mesh(&g.shape).iter().map(|v| RobotVertex {
@@ -87,7 +87,6 @@ impl RobotMesh {
                     visual: i as u32,
                 }));
             }
-            debug_assert_eq!(k, draws.len());
             draws.push(start..vertices.len() as u32);
         }
         Self { vertices, draws }
