@@ -183,6 +183,18 @@ async function main() {
   const keys = new Set();
   const typing = (el) => el && (el.tagName === 'TEXTAREA' || el.tagName === 'SELECT' ||
     (el.tagName === 'INPUT' && !['range', 'checkbox', 'button', 'file'].includes(el.type)));
+  // Panels hidden or shown (H, or the buttons); focus follows the button that stays visible.
+  const setPanelsHidden = (hidden) => {
+    document.body.classList.toggle('panels-hidden', hidden);
+    if (hidden && document.activeElement && document.activeElement.closest('.panel')) $('show-panels').focus();
+  };
+  $('hide-panels').addEventListener('click', () => setPanelsHidden(true));
+  $('show-panels').addEventListener('click', () => setPanelsHidden(false));
+  window.addEventListener('keydown', (e) => {
+    if (e.key.toLowerCase() !== 'h' || typing(e.target) || e.ctrlKey || e.metaKey || e.altKey || e.repeat) return;
+    setPanelsHidden(!document.body.classList.contains('panels-hidden'));
+    e.preventDefault();
+  });
   window.addEventListener('keydown', (e) => {
     const k = e.key.toLowerCase();
     if (!'wasdqe'.includes(k) || k.length !== 1 || typing(e.target) || e.ctrlKey || e.metaKey || e.altKey) return;

@@ -31,6 +31,8 @@ const ALL_CASES = [
   { name: 'webgl2 auto', query: 'backend=webgl', flags: BASE_FLAGS, resolution: 'auto', settleMs: 15000 },
   { name: 'webgpu full', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: '1', settleMs: 3000 },
   { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
+  // The view alone (Hide panels): what redrawing the panels over the live view costs.
+  { name: 'webgpu view only', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000, hidePanels: true },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
@@ -89,6 +91,7 @@ async function runCase(browserPath, baseUrl, c) {
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
     await page.getByLabel('Drawing resolution').selectOption(c.resolution);
     await page.evaluate(() => document.activeElement && document.activeElement.blur());
+    if (c.hidePanels) await page.getByRole('button', { name: 'Hide panels' }).evaluate((el) => el.click());
     // Let it stand up and start walking (and auto settle), then measure.
     // Record what auto does meanwhile: each change of scale, and the frame
     // rate of the second before it.

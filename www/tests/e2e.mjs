@@ -588,6 +588,30 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert((await size()).mode === 'auto', 'auto mode not restored');
   });
 
+  await check(results, `${c.name}: Hide panels (or H) leaves the view alone, and the panels come back`, async () => {
+    const gait = page.getByRole('region', { name: 'Gait' });
+    const show = page.getByRole('button', { name: 'Show panels' });
+    assert(await gait.isVisible() && !(await show.isVisible()), 'panels not shown at the start');
+    await page.getByRole('button', { name: 'Hide panels' }).click();
+    assert(!(await gait.isVisible()) && !(await page.getByRole('region', { name: 'Plots' }).isVisible()), 'panels still shown after Hide panels');
+    assert(await show.isVisible(), 'no Show panels button while the panels are hidden');
+    // The page is the view alone: the robot in it, no panel white in the corner where the Simulation panel was.
+    const page0 = analyse(PNG.sync.read(await page.screenshot({ path: path.join(SCREENSHOT_DIR, `${c.name}-panels-hidden.png`) })));
+    assert(page0.orangeAll >= 150, `robot not visible with the panels hidden (${page0.orangeAll} orange px)`);
+    assert(page0.corners['bottom-left'] > 0.5, `bottom-left corner is not the view (${page0.corners['bottom-left']})`);
+    await page.keyboard.press('h');
+    assert(await gait.isVisible() && !(await show.isVisible()), 'H did not bring the panels back');
+    // H typed into a field is text, not the shortcut.
+    await page.getByLabel('Cycle duration (s)').focus();
+    await page.keyboard.press('h');
+    assert(await gait.isVisible(), 'H typed in the cycle field hid the panels');
+    await page.evaluate(() => document.activeElement && document.activeElement.blur());
+    await page.keyboard.press('h');
+    assert(!(await gait.isVisible()), 'H did not hide the panels');
+    await show.click();
+    assert(await gait.isVisible(), 'Show panels did not bring them back');
+  });
+
   // Main-view screenshots, one per preset, after walking a little.
   await check(results, `${c.name}: screenshots of the main view for each preset`, async () => {
     for (const preset of await page.evaluate(() => window.quadcore.presets)) {
