@@ -98,7 +98,7 @@ pub struct ResolutionGovernor {
     lower_blocked_s: f64,
 }
 
-/// Up to [`SLOW_WINDOWS`] window rates, and their median.
+/// The last (up to) [`SLOW_WINDOWS`] window rates, and their median.
 #[derive(Clone, Copy, Debug, Default)]
 struct Rates {
     fps: [f64; SLOW_WINDOWS],
@@ -106,11 +106,16 @@ struct Rates {
 }
 
 impl Rates {
+    /// Adds a window's rate, dropping the oldest when full (slow windows go
+    /// on while lowering is blocked; the lowering after should judge by the
+    /// latest).
     fn push(&mut self, fps: f64) {
-        if self.n < SLOW_WINDOWS {
-            self.fps[self.n] = fps;
-            self.n += 1;
+        if self.n == SLOW_WINDOWS {
+            self.fps.rotate_left(1);
+            self.n -= 1;
         }
+        self.fps[self.n] = fps;
+        self.n += 1;
     }
 
     fn full(&self) -> bool {
@@ -459,6 +464,22 @@ mod tests {
         assert_eq!(g.scale(), 0.5);
         // The machine got faster (another tab closed): back up in quick steps.
         assert_eq!(run(&mut g, |_| 60.0, 20.0), vec![0.7, 0.85, 1.0]);
+    }
+
+    #[test]
+    fn rates_keep_the_latest_windows_and_give_their_median() {
+        let mut r = Rates::default();
+        assert_eq!(r.median(), 0.0);
+        r.push(30.0);
+        assert_eq!(r.median(), 30.0);
+        r.push(50.0);
+        assert_eq!(r.median(), 30.0);
+        r.push(40.0);
+        assert!(r.full());
+        assert_eq!(r.median(), 40.0);
+        // 30 drops out: 50, 40, 55.
+        r.push(55.0);
+        assert_eq!(r.median(), 50.0);
     }
 
     #[test]
