@@ -12,9 +12,10 @@
 //! comes straight back down and doubles the wait before the next (so a scale
 //! that cannot hold the rate is shown for a second, and not retried every few
 //! seconds). A lowering that neither speeds frames up nor reaches the aim is
-//! undone and not tried again for a minute: the browser, not our pixels, sets
-//! the rate then (a 50 Hz display; WebGPU on SwiftShader, bound by its
-//! compositing). Rates before and after a change are compared by their median
+//! undone and not tried again for 15 s, twice as long after each further one
+//! (up to two minutes): the browser, not our pixels, sets the rate then (a
+//! 50 Hz display; WebGPU on SwiftShader, bound by its compositing), unless
+//! the trial was unlucky. Rates before and after a change are compared by their median
 //! window, so one long frame (a garbage collection, a slow plan) does not
 //! decide.
 
@@ -44,8 +45,12 @@ const FAILED_RAISE_S: f64 = 4.0;
 /// A lowering is kept when it raises the frame rate by this factor (or
 /// reaches the aim).
 const LOWER_MUST_GAIN: f64 = 1.05;
-/// How long lowering stays off after one that did not help.
-const USELESS_LOWER_BLOCK_S: f64 = 60.0;
+/// How long lowering stays off after one that did not help; each further
+/// useless lowering doubles it (a noisy trial costs 15 s, a browser that
+/// lowering never helps is tried less and less often).
+const FIRST_USELESS_BLOCK_S: f64 = 15.0;
+/// The longest time lowering stays off.
+const MAX_USELESS_BLOCK_S: f64 = 120.0;
 /// Frame intervals longer than this (a hidden tab, a debugger) are not frames
 /// to judge by: they start a new window.
 const MAX_FRAME_GAP_S: f64 = 0.25;
@@ -96,6 +101,8 @@ pub struct ResolutionGovernor {
     trial: Option<LowerTrial>,
     /// Seconds left during which lowering is off.
     lower_blocked_s: f64,
+    /// How long the next useless lowering turns lowering off.
+    useless_block_s: f64,
 }
 
 /// The last (up to) [`SLOW_WINDOWS`] window rates, and their median.
@@ -159,6 +166,7 @@ impl ResolutionGovernor {
             since_raise_s: None,
             trial: None,
             lower_blocked_s: 0.0,
+            useless_block_s: FIRST_USELESS_BLOCK_S,
         }
     }
 
@@ -215,10 +223,12 @@ impl ResolutionGovernor {
             }
             let fps_after = trial.after.median();
             if fps_after < LOWER_MUST_GAIN * trial.fps_before && fps_after < FAST_FPS {
-                self.lower_blocked_s = USELESS_LOWER_BLOCK_S;
+                self.lower_blocked_s = self.useless_block_s;
+                self.useless_block_s = (2.0 * self.useless_block_s).min(MAX_USELESS_BLOCK_S);
                 self.since_raise_s = None;
                 return self.change(trial.from_level);
             }
+            self.useless_block_s = FIRST_USELESS_BLOCK_S;
         }
         let raise_on_trial = self.since_raise_s.is_some_and(|t| t <= FAILED_RAISE_S);
         if !raise_on_trial && self.since_raise_s.take().is_some() {
@@ -380,15 +390,41 @@ mod tests {
     }
 
     #[test]
-    fn a_lowering_that_does_not_help_is_undone_and_not_retried_for_a_minute() {
+    fn a_lowering_that_does_not_help_is_undone_and_retried_less_and_less_often() {
         // 30 fps whatever the scale (the browser's compositing is the bottleneck),
         // and a 50 Hz display.
         for rate in [30.0, 50.0] {
             let mut g = ResolutionGovernor::default();
-            assert_eq!(run(&mut g, |_| rate, 5.0), vec![0.85, 1.0], "{rate} fps");
-            assert!(run(&mut g, |_| rate, 55.0).is_empty(), "{rate} fps");
-            assert_eq!(run(&mut g, |_| rate, 10.0), vec![0.85, 1.0], "{rate} fps");
+            assert!(until_change(&mut g, |_| rate) < 2.2);
+            assert_eq!(g.scale(), 0.85, "{rate} fps");
+            // Undone after its trial (settling and three windows) ...
+            assert!(until_change(&mut g, |_| rate) < 2.2);
+            assert_eq!(g.scale(), 1.0, "{rate} fps");
+            // ... and lowering blocked for 15, 30, 60, 120, 120 s: each try
+            // comes when its block ends, and goes the same way.
+            for block in [15.0, 30.0, 60.0, 120.0, 120.0] {
+                let t = until_change(&mut g, |_| rate);
+                assert_eq!(g.scale(), 0.85, "{rate} fps");
+                assert!(
+                    (t - block).abs() < 0.6,
+                    "{rate} fps: tried after {t} s, blocked {block} s"
+                );
+                assert!(until_change(&mut g, |_| rate) < 2.2);
+                assert_eq!(g.scale(), 1.0, "{rate} fps");
+            }
         }
+    }
+
+    #[test]
+    fn a_useless_lowering_judged_by_noise_is_tried_again_soon() {
+        // A noisy trial: one lowering from 0.85 seemed useless (blocked 15 s);
+        // the next works, and the block after a later useless one is 15 s again.
+        let mut g = ResolutionGovernor::default();
+        let fps = fill_bound(40.0);
+        assert_eq!(run(&mut g, &fps, 2.5), vec![0.85]);
+        g.useless_block_s = 30.0;
+        assert_eq!(run(&mut g, &fps, 10.0), vec![0.7, 0.5]);
+        assert_eq!(g.useless_block_s, FIRST_USELESS_BLOCK_S);
     }
 
     #[test]
@@ -424,7 +460,7 @@ mod tests {
         let mut g = ResolutionGovernor::default();
         assert_eq!(run(&mut g, fps, 2.5), vec![0.85]);
         // As if a lowering from here had just been undone.
-        g.lower_blocked_s = USELESS_LOWER_BLOCK_S;
+        g.lower_blocked_s = MAX_USELESS_BLOCK_S;
         assert!(until_change(&mut g, fps) < 10.0);
         assert_eq!(g.scale(), 1.0);
         assert!(until_change(&mut g, fps) < 1.1);
