@@ -15,7 +15,7 @@ export function createPlots(canvas, xyCanvas) {
   // hundred line segments five times a second draw quickly on the CPU, while
   // a GPU-backed 2D canvas costs the most where the browser's "GPU" is itself
   // emulated on the CPU. Headless Chromium with WebGPU (SwiftShader Vulkan):
-  // 27-33 -> 45-47 fps at 960x640 for this change alone.
+  // 27-33 -> 41-47 fps at 960x640 for this change alone.
   const canvasOptions = { willReadFrequently: true };
   const ctx = canvas.getContext('2d', canvasOptions);
   const xy = xyCanvas ? xyCanvas.getContext('2d', canvasOptions) : null;

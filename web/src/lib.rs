@@ -23,7 +23,7 @@ mod wasm {
     use crate::designer::{Designer, Segment};
     use crate::render::{BackendChoice, Renderer};
     use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
-    use crate::scene::{LineVertex, MeshVertex, OrbitCamera, PoseMatrix, RobotScene};
+    use crate::scene::{LineVertex, OrbitCamera, PoseMatrix, RobotScene};
     use quadcore::gait::{Gait, GaitPreset};
     use quadcore::model::default_robot::default_robot;
     use quadcore::model::Quadruped;
@@ -77,8 +77,6 @@ mod wasm {
         scene: RobotScene,
         camera: OrbitCamera,
         designer: Designer,
-        /// World-space robot triangles, for framing the view on a new model.
-        vertices: Vec<MeshVertex>,
         /// Each visual's world pose, uploaded every frame.
         poses: Vec<PoseMatrix>,
         segments: Vec<Segment>,
@@ -114,7 +112,6 @@ mod wasm {
                 scene,
                 camera: OrbitCamera::default(),
                 designer,
-                vertices: Vec::new(),
                 poses: Vec::new(),
                 segments: Vec::new(),
                 ribbons: Vec::new(),
@@ -377,8 +374,9 @@ mod wasm {
 
         /// Points the camera at the robot and backs off to see all of it.
         fn frame_robot(&mut self) {
-            self.scene.build_vertices(&mut self.vertices);
-            let (lo, hi) = crate::scene::bounds(&self.vertices);
+            let mut vertices = Vec::new();
+            self.scene.build_vertices(&mut vertices);
+            let (lo, hi) = crate::scene::bounds(&vertices);
             let extent = (hi - lo).max_element().max(0.2);
             self.camera = OrbitCamera {
                 target: glam::Vec3::new(0.0, 0.0, (0.5 * (lo.z + hi.z)).max(0.05)),

@@ -240,11 +240,7 @@ impl ResolutionGovernor {
             self.slow.push(fps);
             // A raise is judged by its first window, and undoing our own try
             // is never blocked.
-            let lower = if raise_on_trial {
-                true
-            } else {
-                self.slow.full() && self.lower_blocked_s <= 0.0
-            };
+            let lower = raise_on_trial || (self.slow.full() && self.lower_blocked_s <= 0.0);
             if lower && self.level + 1 < AUTO_SCALES.len() {
                 if raise_on_trial {
                     self.since_raise_s = None;

@@ -265,10 +265,11 @@ pub fn shape_mesh(shape: &Shape) -> Vec<LocalVertex> {
 /// The ground grid's extent, which moves with the view: dense minor lines
 /// near the view's centre, major lines out to where they have faded.
 ///
-/// Drawn as lines rather than as a ground plane shaded per pixel: SwiftShader
-/// (headless Chromium, machines without a GPU) pays about a microsecond per
-/// line piece, so the count of pieces sets the grid's cost, and shading the
-/// half a million ground pixels of a 960x640 view would cost more.
+/// Drawn as lines rather than as a ground plane shaded per pixel: a CPU
+/// rasteriser (SwiftShader: headless Chromium, machines without a GPU) pays
+/// per pixel, and a shaded plane would cover half a million pixels of a
+/// 960x640 view where the lines cover a few tens of thousands. (The number
+/// of pieces hardly matters: a tenth of these cost the same, within noise.)
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridLayout {
     /// Distance between minor lines, metres.
