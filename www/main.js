@@ -56,13 +56,19 @@ export function decodeGait(b64) {
 
 function bindCamera(designer) {
   const pointers = new Map();
+  // Two fingers: their distance and midpoint at the last event.
   let pinch = null;
+  const twoFingers = () => {
+    const [a, b] = [...pointers.values()];
+    return { dist: Math.hypot(a.x - b.x, a.y - b.y), mid: { x: 0.5 * (a.x + b.x), y: 0.5 * (a.y + b.y) } };
+  };
   canvas.addEventListener('contextmenu', (e) => e.preventDefault());
   canvas.addEventListener('pointerdown', (e) => {
     pointers.set(e.pointerId, { x: e.clientX, y: e.clientY, button: e.button, shift: e.shiftKey });
     canvas.setPointerCapture(e.pointerId);
     canvas.classList.add('dragging');
-    pinch = null;
+    // From where the second finger lands, so that the first move counts too.
+    pinch = pointers.size >= 2 ? twoFingers() : null;
   });
   canvas.addEventListener('pointermove', (e) => {
     const p = pointers.get(e.pointerId);
@@ -71,17 +77,14 @@ function bindCamera(designer) {
     const dy = e.clientY - p.y;
     if (pointers.size >= 2) {
       // Two fingers: pinch to zoom, move together to pan.
-      const pts = [...pointers.values()];
       p.x = e.clientX;
       p.y = e.clientY;
-      const [a, b] = pts;
-      const dist = Math.hypot(a.x - b.x, a.y - b.y);
-      const mid = { x: 0.5 * (a.x + b.x), y: 0.5 * (a.y + b.y) };
+      const now = twoFingers();
       if (pinch) {
-        if (dist > 1 && pinch.dist > 1) designer.zoom(pinch.dist / dist);
-        designer.pan(mid.x - pinch.mid.x, mid.y - pinch.mid.y);
+        if (now.dist > 1 && pinch.dist > 1) designer.zoom(pinch.dist / now.dist);
+        designer.pan(now.mid.x - pinch.mid.x, now.mid.y - pinch.mid.y);
       }
-      pinch = { dist, mid };
+      pinch = now;
       return;
     }
     if (p.button === 2 || p.button === 1 || p.shift || e.shiftKey) designer.pan(dx, dy);
@@ -96,6 +99,7 @@ function bindCamera(designer) {
   };
   canvas.addEventListener('pointerup', end);
   canvas.addEventListener('pointercancel', end);
+  canvas.addEventListener('dblclick', () => designer.reset_view());
   canvas.addEventListener('wheel', (e) => {
     e.preventDefault();
     designer.zoom(Math.exp(e.deltaY * 0.001));
@@ -269,6 +273,7 @@ async function main() {
   $('push-right').addEventListener('click', () => pushRobot(0, -1));
   $('follow').addEventListener('change', () => designer.set_follow($('follow').checked));
   $('overlays').addEventListener('change', () => designer.set_overlays($('overlays').checked));
+  $('reset-view').addEventListener('click', () => designer.reset_view());
 
   // --- files and the share link
   $('save-gait').addEventListener('click', () => {

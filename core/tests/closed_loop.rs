@@ -202,6 +202,43 @@ fn check_walk_within(gait: GaitPreset, vx: f64, vy: f64, wz: f64, tolerance: f64
     println!("{what}: mean velocity ({:.3}, {:.3}) m/s, yaw rate {w:.3} rad/s, min height {:.3} m, max tilt {:.3} rad", v.x, v.y, r.min_height, r.max_tilt);
 }
 
+/// One control tick at a time (the page's Step) keeps the schedule of a run
+/// to a time: the same ticks at the same plant times, the same state. Each
+/// call runs exactly one tick and leaves the plant where the next is due: 2 or
+/// 3 of its 1 ms steps for a 2.5 ms period.
+#[test]
+fn one_tick_at_a_time_keeps_the_schedule_of_a_run() {
+    let cmd = forward(0.3);
+    let mut whole = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut whole_ticks = Vec::new();
+    whole
+        .run_until(0.1, &cmd, |_, log| whole_ticks.push(log.time))
+        .expect("run");
+    let mut single = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    let mut single_ticks = Vec::new();
+    let mut advances = Vec::new();
+    while single.plant.time() < 0.1 - 1e-9 {
+        let (t0, n0) = (single.plant.time(), single_ticks.len());
+        single
+            .run_one_tick(&cmd, |_, log| single_ticks.push(log.time))
+            .expect("tick");
+        assert_eq!(single_ticks.len(), n0 + 1, "one call, one tick");
+        assert!(single.control_due(), "the next tick is due after a call");
+        advances.push(single.plant.time() - t0);
+    }
+    assert_eq!(whole_ticks.len(), 40, "ticks in 0.1 s at 400 Hz");
+    assert_eq!(single_ticks, whole_ticks);
+    assert!(
+        advances
+            .iter()
+            .all(|dt| (dt - 0.002).abs() < 1e-9 || (dt - 0.003).abs() < 1e-9),
+        "plant advances per tick: {advances:?}"
+    );
+    let (a, b) = (whole.plant.state(), single.plant.state());
+    assert_eq!(whole.plant.time(), single.plant.time());
+    assert_eq!(a.q, b.q, "the same state after the same ticks");
+}
+
 /// A robot that starts standing facing anywhere (an IMU's yaw is arbitrary)
 /// stands facing that way: the stand holds the yaw it finds at its first tick.
 #[test]

@@ -339,8 +339,9 @@ impl Designer {
         self.sim.plant.time()
     }
 
-    /// One control tick (and the physics steps up to the next one).
-    /// `now_ms` is a wall clock in milliseconds, for the timings reported.
+    /// One control tick, and the physics steps up to the next one (2 or 3 of
+    /// the plant's 1 ms steps for the 2.5 ms period). `now_ms` is a wall clock
+    /// in milliseconds, for the timings reported.
     pub fn tick(&mut self, now_ms: &dyn Fn() -> f64) -> bool {
         if self.sim_error.is_some() {
             return false;
@@ -351,11 +352,10 @@ impl Designer {
             self.walking = true;
             self.plan_t0 = None;
         }
-        let until = self.time() + CONTROL_PERIOD;
         let mut replanned_at = None;
         let t0 = now_ms();
         let limited = &mut self.torque_limited_until;
-        let r = self.sim.run_until(until, &self.command, |l, log| {
+        let r = self.sim.run_one_tick(&self.command, |l, log| {
             if l.control.last.replanned {
                 replanned_at = Some(log.time);
             }

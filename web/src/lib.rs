@@ -246,7 +246,8 @@ mod wasm {
             self.designer.paused()
         }
 
-        /// One control tick (2.5 ms of simulated time), also while paused.
+        /// One control tick (400 Hz: the plant advances 2 or 3 of its 1 ms
+        /// steps, 2.5 ms on average), also while paused.
         pub fn step(&mut self) {
             self.designer.tick(&now_ms);
         }
@@ -326,6 +327,46 @@ mod wasm {
             self.camera.zoom(factor);
         }
 
+        /// Points the camera at the robot from the front left and backs off to
+        /// see all of it (the view a loaded robot starts with).
+        pub fn reset_view(&mut self) {
+            let mut vertices = Vec::new();
+            self.scene.build_vertices(&mut vertices);
+            let (lo, hi) = crate::scene::bounds(&vertices);
+            let extent = (hi - lo).max_element().max(0.2);
+            let base = self.scene.base_position();
+            self.camera = OrbitCamera {
+                target: glam::Vec3::new(base.x, base.y, (0.5 * (lo.z + hi.z)).max(0.05)),
+                distance: (2.3 * extent)
+                    .clamp(OrbitCamera::MIN_DISTANCE, OrbitCamera::MAX_DISTANCE),
+                ..OrbitCamera::default()
+            };
+            self.offset = glam::Vec3::ZERO;
+        }
+
+        /// The camera: yaw and pitch (rad) of the eye about its target, distance
+        /// (m), the target (world, m) as the last frame drew it, and whether it
+        /// follows the robot.
+        pub fn camera(&self) -> Result<JsValue, JsValue> {
+            #[derive(serde::Serialize)]
+            struct CameraView {
+                yaw: f32,
+                pitch: f32,
+                distance: f32,
+                target: [f32; 3],
+                follow: bool,
+            }
+            let c = &self.camera;
+            let view = CameraView {
+                yaw: c.yaw,
+                pitch: c.pitch,
+                distance: c.distance,
+                target: c.target.to_array(),
+                follow: self.follow,
+            };
+            serde_wasm_bindgen::to_value(&view).map_err(js_err)
+        }
+
         /// Replaces the robot with one parsed from URDF text and restarts the
         /// simulation. On error the current robot stays and the error carries
         /// the model's message.
@@ -372,20 +413,10 @@ mod wasm {
             self.renderer.resize(w, h);
         }
 
-        /// Points the camera at the robot and backs off to see all of it.
+        /// Uploads a newly loaded robot's mesh and frames it.
         fn frame_robot(&mut self) {
-            let mut vertices = Vec::new();
-            self.scene.build_vertices(&mut vertices);
-            let (lo, hi) = crate::scene::bounds(&vertices);
-            let extent = (hi - lo).max_element().max(0.2);
-            self.camera = OrbitCamera {
-                target: glam::Vec3::new(0.0, 0.0, (0.5 * (lo.z + hi.z)).max(0.05)),
-                distance: (2.3 * extent)
-                    .clamp(OrbitCamera::MIN_DISTANCE, OrbitCamera::MAX_DISTANCE),
-                ..OrbitCamera::default()
-            };
-            self.offset = glam::Vec3::ZERO;
             self.renderer.upload_robot(&self.scene.mesh);
+            self.reset_view();
         }
     }
 }

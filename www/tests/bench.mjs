@@ -87,7 +87,7 @@ async function runCase(browserPath, baseUrl, c) {
     // Trot at 0.5 m/s: the preset, a reset, the forward slider.
     // (Through the DOM: at small page sizes the panels overlap.)
     await page.getByLabel('Gait preset').selectOption('trot');
-    await page.getByRole('button', { name: 'Reset' }).evaluate((el) => el.click());
+    await page.getByRole('button', { name: 'Reset', exact: true }).evaluate((el) => el.click());
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
     await page.getByLabel('Drawing resolution').selectOption(c.resolution);
     await page.evaluate(() => document.activeElement && document.activeElement.blur());

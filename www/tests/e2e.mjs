@@ -288,7 +288,7 @@ async function restart(page, preset) {
   await page.getByLabel('Gait preset').selectOption(preset);
   const n = await page.evaluate(() => window.quadcore.resets());
   const t = (await simState(page)).time;
-  await page.getByRole('button', { name: 'Reset' }).click();
+  await page.getByRole('button', { name: 'Reset', exact: true }).click();
   try {
     await page.waitForFunction((n) => window.quadcore.resets() > n, n, { timeout: 10_000, polling: 50 });
     const s = await simState(page);
@@ -299,15 +299,24 @@ async function restart(page, preset) {
   }
 }
 
+/// Resumes the simulation through the page's button (so that it says so) when it is paused.
+async function running(page) {
+  if (await page.evaluate(() => window.quadcore.designer.paused())) await page.locator('#pause').click();
+}
+
 const ONLY = process.env.E2E_ONLY ? new RegExp(process.env.E2E_ONLY) : null;
 
-async function check(results, name, fn) {
+/// Runs one check; `cleanup`, when given, runs after it either way (so that a
+/// failed check leaves the page as the next ones expect it).
+async function check(results, name, fn, cleanup) {
   if (ONLY && !ONLY.test(name)) return;
   try {
     await fn();
     results.push({ name, ok: true });
   } catch (err) {
     results.push({ name, ok: false, error: err.message });
+  } finally {
+    if (cleanup) await cleanup().catch(() => {});
   }
 }
 
@@ -392,7 +401,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       assert(dom.gait.startsWith(`${preset}:${expected.cycle_s}:`), `timeline shows '${dom.gait}' for ${preset}`);
       assert(dom.gait !== before || preset === 'static_walk', `timeline unchanged after choosing ${preset}`);
       assert(dom.lfTouchdown === expected.legs.LF.touchdown && dom.rhLiftoff === expected.legs.RH.liftoff, `timeline handles for ${preset}: ${JSON.stringify(dom)}`);
-      await page.getByRole('button', { name: 'Reset' }).click();
+      await page.getByRole('button', { name: 'Reset', exact: true }).click();
       await setCommand(page, 0.3);
       await waitSim(page, 1.0);
       const s0 = await simState(page);
@@ -558,6 +567,264 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(after.gait === before.gait, 'the gait changed after bad input');
     assert(after.name === before.name && after.panel === before.name, `robot changed: ${before.name} -> ${after.name}`);
     assert(after.t >= before.t, `the simulation restarted (time ${before.t} -> ${after.t})`);
+  });
+
+  await check(results, `${c.name}: Pause holds the simulation, Step advances one 2.5 ms tick, slow motion runs at its speed`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0.3);
+    await waitSim(page, 0.5);
+    await page.getByRole('button', { name: 'Pause' }).click();
+    const resume = page.getByRole('button', { name: 'Resume' });
+    assert(await resume.getAttribute('aria-pressed') === 'true', 'the pause button does not say it is pressed');
+    const t0 = (await simState(page)).time;
+    await sleep(400);
+    const held = await simState(page);
+    assert(held.paused && held.time === t0, `paused: time ${t0} -> ${held.time}`);
+    await page.waitForFunction(() => /paused/.test(document.getElementById('status').textContent), null, { timeout: 5_000 });
+    // A step is one 400 Hz control tick: the plant's 1 ms steps up to the next
+    // tick, 2 or 3 ms, and four of them 10 ms give or take a step.
+    const times = [t0];
+    for (let i = 0; i < 4; i++) {
+      await page.getByRole('button', { name: 'Step' }).click();
+      times.push((await simState(page)).time);
+    }
+    const steps = times.slice(1).map((t, i) => 1000 * (t - times[i]));
+    console.log(`  ${c.name}: paused at ${t0.toFixed(4)} s; each Step advanced ${steps.map((d) => d.toFixed(3)).join(', ')} ms`);
+    assert(steps.every((d) => Math.abs(d - 2) < 1e-6 || Math.abs(d - 3) < 1e-6), `Step advanced ${steps} ms, not one tick each`);
+    assert(Math.abs(1000 * (times[4] - t0) - 10) <= 1 + 1e-6, `4 steps advanced ${1000 * (times[4] - t0)} ms`);
+    // Slow motion: simulated over wall time, measured in the page.
+    await page.getByLabel('Simulation speed').selectOption('0.25');
+    await resume.click();
+    assert(await page.getByRole('button', { name: 'Pause' }).getAttribute('aria-pressed') === 'false', 'Resume did not resume');
+    await sleep(300);
+    const a = await page.evaluate(() => ({ t: window.quadcore.state().time, w: performance.now() }));
+    await sleep(2000);
+    const b = await page.evaluate(() => ({ t: window.quadcore.state().time, w: performance.now(), s: window.quadcore.state() }));
+    const rate = (b.t - a.t) / ((b.w - a.w) / 1000);
+    console.log(`  ${c.name}: at 0.25x: ${rate.toFixed(3)} simulated s per wall s`);
+    assert(b.s.speed === 0.25, `speed in the state is ${b.s.speed}`);
+    // Not a speed test: it only has to be slow motion, well below 1x and not stopped.
+    assert(rate > 0.1 && rate < 0.4, `at 0.25x the simulation runs at ${rate.toFixed(3)}x`);
+    await page.getByLabel('Simulation speed').selectOption('1');
+    assert((await simState(page)).speed === 1, 'speed not back to 1');
+  }, async () => {
+    await page.getByLabel('Simulation speed').selectOption('1');
+    await running(page);
+  });
+
+  await check(results, `${c.name}: mouse and touch move the camera: drag orbits, right or shift drag pans, the wheel and a pinch zoom`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await waitSim(page, 0.3);
+    await page.getByRole('button', { name: 'Pause' }).click();
+    const cam = () => page.evaluate(() => window.quadcore.designer.camera());
+    // The middle of the view has no panel over it at 960x640.
+    const [x0, y0] = [460, 420];
+    const drag = async (dx, dy, opts = {}) => {
+      await page.mouse.move(x0, y0);
+      if (opts.shift) await page.keyboard.down('Shift');
+      await page.mouse.down({ button: opts.button || 'left' });
+      await page.mouse.move(x0 + dx, y0 + dy, { steps: 5 });
+      await page.mouse.up({ button: opts.button || 'left' });
+      if (opts.shift) await page.keyboard.up('Shift');
+    };
+    const near = (a, b, tol) => Math.abs(a - b) <= tol;
+    const c0 = await cam();
+    const shot0 = PNG.sync.read(await page.locator('#view').screenshot());
+    await drag(100, 0);
+    const c1 = await cam();
+    assert(near(c1.yaw, c0.yaw - 0.8, 1e-4) && c1.pitch === c0.pitch && c1.distance === c0.distance, `a 100 px drag to the right: ${JSON.stringify(c0)} -> ${JSON.stringify(c1)}`);
+    await sleep(100);
+    const shot1 = PNG.sync.read(await page.locator('#view').screenshot());
+    let changed = 0;
+    for (let i = 0; i < shot0.data.length; i += 4) {
+      if (Math.abs(shot0.data[i] - shot1.data[i]) + Math.abs(shot0.data[i + 1] - shot1.data[i + 1]) + Math.abs(shot0.data[i + 2] - shot1.data[i + 2]) > 30) changed++;
+    }
+    console.log(`  ${c.name}: orbit by 0.8 rad changed ${changed} of ${shot0.width * shot0.height} pixels`);
+    assert(changed > 0.05 * shot0.width * shot0.height, `the view barely changed after orbiting (${changed} px)`);
+    // Down raises the eye, within the pitch limits [-0.2, 1.5] rad.
+    await drag(0, 50);
+    const c2 = await cam();
+    assert(near(c2.pitch, c1.pitch + 0.4, 1e-4) && c2.yaw === c1.yaw, `a 50 px drag down: pitch ${c1.pitch} -> ${c2.pitch}`);
+    await drag(0, -150);
+    assert(near((await cam()).pitch, -0.2, 1e-6), `pitch is not held at its lower limit -0.2: ${(await cam()).pitch}`);
+    await drag(0, 200);
+    await drag(0, 200);
+    assert(near((await cam()).pitch, 1.5, 1e-6), `pitch is not held at its upper limit 1.5: ${(await cam()).pitch}`);
+    await drag(0, -130);
+    // Pan: the ground follows the cursor, so the target moves by the drag's length in metres.
+    const pan = async (opts) => {
+      const before = await cam();
+      await drag(80, 0, opts);
+      const after = await cam();
+      const metresPerPx = (2 * before.distance * Math.tan(0.5 * (45 * Math.PI) / 180)) / 640;
+      const d = [0, 1, 2].map((k) => after.target[k] - before.target[k]);
+      // Screen right on the ground is (-sin yaw, cos yaw, 0); the target moves against the drag.
+      const along = -d[0] * -Math.sin(before.yaw) - d[1] * Math.cos(before.yaw);
+      assert(after.yaw === before.yaw && after.pitch === before.pitch && after.distance === before.distance, `a pan rotated or zoomed: ${JSON.stringify(before)} -> ${JSON.stringify(after)}`);
+      assert(near(along, 80 * metresPerPx, 0.02 * 80 * metresPerPx) && Math.abs(d[2]) < 1e-6, `a ${JSON.stringify(opts)} pan of 80 px moved the target by ${d.map((v) => v.toFixed(4))} (expected ${(80 * metresPerPx).toFixed(4)} m against screen right)`);
+      return along;
+    };
+    const panned = await pan({ button: 'right' });
+    await pan({ shift: true });
+    console.log(`  ${c.name}: an 80 px pan moved the target ${(100 * panned).toFixed(1)} cm`);
+    // The wheel: one notch of 100 px zooms out by e^0.1; a huge one stops at the nearest allowed distance.
+    await page.mouse.move(x0, y0);
+    const w0 = await cam();
+    await page.mouse.wheel(0, 100);
+    await page.waitForFunction((d) => window.quadcore.designer.camera().distance !== d, w0.distance, { timeout: 5_000 });
+    const w1 = await cam();
+    assert(near(w1.distance / w0.distance, Math.exp(0.1), 1e-3), `a 100 px wheel: distance ${w0.distance} -> ${w1.distance}`);
+    await page.mouse.wheel(0, -20000);
+    await page.waitForFunction(() => window.quadcore.designer.camera().distance < 0.31, null, { timeout: 5_000 });
+    const w2 = await cam();
+    assert(near(w2.distance, 0.3, 1e-6), `zoomed in past the limit: distance ${w2.distance}`);
+    await page.mouse.wheel(0, 2000);
+    // Touch, through the browser's input pipeline: one finger orbits, two pinch and pan.
+    const cdp = await context.newCDPSession(page);
+    try {
+      const touch = (type, points) => cdp.send('Input.dispatchTouchEvent', { type, touchPoints: points.map(([x, y], id) => ({ x, y, id })) });
+      const t0 = await cam();
+      await touch('touchStart', [[x0, y0]]);
+      for (let k = 1; k <= 5; k++) await touch('touchMove', [[x0 + 10 * k, y0]]);
+      await touch('touchEnd', []);
+      const t1 = await cam();
+      assert(near(t1.yaw, t0.yaw - 0.4, 1e-4), `a 50 px one-finger drag: yaw ${t0.yaw} -> ${t1.yaw}`);
+      // Two fingers 100 px apart spread to 200 px: the distance halves.
+      await touch('touchStart', [[x0 - 50, y0], [x0 + 50, y0]]);
+      for (let k = 1; k <= 10; k++) await touch('touchMove', [[x0 - 50 - 5 * k, y0], [x0 + 50 + 5 * k, y0]]);
+      await touch('touchEnd', []);
+      const t2 = await cam();
+      const ratio = t2.distance / t1.distance;
+      assert(near(ratio, 0.5, 1e-3) && t2.yaw === t1.yaw, `a pinch from 100 to 200 px: distance ${t1.distance} -> ${t2.distance} (x${ratio.toFixed(3)}), yaw ${t1.yaw} -> ${t2.yaw}`);
+      // Two fingers moving together pan.
+      await touch('touchStart', [[x0 - 50, y0], [x0 + 50, y0]]);
+      for (let k = 1; k <= 5; k++) await touch('touchMove', [[x0 - 50 + 10 * k, y0], [x0 + 50 + 10 * k, y0]]);
+      await touch('touchEnd', []);
+      const t3 = await cam();
+      const moved = Math.hypot(t3.target[0] - t2.target[0], t3.target[1] - t2.target[1]);
+      console.log(`  ${c.name}: touch: one finger yaw ${t0.yaw.toFixed(3)} -> ${t1.yaw.toFixed(3)}, pinch x${ratio.toFixed(3)}, two-finger pan ${(100 * moved).toFixed(1)} cm`);
+      assert(moved > 0.005 && near(t3.distance, t2.distance, 1e-4 * t2.distance), `a two-finger move: target moved ${moved} m, distance ${t2.distance} -> ${t3.distance}`);
+    } finally {
+      await cdp.detach().catch(() => {});
+    }
+    // Reset view (or a double-click) brings back the view the page started with.
+    await page.getByRole('button', { name: 'Reset view' }).click();
+    await sleep(100);
+    const r = await cam();
+    const base = (await simState(page)).base_position;
+    // Framed as the robot stands now, close to how it stood at the start.
+    assert(r.yaw === c0.yaw && r.pitch === c0.pitch && near(r.distance, c0.distance, 0.03 * c0.distance), `Reset view: ${JSON.stringify(r)}, the start was ${JSON.stringify(c0)}`);
+    assert(near(r.target[0], base[0], 1e-4) && near(r.target[1], base[1], 1e-4) && near(r.target[2], c0.target[2], 0.02), `Reset view looks at ${r.target}, the robot is at ${base}`);
+    await page.mouse.wheel(0, 300);
+    await page.mouse.dblclick(x0, y0);
+    await page.waitForFunction((d) => window.quadcore.designer.camera().distance === d, r.distance, { timeout: 5_000 });
+  }, async () => {
+    await page.evaluate(() => window.quadcore.designer.reset_view());
+    await running(page);
+  });
+
+  await check(results, `${c.name}: the camera follows the walking robot, and stays put with Follow off`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0.3);
+    await waitSim(page, 1.0);
+    const look = () => page.evaluate(() => ({ cam: window.quadcore.designer.camera(), base: window.quadcore.state().base_position }));
+    const a = await look();
+    await waitSim(page, 1.0);
+    const b = await look();
+    const offA = a.cam.target[0] - a.base[0];
+    const offB = b.cam.target[0] - b.base[0];
+    assert(b.base[0] - a.base[0] > 0.15, `the robot did not walk (x ${a.base[0]} -> ${b.base[0]})`);
+    assert(a.cam.follow && Math.abs(offB - offA) < 0.03, `following: the target kept ${offA.toFixed(3)} m, then ${offB.toFixed(3)} m from the base`);
+    await page.getByLabel('Follow robot', { exact: true }).uncheck();
+    const c0 = await look();
+    await waitSim(page, 1.0);
+    const c1 = await look();
+    console.log(`  ${c.name}: follow: target - base ${offA.toFixed(3)} / ${offB.toFixed(3)} m; off: target ${c0.cam.target[0].toFixed(3)} -> ${c1.cam.target[0].toFixed(3)} while the base went ${c0.base[0].toFixed(3)} -> ${c1.base[0].toFixed(3)}`);
+    assert(!c1.cam.follow && c1.cam.target.every((v, k) => v === c0.cam.target[k]), `Follow off, the target moved: ${c0.cam.target} -> ${c1.cam.target}`);
+    assert(c1.base[0] - c0.base[0] > 0.15, 'the robot stopped walking');
+    await page.getByLabel('Follow robot', { exact: true }).check();
+    await waitSim(page, 0.3);
+    // Following again from where the view is: the target keeps the offset it had when turned on.
+    const d0 = await look();
+    await waitSim(page, 0.5);
+    const d1 = await look();
+    const [o0, o1] = [d0.cam.target[0] - d0.base[0], d1.cam.target[0] - d1.base[0]];
+    assert(d1.cam.follow && d1.base[0] - d0.base[0] > 0.08 && Math.abs(o1 - o0) < 0.03, `Follow on again: target - base ${o0.toFixed(3)} -> ${o1.toFixed(3)} m while the base went ${d0.base[0].toFixed(3)} -> ${d1.base[0].toFixed(3)}`);
+  }, async () => {
+    await page.getByLabel('Follow robot', { exact: true }).check();
+    await page.evaluate(() => window.quadcore.designer.reset_view());
+    await setCommand(page, 0);
+  });
+
+  await check(results, `${c.name}: a gamepad's sticks command the robot, outside their deadzone`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await waitSim(page, 0.8);
+    // Headless Chromium has no gamepad: stand one in for navigator.getGamepads (what the page polls each frame).
+    const pad = (axes) => page.evaluate((axes) => {
+      const pads = axes ? [{ id: 'Test pad (STANDARD GAMEPAD)', axes, buttons: [] }] : [];
+      Object.defineProperty(navigator, 'getGamepads', { value: () => pads, configurable: true });
+    }, axes);
+    const source = () => page.locator('#input-source').textContent();
+    const limits = await page.evaluate(() => ['vx', 'vy', 'wz'].map((id) => Number(document.getElementById(id).max)));
+    try {
+      await pad([0.1, -0.1, 0.1, 0]);
+      await waitSim(page, 0.1);
+      const idle = await simState(page);
+      assert(idle.command.every((v) => v === 0) && !/from the gamepad/.test(await source()), `inside the deadzone: command ${idle.command}, '${await source()}'`);
+      await pad([0, -0.6, 0, 0]);
+      const s0 = await waitSim(page, 0.1);
+      const s1 = await waitSim(page, 1.5);
+      const dx = s1.base_position[0] - s0.base_position[0];
+      console.log(`  ${c.name}: gamepad left stick 0.6 forward: command ${s1.command.map((v) => v.toFixed(2))}, x advanced ${dx.toFixed(3)} m in 1.5 s, '${await source()}'`);
+      assert(Math.abs(s1.command[0] - 0.6 * limits[0]) < 1e-9 && s1.command[1] === 0 && s1.command[2] === 0, `command ${s1.command} for a 0.6 forward stick (limit ${limits[0]})`);
+      assert(/command from the gamepad \(Test pad/.test(await source()), `input source: '${await source()}'`);
+      assert(dx > 0.1, `x advanced only ${dx.toFixed(3)} m`);
+      // Stick left and right stick right: lateral left, yaw clockwise.
+      await pad([-0.5, 0, 0.5, 0]);
+      const s2 = await waitSim(page, 0.1);
+      assert(Math.abs(s2.command[1] - 0.5 * limits[1]) < 1e-9 && Math.abs(s2.command[2] + 0.5 * limits[2]) < 1e-9 && s2.command[0] === 0, `command ${s2.command} for sticks left / right`);
+    } finally {
+      await pad(null);
+    }
+    const s3 = await waitSim(page, 0.1);
+    assert(s3.command.every((v) => v === 0) && !/from the gamepad/.test(await source()), `after the pad left: command ${s3.command}, '${await source()}'`);
+  });
+
+  await check(results, `${c.name}: Overlays off hides the planner's drawings, on shows them again`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0.3);
+    await waitSim(page, 1.0);
+    await page.getByRole('button', { name: 'Pause' }).click();
+    const shot = async () => {
+      // The view alone: the panels (which scroll when the checkbox is clicked) hidden.
+      await page.evaluate(() => { for (const el of document.querySelectorAll('.panel')) el.style.visibility = 'hidden'; });
+      await sleep(150);
+      const png = PNG.sync.read(await page.locator('#view').screenshot());
+      await page.evaluate(() => { for (const el of document.querySelectorAll('.panel')) el.style.visibility = ''; });
+      return { png, segs: await page.evaluate(() => window.quadcore.designer.overlay_segment_count()) };
+    };
+    const diff = (p, q) => {
+      let n = 0;
+      for (let i = 0; i < p.data.length; i += 4) {
+        if (Math.abs(p.data[i] - q.data[i]) + Math.abs(p.data[i + 1] - q.data[i + 1]) + Math.abs(p.data[i + 2] - q.data[i + 2]) > 30) n++;
+      }
+      return n;
+    };
+    const on = await shot();
+    await page.getByLabel('Overlays', { exact: true }).uncheck();
+    const off = await shot();
+    await page.getByLabel('Overlays', { exact: true }).check();
+    const again = await shot();
+    const [gone, back] = [diff(on.png, off.png), diff(on.png, again.png)];
+    console.log(`  ${c.name}: overlays: ${on.segs} segments on, ${off.segs} off; ${gone} px change when hidden, ${back} px differ when shown again`);
+    assert(on.segs > 50 && off.segs === 0 && again.segs === on.segs, `overlay segments ${on.segs} / ${off.segs} / ${again.segs}`);
+    assert(gone > 2000, `hiding the overlays changed only ${gone} px`);
+    assert(back < 0.05 * gone, `showing them again does not restore the view (${back} px differ)`);
+  }, async () => {
+    await page.getByLabel('Overlays', { exact: true }).check();
+    await running(page);
   });
 
   await check(results, `${c.name}: the resolution control sets the drawing buffer; a bad value is refused`, async () => {

@@ -146,22 +146,51 @@ impl ClosedLoop {
     ) -> Result<(), LocomotionError> {
         while self.plant.time() < until - 1e-12 {
             if self.control_due() {
-                let m = self.control_tick(velocity)?;
-                let torques = self.command.torque(&m.q[7..19], &m.u[6..18]);
-                let log = TickLog {
-                    time: m.time,
-                    base_position: [m.q[0], m.q[1], m.q[2]],
-                    base_orientation: [m.q[3], m.q[4], m.q[5], m.q[6]],
-                    base_linear_velocity: [m.u[0], m.u[1], m.u[2]],
-                    base_angular_velocity: [m.u[3], m.u[4], m.u[5]],
-                    joint_positions: std::array::from_fn(|j| m.q[7 + j]),
-                    joint_torques: torques,
-                    contacts: self.control.last.contacts,
-                };
-                on_tick(self, &log);
+                self.logged_control_tick(velocity, &mut on_tick)?;
             }
             self.physics_step()?;
         }
+        Ok(())
+    }
+
+    /// Runs exactly one control tick: steps the plant to it when it is not due
+    /// yet, ticks, then steps on until the next one is due. Where the plant's
+    /// step does not divide the control period (1 ms and 2.5 ms) the plant
+    /// advances by whole steps, 2 or 3 ms, and the ticks keep their period on
+    /// average. The same schedule as [`Self::run_until`], cut at ticks.
+    pub fn run_one_tick<F: FnMut(&ClosedLoop, &TickLog)>(
+        &mut self,
+        velocity: &VelocityCommand,
+        mut on_tick: F,
+    ) -> Result<(), LocomotionError> {
+        while !self.control_due() {
+            self.physics_step()?;
+        }
+        self.logged_control_tick(velocity, &mut on_tick)?;
+        while !self.control_due() {
+            self.physics_step()?;
+        }
+        Ok(())
+    }
+
+    fn logged_control_tick<F: FnMut(&ClosedLoop, &TickLog)>(
+        &mut self,
+        velocity: &VelocityCommand,
+        on_tick: &mut F,
+    ) -> Result<(), LocomotionError> {
+        let m = self.control_tick(velocity)?;
+        let torques = self.command.torque(&m.q[7..19], &m.u[6..18]);
+        let log = TickLog {
+            time: m.time,
+            base_position: [m.q[0], m.q[1], m.q[2]],
+            base_orientation: [m.q[3], m.q[4], m.q[5], m.q[6]],
+            base_linear_velocity: [m.u[0], m.u[1], m.u[2]],
+            base_angular_velocity: [m.u[3], m.u[4], m.u[5]],
+            joint_positions: std::array::from_fn(|j| m.q[7 + j]),
+            joint_torques: torques,
+            contacts: self.control.last.contacts,
+        };
+        on_tick(self, &log);
         Ok(())
     }
 
