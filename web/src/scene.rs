@@ -484,8 +484,12 @@ impl OrbitCamera {
         self.projection(aspect) * self.view()
     }
 
-    /// Rotates by a mouse drag of `dx, dy` pixels.
+    /// Rotates by a mouse drag of `dx, dy` pixels (a non-finite drag is ignored:
+    /// one NaN would lose the view for good).
     pub fn orbit(&mut self, dx: f32, dy: f32) {
+        if !(dx.is_finite() && dy.is_finite()) {
+            return;
+        }
         self.yaw -= dx * 0.008;
         self.pitch = (self.pitch + dy * 0.008).clamp(Self::MIN_PITCH, Self::MAX_PITCH);
     }
@@ -493,6 +497,9 @@ impl OrbitCamera {
     /// Offset of the target for a drag of `dx, dy` pixels on a view `height`
     /// pixels tall: the ground point under the cursor follows it (in the xy plane).
     pub fn pan_offset(&self, dx: f32, dy: f32, height: f32) -> Vec3 {
+        if !(dx.is_finite() && dy.is_finite() && height.is_finite()) {
+            return Vec3::ZERO;
+        }
         let (sy, cy) = self.yaw.sin_cos();
         // Screen right and screen up projected on the ground.
         let right = Vec3::new(-sy, cy, 0.0);
@@ -731,6 +738,24 @@ mod tests {
         assert_eq!(cam.distance, OrbitCamera::MIN_DISTANCE);
         cam.zoom(1e9);
         assert_eq!(cam.distance, OrbitCamera::MAX_DISTANCE);
+    }
+
+    #[test]
+    fn a_non_finite_drag_leaves_the_camera_as_it_was() {
+        let mut cam = OrbitCamera::default();
+        cam.orbit(30.0, -10.0);
+        let before = (cam.yaw, cam.pitch, cam.distance, cam.target);
+        for (dx, dy) in [
+            (f32::NAN, 0.0),
+            (0.0, f32::INFINITY),
+            (f32::NEG_INFINITY, 1.0),
+        ] {
+            cam.orbit(dx, dy);
+            assert_eq!(cam.pan_offset(dx, dy, 640.0), Vec3::ZERO);
+        }
+        assert_eq!(cam.pan_offset(1.0, 1.0, f32::NAN), Vec3::ZERO);
+        assert_eq!((cam.yaw, cam.pitch, cam.distance, cam.target), before);
+        assert!(cam.view_projection(1.5).is_finite());
     }
 
     #[test]

@@ -427,7 +427,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(d < 0.04, `drifted ${d.toFixed(3)} m with a zero command`);
   });
 
-  await check(results, `${c.name}: keyboard W walks the robot forward`, async () => {
+  await check(results, `${c.name}: keyboard W walks the robot forward, Q and D turn it left and step it right`, async () => {
     await restart(page, 'trot');
     await setCommand(page, 0);
     await waitSim(page, 0.8);
@@ -445,6 +445,22 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(dx > 0.2, `x advanced only ${dx.toFixed(3)} m with W held`);
     const s2 = await waitSim(page, 0.1);
     assert(s2.command[0] === 0, `command after W released: ${s2.command}`);
+    // Q turns left (counter-clockwise seen from above) and D steps right, together.
+    await page.keyboard.down('q');
+    await page.keyboard.down('d');
+    let s3;
+    try {
+      await waitSim(page, 0.1);
+      s3 = await waitSim(page, 1.5);
+    } finally {
+      await page.keyboard.up('d');
+      await page.keyboard.up('q');
+    }
+    const turned = Math.atan2(Math.sin(s3.yaw - s2.yaw), Math.cos(s3.yaw - s2.yaw));
+    console.log(`  ${c.name}: Q and D held: command ${s3.command.map((v) => v.toFixed(2)).join(', ')}, yaw ${s2.yaw.toFixed(3)} -> ${s3.yaw.toFixed(3)} rad`);
+    assert(s3.command[0] === 0 && s3.command[1] < -0.2 && s3.command[2] > 0.5, `command while Q and D are held: ${s3.command}`);
+    assert(turned > 0.4, `the robot turned ${turned.toFixed(3)} rad in 1.6 s with Q held`);
+    assert((await waitSim(page, 0.1)).command.every((v) => v === 0), 'the command did not return to zero');
   });
 
   await check(results, `${c.name}: a 300 N push for 0.1 s is survived`, async () => {
