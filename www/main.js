@@ -2,6 +2,8 @@
 // renderer) on the full-window canvas, with the DOM panels around it.
 // URL parameters: backend=webgpu|webgl|auto picks the graphics backend;
 // gait=<base64url gait JSON>, vx=, vy=, wz= set the gait and the command.
+// The gait being edited and a robot loaded from a file are kept in localStorage
+// for the next visit (a link's gait is shown without replacing the kept one).
 import init, { GaitDesigner, default_robot_urdf, gait_presets } from './pkg/web.js';
 import { createTimeline, LEGS } from './timeline.js';
 import { createPlots } from './plots.js';
@@ -24,6 +26,28 @@ function showError(message) {
 }
 
 const errText = (err) => String(err && err.message ? err.message : err);
+
+// ---------------------------------------------------------------- kept for the next visit
+
+// The gait being designed and a robot loaded from a file outlive a reload or a
+// closed tab (localStorage); a link's gait wins over the kept one.
+const KEPT = { gait: 'quadcore.gait.v1', urdf: 'quadcore.urdf.v1', refusedGait: 'quadcore.refused-gait.v1', refusedUrdf: 'quadcore.refused-urdf.v1' };
+const kept = {
+  get(key) {
+    try { return window.localStorage.getItem(key); } catch { return null; }
+  },
+  /// Stores `text` (null removes it); false where the browser refuses (storage off, full).
+  set(key, text) {
+    try {
+      if (text === null) window.localStorage.removeItem(key);
+      else window.localStorage.setItem(key, text);
+      return true;
+    } catch (err) {
+      console.warn(`quadcore: could not keep ${key} for the next visit: ${errText(err)}`);
+      return false;
+    }
+  },
+};
 
 function showRobot(designer) {
   $('robot-name').textContent = designer.robot_name();
@@ -149,12 +173,16 @@ async function main() {
     presetSel.value = match || 'custom';
     if (document.activeElement !== $('cycle')) $('cycle').value = String(g.cycle_s);
   }
+  // The gait is kept for the next visit when the person changes it here; one
+  // that came with a link is not, so that opening a link loses no gait of theirs.
+  const keepGait = () => kept.set(KEPT.gait, designer.gait_json());
   /// Uses the gait in `text`; false (and a message) when the core refuses it.
   function applyGait(text, what) {
     try {
       designer.set_gait_json(text);
       showError('');
       showGait();
+      if (what !== 'from the link') keepGait();
       return true;
     } catch (err) {
       showError(`${what === 'edit' ? 'That edit was refused' : `Could not use the gait (${what})`}: ${errText(err)}`);
@@ -168,6 +196,7 @@ async function main() {
     try {
       designer.set_preset(presetSel.value);
       showError('');
+      keepGait();
     } catch (err) {
       showError(errText(err));
     }
@@ -319,9 +348,11 @@ async function main() {
     const file = e.target.files && e.target.files[0];
     if (!file) return;
     try {
-      designer.load_urdf(await file.text());
+      const text = await file.text();
+      designer.load_urdf(text);
       showError('');
       showRobot(designer);
+      kept.set(KEPT.urdf, text);
     } catch (err) {
       const message = `Could not load ${file.name}: ${errText(err)} (the robot stays as it was)`;
       showError(message);
@@ -330,6 +361,39 @@ async function main() {
       e.target.value = '';
     }
   });
+
+  $('default-robot').addEventListener('click', () => {
+    try {
+      designer.load_urdf(default_robot_urdf());
+      showError('');
+      showRobot(designer);
+      kept.set(KEPT.urdf, null);
+    } catch (err) {
+      showError(errText(err));
+    }
+  });
+
+  // --- what the last visit left: the robot, then the gait (unless a link brings one)
+  const startNotes = [];
+  const keptUrdf = kept.get(KEPT.urdf);
+  if (keptUrdf) {
+    try {
+      designer.load_urdf(keptUrdf);
+      showRobot(designer);
+    } catch (err) {
+      // Not lost: set aside, and the default robot is used.
+      kept.set(KEPT.refusedUrdf, keptUrdf);
+      kept.set(KEPT.urdf, null);
+      startNotes.push(`The robot kept from your last visit could not be loaded (${errText(err)}); it is set aside in localStorage '${KEPT.refusedUrdf}', and the default robot is used.`);
+    }
+  }
+  const keptGait = params.get('gait') ? null : kept.get(KEPT.gait);
+  if (keptGait && !applyGait(keptGait, 'kept from your last visit')) {
+    kept.set(KEPT.refusedGait, keptGait);
+    kept.set(KEPT.gait, null);
+    startNotes.push(`${$('error').textContent.replace(/\.?$/, '.')} It is set aside in localStorage '${KEPT.refusedGait}', and the page starts with its default gait.`);
+  }
+  if (startNotes.length) showError(startNotes.join(' '));
 
   // --- URL parameters
   for (const id of ['vx', 'vy', 'wz']) {

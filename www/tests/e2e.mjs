@@ -843,6 +843,63 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await running(page);
   });
 
+  await check(results, `${c.name}: the gait and a loaded robot are kept for the next visit; Default robot forgets the robot; a bad kept gait is set aside`, async () => {
+    const reload = async () => {
+      await page.reload({ waitUntil: 'load' });
+      await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: CASE_TIMEOUT_MS });
+      assert(await page.evaluate(() => window.quadcore.ready), 'the designer did not start after a reload');
+      return page.evaluate(() => ({ gait: window.quadcore.gaitJson(), name: window.quadcore.designer.robot_name(), panel: document.getElementById('robot-name').textContent, error: document.getElementById('error').textContent }));
+    };
+    await restart(page, 'pace');
+    await page.getByLabel('Cycle duration (s)').fill('0.7');
+    await page.getByLabel('Cycle duration (s)').press('Enter');
+    await page.evaluate(() => document.activeElement && document.activeElement.blur());
+    const gait = await page.evaluate(() => window.quadcore.gaitJson());
+    assert(JSON.parse(gait).cycle_s === 0.7, `cycle not edited: ${gait}`);
+    const urdf = (await page.evaluate(() => window.quadcore.defaultUrdf())).replace('name="quadcore_dog"', 'name="kept_dog"');
+    await page.setInputFiles('#urdf-file', { name: 'kept.urdf', mimeType: 'application/xml', buffer: Buffer.from(urdf) });
+    await page.waitForFunction(() => window.quadcore.designer.robot_name() === 'kept_dog', null, { timeout: 10_000 });
+    const back = await reload();
+    console.log(`  ${c.name}: after a reload: robot '${back.name}', gait ${JSON.parse(back.gait).name} at ${JSON.parse(back.gait).cycle_s} s`);
+    assert(back.gait === gait, `the gait after a reload differs:\n${back.gait}\nvs\n${gait}`);
+    assert(back.name === 'kept_dog' && back.panel === 'kept_dog' && !back.error, `robot after a reload: ${JSON.stringify(back)}`);
+    // Opening a link with another gait shows that gait, and keeps the person's own for their next visit.
+    const bound = await page.evaluate(() => window.quadcore.designer.preset_json('bound'));
+    const link = `${baseUrl}/index.html?${c.query}&gait=${await page.evaluate((t) => window.quadcore.encodeGait(t), bound)}`;
+    await page.goto(link, { waitUntil: 'load' });
+    await page.waitForFunction(() => window.quadcore && window.quadcore.ready, null, { timeout: CASE_TIMEOUT_MS });
+    assert(await page.evaluate(() => window.quadcore.gaitJson()) === bound, 'the link did not bring its gait');
+    await page.goto(`${baseUrl}/index.html?${c.query}`, { waitUntil: 'load' });
+    const own = await reload();
+    assert(own.gait === gait, `after opening a link, the kept gait is ${JSON.parse(own.gait).name} at ${JSON.parse(own.gait).cycle_s} s`);
+    await page.getByRole('button', { name: 'Default robot' }).click();
+    assert(await page.evaluate(() => window.quadcore.designer.robot_name()) === DEFAULT_ROBOT, 'Default robot did not bring back the default robot');
+    const fresh = await reload();
+    assert(fresh.name === DEFAULT_ROBOT && fresh.gait === gait, `after Default robot and a reload: ${fresh.name}, gait kept ${fresh.gait === gait}`);
+    // A kept gait the core refuses: the page starts with its own gait, says so, and keeps the text aside.
+    const bad = '{"format": "quadcore-gait", "version": 1, "name": "x", "cycle_s": ';
+    await page.evaluate((bad) => window.localStorage.setItem('quadcore.gait.v1', bad), bad);
+    const after = await reload();
+    const aside = await page.evaluate(() => window.localStorage.getItem('quadcore.refused-gait.v1'));
+    console.log(`  ${c.name}: a bad kept gait: ${after.error.slice(0, 160)}`);
+    assert(/last visit/.test(after.error) && /set aside/.test(after.error), `error for a bad kept gait: '${after.error}'`);
+    assert(aside === bad, `the bad gait was not set aside: ${aside}`);
+    assert(after.name === DEFAULT_ROBOT && (await page.evaluate(() => window.quadcore.presets)).includes(JSON.parse(after.gait).name), `started with ${after.name}, gait ${after.gait}`);
+    // The same for a kept robot that no longer loads.
+    const badUrdf = '<robot name="gone"><link name="base"/></robot>';
+    await page.evaluate((t) => window.localStorage.setItem('quadcore.urdf.v1', t), badUrdf);
+    const robotless = await reload();
+    const urdfAside = await page.evaluate(() => window.localStorage.getItem('quadcore.refused-urdf.v1'));
+    console.log(`  ${c.name}: a bad kept robot: ${robotless.error.slice(0, 160)}`);
+    assert(robotless.name === DEFAULT_ROBOT && /robot kept from your last visit/.test(robotless.error), `a bad kept robot: ${JSON.stringify(robotless)}`);
+    assert(!/gait/.test(robotless.error), `the gait set aside at the last visit is refused again: ${robotless.error}`);
+    assert(urdfAside === badUrdf, `the bad robot was not set aside: ${urdfAside}`);
+  }, async () => {
+    await page.evaluate(() => window.localStorage.clear());
+    await page.reload({ waitUntil: 'load' });
+    await page.waitForFunction(() => window.quadcore && window.quadcore.ready, null, { timeout: CASE_TIMEOUT_MS });
+  });
+
   await check(results, `${c.name}: the resolution control sets the drawing buffer; a bad value is refused`, async () => {
     const size = () => page.evaluate(() => {
       const v = document.getElementById('view');
