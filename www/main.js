@@ -160,10 +160,51 @@ async function main() {
     if (p === 'custom') o.disabled = true;
     presetSel.appendChild(o);
   }
+  // Undo / Redo over the gait's changes: one entry per change, and a drag of a
+  // timeline edge is one change however many moves it takes.
+  const HISTORY_LIMIT = 200;
+  const undo = { back: [], forward: [], dragFrom: null };
+  const showUndo = () => {
+    $('undo').disabled = undo.back.length === 0;
+    $('redo').disabled = undo.forward.length === 0;
+  };
+  /// Records that the gait was `before` until now (nothing when it did not change).
+  function changed(before) {
+    if (undo.dragFrom !== null || before === designer.gait_json()) return;
+    undo.back.push(before);
+    if (undo.back.length > HISTORY_LIMIT) undo.back.shift();
+    undo.forward.length = 0;
+    showUndo();
+  }
+  /// Moves one change back (`from` undo.back) or forward (`from` undo.forward).
+  function travel(from, to) {
+    if (!from.length) return;
+    const now = designer.gait_json();
+    const text = from.pop();
+    try {
+      designer.set_gait_json(text);
+      to.push(now);
+      showError('');
+      keepGait();
+    } catch (err) {
+      showError(`Could not go back to that gait: ${errText(err)}`);
+    }
+    showGait();
+    showUndo();
+  }
+  $('undo').addEventListener('click', () => travel(undo.back, undo.forward));
+  $('redo').addEventListener('click', () => travel(undo.forward, undo.back));
   const timeline = createTimeline($('timeline'), (leg, which, phase) => {
     const g = JSON.parse(designer.gait_json());
     g.legs[leg][which] = phase;
     return applyGait(JSON.stringify(g, null, 2), 'edit');
+  }, {
+    begin: () => { undo.dragFrom = designer.gait_json(); },
+    end: () => {
+      const from = undo.dragFrom;
+      undo.dragFrom = null;
+      if (from !== null) changed(from);
+    },
   });
   function showGait() {
     const text = designer.gait_json();
@@ -178,8 +219,10 @@ async function main() {
   const keepGait = () => kept.set(KEPT.gait, designer.gait_json());
   /// Uses the gait in `text`; false (and a message) when the core refuses it.
   function applyGait(text, what) {
+    const before = designer.gait_json();
     try {
       designer.set_gait_json(text);
+      changed(before);
       showError('');
       showGait();
       if (what !== 'from the link') keepGait();
@@ -193,8 +236,10 @@ async function main() {
   }
   presetSel.addEventListener('change', () => {
     if (presetSel.value === 'custom') return;
+    const before = designer.gait_json();
     try {
       designer.set_preset(presetSel.value);
+      changed(before);
       showError('');
       keepGait();
     } catch (err) {
@@ -226,6 +271,15 @@ async function main() {
   window.addEventListener('keydown', (e) => {
     if (e.key.toLowerCase() !== 'h' || typing(e.target) || e.ctrlKey || e.metaKey || e.altKey || e.repeat) return;
     setPanelsHidden(!document.body.classList.contains('panels-hidden'));
+    e.preventDefault();
+  });
+  window.addEventListener('keydown', (e) => {
+    // Undo / Redo of gait changes; in a text field the field's own undo.
+    if (!(e.ctrlKey || e.metaKey) || e.altKey || typing(e.target)) return;
+    const k = e.key.toLowerCase();
+    if (k === 'z' && !e.shiftKey) travel(undo.back, undo.forward);
+    else if ((k === 'z' && e.shiftKey) || k === 'y') travel(undo.forward, undo.back);
+    else return;
     e.preventDefault();
   });
   window.addEventListener('keydown', (e) => {

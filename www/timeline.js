@@ -13,8 +13,10 @@ const wrap = (x) => {
 const fixed = (x) => Number(x.toFixed(4));
 
 /// Builds the timeline in `root`; `onEdit(leg, which, phase)` is called while an
-/// edge is dragged (return false to refuse the value, the edge then stays).
-export function createTimeline(root, onEdit) {
+/// edge is dragged (return false to refuse the value, the edge then stays);
+/// `drag.begin()` and `drag.end()`, when given, when a drag starts and ends
+/// (so that a whole drag can count as one change).
+export function createTimeline(root, onEdit, drag = {}) {
   const rows = LEGS.map((leg) => {
     const row = document.createElement('div');
     row.className = 'leg';
@@ -60,6 +62,7 @@ export function createTimeline(root, onEdit) {
       return wrap(round((e.clientX - r.left) / Math.max(1, r.width)));
     };
     h.addEventListener('pointerdown', (e) => {
+      if (!dragging && drag.begin) drag.begin();
       dragging = true;
       h.setPointerCapture(e.pointerId);
       e.preventDefault();
@@ -73,6 +76,7 @@ export function createTimeline(root, onEdit) {
       if (!dragging) return;
       dragging = false;
       try { h.releasePointerCapture(e.pointerId); } catch { /* already released */ }
+      if (drag.end) drag.end();
     };
     h.addEventListener('pointerup', end);
     h.addEventListener('pointercancel', end);

@@ -518,6 +518,52 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(!s.sim_error && s.base_position[2] > 0.35, `the edited gait fails: ${JSON.stringify(s.sim_error)} z ${s.base_position[2]}`);
   });
 
+  await check(results, `${c.name}: Undo and Redo step through the gait's changes, a drag being one`, async () => {
+    const gaitNow = () => page.evaluate(() => window.quadcore.gaitJson());
+    const undoBtn = page.getByRole('button', { name: 'Undo' });
+    const redoBtn = page.getByRole('button', { name: 'Redo' });
+    await page.getByLabel('Gait preset').selectOption('trot');
+    const trot = await gaitNow();
+    await page.getByLabel('Gait preset').selectOption('pace');
+    const g0 = await gaitNow();
+    // A drag of many moves.
+    const handle = page.getByRole('slider', { name: 'RF liftoff' });
+    const track = page.locator('.track[data-leg="RF"]');
+    const hb = await handle.boundingBox();
+    const tb = await track.boundingBox();
+    const y = hb.y + hb.height / 2;
+    await page.mouse.move(hb.x + hb.width / 2, y);
+    await page.mouse.down();
+    await page.mouse.move(tb.x + tb.width * (JSON.parse(g0).legs.RF.liftoff + 0.12), y, { steps: 10 });
+    await page.mouse.up();
+    const g1 = await gaitNow();
+    assert(g1 !== g0, 'the drag changed nothing');
+    await page.getByLabel('Gait preset').selectOption('bound');
+    const g2 = await gaitNow();
+    await undoBtn.click();
+    assert(await gaitNow() === g1, 'Undo after a preset did not bring back the dragged gait');
+    await undoBtn.click();
+    assert(await gaitNow() === g0, 'a second Undo did not bring back the gait before the drag (a drag is one change)');
+    assert(await page.getByLabel('Gait preset').inputValue() === 'pace', 'the preset select does not follow Undo');
+    await undoBtn.click();
+    assert(await gaitNow() === trot, 'a third Undo did not bring back the trot chosen before (none of the drag\'s moves is a change of its own)');
+    await redoBtn.click();
+    await redoBtn.click();
+    assert(await gaitNow() === g1, 'Redo did not bring back the dragged gait');
+    await page.keyboard.press('Control+Shift+Z');
+    assert(await gaitNow() === g2, 'Ctrl+Shift+Z did not redo');
+    assert(await redoBtn.isDisabled(), 'Redo enabled with nothing to redo');
+    await page.keyboard.press('Control+z');
+    assert(await gaitNow() === g1, 'Ctrl+Z did not undo');
+    // A new change drops what could be redone.
+    await page.getByLabel('Gait preset').selectOption('trot');
+    assert(await redoBtn.isDisabled(), 'Redo still enabled after a new change');
+    // The gait is the core's (gait_json reads the gait the controller was given).
+    await undoBtn.click();
+    assert(await gaitNow() === g1, 'Undo after the new change did not bring back the dragged gait');
+    console.log(`  ${c.name}: undo/redo: pace -> drag RF liftoff ${JSON.parse(g0).legs.RF.liftoff} -> ${JSON.parse(g1).legs.RF.liftoff} -> bound, back and forth`);
+  });
+
   await check(results, `${c.name}: save -> load round trip reproduces the gait JSON exactly`, async () => {
     const current = await page.evaluate(() => window.quadcore.gaitJson());
     const [download] = await Promise.all([
