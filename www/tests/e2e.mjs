@@ -299,6 +299,17 @@ async function restart(page, preset) {
   }
 }
 
+/// Drags `leg`'s `which` edge (touchdown or liftoff) with the mouse to `phase` of the cycle, in `steps` moves.
+async function dragEdge(page, leg, which, phase, steps) {
+  const hb = await page.getByRole('slider', { name: `${leg} ${which}` }).boundingBox();
+  const tb = await page.locator(`.track[data-leg="${leg}"]`).boundingBox();
+  const y = hb.y + hb.height / 2;
+  await page.mouse.move(hb.x + hb.width / 2, y);
+  await page.mouse.down();
+  await page.mouse.move(tb.x + tb.width * phase, y, { steps });
+  await page.mouse.up();
+}
+
 /// Resumes the simulation through the page's button (so that it says so) when it is paused.
 async function running(page) {
   if (await page.evaluate(() => window.quadcore.designer.paused())) await page.locator('#pause').click();
@@ -498,15 +509,8 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await restart(page, 'trot');
     const before = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
     const handle = page.getByRole('slider', { name: 'LF liftoff' });
-    const track = page.locator('.track[data-leg="LF"]');
-    const hb = await handle.boundingBox();
-    const tb = await track.boundingBox();
-    const y = hb.y + hb.height / 2;
-    await page.mouse.move(hb.x + hb.width / 2, y);
-    await page.mouse.down();
     const target = before.legs.LF.liftoff + 0.1;
-    await page.mouse.move(tb.x + tb.width * target, y, { steps: 8 });
-    await page.mouse.up();
+    await dragEdge(page, 'LF', 'liftoff', target, 8);
     const after = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
     const dom = await handle.getAttribute('aria-valuenow');
     console.log(`  ${c.name}: drag LF liftoff ${before.legs.LF.liftoff} -> ${after.legs.LF.liftoff} (timeline ${dom})`);
@@ -527,15 +531,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await page.getByLabel('Gait preset').selectOption('pace');
     const g0 = await gaitNow();
     // A drag of many moves.
-    const handle = page.getByRole('slider', { name: 'RF liftoff' });
-    const track = page.locator('.track[data-leg="RF"]');
-    const hb = await handle.boundingBox();
-    const tb = await track.boundingBox();
-    const y = hb.y + hb.height / 2;
-    await page.mouse.move(hb.x + hb.width / 2, y);
-    await page.mouse.down();
-    await page.mouse.move(tb.x + tb.width * (JSON.parse(g0).legs.RF.liftoff + 0.12), y, { steps: 10 });
-    await page.mouse.up();
+    await dragEdge(page, 'RF', 'liftoff', JSON.parse(g0).legs.RF.liftoff + 0.12, 10);
     const g1 = await gaitNow();
     assert(g1 !== g0, 'the drag changed nothing');
     await page.getByLabel('Gait preset').selectOption('bound');
