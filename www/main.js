@@ -418,7 +418,7 @@ async function main() {
 
   $('default-robot').addEventListener('click', () => {
     try {
-      designer.load_urdf(default_robot_urdf());
+      designer.load_default_robot();
       showError('');
       showRobot(designer);
       kept.set(KEPT.urdf, null);
@@ -496,7 +496,7 @@ async function main() {
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
-    if (s.base_position[2] < 0.3) lines.push('<span class="bad">The robot has fallen (base below 0.30 m). Press Reset.</span>');
+    if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over 0.8 rad). Press Reset.</span>`);
     return lines.join('\n');
   }
   const resolutionText = () => {

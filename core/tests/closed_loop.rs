@@ -239,6 +239,29 @@ fn one_tick_at_a_time_keeps_the_schedule_of_a_run() {
     assert_eq!(a.q, b.q, "the same state after the same ticks");
 }
 
+/// Fallen means the base below half the CoM height or tilted beyond 0.8 rad,
+/// whatever the robot's size; a standing robot is not fallen.
+#[test]
+fn fallen_is_low_or_tilted() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    assert!(!sim.fallen(), "standing at {}", sim.plant.state().q[2]);
+    let standing = sim.plant.state().q;
+    let h = sim.fall_height();
+    assert!(h > 0.1 && h < 0.8 * standing[2], "fall height {h}");
+    let mut low = standing;
+    low[2] = 0.9 * h;
+    sim.plant.reset(&low, &[0.0; 18]).expect("reset");
+    assert!(sim.fallen(), "base at {} below {h}", low[2]);
+    let mut tilted = standing;
+    let a: f64 = 0.85;
+    (tilted[3], tilted[4]) = ((0.5 * a).cos(), (0.5 * a).sin());
+    sim.plant.reset(&tilted, &[0.0; 18]).expect("reset");
+    assert!(sim.fallen(), "tilted {a} rad");
+    (tilted[3], tilted[4]) = ((0.5 * 0.7f64).cos(), (0.5 * 0.7f64).sin());
+    sim.plant.reset(&tilted, &[0.0; 18]).expect("reset");
+    assert!(!sim.fallen(), "tilted 0.7 rad");
+}
+
 /// A robot that starts standing facing anywhere (an IMU's yaw is arbitrary)
 /// stands facing that way: the stand holds the yaw it finds at its first tick.
 #[test]

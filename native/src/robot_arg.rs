@@ -18,11 +18,9 @@ pub fn load_robot(arg: &str) -> Result<(Quadruped, bool), String> {
 }
 
 /// The standing joint angles every command starts from: the default robot's
-/// nominal stance, else the generic bent-knee pose (legs at 85 % depth).
+/// own stance, else the generic bent-knee pose ([`Quadruped::standing_joints`]).
 pub fn standing_joints(robot: &Quadruped, is_default: bool) -> [f64; 12] {
-    if is_default {
-        quadcore::model::default_robot::DEFAULT_STANDING_JOINTS
-    } else {
-        robot.nominal_stance(0.85).unwrap_or([0.0; 12])
-    }
+    robot.standing_joints(
+        is_default.then_some(quadcore::model::default_robot::DEFAULT_STANDING_JOINTS),
+    )
 }

@@ -179,7 +179,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let end = sim.plant.state();
-    let fell = min_height < 0.5 * sim.control.settings.planner.com_height || max_tilt > 0.8;
+    let fell =
+        min_height < sim.fall_height() || max_tilt > quadcore::control::closed_loop::FALL_TILT;
     let walked = walk_start.map(|(p0, t0, _)| {
         let dt = (end.time - t0).max(1e-9);
         ((end.q[0] - p0[0]) / dt, (end.q[1] - p0[1]) / dt)

@@ -8,7 +8,7 @@
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
 use quadcore::gait::{Gait, GaitPreset};
-use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::sim::{Plant, PlantSettings};
@@ -44,6 +44,10 @@ pub struct DesignerState {
     pub plan_error: Option<String>,
     /// The loop stopped on an error (reset to go on).
     pub sim_error: Option<String>,
+    /// The robot lies on the ground: base below `fall_height` (m) or tilted
+    /// beyond 0.8 rad (the rule `quadctl sim` reports by).
+    pub fallen: bool,
+    pub fall_height: f64,
     pub paused: bool,
     pub speed: f64,
     /// Simulated seconds per wall second over the last frames.
@@ -97,26 +101,6 @@ pub mod colors {
     pub const FOOTHOLD: [f32; 4] = [0.10, 0.20, 0.45, 1.0];
     pub const SWING: [f32; 4] = [0.10, 0.65, 0.75, 1.0];
     pub const FORCE: [f32; 4] = [0.15, 0.15, 0.15, 1.0];
-}
-
-/// Chooses the standing joints for a robot: the default robot's when they are
-/// inside its limits, else zero clamped to the limits.
-pub fn standing_joints(robot: &Quadruped) -> [f64; 12] {
-    let bodies = &robot.model.bodies;
-    let inside = |j: usize, x: f64| {
-        let l = &bodies[j + 1].limits;
-        l.lower > l.upper || (x >= l.lower && x <= l.upper)
-    };
-    if bodies.len() == 13 && (0..12).all(|j| inside(j, DEFAULT_STANDING_JOINTS[j])) {
-        return DEFAULT_STANDING_JOINTS;
-    }
-    std::array::from_fn(|j| {
-        let l = bodies.get(j + 1).map(|b| b.limits);
-        match l {
-            Some(l) if l.lower <= l.upper => 0f64.clamp(l.lower, l.upper),
-            _ => 0.0,
-        }
-    })
 }
 
 fn yaw_of(q: &[f64]) -> f64 {
@@ -179,9 +163,15 @@ pub struct Designer {
 
 impl Designer {
     /// A designer standing the robot on flat ground with `gait`.
-    pub fn new(robot: Quadruped, gait: Gait) -> Result<Designer, String> {
+    /// A designer for `robot` standing on `own_stance` (see
+    /// [`Quadruped::standing_joints`]; `None`: the generic stance).
+    pub fn new(
+        robot: Quadruped,
+        own_stance: Option<[f64; 12]>,
+        gait: Gait,
+    ) -> Result<Designer, String> {
         gait.validate().map_err(|e| e.to_string())?;
-        let joints = standing_joints(&robot);
+        let joints = robot.standing_joints(own_stance);
         let sim = Self::make_loop(&robot, &joints, gait)?;
         let data = quadcore::model::Data::new(&robot.model);
         let mut d = Designer {
@@ -226,9 +216,19 @@ impl Designer {
         Ok(ClosedLoop::new(plant, control, CONTROL_PERIOD))
     }
 
-    /// Replaces the robot (and restarts); on error nothing changes.
-    pub fn set_robot(&mut self, robot: Quadruped) -> Result<(), String> {
-        let joints = standing_joints(&robot);
+    /// The embedded default robot on its own stance.
+    pub fn with_default_robot(gait: Gait) -> Result<Designer, String> {
+        Self::new(default_robot(), Some(DEFAULT_STANDING_JOINTS), gait)
+    }
+
+    /// Replaces the robot, standing on `own_stance` (`None`: the generic
+    /// stance), and restarts; on error nothing changes.
+    pub fn set_robot(
+        &mut self,
+        robot: Quadruped,
+        own_stance: Option<[f64; 12]>,
+    ) -> Result<(), String> {
+        let joints = robot.standing_joints(own_stance);
         let sim = Self::make_loop(&robot, &joints, self.gait().clone())?;
         self.data = quadcore::model::Data::new(&robot.model);
         self.robot = robot;
@@ -508,6 +508,8 @@ impl Designer {
             plan_slack: last.plan_slack,
             plan_error: last.plan_error.clone(),
             sim_error: self.sim_error.clone(),
+            fallen: self.sim.fallen(),
+            fall_height: self.sim.fall_height(),
             paused: self.paused,
             speed: self.speed,
             real_time_factor: self.rtf,
@@ -711,7 +713,6 @@ impl Designer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quadcore::model::default_robot::default_robot;
 
     fn clock() -> impl Fn() -> f64 {
         let t0 = std::time::Instant::now();
@@ -733,7 +734,7 @@ mod tests {
 
     #[test]
     fn bad_gait_is_refused_and_the_gait_stays() {
-        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
         let before = d.gait().to_json();
         assert!(d.set_gait_json("{").is_err());
         let mut bad = Gait::preset(GaitPreset::Trot);
@@ -754,7 +755,7 @@ mod tests {
     #[test]
     fn walks_forward_with_overlays_and_budgeted_frames() {
         let now = clock();
-        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
         d.set_command(0.3, 0.0, 0.0);
         // A frame never simulates more than its cap.
         let done = d.advance(0.5, &now);
@@ -789,7 +790,7 @@ mod tests {
 
     #[test]
     fn frames_keep_real_time_down_to_ten_fps_within_the_compute_budget() {
-        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
         d.set_command(0.3, 0.0, 0.0);
         // A clock that stands still: the compute budget is never reached, so
         // only the per-frame cap limits a frame.
@@ -834,7 +835,7 @@ mod tests {
     fn every_preset_walks_from_a_reset() {
         let frozen = || 0.0;
         for preset in quadcore::gait::GaitPreset::ALL {
-            let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+            let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
             d.set_preset(preset.name()).unwrap();
             d.reset().unwrap();
             d.set_command(0.3, 0.0, 0.0);
@@ -861,7 +862,7 @@ mod tests {
     #[test]
     fn reports_the_joints_at_their_torque_limit_before_a_fall() {
         let frozen = || 0.0;
-        let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).unwrap();
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
         d.run_for(1.0, &frozen);
         let standing = d.state().torque_limited_joints;
         assert!(standing.is_empty(), "standing: {standing:?}");

@@ -25,7 +25,7 @@ mod wasm {
     use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
     use crate::scene::{LineVertex, OrbitCamera, PoseMatrix, RobotScene};
     use quadcore::gait::{Gait, GaitPreset};
-    use quadcore::model::default_robot::default_robot;
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
     use quadcore::model::Quadruped;
     use wasm_bindgen::prelude::*;
     use web_sys::HtmlCanvasElement;
@@ -103,10 +103,9 @@ mod wasm {
             let choice = BackendChoice::parse(backend.as_deref()).map_err(js_err)?;
             let renderer = Renderer::new(canvas, choice).await?;
             let full_size = renderer.size();
-            let robot = default_robot();
             let designer =
-                Designer::new(robot.clone(), Gait::preset(GaitPreset::Trot)).map_err(js_err)?;
-            let scene = RobotScene::new(robot, Some(&designer.joints()[..]));
+                Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).map_err(js_err)?;
+            let scene = RobotScene::new(designer.robot().clone(), Some(&designer.joints()[..]));
             let mut d = GaitDesigner {
                 renderer,
                 scene,
@@ -373,12 +372,14 @@ mod wasm {
         pub fn load_urdf(&mut self, text: &str) -> Result<(), JsValue> {
             let robot: Quadruped =
                 Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?;
-            self.designer
-                .set_robot(robot.clone())
-                .map_err(|e| js_err(format!("URDF: {e}")))?;
-            self.scene = RobotScene::new(robot, Some(&self.designer.joints()[..]));
-            self.frame_robot();
-            Ok(())
+            self.use_robot(robot, None)
+                .map_err(|e| js_err(format!("URDF: {e}")))
+        }
+
+        /// Back to the embedded default robot, on its own stance.
+        pub fn load_default_robot(&mut self) -> Result<(), JsValue> {
+            self.use_robot(default_robot(), Some(DEFAULT_STANDING_JOINTS))
+                .map_err(js_err)
         }
 
         /// Sets the joint positions shown (radians, canonical order LF, RF, LH,
@@ -408,6 +409,13 @@ mod wasm {
     }
 
     impl GaitDesigner {
+        fn use_robot(&mut self, robot: Quadruped, stance: Option<[f64; 12]>) -> Result<(), String> {
+            self.designer.set_robot(robot.clone(), stance)?;
+            self.scene = RobotScene::new(robot, Some(&self.designer.joints()[..]));
+            self.frame_robot();
+            Ok(())
+        }
+
         fn fit_drawing_buffer(&mut self) {
             let (w, h) = scaled_size(self.full_size, self.resolution.scale());
             self.renderer.resize(w, h);

@@ -4,7 +4,6 @@
 #![cfg(target_arch = "wasm32")]
 
 use quadcore::gait::{Gait, GaitPreset};
-use quadcore::model::default_robot::default_robot;
 use wasm_bindgen_test::wasm_bindgen_test;
 use web::designer::Designer;
 
@@ -14,7 +13,7 @@ fn now_ms() -> f64 {
 
 #[wasm_bindgen_test]
 fn a_bad_gait_is_refused_and_the_gait_stays() {
-    let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).expect("designer");
+    let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).expect("designer");
     let before = d.gait().to_json();
     assert!(d.set_gait_json("{\"format\": \"quadcore-gait\"").is_err());
     let mut bad = Gait::preset(GaitPreset::Trot);
@@ -25,7 +24,7 @@ fn a_bad_gait_is_refused_and_the_gait_stays() {
 
 #[wasm_bindgen_test]
 fn presets_and_the_gait_file_round_trip() {
-    let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).expect("designer");
+    let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).expect("designer");
     for preset in GaitPreset::ALL {
         d.set_preset(preset.name()).expect("preset");
         assert_eq!(d.gait().name, preset.name());
@@ -38,7 +37,7 @@ fn presets_and_the_gait_file_round_trip() {
 
 #[wasm_bindgen_test]
 fn the_robot_walks_forward_and_its_state_crosses_to_javascript() {
-    let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).expect("designer");
+    let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).expect("designer");
     d.set_command(0.3, 0.0, 0.0);
     d.run_for(3.0, &now_ms);
     let s = d.state();
@@ -53,7 +52,7 @@ fn the_robot_walks_forward_and_its_state_crosses_to_javascript() {
 
 #[wasm_bindgen_test]
 fn standing_still_stays_put_and_reset_restarts() {
-    let mut d = Designer::new(default_robot(), Gait::preset(GaitPreset::Trot)).expect("designer");
+    let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).expect("designer");
     d.run_for(2.0, &now_ms);
     let s = d.state();
     assert!(

@@ -50,7 +50,23 @@ pub fn tilt(q: &[f64]) -> f64 {
     zz.clamp(-1.0, 1.0).acos()
 }
 
+/// Tilt beyond which the robot counts as fallen (rad).
+pub const FALL_TILT: f64 = 0.8;
+
 impl ClosedLoop {
+    /// Base height below which the robot counts as fallen: half the planner's
+    /// CoM height, so that it scales with the robot (a Solo-12 stands at 0.27 m).
+    pub fn fall_height(&self) -> f64 {
+        0.5 * self.control.settings.planner.com_height
+    }
+
+    /// Whether the robot has fallen now: the base below [`Self::fall_height`]
+    /// or tilted beyond [`FALL_TILT`].
+    pub fn fallen(&self) -> bool {
+        let q = self.plant.state().q;
+        q[2] < self.fall_height() || tilt(&q) > FALL_TILT
+    }
+
     pub fn new(plant: Plant, control: Locomotion, control_period: f64) -> Self {
         Self {
             plant,

@@ -169,6 +169,25 @@ impl Quadruped {
 }
 
 impl Quadruped {
+    /// The joint positions it stands on, one choice for the page, the simulator
+    /// and the bridge: `own` (a robot's own stance, as the embedded default
+    /// robot's) when given, else the generic bent-knee stance at 85 % of the
+    /// legs' depth ([`Self::nominal_stance`]), else zero joints clamped to their
+    /// limits. A stance written for one robot is no stance for another: a
+    /// Go1 stood on the default robot's angles (its hind knees beyond its
+    /// limits, so clamped straight) falls.
+    pub fn standing_joints(&self, own: Option<[f64; 12]>) -> [f64; 12] {
+        if let Some(j) = own {
+            return j;
+        }
+        self.nominal_stance(0.85).unwrap_or_else(|| {
+            std::array::from_fn(|j| match self.model.bodies.get(j + 1).map(|b| b.limits) {
+                Some(l) if l.lower <= l.upper => 0f64.clamp(l.lower, l.upper),
+                _ => 0.0,
+            })
+        })
+    }
+
     /// A standing pose for any quadruped: each foot straight below where it is at
     /// zero joints, lowered to `fraction` of that depth (e.g. 0.85), solved per leg
     /// by damped Gauss-Newton on the foot Jacobian from a bent-knee seed; the knee
