@@ -103,7 +103,7 @@ test-reference: setup-python
 	$(CARGO) build --release -p quadctl
 	$(PY) tests/reference/check_dynamics.py --quadctl target/release/quadctl --states 100
 
-test-e2e: wasm setup-chromium setup-node
+test-e2e: wasm setup-chromium setup-node setup-python
 	cd www && node tests/e2e.mjs
 
 # ---------------------------------------------------------------- benchmarks

@@ -6,6 +6,10 @@
 //! start of walking to the end tracks the command within 10 %; no NaN; the
 //! applied torques stay within the URDF limits.
 
+#[path = "support/erd.rs"]
+mod erd;
+
+use erd::erd_robot;
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::tilt;
 use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
@@ -422,22 +426,6 @@ fn trots_on_the_state_estimate_with_sensor_noise() {
         "position error {}",
         sim.estimate_error.0
     );
-}
-
-/// Where PyPI's example-robot-data keeps its URDFs: `QUADCORE_ERD_ROBOTS`, else
-/// the project's virtual environment that `make setup-python` creates.
-fn erd_robot(relative: &str) -> std::path::PathBuf {
-    let root = std::env::var("QUADCORE_ERD_ROBOTS").map(std::path::PathBuf::from).unwrap_or_else(|_| {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../.venv/lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots")
-    });
-    let path = root.join(relative);
-    assert!(
-        path.exists(),
-        "{} is missing: run `make setup-python` (or set QUADCORE_ERD_ROBOTS)",
-        path.display()
-    );
-    path
 }
 
 /// A third-party URDF (ANYmal C from example-robot-data) stands and trots in the

@@ -250,6 +250,109 @@ pub fn capsule_mesh(radius: f64, length: f64, segments: usize) -> Vec<LocalVerte
     out
 }
 
+/// What the view draws of a robot, one entry per drawn piece: its visuals,
+/// except that a body's mesh visuals, whose files a URDF does not carry (the
+/// page draws them as small placeholder cubes otherwise), are stood in for by
+/// the body's primitive collision shapes in the visual's colour, or where it has
+/// none (Solo-12, Go2), by a capsule to each child joint and to the foot, the
+/// base by a box over its hips.
+pub fn drawn_geometry(robot: &Quadruped) -> Vec<quadcore::model::Geometry> {
+    let model = &robot.model;
+    let mut out = Vec::with_capacity(model.visuals.len());
+    let mut stood_in = vec![false; model.bodies.len()];
+    for g in &model.visuals {
+        if !matches!(g.shape, Shape::Mesh { .. }) {
+            out.push(g.clone());
+        } else if !std::mem::replace(&mut stood_in[g.body], true) {
+            stand_ins(robot, g, &mut out);
+        }
+    }
+    out
+}
+
+/// The pieces drawn for the mesh visual `mesh` (the first of its body), in
+/// its colour: see [`drawn_geometry`].
+fn stand_ins(
+    robot: &Quadruped,
+    mesh: &quadcore::model::Geometry,
+    out: &mut Vec<quadcore::model::Geometry>,
+) {
+    use quadcore::model::spatial::{Mat3, Vec3 as V3};
+    use quadcore::model::Geometry;
+    let model = &robot.model;
+    let b = mesh.body;
+    let piece = |placement: Pose, shape: Shape| Geometry {
+        placement,
+        shape,
+        ..mesh.clone()
+    };
+    let before = out.len();
+    out.extend(
+        model
+            .collisions
+            .iter()
+            .filter(|g| g.body == b && !matches!(g.shape, Shape::Mesh { .. }))
+            .map(|g| piece(g.placement, g.shape.clone())),
+    );
+    if out.len() > before {
+        return;
+    }
+    // Where the body ends: its children's joints, and the foot it carries
+    // (true: a foot, which the bone's round end should touch, not pass).
+    let ends: Vec<(V3, bool)> = (1..model.bodies.len())
+        .filter(|&c| model.bodies[c].parent == b)
+        .map(|c| (model.bodies[c].placement.trans, false))
+        .chain(
+            robot
+                .legs
+                .iter()
+                .filter(|l| l.foot_body == b)
+                .map(|l| (l.foot_offset, true)),
+        )
+        .filter(|(p, _)| p.norm() > 1e-3)
+        .collect();
+    let children: Vec<V3> = ends.iter().map(|e| e.0).collect();
+    let reach = children.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    let radius = (0.12 * reach).clamp(0.012, 0.04);
+    if b == 0 && children.len() >= 2 {
+        let (mut lo, mut hi) = (children[0], children[0]);
+        for p in &children {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let size = hi - lo;
+        let thick = (0.3 * size.x.min(size.y)).max(0.05);
+        out.push(piece(
+            Pose::new(Mat3::identity(), 0.5 * (lo + hi)),
+            Shape::Box {
+                size: [size.x.max(0.05), size.y.max(0.05), size.z.max(thick)],
+            },
+        ));
+    } else if children.is_empty() {
+        out.push(piece(Pose::IDENTITY, Shape::Sphere { radius }));
+    } else {
+        for (end, foot) in ends {
+            let p = if foot && end.norm() > 2.0 * radius {
+                end - radius * end.normalize()
+            } else {
+                end
+            };
+            // The capsule's axis (z) turned onto the bone; a bone straight
+            // down turns z by half a turn about x.
+            let rot = nalgebra::Rotation3::rotation_between(&V3::z(), &p.normalize())
+                .map(|r| *r.matrix())
+                .unwrap_or_else(|| Mat3::from_diagonal(&V3::new(1.0, -1.0, -1.0)));
+            out.push(piece(
+                Pose::new(rot, 0.5 * p),
+                Shape::Capsule {
+                    radius,
+                    length: p.norm(),
+                },
+            ));
+        }
+    }
+}
+
 /// Triangles for one URDF shape in its own frame. Meshes are not loaded: they
 /// get a small placeholder cube so that the user sees where they would be.
 pub fn shape_mesh(shape: &Shape) -> Vec<LocalVertex> {
@@ -522,7 +625,9 @@ pub struct RobotScene {
     data: Data,
     /// Generalized position: base xyz, quaternion (w, x, y, z), joints.
     pub q: Vec<f64>,
-    /// The triangles of every visual, in its own frame.
+    /// What is drawn ([`drawn_geometry`]), one pose each.
+    pub drawn: Vec<quadcore::model::Geometry>,
+    /// The triangles of every drawn piece, in its own frame.
     pub mesh: RobotMesh,
 }
 
@@ -549,12 +654,14 @@ impl RobotScene {
         let height = if height.is_finite() { height } else { 0.5 };
         let mut q = vec![0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0];
         q.extend_from_slice(&joints);
-        let mesh = RobotMesh::new(&robot.model.visuals);
+        let drawn = drawn_geometry(&robot);
+        let mesh = RobotMesh::new(&drawn);
         let data = Data::new(&robot.model);
         Self {
             robot,
             data,
             q,
+            drawn,
             mesh,
         }
     }
@@ -610,9 +717,7 @@ impl RobotScene {
         out.clear();
         forward_kinematics(&self.robot.model, &mut self.data, &self.q);
         out.extend(
-            self.robot
-                .model
-                .visuals
+            self.drawn
                 .iter()
                 .map(|g| pose_matrix(&self.data.x_world[g.body].compose(&g.placement))),
         );
@@ -738,6 +843,16 @@ mod tests {
         assert_eq!(cam.distance, OrbitCamera::MIN_DISTANCE);
         cam.zoom(1e9);
         assert_eq!(cam.distance, OrbitCamera::MAX_DISTANCE);
+    }
+
+    #[test]
+    fn a_robot_of_primitives_is_drawn_as_its_visuals() {
+        let robot = default_robot();
+        let drawn = drawn_geometry(&robot);
+        assert_eq!(drawn.len(), robot.model.visuals.len());
+        for (d, v) in drawn.iter().zip(&robot.model.visuals) {
+            assert_eq!((d.body, &d.shape, d.color), (v.body, &v.shape, v.color));
+        }
     }
 
     #[test]

@@ -1,13 +1,20 @@
 //! Third-party quadrupeds (PyPI's example-robot-data) in the page's designer,
 //! natively: each loaded as a person loads a URDF, with no stance of its own,
-//! stands on the generic bent-knee stance and trots forward without falling.
+//! stands on the generic bent-knee stance and trots forward without falling,
+//! and the view draws all of it although its visuals are mesh files.
 //! (The page stood them on the default robot's angles once: Go1 and A1, whose
 //! hind knees cannot bend that way, fell.)
 #![cfg(not(target_arch = "wasm32"))]
 
+#[path = "../../core/tests/support/erd.rs"]
+mod erd;
+
+use erd::erd_robot;
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::Quadruped;
+use quadcore::model::Shape;
 use web::designer::Designer;
+use web::scene::{drawn_geometry, RobotScene};
 
 const ROBOTS: [&str; 7] = [
     "go1_description/urdf/go1.urdf",
@@ -18,25 +25,6 @@ const ROBOTS: [&str; 7] = [
     "solo_description/robots/solo12.urdf",
     "hyq_description/robots/hyq_no_sensors.urdf",
 ];
-
-/// Where example-robot-data keeps its URDFs: `QUADCORE_ERD_ROBOTS`, else the
-/// project's virtual environment that `make setup-python` creates.
-fn erd_robot(relative: &str) -> std::path::PathBuf {
-    let root = std::env::var("QUADCORE_ERD_ROBOTS")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|_| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(
-                "../.venv/lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots",
-            )
-        });
-    let path = root.join(relative);
-    assert!(
-        path.exists(),
-        "{} is missing: run `make setup-python` (or set QUADCORE_ERD_ROBOTS)",
-        path.display()
-    );
-    path
-}
 
 fn clock() -> impl Fn() -> f64 {
     let t0 = std::time::Instant::now();
@@ -85,4 +73,51 @@ fn third_party_robots_stand_and_trot_in_the_designer() {
         failures.is_empty(),
         "fell, stopped or did not walk: {failures:?}"
     );
+}
+
+/// Mesh visuals (files a URDF does not carry) are drawn as the body's primitive
+/// collision shapes, or as bones to the child joints and the feet: no mesh is
+/// left, every body that had a visual has a piece, and the drawn robot, standing,
+/// reaches from its feet on the ground up to its base. The stand-in cubes at
+/// the meshes' origins, before, stopped at the knees on a Solo-12.
+#[test]
+fn third_party_robots_are_drawn_down_to_their_feet() {
+    for rel in ROBOTS {
+        let text = std::fs::read_to_string(erd_robot(rel)).expect("readable");
+        let robot = Quadruped::from_urdf_str(&text).expect("loads");
+        let drawn = drawn_geometry(&robot);
+        assert!(
+            drawn.iter().all(|g| !matches!(g.shape, Shape::Mesh { .. })),
+            "{rel}: a mesh is left"
+        );
+        for v in &robot.model.visuals {
+            assert!(
+                drawn.iter().any(|g| g.body == v.body),
+                "{rel}: body {} had a visual and has no piece",
+                v.body
+            );
+        }
+        let joints = robot.standing_joints(None);
+        let mut scene = RobotScene::new(robot, Some(&joints[..]));
+        let mut vertices = Vec::new();
+        scene.build_vertices(&mut vertices);
+        let (lo, hi) = web::scene::bounds(&vertices);
+        let base = scene.base_position().z;
+        println!(
+            "{rel}: {} pieces, drawn from z {:.3} to {:.3} m, base at {base:.3} m",
+            drawn.len(),
+            lo.z,
+            hi.z
+        );
+        assert!(
+            lo.z.abs() < 0.04,
+            "{rel}: the drawn robot stops at {:.3} m above the ground",
+            lo.z
+        );
+        assert!(
+            hi.z > base,
+            "{rel}: the drawn robot is below its base ({:.3} m)",
+            hi.z
+        );
+    }
 }

@@ -315,6 +315,20 @@ async function running(page) {
   if (await page.evaluate(() => window.quadcore.designer.paused())) await page.locator('#pause').click();
 }
 
+/// A URDF of PyPI's example-robot-data: under QUADCORE_ERD_ROBOTS, else in the
+/// project's virtual environment (`make setup-python`).
+function erdRobot(relative) {
+  let root = process.env.QUADCORE_ERD_ROBOTS;
+  if (!root) {
+    const lib = path.join(WWW, '..', '.venv', 'lib');
+    const py = fs.existsSync(lib) ? fs.readdirSync(lib).find((d) => d.startsWith('python')) : null;
+    root = py ? path.join(lib, py, 'site-packages', 'cmeel.prefix', 'share', 'example-robot-data', 'robots') : '';
+  }
+  const file = path.join(root, relative);
+  if (!root || !fs.existsSync(file)) throw new Error(`${relative} of example-robot-data is missing (${file || 'no .venv'}): run \`make setup-python\` or set QUADCORE_ERD_ROBOTS`);
+  return file;
+}
+
 const ONLY = process.env.E2E_ONLY ? new RegExp(process.env.E2E_ONLY) : null;
 
 /// Runs one check; `cleanup`, when given, runs after it either way (so that a
@@ -883,6 +897,27 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   }, async () => {
     await page.getByLabel('Overlays', { exact: true }).check();
     await running(page);
+  });
+
+  await check(results, `${c.name}: a third-party robot from a file (Go1, whose visuals are meshes) stands and trots`, async () => {
+    const text = fs.readFileSync(erdRobot('go1_description/urdf/go1.urdf'), 'utf8');
+    await page.setInputFiles('#urdf-file', { name: 'go1.urdf', mimeType: 'application/xml', buffer: Buffer.from(text) });
+    await page.waitForFunction(() => window.quadcore.designer.robot_name() === 'go1', null, { timeout: 10_000 });
+    assert(await page.locator('#robot-name').textContent() === 'go1', 'the panel does not name the Go1');
+    await setCommand(page, 0.2);
+    await waitSim(page, 1.5);
+    const s0 = await simState(page);
+    const { minZ, s } = await watchHeight(page, 2.0);
+    const dx = s.base_position[0] - s0.base_position[0];
+    const status = await page.locator('#status').textContent();
+    const stats = await hideShot(`${c.name}-go1.png`);
+    console.log(`  ${c.name}: Go1: lowest base ${minZ.toFixed(3)} m (falls below ${s.fall_height.toFixed(3)}), walked ${dx.toFixed(3)} m in 2 s at 0.2 m/s, ${await page.evaluate(() => window.quadcore.designer.triangle_count())} triangles, ${stats.distinctColours} colours`);
+    assert(!s.fallen && minZ > 0.3 && !s.sim_error, `the Go1 fell: lowest base ${minZ}, ${s.sim_error}`);
+    assert(dx > 0.2, `the Go1 walked ${dx.toFixed(3)} m`);
+    assert(!/fallen/.test(status), `status: ${status}`);
+  }, async () => {
+    await setCommand(page, 0);
+    await page.getByRole('button', { name: 'Default robot' }).click();
   });
 
   await check(results, `${c.name}: the gait and a loaded robot are kept for the next visit; Default robot forgets the robot; a bad kept gait is set aside`, async () => {
