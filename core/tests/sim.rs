@@ -212,6 +212,46 @@ fn drop_and_settle() {
     assert!(s.q.iter().chain(s.u.iter()).all(|x| x.is_finite()));
 }
 
+/// Dropped upside down with the joints limp, the robot lands on its base's
+/// collision box (0.16 m tall) and rests there, instead of sinking through the
+/// ground as it did when only the feet met it. The feet report no force: the
+/// body's contact is not a foot's.
+#[test]
+fn a_robot_upside_down_lands_on_its_base() {
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).unwrap();
+    let mut q = standing_q(&robot, 0.4);
+    // Half a turn about x: (w, x, y, z) = (0, 1, 0, 0).
+    (q[3], q[4]) = (0.0, 1.0);
+    plant.reset(&q, &[0.0; 18]).unwrap();
+    let mut lowest = f64::INFINITY;
+    for _ in 0..1500 {
+        assert!(plant.step(&[0.0; 12]).state_finite);
+        lowest = lowest.min(plant.state().q[2]);
+    }
+    let s = plant.state();
+    println!(
+        "upside down: base at {:.4} m after 1.5 s, lowest {lowest:.4} m",
+        s.q[2]
+    );
+    assert!(lowest > 0.06, "the base sank to {lowest} m");
+    assert!(
+        (s.q[2] - 0.08).abs() < 0.02,
+        "resting at {} m, the box's half height is 0.08",
+        s.q[2]
+    );
+    assert!(
+        s.u[..3].iter().all(|v| v.abs() < 0.05),
+        "still moving: {:?}",
+        &s.u[..3]
+    );
+    assert!(
+        plant.foot_forces().iter().all(|f| f.norm() < 1e-9),
+        "foot forces {:?}",
+        plant.foot_forces()
+    );
+}
+
 #[test]
 fn torque_limits_and_nan() {
     let robot = default_robot();

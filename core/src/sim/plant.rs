@@ -12,7 +12,7 @@ use rapier3d_f64::prelude::{MassProperties, Multibody};
 use super::noise::NoiseRng;
 use super::{PlantSettings, PlantState, Sensors, SimError, StepReport};
 use crate::model::spatial::{Mat3, Vec3};
-use crate::model::{forward_kinematics, Data, JointKind, Quadruped};
+use crate::model::{forward_kinematics, Data, JointKind, Quadruped, Shape};
 
 /// Number of actuated joints the plant drives.
 const NJ: usize = 12;
@@ -275,6 +275,54 @@ impl Plant {
             ));
         }
         let feet = [feet[0], feet[1], feet[2], feet[3]];
+
+        // The base's own collision shapes, massless and meeting only the
+        // ground, so that a robot that falls lands on its body instead of
+        // sinking through the floor. Walking never touches them; the legs'
+        // shapes are left out, since a crouch may bring a knee near the ground.
+        for g in model.collisions.iter().filter(|g| g.body == 0) {
+            let up_to_z = GQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
+            let at = |extra: GQuat| {
+                GPose::from_parts(gv(&g.placement.trans), gquat(&g.placement.rot) * extra)
+            };
+            let sizes_ok = match g.shape {
+                Shape::Box { size } => size.iter().all(|x| x.is_finite() && *x > 0.0),
+                Shape::Sphere { radius } => radius.is_finite() && radius > 0.0,
+                Shape::Cylinder { radius, length } | Shape::Capsule { radius, length } => {
+                    radius.is_finite() && radius > 0.0 && length.is_finite() && length >= 0.0
+                }
+                Shape::Mesh { .. } => false,
+            };
+            if !sizes_ok {
+                continue;
+            }
+            let builder = match g.shape {
+                Shape::Box { size } => {
+                    ColliderBuilder::cuboid(0.5 * size[0], 0.5 * size[1], 0.5 * size[2])
+                        .position(at(GQuat::IDENTITY))
+                }
+                Shape::Sphere { radius } => {
+                    ColliderBuilder::ball(radius).position(at(GQuat::IDENTITY))
+                }
+                // rapier's round shapes stand along y, URDF's along z.
+                Shape::Cylinder { radius, length } => {
+                    ColliderBuilder::cylinder(0.5 * length, radius).position(at(up_to_z))
+                }
+                Shape::Capsule { radius, length } => {
+                    ColliderBuilder::capsule_y(0.5 * length, radius).position(at(up_to_z))
+                }
+                Shape::Mesh { .. } => continue,
+            };
+            world.colliders.insert_with_parent(
+                builder
+                    .density(0.0)
+                    .friction(settings.ground_friction)
+                    .restitution(settings.restitution)
+                    .collision_groups(foot_groups),
+                bodies[0],
+                &mut world.bodies,
+            );
+        }
 
         let base_com = model.bodies[0].inertia.com();
         let mut plant = Plant {
