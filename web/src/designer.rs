@@ -162,9 +162,8 @@ pub struct Designer {
 }
 
 impl Designer {
-    /// A designer standing the robot on flat ground with `gait`.
-    /// A designer for `robot` standing on `own_stance` (see
-    /// [`Quadruped::standing_joints`]; `None`: the generic stance).
+    /// A designer standing `robot` on flat ground, on `own_stance` (see
+    /// [`Quadruped::standing_joints`]; `None`: the generic stance), with `gait`.
     pub fn new(
         robot: Quadruped,
         own_stance: Option<[f64; 12]>,

@@ -251,8 +251,8 @@ pub fn capsule_mesh(radius: f64, length: f64, segments: usize) -> Vec<LocalVerte
 }
 
 /// What the view draws of a robot, one entry per drawn piece: its visuals,
-/// except that a body's mesh visuals, whose files a URDF does not carry (the
-/// page draws them as small placeholder cubes otherwise), are stood in for by
+/// except that a body's mesh visuals, whose files a URDF does not carry, are
+/// stood in for by
 /// the body's primitive collision shapes in the visual's colour, or where it has
 /// none (Solo-12, Go2), by a capsule to each child joint and to the foot, the
 /// base by a box over its hips.
@@ -311,12 +311,11 @@ fn stand_ins(
         )
         .filter(|(p, _)| p.norm() > 1e-3)
         .collect();
-    let children: Vec<V3> = ends.iter().map(|e| e.0).collect();
-    let reach = children.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    let reach = ends.iter().map(|(p, _)| p.norm()).fold(0.0, f64::max);
     let radius = (0.12 * reach).clamp(0.012, 0.04);
-    if b == 0 && children.len() >= 2 {
-        let (mut lo, mut hi) = (children[0], children[0]);
-        for p in &children {
+    if b == 0 && ends.len() >= 2 {
+        let (mut lo, mut hi) = (ends[0].0, ends[0].0);
+        for (p, _) in &ends {
             lo = lo.inf(p);
             hi = hi.sup(p);
         }
@@ -328,7 +327,7 @@ fn stand_ins(
                 size: [size.x.max(0.05), size.y.max(0.05), size.z.max(thick)],
             },
         ));
-    } else if children.is_empty() {
+    } else if ends.is_empty() {
         out.push(piece(Pose::IDENTITY, Shape::Sphere { radius }));
     } else {
         for (end, foot) in ends {
@@ -353,8 +352,9 @@ fn stand_ins(
     }
 }
 
-/// Triangles for one URDF shape in its own frame. Meshes are not loaded: they
-/// get a small placeholder cube so that the user sees where they would be.
+/// Triangles for one URDF shape in its own frame. Meshes are not loaded
+/// ([`drawn_geometry`] stands in for them): one given here gets a small
+/// placeholder cube, so that it is seen where it would be.
 pub fn shape_mesh(shape: &Shape) -> Vec<LocalVertex> {
     match shape {
         Shape::Box { size } => box_mesh(*size),
@@ -711,8 +711,9 @@ impl RobotScene {
         Ok(())
     }
 
-    /// The world pose of every visual at the current configuration, into
-    /// `out` (cleared; no allocation once it has grown to the visual count).
+    /// The world pose of every drawn piece ([`Self::drawn`]) at the current
+    /// configuration, into `out` (cleared; no allocation once it has grown to
+    /// the piece count).
     pub fn visual_poses(&mut self, out: &mut Vec<PoseMatrix>) {
         out.clear();
         forward_kinematics(&self.robot.model, &mut self.data, &self.q);
@@ -723,8 +724,8 @@ impl RobotScene {
         );
     }
 
-    /// World-space triangles of every visual at the current configuration
-    /// (the mesh placed by [`Self::visual_poses`] on the CPU).
+    /// World-space triangles of every drawn piece at the current
+    /// configuration (the mesh placed by [`Self::visual_poses`] on the CPU).
     pub fn build_vertices(&mut self, out: &mut Vec<MeshVertex>) {
         let mut poses = Vec::new();
         self.visual_poses(&mut poses);

@@ -280,38 +280,30 @@ impl Plant {
         // ground, so that a robot that falls lands on its body instead of
         // sinking through the floor. Walking never touches them; the legs'
         // shapes are left out, since a crouch may bring a knee near the ground.
+        let up_to_z = GQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        let length_ok = |x: f64| x.is_finite() && x >= 0.0;
         for g in model.collisions.iter().filter(|g| g.body == 0) {
-            let up_to_z = GQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
             let at = |extra: GQuat| {
                 GPose::from_parts(gv(&g.placement.trans), gquat(&g.placement.rot) * extra)
             };
-            let sizes_ok = match g.shape {
-                Shape::Box { size } => size.iter().all(|x| x.is_finite() && *x > 0.0),
-                Shape::Sphere { radius } => radius.is_finite() && radius > 0.0,
-                Shape::Cylinder { radius, length } | Shape::Capsule { radius, length } => {
-                    radius.is_finite() && radius > 0.0 && length.is_finite() && length >= 0.0
-                }
-                Shape::Mesh { .. } => false,
-            };
-            if !sizes_ok {
-                continue;
-            }
+            // A shape of no or unusable size is left out.
             let builder = match g.shape {
-                Shape::Box { size } => {
+                Shape::Box { size } if size.iter().all(|&x| positive(x)) => {
                     ColliderBuilder::cuboid(0.5 * size[0], 0.5 * size[1], 0.5 * size[2])
                         .position(at(GQuat::IDENTITY))
                 }
-                Shape::Sphere { radius } => {
+                Shape::Sphere { radius } if positive(radius) => {
                     ColliderBuilder::ball(radius).position(at(GQuat::IDENTITY))
                 }
                 // rapier's round shapes stand along y, URDF's along z.
-                Shape::Cylinder { radius, length } => {
+                Shape::Cylinder { radius, length } if positive(radius) && length_ok(length) => {
                     ColliderBuilder::cylinder(0.5 * length, radius).position(at(up_to_z))
                 }
-                Shape::Capsule { radius, length } => {
+                Shape::Capsule { radius, length } if positive(radius) && length_ok(length) => {
                     ColliderBuilder::capsule_y(0.5 * length, radius).position(at(up_to_z))
                 }
-                Shape::Mesh { .. } => continue,
+                _ => continue,
             };
             world.colliders.insert_with_parent(
                 builder
