@@ -470,16 +470,26 @@ async function main() {
   let frames = 0;
   let fpsT0 = performance.now();
   let lastStatus = 0;
+  // Since when the simulation has run slower than asked (ms), and how long
+  // that must last before the status says the browser cannot keep up.
+  let behindSince = null;
+  const SLOW_AFTER_MS = 2000;
   function statusText(s) {
     const lines = [];
-    const modeWords = { walk: `Walking (${s.gait_name})`, stand: 'Standing', stand_up: 'Standing up', stopped: 'Stopped' };
+    const modeWords = { walk: `Walking (${s.gait_name})`, stand: 'Standing', stand_up: 'Standing up', damping: 'Drives damping', stopped: 'Stopped' };
     let head = modeWords[s.mode] || s.mode;
     if (s.paused) head += ', paused';
     lines.push(`${head} · sim time ${s.time.toFixed(2)} s`);
     const rtf = s.real_time_factor;
-    const slow = !s.paused && rtf < 0.95 * s.speed;
+    // Said only when it lasts: the first frames after a load or a reset
+    // (shaders compiling, the model building) are slow on every machine.
+    const behind = !s.paused && s.mode !== 'damping' && rtf < 0.95 * s.speed;
+    const now = performance.now();
+    if (!behind) behindSince = null;
+    else if (behindSince === null) behindSince = now;
+    const slow = behind && now - behindSince >= SLOW_AFTER_MS;
     lines.push(`<span class="${slow ? 'warn' : ''}">Real-time factor ${rtf.toFixed(2)}×${s.speed < 1 ? ` (slow motion ${s.speed}×)` : ''}${slow ? ' — this browser cannot simulate in real time' : ''} · ${fps.toFixed(0)} fps${resolutionText()}</span>`);
-    if (s.plan_solve_ms != null) {
+    if (s.plan_solve_ms != null && s.mode !== 'damping') {
       lines.push(`Planner ≈ ${s.plan_solve_ms.toFixed(1)} ms per plan (re-plan tick ${s.plan_tick_ms.toFixed(1)} ms, plain tick ${s.tick_ms.toFixed(2)} ms)`);
     } else if (s.mode === 'walk') {
       lines.push('Planner: no plan yet');
@@ -496,7 +506,7 @@ async function main() {
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
-    if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over 0.8 rad). Press Reset.</span>`);
+    if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)${s.mode === 'damping' ? '; the controller stopped and the drives damp, as the robot does when the bridge stops' : ''}. Press Reset.</span>`);
     return lines.join('\n');
   }
   const resolutionText = () => {

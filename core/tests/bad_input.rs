@@ -117,6 +117,35 @@ fn zero_and_negative_masses_are_refused() {
 }
 
 #[test]
+fn reversed_ranges_and_negative_drive_limits_are_refused_by_joint() {
+    let first = "<limit lower=\"-0.72\" upper=\"0.72\" effort=\"80\" velocity=\"8.5\"/>";
+    assert!(DEFAULT_ROBOT_URDF.contains(first));
+    let cases = [
+        (
+            "<limit lower=\"0.72\" upper=\"-0.72\" effort=\"80\" velocity=\"8.5\"/>",
+            "lower limit (0.72) above its upper limit (-0.72)",
+        ),
+        (
+            "<limit lower=\"-0.72\" upper=\"0.72\" effort=\"-80\" velocity=\"8.5\"/>",
+            "negative effort limit (-80)",
+        ),
+        (
+            "<limit lower=\"-0.72\" upper=\"0.72\" effort=\"80\" velocity=\"-8.5\"/>",
+            "negative velocity limit (-8.5)",
+        ),
+    ];
+    for (limit, message) in cases {
+        let e = err_of(&DEFAULT_ROBOT_URDF.replacen(first, limit, 1));
+        assert!(matches!(e, ModelError::Structure(_)), "{e}");
+        assert!(e.to_string().contains(message), "{e}");
+        assert!(e.to_string().contains("joint 'LF_HAA'"), "{e}");
+    }
+    // An empty range (a joint held at one angle) is a valid, if odd, choice.
+    let held = "<limit lower=\"0.1\" upper=\"0.1\" effort=\"80\" velocity=\"8.5\"/>";
+    assert!(Quadruped::from_urdf_str(&DEFAULT_ROBOT_URDF.replacen(first, held, 1)).is_ok());
+}
+
+#[test]
 fn an_impossible_inertia_tensor_is_refused() {
     let text = urdf_with("").replace("ixx=\"0.1\"", "ixx=\"-1.0\"");
     let e = model_from_urdf_str(&text).expect_err("negative inertia");

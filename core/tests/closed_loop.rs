@@ -266,6 +266,44 @@ fn fallen_is_low_or_tilted() {
     assert!(!sim.fallen(), "tilted 0.7 rad");
 }
 
+/// Once commanding stops (the bridge's reaction to a fall) the drives only
+/// damp, -kd qd at every tick, and the controller is not stepped: a standing
+/// robot with no stiffness folds down and comes to rest.
+#[test]
+fn a_loop_that_stops_commanding_only_damps() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    sim.run_until(0.5, &VelocityCommand::default(), |_, _| {})
+        .expect("stand");
+    assert!(sim.commanding());
+    let kd = 1.0;
+    sim.stop_commanding(kd);
+    assert!(!sim.commanding());
+    let last = sim.control.last.clone();
+    let (mut ticks, mut worst) = (0, 0.0f64);
+    sim.run_until(3.0, &forward(0.3), |l, log| {
+        let u = l.plant.state().u;
+        for j in 0..12 {
+            worst = worst.max((log.joint_torques[j] + kd * u[6 + j]).abs());
+        }
+        ticks += 1;
+    })
+    .expect("damped");
+    assert_eq!(ticks, 1000, "ticks keep their schedule (2.5 s at 400 Hz)");
+    assert!(worst < 1e-9, "torque off -kd qd by {worst} N m");
+    assert_eq!(
+        format!("{:?}", sim.control.last),
+        format!("{last:?}"),
+        "the controller was stepped"
+    );
+    let s = sim.plant.state();
+    assert!(sim.fallen(), "unheld, the base is still at {} m", s.q[2]);
+    let speed = s.u.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    assert!(
+        speed < 0.05,
+        "still moving at {speed} after 2.5 s of damping"
+    );
+}
+
 /// A robot that starts standing facing anywhere (an IMU's yaw is arbitrary)
 /// stands facing that way: the stand holds the yaw it finds at its first tick.
 #[test]

@@ -6,11 +6,13 @@
 #![allow(clippy::needless_range_loop)] // four legs indexing several per-leg arrays
 
 use nalgebra::{Vector2, Vector3};
+use quadcore::control::closed_loop::FALL_TILT;
 use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
+use quadcore::protocol::RobotLinkConfig;
 use quadcore::sim::{Plant, PlantSettings};
 
 /// Control period of the loop (400 Hz).
@@ -38,6 +40,8 @@ pub struct DesignerState {
     pub base_position: [f64; 3],
     pub base_velocity: [f64; 3],
     pub yaw: f64,
+    /// `stand_up`, `stand`, `walk`; `damping` once the robot fell (the drives
+    /// only damp until a reset); `stopped` on an error.
     pub mode: String,
     pub contacts: [bool; 4],
     pub plan_slack: f64,
@@ -45,9 +49,10 @@ pub struct DesignerState {
     /// The loop stopped on an error (reset to go on).
     pub sim_error: Option<String>,
     /// The robot lies on the ground: base below `fall_height` (m) or tilted
-    /// beyond 0.8 rad (the rule `quadctl sim` reports by).
+    /// beyond `fall_tilt` (rad) (the rule `quadctl sim` reports by).
     pub fallen: bool,
     pub fall_height: f64,
+    pub fall_tilt: f64,
     pub paused: bool,
     pub speed: f64,
     /// Simulated seconds per wall second over the last frames.
@@ -370,6 +375,12 @@ impl Designer {
             self.sim_error = Some(e.to_string());
             return false;
         }
+        // What the bridge does when the robot falls: stop commanding, and the
+        // robot's drives damp. The page shows the same outcome as the robot.
+        if self.sim.commanding() && self.sim.fallen() {
+            self.sim
+                .stop_commanding(RobotLinkConfig::default().damping_kd as f64);
+        }
         if let Some(t) = replanned_at {
             self.plan_t0 = Some(t);
             self.plans += 1;
@@ -477,6 +488,8 @@ impl Designer {
         let last = &c.last;
         let mode = if self.sim_error.is_some() {
             "stopped"
+        } else if !self.sim.commanding() {
+            "damping"
         } else {
             match c.mode() {
                 Mode::StandUp => "stand_up",
@@ -509,6 +522,7 @@ impl Designer {
             sim_error: self.sim_error.clone(),
             fallen: self.sim.fallen(),
             fall_height: self.sim.fall_height(),
+            fall_tilt: FALL_TILT,
             paused: self.paused,
             speed: self.speed,
             real_time_factor: self.rtf,
@@ -749,6 +763,43 @@ mod tests {
         let text = d.gait().to_json();
         d.set_gait_json(&text).unwrap();
         assert_eq!(d.gait().to_json(), text);
+    }
+
+    /// The page reacts to a fall as the bridge does: it stops commanding and
+    /// the drives damp; a reset commands again.
+    #[test]
+    fn a_fall_stops_commanding_until_a_reset() {
+        let now = clock();
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
+        d.run_for(1.0, &now);
+        assert!(d.sim.commanding() && !d.state().fallen);
+        d.push(0.0, 3000.0, 0.1);
+        let mut first_damping = None;
+        while d.time() < 3.0 {
+            d.tick(&now);
+            if first_damping.is_none() && d.state().mode == "damping" {
+                first_damping = Some(d.time());
+                assert!(d.state().fallen, "damping before the fall");
+            }
+        }
+        let s = d.state();
+        assert!(
+            s.fallen && s.mode == "damping",
+            "{} at {:?}",
+            s.mode,
+            s.base_position
+        );
+        assert!(first_damping.is_some_and(|t| t < 2.0), "{first_damping:?}");
+        d.reset().unwrap();
+        assert!(d.sim.commanding(), "a reset commands again");
+        d.run_for(1.0, &now);
+        let s = d.state();
+        assert!(
+            !s.fallen && s.mode != "damping",
+            "{} at {:?}",
+            s.mode,
+            s.base_position
+        );
     }
 
     #[test]

@@ -499,6 +499,28 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(minZ > 0.35 && !s.sim_error, `the robot fell after the push: lowest base ${minZ}, ${s.sim_error}`);
   });
 
+  await check(results, `${c.name}: a fall is said in words, and Reset stands the robot up again`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await waitSim(page, 1.0);
+    // Ten times the Push button's force: more than any gait recovers from.
+    await page.evaluate(() => window.quadcore.designer.push(0, 3000, 0.1));
+    await waitSim(page, 2.0);
+    const s = await simState(page);
+    const status = await page.locator('#status').textContent();
+    console.log(`  ${c.name}: fall: base at ${s.base_position[2].toFixed(3)} m (fallen below ${s.fall_height.toFixed(3)} m or over ${s.fall_tilt} rad); status: ${status.slice(0, 120)}`);
+    assert(s.fallen, `a 3000 N push did not fell the robot: base at ${s.base_position[2]}`);
+    assert(s.mode === 'damping' && status.startsWith('Drives damping'), `fallen, the mode is ${s.mode}; status: ${status}`);
+    const speed = Math.hypot(...s.base_velocity);
+    assert(speed < 0.1, `the fallen robot still moves at ${speed.toFixed(3)} m/s`);
+    assert(status.includes(`has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)`), `status: ${status}`);
+    await page.getByRole('button', { name: 'Reset', exact: true }).click();
+    const up = await waitSim(page, 1.0);
+    const after = await page.locator('#status').textContent();
+    assert(!up.fallen && up.mode !== 'damping' && up.base_position[2] > 0.35, `after Reset the robot is at ${up.base_position[2]} m (${up.mode})`);
+    assert(!/fallen/.test(after), `the status still says fallen after Reset: ${after}`);
+  });
+
   await check(results, `${c.name}: the status names the joints at their torque limit`, async () => {
     await restart(page, 'trot');
     await setCommand(page, 0);
@@ -682,6 +704,37 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   }, async () => {
     await page.getByLabel('Simulation speed').selectOption('1');
     await running(page);
+  });
+
+  await check(results, `${c.name}: the status says the browser cannot keep up only once the simulation has lagged for 2 s`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await waitSim(page, 0.5);
+    const cdp = await context.newCDPSession(page);
+    const samples = [];
+    const sample = async () => {
+      const x = await page.evaluate(() => ({ w: performance.now(), s: window.quadcore.state(), status: document.getElementById('status').textContent }));
+      samples.push({ w: x.w, behind: x.s.real_time_factor < 0.95 * x.s.speed, warned: /cannot simulate in real time/.test(x.status), rtf: x.s.real_time_factor });
+    };
+    try {
+      // A slow machine, made by throttling the page's CPU.
+      await cdp.send('Emulation.setCPUThrottlingRate', { rate: 12 });
+      const end = Date.now() + 8000;
+      while (Date.now() < end && !samples.some((x) => x.warned)) { await sample(); await sleep(100); }
+    } finally {
+      await cdp.send('Emulation.setCPUThrottlingRate', { rate: 1 });
+      await cdp.detach();
+    }
+    const firstBehind = samples.find((x) => x.behind);
+    const firstWarned = samples.find((x) => x.warned);
+    console.log(`  ${c.name}: throttled 12x: real-time factor ${samples.at(-1).rtf.toFixed(2)}; behind from ${firstBehind ? (firstBehind.w - samples[0].w).toFixed(0) : '-'} ms, said from ${firstWarned ? (firstWarned.w - samples[0].w).toFixed(0) : '-'} ms`);
+    assert(firstBehind, 'throttled 12x, the simulation still kept real time');
+    assert(firstWarned, 'the status never said the simulation cannot keep up');
+    // The page's own clock starts at the first status refresh (every 200 ms) that sees it behind.
+    assert(firstWarned.w - firstBehind.w >= 2000 - 300, `said after ${(firstWarned.w - firstBehind.w).toFixed(0)} ms behind`);
+    assert(samples.filter((x) => x.warned).every((x) => x.behind), 'said while keeping real time');
+    // Unthrottled, the warning goes once the figure recovers.
+    await page.waitForFunction(() => !/cannot simulate/.test(document.getElementById('status').textContent), null, { timeout: 15_000 });
   });
 
   await check(results, `${c.name}: mouse and touch move the camera: drag orbits, right or shift drag pans, the wheel and a pinch zoom`, async () => {

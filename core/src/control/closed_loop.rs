@@ -39,6 +39,8 @@ pub struct ClosedLoop {
     /// Largest estimation errors so far: base position (m) and velocity (m/s).
     pub estimate_error: (f64, f64),
     last_measurement: Option<f64>,
+    /// Set once commanding stopped: the drives' damping gain (N m s / rad).
+    damping: Option<f64>,
 }
 
 /// Base tilt from vertical (rad).
@@ -85,6 +87,7 @@ impl ClosedLoop {
             estimator: None,
             estimate_error: (0.0, 0.0),
             last_measurement: None,
+            damping: None,
         }
     }
 
@@ -215,6 +218,29 @@ impl ClosedLoop {
         self.plant.time() >= self.next_control - 1e-12
     }
 
+    /// Stops commanding, as the bridge does when the robot falls (it sends a
+    /// Disable, and the robot's drives damp): from now on the drives hold no
+    /// stiffness and no feed-forward, only `kd` toward zero joint velocity,
+    /// and the controller is no longer stepped. Ticks keep their schedule
+    /// (the estimator still runs); a new loop commands again.
+    pub fn stop_commanding(&mut self, kd: f64) {
+        let kd = if kd.is_finite() { kd.max(0.0) } else { 0.0 };
+        let q = self.plant.state().q;
+        self.command = JointCommand {
+            tau: [0.0; 12],
+            q: std::array::from_fn(|j| q[7 + j]),
+            qd: [0.0; 12],
+            kp: [0.0; 12],
+            kd: [kd; 12],
+        };
+        self.damping = Some(kd);
+    }
+
+    /// Whether the controller commands the drives (see [`Self::stop_commanding`]).
+    pub fn commanding(&self) -> bool {
+        self.damping.is_none()
+    }
+
     /// One control tick: samples the plant (through the estimator where one is
     /// set), steps the controller and holds its command for the drives until
     /// the next tick. Returns the measurement the controller saw.
@@ -223,7 +249,9 @@ impl ClosedLoop {
         velocity: &VelocityCommand,
     ) -> Result<Measurement, LocomotionError> {
         let m = self.measurement();
-        self.command = self.control.step(&m, velocity)?;
+        if self.damping.is_none() {
+            self.command = self.control.step(&m, velocity)?;
+        }
         self.next_control += self.control_period;
         Ok(m)
     }

@@ -297,6 +297,22 @@ pub fn model_from_urdf(robot: &urdf_rs::Robot) -> Result<Model, ModelError> {
                     joint.name
                 )));
             }
+            // A reversed range or a negative drive limit is a typo, not a
+            // choice: refused by name rather than clamped into something else.
+            if limits.lower > limits.upper {
+                return Err(ModelError::Structure(format!(
+                    "joint '{}' has its lower limit ({}) above its upper limit ({})",
+                    joint.name, limits.lower, limits.upper
+                )));
+            }
+            for (what, value) in [("effort", limits.effort), ("velocity", limits.velocity)] {
+                if value < 0.0 {
+                    return Err(ModelError::Structure(format!(
+                        "joint '{}' has a negative {what} limit ({value})",
+                        joint.name
+                    )));
+                }
+            }
             model.bodies.push(Body {
                 name: joint.child.link.clone(),
                 joint_name: joint.name.clone(),
