@@ -194,9 +194,9 @@ async function main() {
   }
   $('undo').addEventListener('click', () => travel(undo.back, undo.forward));
   $('redo').addEventListener('click', () => travel(undo.forward, undo.back));
-  const timeline = createTimeline($('timeline'), (leg, which, phase) => {
+  const timeline = createTimeline($('timeline'), (leg, phases) => {
     const g = JSON.parse(designer.gait_json());
-    g.legs[leg][which] = phase;
+    Object.assign(g.legs[leg], phases);
     return applyGait(JSON.stringify(g, null, 2), 'edit');
   }, {
     begin: () => { undo.dragFrom = designer.gait_json(); },
@@ -506,7 +506,7 @@ async function main() {
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
-    if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)${s.mode === 'damping' ? '; the controller stopped and the drives damp, as the robot does when the bridge stops' : ''}. Press Reset.</span>`);
+    if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)${s.mode === 'damping' ? ': the drives damp, as on the robot when the bridge stops' : ''}. Press Reset.</span>`);
     return lines.join('\n');
   }
   const resolutionText = () => {

@@ -1,6 +1,8 @@
 // Gait timeline editor: one track per leg (LF RF LH RH) over the cycle, stance
 // drawn as bars, the touchdown and liftoff edges as draggable sliders
-// (role="slider", arrow keys move them by 0.01 of the cycle).
+// (role="slider", arrow keys move them by 0.01 of the cycle). Dragging a bar
+// (or the arrow keys on it) shifts the leg's whole stance: its phase offset
+// changes, its duty factor does not.
 
 export const LEGS = ['LF', 'RF', 'LH', 'RH'];
 const STEP = 0.01;
@@ -12,10 +14,11 @@ const wrap = (x) => {
 };
 const fixed = (x) => Number(x.toFixed(4));
 
-/// Builds the timeline in `root`; `onEdit(leg, which, phase)` is called while an
-/// edge is dragged (return false to refuse the value, the edge then stays);
-/// `drag.begin()` and `drag.end()`, when given, when a drag starts and ends
-/// (so that a whole drag can count as one change).
+/// Builds the timeline in `root`; `onEdit(leg, phases)` is called while an
+/// edge or a bar is dragged, `phases` holding the new `touchdown`, `liftoff`
+/// or both (return false to refuse them, the leg then stays); `drag.begin()`
+/// and `drag.end()`, when given, when a drag starts and ends (so that a whole
+/// drag can count as one change).
 export function createTimeline(root, onEdit, drag = {}) {
   const rows = LEGS.map((leg) => {
     const row = document.createElement('div');
@@ -29,7 +32,17 @@ export function createTimeline(root, onEdit, drag = {}) {
     track.setAttribute('aria-labelledby', label.id);
     track.dataset.leg = leg;
     const bars = [document.createElement('div'), document.createElement('div')];
-    bars.forEach((b) => { b.className = 'stance'; track.appendChild(b); });
+    bars.forEach((b) => {
+      b.className = 'stance';
+      b.tabIndex = 0;
+      b.setAttribute('role', 'slider');
+      b.setAttribute('aria-label', `${leg} stance`);
+      b.setAttribute('aria-valuemin', '0');
+      b.setAttribute('aria-valuemax', '1');
+      b.dataset.leg = leg;
+      track.appendChild(b);
+      bindBar(b, track, leg);
+    });
     const handles = {};
     for (const which of ['touchdown', 'liftoff']) {
       const h = document.createElement('div');
@@ -54,39 +67,71 @@ export function createTimeline(root, onEdit, drag = {}) {
   });
 
   let current = null;
+  const arrowStep = (e) => ({ ArrowLeft: -STEP, ArrowDown: -STEP, ArrowRight: STEP, ArrowUp: STEP }[e.key]);
+  const phaseOf = (track, e) => {
+    const r = track.getBoundingClientRect();
+    return (e.clientX - r.left) / Math.max(1, r.width);
+  };
 
-  function bindHandle(h, track, leg, which) {
-    let dragging = false;
-    const at = (e) => {
-      const r = track.getBoundingClientRect();
-      return wrap(round((e.clientX - r.left) / Math.max(1, r.width)));
-    };
-    h.addEventListener('pointerdown', (e) => {
-      if (!dragging && drag.begin) drag.begin();
-      dragging = true;
-      h.setPointerCapture(e.pointerId);
-      e.preventDefault();
-    });
-    h.addEventListener('pointermove', (e) => {
-      if (!dragging) return;
-      const p = fixed(at(e));
-      if (current && current.legs[leg][which] !== p) onEdit(leg, which, p);
-    });
-    const end = (e) => {
-      if (!dragging) return;
-      dragging = false;
-      try { h.releasePointerCapture(e.pointerId); } catch { /* already released */ }
-      if (drag.end) drag.end();
-    };
-    h.addEventListener('pointerup', end);
-    h.addEventListener('pointercancel', end);
-    h.addEventListener('keydown', (e) => {
+  /// Pointer drags of `el`: `move(e, start)` with the pointerdown event
+  /// `start`, between `drag.begin()` and `drag.end()`.
+  function bindDrag(el, move) {
+    let start = null;
+    el.addEventListener('pointerdown', (e) => {
       if (!current) return;
-      const d = { ArrowLeft: -STEP, ArrowDown: -STEP, ArrowRight: STEP, ArrowUp: STEP }[e.key];
-      if (d === undefined) return;
+      if (!start && drag.begin) drag.begin();
+      start = { clientX: e.clientX, legs: current.legs };
+      el.setPointerCapture(e.pointerId);
       e.preventDefault();
       e.stopPropagation();
-      onEdit(leg, which, fixed(wrap(round(current.legs[leg][which] + d))));
+    });
+    el.addEventListener('pointermove', (e) => {
+      if (start) move(e, start);
+    });
+    const end = (e) => {
+      if (!start) return;
+      start = null;
+      try { el.releasePointerCapture(e.pointerId); } catch { /* already released */ }
+      if (drag.end) drag.end();
+    };
+    el.addEventListener('pointerup', end);
+    el.addEventListener('pointercancel', end);
+  }
+
+  function bindHandle(h, track, leg, which) {
+    bindDrag(h, (e) => {
+      const p = fixed(wrap(round(phaseOf(track, e))));
+      if (current.legs[leg][which] !== p) onEdit(leg, { [which]: p });
+    });
+    h.addEventListener('keydown', (e) => {
+      const d = arrowStep(e);
+      if (!current || d === undefined) return;
+      e.preventDefault();
+      e.stopPropagation();
+      onEdit(leg, { [which]: fixed(wrap(round(current.legs[leg][which] + d))) });
+    });
+  }
+
+  /// Both edges of `leg` moved by `d` of the cycle from `from` (its phases).
+  const shifted = (from, d) => ({
+    touchdown: fixed(wrap(round(from.touchdown + d))),
+    liftoff: fixed(wrap(round(from.liftoff + d))),
+  });
+
+  function bindBar(b, track, leg) {
+    bindDrag(b, (e, start) => {
+      const r = track.getBoundingClientRect();
+      const d = round((e.clientX - start.clientX) / Math.max(1, r.width));
+      const next = shifted(start.legs[leg], d);
+      const now = current.legs[leg];
+      if (next.touchdown !== now.touchdown || next.liftoff !== now.liftoff) onEdit(leg, next);
+    });
+    b.addEventListener('keydown', (e) => {
+      const d = arrowStep(e);
+      if (!current || d === undefined) return;
+      e.preventDefault();
+      e.stopPropagation();
+      onEdit(leg, shifted(current.legs[leg], d));
     });
   }
 
@@ -104,6 +149,8 @@ export function createTimeline(root, onEdit, drag = {}) {
           b.style.left = `${100 * s[0]}%`;
           b.style.width = `${100 * (s[1] - s[0])}%`;
         }
+        b.setAttribute('aria-valuenow', String(td));
+        b.setAttribute('aria-valuetext', `stance from ${(100 * td).toFixed(0)} % to ${(100 * lo).toFixed(0)} % of the cycle`);
       });
       for (const which of ['touchdown', 'liftoff']) {
         const h = r.handles[which];

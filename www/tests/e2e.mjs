@@ -558,6 +558,46 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(!s.sim_error && s.base_position[2] > 0.35, `the edited gait fails: ${JSON.stringify(s.sim_error)} z ${s.base_position[2]}`);
   });
 
+  await check(results, `${c.name}: dragging a stance bar shifts the leg's stance and keeps its duty factor; its arrow keys too`, async () => {
+    await restart(page, 'trot');
+    const gait = async () => JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
+    const duty = (l) => ((l.liftoff - l.touchdown) % 1 + 1) % 1;
+    const near = (a, b) => Math.abs(a - b) < 1e-9;
+    const before = await gait();
+    // Trot: LH's stance is [0.5, 1), a bar of its own to grab in its middle.
+    const bar = page.getByRole('slider', { name: 'LH stance' }).first();
+    const bb = await bar.boundingBox();
+    const tb = await page.locator('.track[data-leg="LH"]').boundingBox();
+    const y = bb.y + bb.height / 2;
+    await page.mouse.move(bb.x + bb.width / 2, y);
+    await page.mouse.down();
+    // 0.2 of the cycle later: the stance now wraps past the cycle's end.
+    await page.mouse.move(bb.x + bb.width / 2 + 0.2 * tb.width, y, { steps: 8 });
+    await page.mouse.up();
+    const after = await gait();
+    const [b, a] = [before.legs.LH, after.legs.LH];
+    console.log(`  ${c.name}: drag the LH bar: ${b.touchdown}-${b.liftoff} -> ${a.touchdown}-${a.liftoff}`);
+    const shift = ((a.touchdown - b.touchdown) % 1 + 1) % 1;
+    assert(Math.abs(shift - 0.2) < 0.021, `LH's touchdown moved by ${shift}, expected about 0.2`);
+    assert(near(duty(a), duty(b)), `LH's duty factor ${duty(b)} -> ${duty(a)}`);
+    assert(a.touchdown > a.liftoff, `LH's stance ${a.touchdown}-${a.liftoff} does not wrap`);
+    for (const leg of ['LF', 'RF', 'RH']) assert(JSON.stringify(after.legs[leg]) === JSON.stringify(before.legs[leg]), `${leg} changed`);
+    assert(await page.locator('.track[data-leg="LH"]').getAttribute('data-stance') === `${a.touchdown}-1,0-${a.liftoff}`, 'the timeline does not show the shifted stance');
+    // The arrow keys on a bar shift by 0.01, both edges.
+    await page.getByRole('slider', { name: 'LF stance' }).first().focus();
+    await page.keyboard.press('ArrowLeft');
+    const keyed = await gait();
+    const [f0, f1] = [after.legs.LF, keyed.legs.LF];
+    assert(near((f0.touchdown - f1.touchdown + 1) % 1, 0.01) && near((f0.liftoff - f1.liftoff + 1) % 1, 0.01), `ArrowLeft on LF's bar: ${f0.touchdown}-${f0.liftoff} -> ${f1.touchdown}-${f1.liftoff}`);
+    // One drag, one change; the robot walks the shifted gait.
+    await page.getByRole('button', { name: 'Undo' }).click();
+    await page.getByRole('button', { name: 'Undo' }).click();
+    assert(JSON.stringify(await gait()) === JSON.stringify(before), 'two Undos did not bring back the trot');
+    await page.getByRole('button', { name: 'Redo' }).click();
+    const s = await waitSim(page, 1.0);
+    assert(!s.sim_error && s.base_position[2] > 0.3, `the shifted gait fails: ${s.sim_error} z ${s.base_position[2]}`);
+  });
+
   await check(results, `${c.name}: Undo and Redo step through the gait's changes, a drag being one`, async () => {
     const gaitNow = () => page.evaluate(() => window.quadcore.gaitJson());
     const undoBtn = page.getByRole('button', { name: 'Undo' });
