@@ -104,6 +104,7 @@ test-reference: setup-python
 	$(PY) tests/reference/check_dynamics.py --quadctl target/release/quadctl --states 100
 
 test-e2e: wasm setup-chromium setup-node setup-python
+	$(CARGO) build --release -p quadctl
 	cd www && node tests/e2e.mjs
 
 # ---------------------------------------------------------------- benchmarks

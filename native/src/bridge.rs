@@ -31,8 +31,8 @@ use quadcore::protocol::{
     status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
 };
 
+use crate::gait_arg::{parse_share_link, GaitArg};
 use crate::link::{open_port, stats, stop_flag, Clock, Link};
-use crate::plan::load_gait;
 use crate::robot_arg::load_robot;
 
 /// Share of the period a tick waits for the controller's answer.
@@ -46,7 +46,7 @@ struct Args {
     port: String,
     baud: u32,
     robot: String,
-    gait: String,
+    gait: GaitArg,
     rate: f64,
     v: [f64; 3],
     stand: f64,
@@ -66,7 +66,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         port: String::new(),
         baud: 2_000_000,
         robot: "default".into(),
-        gait: "trot".into(),
+        gait: GaitArg::Named("trot".into()),
         rate: 400.0,
         v: [0.0; 3],
         stand: 2.0,
@@ -86,7 +86,12 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--port" => a.port = f.value()?,
             "--baud" => a.baud = f.number()? as u32,
             "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = f.value()?,
+            "--gait" => a.gait = GaitArg::Named(f.value()?),
+            "--link" => {
+                let link = parse_share_link(&f.value()?)?;
+                a.gait = GaitArg::Given(Box::new(link.gait));
+                a.v = link.command;
+            }
             "--rate" => a.rate = f.number()?,
             "--vx" => a.v[0] = f.number()?,
             "--vy" => a.v[1] = f.number()?,
@@ -378,7 +383,7 @@ fn to_msg(c: &JointCommand, t_us: u32) -> CommandMsg {
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = load_gait(&a.gait)?;
+    let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());

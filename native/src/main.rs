@@ -4,6 +4,7 @@ mod bridge;
 mod dynamics;
 mod emulate;
 mod flags;
+mod gait_arg;
 mod inspect;
 mod keyboard;
 mod link;
@@ -19,15 +20,15 @@ quadctl: quadruped gait design and control
 USAGE:
     quadctl inspect ROBOT [--json]    legs, joints, limits, masses, feet, standing height
     quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
-    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--json]
+    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json | --link URL] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--json]
                                       one planned horizon: segments, polygons, CoM splines, footholds
-    quadctl sim [--robot ROBOT] [--gait G] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
+    quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
                 [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
                                       the closed loop in the physics plant (400 Hz control, 1 kHz physics)
     quadctl emulate (--pty | --port PATH) [--robot ROBOT] [--noise] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
                                       the robot behind the serial protocol (real-time plant, watchdog);
                                       --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
-    quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G] [--rate HZ] [--vx V] [--vy V] [--wz W]
+    quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G | --link URL] [--rate HZ] [--vx V] [--vy V] [--wz W]
                 [--stand S] [--duration S] [--log FILE.jsonl] [--max-missed N] [--max-error-rate R]
                 [--max-tilt RAD] [--min-height M] [--joint-margin RAD] [--estop] [--no-rt]
                                       the controller over the serial link: Enable, stand, walk; keys on a
@@ -35,6 +36,8 @@ USAGE:
                                       ({\"vx\":0.3}); stops on link loss, bad frames, tilt, a fall, joint limits, Ctrl-C
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
+G is a gait preset or a gait file saved by the page; --link URL takes the page's share link:
+its gait and its velocity command (a --vx, --vy or --wz after it changes that part).
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
 u = [base linear velocity in the world frame (3), angular velocity in the base frame (3), 12 joint rates].
 ";

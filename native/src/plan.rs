@@ -3,13 +3,13 @@
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::gait::{Gait, GaitPreset};
 use quadcore::plan::motion::{
     plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
 };
 use serde::Deserialize;
 use serde_json::{json, Value};
 
+use crate::gait_arg::{parse_share_link, GaitArg};
 use crate::robot_arg::load_robot;
 
 /// Optional start state; missing fields keep the standing robot's values.
@@ -28,7 +28,7 @@ struct StateFile {
 
 struct Args {
     robot: String,
-    gait: String,
+    gait: GaitArg,
     vx: f64,
     vy: f64,
     wz: f64,
@@ -39,7 +39,7 @@ struct Args {
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         robot: "default".into(),
-        gait: "trot".into(),
+        gait: GaitArg::Named("trot".into()),
         vx: 0.0,
         vy: 0.0,
         wz: 0.0,
@@ -50,7 +50,12 @@ fn parse(args: &[String]) -> Result<Args, String> {
     while let Some(flag) = f.next_flag() {
         match flag {
             "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = f.value()?,
+            "--gait" => a.gait = GaitArg::Named(f.value()?),
+            "--link" => {
+                let link = parse_share_link(&f.value()?)?;
+                a.gait = GaitArg::Given(Box::new(link.gait));
+                [a.vx, a.vy, a.wz] = link.command;
+            }
             "--vx" => a.vx = f.number()?,
             "--vy" => a.vy = f.number()?,
             "--wz" => a.wz = f.number()?,
@@ -62,23 +67,6 @@ fn parse(args: &[String]) -> Result<Args, String> {
     Ok(a)
 }
 
-pub fn load_gait(arg: &str) -> Result<Gait, String> {
-    if let Ok(p) = arg.parse::<GaitPreset>() {
-        return Ok(Gait::preset(p));
-    }
-    let text = std::fs::read_to_string(arg).map_err(|e| {
-        format!(
-            "'{arg}' is neither a gait preset ({}) nor a readable gait file: {e}",
-            GaitPreset::ALL
-                .iter()
-                .map(|p| p.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )
-    })?;
-    Gait::from_json(&text).map_err(|e| format!("{arg}: {e}"))
-}
-
 fn v3(x: [f64; 3]) -> Vector3<f64> {
     Vector3::new(x[0], x[1], x[2])
 }
@@ -86,7 +74,7 @@ fn v3(x: [f64; 3]) -> Vector3<f64> {
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = load_gait(&a.gait)?;
+    let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = PlannerSettings::for_robot(&robot, &joints);
     let mut start = PlanStart::standing(&robot, &joints);
@@ -176,6 +164,7 @@ fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
         "format": "quadcore-plan",
         "version": 1,
         "gait": plan.gait.name,
+        "gait_definition": serde_json::from_str::<Value>(&plan.gait.to_json()).unwrap_or(Value::Null),
         "command": {"vx": plan.command.v.x, "vy": plan.command.v.y, "wz": plan.command.omega_z},
         "horizon": plan.horizon(),
         "coefficient_order": "a5 a4 a3 a2 a1 a0, local time from the segment start",

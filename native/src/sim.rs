@@ -10,7 +10,7 @@ use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::sim::{Plant, PlantSettings};
 
-use crate::plan::load_gait;
+use crate::gait_arg::{parse_share_link, GaitArg};
 use crate::robot_arg::load_robot;
 
 struct Push {
@@ -21,7 +21,7 @@ struct Push {
 
 struct Args {
     robot: String,
-    gait: String,
+    gait: GaitArg,
     v: [f64; 3],
     duration: f64,
     stand: f64,
@@ -51,7 +51,7 @@ fn parse_push(s: &str) -> Result<Push, String> {
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         robot: "default".into(),
-        gait: "trot".into(),
+        gait: GaitArg::Named("trot".into()),
         v: [0.0; 3],
         duration: 10.0,
         stand: 1.0,
@@ -63,7 +63,12 @@ fn parse(args: &[String]) -> Result<Args, String> {
     while let Some(flag) = f.next_flag() {
         match flag {
             "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = f.value()?,
+            "--gait" => a.gait = GaitArg::Named(f.value()?),
+            "--link" => {
+                let link = parse_share_link(&f.value()?)?;
+                a.gait = GaitArg::Given(Box::new(link.gait));
+                a.v = link.command;
+            }
             "--vx" => a.v[0] = f.number()?,
             "--vy" => a.v[1] = f.number()?,
             "--wz" => a.v[2] = f.number()?,
@@ -87,7 +92,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
     let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = load_gait(&a.gait)?;
+    let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut plant = Plant::new(&robot, PlantSettings::default()).map_err(|e| e.to_string())?;
     let q = robot.standing_configuration(&joints, 0.005);

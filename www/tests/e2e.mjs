@@ -14,6 +14,7 @@
 // share links and bad input (the webgpu case runs a shorter set).
 
 import fs from 'node:fs';
+import { spawnSync } from 'node:child_process';
 import fsp from 'node:fs/promises';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -22,6 +23,8 @@ import { PNG } from 'pngjs';
 import { BASE_FLAGS, WEBGPU_FLAGS, chromiumPath, startServer, withTimeout } from './harness.mjs';
 
 const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
+// The native command line, built by `make test-e2e` (cargo build --release -p quadctl).
+const QUADCTL = path.join(WWW, '..', 'target', 'release', 'quadctl');
 const SCREENSHOT_DIR = path.resolve(process.env.SCREENSHOT_DIR || path.join(WWW, '..', 'target', 'screenshots'));
 const CASE_TIMEOUT_MS = 60_000;
 const TOTAL_TIMEOUT_MS = 720_000;
@@ -674,6 +677,39 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       await other.close();
     }
     await setCommand(page, 0);
+  });
+
+  await check(results, `${c.name}: the share link takes the gait and the command to quadctl (plan --link)`, async () => {
+    await page.getByLabel('Gait preset').selectOption('pace');
+    // An edited gait: RH's stance shifted, a cycle of 0.65 s.
+    await page.getByRole('slider', { name: 'RH stance' }).first().focus();
+    await page.keyboard.press('ArrowRight');
+    await page.getByLabel('Cycle duration (s)').fill('0.65');
+    await page.getByLabel('Cycle duration (s)').press('Enter');
+    await setCommand(page, 0.3, 0.05, -0.2);
+    const gait = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
+    assert(gait.cycle_s === 0.65 && await page.getByLabel('Gait preset').inputValue() === 'custom', `the gait was not edited: ${JSON.stringify(gait)}`);
+    await page.getByRole('button', { name: 'Share link' }).click();
+    const url = await page.getByLabel('Share URL').inputValue();
+    await setCommand(page, 0);
+    const plan = (...extra) => {
+      const r = spawnSync(QUADCTL, ['plan', '--link', url, ...extra, '--json'], { encoding: 'utf8', timeout: 60_000 });
+      assert(r.status === 0, `quadctl plan --link failed (${r.status}): ${r.stderr || r.error}`);
+      return JSON.parse(r.stdout);
+    };
+    const p = plan();
+    // Compared whatever the order of the keys (quadctl's JSON sorts them).
+    const canon = (v) => (v && typeof v === 'object' ? `{${Object.keys(v).sort().map((k) => `${JSON.stringify(k)}:${canon(v[k])}`).join(',')}}` : JSON.stringify(v));
+    assert(canon(p.gait_definition) === canon(gait), `quadctl planned another gait:\n${canon(p.gait_definition)}\nvs the page's\n${canon(gait)}`);
+    assert(p.command.vx === 0.3 && p.command.vy === 0.05 && p.command.wz === -0.2, `quadctl's command ${JSON.stringify(p.command)}`);
+    assert(p.segments.length > 0, 'quadctl planned no segment');
+    // A flag after the link changes that part of the command only.
+    const q = plan('--vx', '0.1');
+    assert(q.command.vx === 0.1 && q.command.vy === 0.05, `with --vx after --link: ${JSON.stringify(q.command)}`);
+    // A cut link is refused with the reason.
+    const cut = spawnSync(QUADCTL, ['plan', '--link', url.slice(0, url.indexOf('gait=') + 20)], { encoding: 'utf8', timeout: 60_000 });
+    assert(cut.status !== 0 && /--link: /.test(cut.stderr), `a cut link: status ${cut.status}, ${cut.stderr}`);
+    console.log(`  ${c.name}: quadctl plan --link: ${p.gait} over ${p.horizon.toFixed(2)} s at (${p.command.vx}, ${p.command.vy}, ${p.command.wz}); a cut link: ${cut.stderr.trim().slice(0, 90)}`);
   });
 
   await check(results, `${c.name}: a malformed gait and a malformed URDF show an error and change nothing`, async () => {
