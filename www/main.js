@@ -358,6 +358,79 @@ async function main() {
   $('overlays').addEventListener('change', () => designer.set_overlays($('overlays').checked));
   $('reset-view').addEventListener('click', () => designer.reset_view());
 
+  // --- speed check: the gait walked at forward speeds 0.25 m/s apart, in a worker
+  const CHECK_STEP = 0.25;
+  const CHECK_WALK_S = 4;
+  const check = { worker: null, job: 0, running: false, trials: [], summary: '', gait: null, urdf: null };
+  const checkBox = $('speed-check');
+  const checkBtn = $('check-speeds');
+  const trialText = (t) => {
+    const v = `${t.command[0].toFixed(2)} m/s`;
+    if (t.error) return `<span class="bad">${v}: the simulation stopped: ${escapeHtml(t.error)}</span>`;
+    if (t.fell_at != null) return `<span class="bad">${v}: falls after ${(t.walked_s).toFixed(1)} s</span>`;
+    const slack = t.max_plan_slack >= 0.005 ? ` — its plans let the ZMP out of the support by up to ${(1000 * t.max_plan_slack).toFixed(0)} mm` : '';
+    if (t.walks) return `${v}: walks, reaching ${t.reached[0].toFixed(2)} m/s${slack}`;
+    const [dvx, dvy, dwz] = [t.reached[0] - t.command[0], t.reached[1] - t.command[1], t.reached[2] - t.command[2]];
+    const off = Math.abs(dvx) > Math.max(0.25 * Math.abs(t.command[0]), 0.05) ? `reaches ${t.reached[0].toFixed(2)} m/s`
+      : Math.abs(dvy) > Math.max(0.25 * Math.abs(t.command[1]), 0.05) ? `drifts sideways at ${t.reached[1].toFixed(2)} m/s`
+        : `turns at ${t.reached[2].toFixed(2)} rad/s`;
+    return `<span class="warn">${v}: stands but ${off}${slack}</span>`;
+  };
+  function showCheck(note = '') {
+    const sorted = [...check.trials].sort((a, b) => a.command[0] - b.command[0]);
+    let upTo = null;
+    for (const t of sorted) { if (!t.walks) break; upTo = t.command[0]; }
+    const done = !check.running && sorted.length > 0;
+    check.summary = !done ? '' : upTo === null ? 'Walks none of the speeds checked.'
+      : upTo === sorted.at(-1).command[0] ? `Walks every speed checked, up to ${upTo.toFixed(2)} m/s.`
+        : `Walks up to ${upTo.toFixed(2)} m/s.`;
+    const head = check.running ? `Checking ${check.gaitName}: ${sorted.length} of ${check.speeds.length} speeds…` : check.summary;
+    checkBox.innerHTML = `${head ? `<div>${escapeHtml(head)}</div>` : ''}<ul>${sorted.map((t) => `<li>${trialText(t)}</li>`).join('')}</ul>${note ? `<div class="warn">${escapeHtml(note)}</div>` : ''}`;
+    checkBtn.textContent = check.running ? 'Stop check' : 'Check speeds';
+  }
+  function stopCheck(note) {
+    if (check.worker) check.worker.terminate();
+    check.worker = null;
+    check.running = false;
+    showCheck(note);
+  }
+  checkBtn.addEventListener('click', () => {
+    if (check.running) { stopCheck('Stopped.'); return; }
+    const max = Number($('check-max').value);
+    check.speeds = [];
+    for (let v = CHECK_STEP; v <= max + 1e-9; v += CHECK_STEP) check.speeds.push(Number(v.toFixed(2)));
+    check.gait = designer.gait_json();
+    check.gaitName = JSON.parse(check.gait).name;
+    check.urdf = designer.robot_urdf() ?? null;
+    check.trials = [];
+    check.running = true;
+    check.job++;
+    if (check.worker) check.worker.terminate();
+    check.worker = new Worker(new URL('./speed-check-worker.js', import.meta.url), { type: 'module' });
+    const job = check.job;
+    check.worker.onmessage = (e) => {
+      const m = e.data;
+      if (m.id !== job) return;
+      // Results for a gait or robot that is no longer the one designed say nothing of it.
+      if (designer.gait_json() !== check.gait || (designer.robot_urdf() ?? null) !== check.urdf) {
+        check.trials = [];
+        stopCheck('Stopped: the gait or the robot changed during the check; check again.');
+        return;
+      }
+      if (m.trial) check.trials.push(m.trial);
+      if (m.error) {
+        stopCheck(`The check failed${m.vx != null ? ` at ${m.vx} m/s` : ''}: ${m.error}`);
+        return;
+      }
+      if (m.done) { stopCheck(); return; }
+      showCheck();
+    };
+    check.worker.onerror = (e) => stopCheck(`The check failed: ${e.message || 'its worker could not run'}`);
+    const [, vy, wz] = sliders.map((x) => Number(x.value));
+    check.worker.postMessage({ id: job, urdf: check.urdf, gait: check.gait, speeds: check.speeds, vy, wz, walkS: CHECK_WALK_S });
+    showCheck();
+  });
+
   // --- files and the share link
   $('save-gait').addEventListener('click', () => {
     const text = designer.gait_json();
@@ -580,6 +653,7 @@ async function main() {
     gaitJson: () => designer.gait_json(),
     presets,
     shareUrl,
+    speedCheck: () => ({ running: check.running, trials: check.trials, summary: check.summary, text: checkBox.textContent }),
     encodeGait,
     decodeGait,
     fps: () => fps,

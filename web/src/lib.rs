@@ -11,12 +11,13 @@
 pub mod designer;
 pub mod resolution;
 pub mod scene;
+pub mod speed_check;
 
 #[cfg(target_arch = "wasm32")]
 mod render;
 
 #[cfg(target_arch = "wasm32")]
-pub use wasm::{default_robot_urdf, gait_presets, GaitDesigner};
+pub use wasm::{default_robot_urdf, gait_presets, speed_trial, GaitDesigner};
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
@@ -48,6 +49,32 @@ mod wasm {
             .iter()
             .map(|p| p.name().to_string())
             .collect()
+    }
+
+    /// One speed trial (see [`crate::speed_check`]), without a view: the robot
+    /// of `urdf` (none: the embedded default robot on its own stance) walks
+    /// `gait_json` at the command for `walk_s` seconds. The page's speed
+    /// check calls it in a Web Worker, one speed after another.
+    #[wasm_bindgen]
+    pub fn speed_trial(
+        urdf: Option<String>,
+        gait_json: &str,
+        vx: f64,
+        vy: f64,
+        wz: f64,
+        walk_s: f64,
+    ) -> Result<JsValue, JsValue> {
+        let (robot, stance) = match urdf {
+            None => (default_robot(), Some(DEFAULT_STANDING_JOINTS)),
+            Some(text) => (
+                Quadruped::from_urdf_str(&text).map_err(|e| js_err(format!("URDF: {e}")))?,
+                None,
+            ),
+        };
+        let gait = Gait::from_json(gait_json).map_err(js_err)?;
+        let trial = crate::speed_check::speed_trial(robot, stance, gait, [vx, vy, wz], walk_s)
+            .map_err(js_err)?;
+        serde_wasm_bindgen::to_value(&trial).map_err(js_err)
     }
 
     fn js_err(msg: impl std::fmt::Display) -> JsValue {
@@ -89,6 +116,9 @@ mod wasm {
         /// times the governor's scale.
         full_size: (u32, u32),
         resolution: ResolutionGovernor,
+        /// The URDF text of the robot loaded from a file; `None` for the
+        /// embedded default robot.
+        urdf: Option<String>,
     }
 
     #[wasm_bindgen]
@@ -119,6 +149,7 @@ mod wasm {
                 offset: glam::Vec3::ZERO,
                 full_size,
                 resolution: ResolutionGovernor::default(),
+                urdf: None,
             };
             d.frame_robot();
             Ok(d)
@@ -373,13 +404,23 @@ mod wasm {
             let robot: Quadruped =
                 Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?;
             self.use_robot(robot, None)
-                .map_err(|e| js_err(format!("URDF: {e}")))
+                .map_err(|e| js_err(format!("URDF: {e}")))?;
+            self.urdf = Some(text.to_string());
+            Ok(())
+        }
+
+        /// The URDF text of the robot in use when it came from a file
+        /// (`undefined` for the embedded default robot).
+        pub fn robot_urdf(&self) -> Option<String> {
+            self.urdf.clone()
         }
 
         /// Back to the embedded default robot, on its own stance.
         pub fn load_default_robot(&mut self) -> Result<(), JsValue> {
             self.use_robot(default_robot(), Some(DEFAULT_STANDING_JOINTS))
-                .map_err(js_err)
+                .map_err(js_err)?;
+            self.urdf = None;
+            Ok(())
         }
 
         /// Sets the joint positions shown (radians, canonical order LF, RF, LH,

@@ -63,3 +63,23 @@ fn standing_still_stays_put_and_reset_restarts() {
     d.reset().expect("reset");
     assert!(d.time() < 1e-9);
 }
+
+/// The speed check's entry point, as its worker calls it: a trot walked at
+/// 0.4 m/s, its result read as JavaScript sees it; a broken URDF refused.
+#[wasm_bindgen_test]
+fn a_speed_trial_crosses_to_javascript() {
+    let gait = Gait::preset(GaitPreset::Trot).to_json();
+    let js = web::speed_trial(None, &gait, 0.4, 0.0, 0.0, 2.0).expect("trial");
+    let field = |name: &str| js_sys::Reflect::get(&js, &name.into()).expect("field");
+    assert_eq!(field("walks").as_bool(), Some(true));
+    let command = js_sys::Array::from(&field("command"));
+    assert_eq!(command.get(0).as_f64(), Some(0.4));
+    let reached = js_sys::Array::from(&field("reached"))
+        .get(0)
+        .as_f64()
+        .expect("number");
+    assert!((reached - 0.4).abs() < 0.1, "reached {reached}");
+    assert!(field("fell_at").is_undefined() || field("fell_at").is_null());
+    assert!(web::speed_trial(Some("<robot".into()), &gait, 0.4, 0.0, 0.0, 2.0).is_err());
+    assert!(web::speed_trial(None, "{", 0.4, 0.0, 0.0, 2.0).is_err());
+}

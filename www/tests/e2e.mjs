@@ -712,6 +712,36 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     console.log(`  ${c.name}: quadctl plan --link: ${p.gait} over ${p.horizon.toFixed(2)} s at (${p.command.vx}, ${p.command.vy}, ${p.command.wz}); a cut link: ${cut.stderr.trim().slice(0, 90)}`);
   });
 
+  await check(results, `${c.name}: the speed check walks the gait at each speed in a worker while the view goes on`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('0.5');
+    const t0 = (await simState(page)).time;
+    await page.getByRole('button', { name: 'Check speeds' }).click();
+    assert(await page.getByRole('button', { name: 'Stop check' }).isVisible(), 'the button does not offer to stop the check');
+    await page.waitForFunction(() => !window.quadcore.speedCheck().running, null, { timeout: 180_000, polling: 250 });
+    const r = await page.evaluate(() => window.quadcore.speedCheck());
+    const t1 = (await simState(page)).time;
+    console.log(`  ${c.name}: speed check: ${r.text.replace(/\s+/g, ' ').trim()} (the live simulation went on ${(t1 - t0).toFixed(1)} s meanwhile)`);
+    assert(r.trials.length === 2 && r.trials.map((t) => t.command[0]).join() === '0.25,0.5', `trials ${JSON.stringify(r.trials.map((t) => t.command))}`);
+    for (const t of r.trials) {
+      assert(t.walks && t.fell_at == null && Math.abs(t.reached[0] - t.command[0]) < 0.1, `the trot at ${t.command[0]} m/s: ${JSON.stringify(t)}`);
+      assert(Math.abs(t.walked_s - 4) < 0.01, `walked ${t.walked_s} s`);
+    }
+    assert(r.summary === 'Walks every speed checked, up to 0.50 m/s.', `summary: ${r.summary}`);
+    assert(/0\.25 m\/s: walks, reaching 0\.2\d m\/s/.test(r.text), `results: ${r.text}`);
+    // The page's own simulation ran on meanwhile: the check is not on its thread.
+    assert(t1 - t0 > 1.0, `the live simulation advanced ${t1 - t0} s during the check`);
+    // A change of gait during a check stops it: its results would be of another gait.
+    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('1');
+    await page.getByRole('button', { name: 'Check speeds' }).click();
+    await page.getByLabel('Gait preset').selectOption('pace');
+    await page.waitForFunction(() => /the gait or the robot changed/.test(window.quadcore.speedCheck().text), null, { timeout: 120_000, polling: 250 });
+    const stopped = await page.evaluate(() => window.quadcore.speedCheck());
+    assert(!stopped.running && stopped.trials.length === 0, `after the change: ${JSON.stringify(stopped)}`);
+    assert(await page.getByRole('button', { name: 'Check speeds' }).isVisible(), 'the button still says Stop check');
+  });
+
   await check(results, `${c.name}: a malformed gait and a malformed URDF show an error and change nothing`, async () => {
     await page.evaluate(() => { document.getElementById('error').textContent = ''; });
     const before = await page.evaluate(() => ({ gait: window.quadcore.gaitJson(), name: window.quadcore.designer.robot_name(), t: window.quadcore.state().time }));

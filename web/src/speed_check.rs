@@ -1,0 +1,179 @@
+//! The speed check: whether the robot walks a gait at a commanded velocity in
+//! the closed loop, answered by running the page's own simulation (a
+//! [`Designer`] without a view) for a few seconds at that command. The page
+//! runs one trial per speed in a Web Worker, so that the view goes on.
+
+use quadcore::gait::Gait;
+use quadcore::model::Quadruped;
+use serde::Serialize;
+
+use crate::designer::{Designer, STAND_BEFORE_WALK};
+
+/// Seconds of walking a trial may ask for.
+pub const MAX_WALK_S: f64 = 20.0;
+/// The share of the walk, at its end, over which the speed reached is measured
+/// (the start accelerates).
+const MEASURED_SHARE: f64 = 0.5;
+
+/// What one trial found.
+#[derive(Clone, Debug, Serialize)]
+pub struct SpeedTrial {
+    /// The command tried: forward, lateral (m/s), yaw rate (rad/s).
+    pub command: [f64; 3],
+    /// Seconds walked (less than asked when the trial stopped on a fall).
+    pub walked_s: f64,
+    /// Mean velocity over the last half of the walk, in the robot's heading
+    /// frame: forward, lateral (m/s), yaw rate (rad/s).
+    pub reached: [f64; 3],
+    /// Simulated time of the fall (the page's rule), if it fell.
+    pub fell_at: Option<f64>,
+    /// The loop stopped on an error.
+    pub error: Option<String>,
+    /// Largest distance the tracked plans let the ZMP leave its support (m).
+    pub max_plan_slack: f64,
+    /// Control ticks whose re-plan failed (the last plan was followed on).
+    pub failed_plans: u32,
+    /// Whether it walked: no fall, no error, forward and lateral speed within
+    /// 25 % of the command or 0.05 m/s, the yaw rate within 25 % or 0.1 rad/s.
+    pub walks: bool,
+}
+
+fn tracks(reached: f64, wanted: f64, floor: f64) -> bool {
+    (reached - wanted).abs() <= (0.25 * wanted.abs()).max(floor)
+}
+
+/// Stands `robot` (on `own_stance`, see [`Designer::new`]) with `gait`, then
+/// walks it at `command` for `walk_s` seconds, stopping at a fall.
+pub fn speed_trial(
+    robot: Quadruped,
+    own_stance: Option<[f64; 12]>,
+    gait: Gait,
+    command: [f64; 3],
+    walk_s: f64,
+) -> Result<SpeedTrial, String> {
+    if !(walk_s.is_finite() && walk_s > 0.0 && walk_s <= MAX_WALK_S) {
+        return Err(format!(
+            "a speed trial walks for (0, {MAX_WALK_S}] s, not {walk_s}"
+        ));
+    }
+    if command.iter().any(|x| !x.is_finite()) {
+        return Err(format!(
+            "a speed trial's command is not finite: {command:?}"
+        ));
+    }
+    let mut d = Designer::new(robot, own_stance, gait)?;
+    d.set_command(command[0], command[1], command[2]);
+    // The command as the designer holds it (clamped to its limits).
+    let command = [d.command.v.x, d.command.v.y, d.command.omega_z];
+    let start = STAND_BEFORE_WALK;
+    let end = start + walk_s;
+    let measure_from = end - MEASURED_SHARE * walk_s;
+    let clock = || 0.0;
+    let (mut sum, mut samples) = ([0.0; 3], 0usize);
+    let (mut max_slack, mut failed_plans, mut fell_at) = (0.0f64, 0u32, None);
+    while d.time() < end - 1e-9 {
+        if !d.tick(&clock) {
+            break;
+        }
+        let t = d.time();
+        if t < start {
+            continue;
+        }
+        let last = &d.sim.control.last;
+        max_slack = max_slack.max(last.plan_slack);
+        failed_plans += u32::from(last.replanned && last.plan_error.is_some());
+        if d.sim.fallen() {
+            fell_at = Some(t);
+            break;
+        }
+        if t >= measure_from {
+            let s = d.sim.plant.state();
+            let (q, u) = (&s.q, &s.u);
+            let yaw =
+                (2.0 * (q[3] * q[6] + q[4] * q[5])).atan2(1.0 - 2.0 * (q[5] * q[5] + q[6] * q[6]));
+            let (sy, cy) = yaw.sin_cos();
+            // The base's angular velocity is in its own frame: its z is the
+            // yaw rate where the base is level, as it is walking.
+            sum[0] += cy * u[0] + sy * u[1];
+            sum[1] += -sy * u[0] + cy * u[1];
+            sum[2] += u[5];
+            samples += 1;
+        }
+    }
+    let error = d.state().sim_error;
+    let reached = sum.map(|x| x / samples.max(1) as f64);
+    let walked_s = (d.time() - start).max(0.0);
+    let walks = fell_at.is_none()
+        && error.is_none()
+        && samples > 0
+        && tracks(reached[0], command[0], 0.05)
+        && tracks(reached[1], command[1], 0.05)
+        && tracks(reached[2], command[2], 0.1);
+    Ok(SpeedTrial {
+        command,
+        walked_s,
+        reached,
+        fell_at,
+        error,
+        max_plan_slack: max_slack,
+        failed_plans,
+        walks,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quadcore::gait::GaitPreset;
+    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
+
+    fn trial(gait: GaitPreset, command: [f64; 3], walk_s: f64) -> SpeedTrial {
+        let t = speed_trial(
+            default_robot(),
+            Some(DEFAULT_STANDING_JOINTS),
+            Gait::preset(gait),
+            command,
+            walk_s,
+        )
+        .expect("trial");
+        println!("{gait:?} at {command:?}: {t:?}");
+        t
+    }
+
+    #[test]
+    fn a_trot_walks_at_its_command_and_stands_at_zero() {
+        let t = trial(GaitPreset::Trot, [0.5, 0.0, 0.0], 3.0);
+        assert!(t.walks && t.fell_at.is_none(), "{t:?}");
+        assert!((t.reached[0] - 0.5).abs() < 0.1, "{t:?}");
+        assert!((t.walked_s - 3.0).abs() < 0.01, "{t:?}");
+        let still = trial(GaitPreset::Trot, [0.0, 0.0, 0.0], 2.0);
+        assert!(still.walks && still.reached[0].abs() < 0.05, "{still:?}");
+        let turn = trial(GaitPreset::Trot, [0.0, 0.0, 0.5], 3.0);
+        assert!(
+            turn.walks && (turn.reached[2] - 0.5).abs() < 0.125,
+            "{turn:?}"
+        );
+    }
+
+    /// A command beyond what the gait can do is reported as not walked: the
+    /// robot falls or does not reach the speed.
+    #[test]
+    fn a_speed_out_of_reach_is_not_walked() {
+        let t = trial(GaitPreset::StaticWalk, [1.5, 0.0, 0.0], 3.0);
+        assert!(!t.walks, "{t:?}");
+        assert!(
+            t.fell_at.is_some() || t.reached[0] < 0.75 * 1.5,
+            "says it failed without a reason: {t:?}"
+        );
+    }
+
+    #[test]
+    fn bad_trials_are_refused() {
+        let robot = default_robot;
+        let gait = || Gait::preset(GaitPreset::Trot);
+        for walk_s in [0.0, -1.0, f64::NAN, 1e9] {
+            assert!(speed_trial(robot(), None, gait(), [0.5, 0.0, 0.0], walk_s).is_err());
+        }
+        assert!(speed_trial(robot(), None, gait(), [f64::NAN, 0.0, 0.0], 1.0).is_err());
+    }
+}
