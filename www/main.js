@@ -374,7 +374,7 @@ async function main() {
     const off = Math.abs(dvx) > Math.max(0.25 * Math.abs(t.command[0]), 0.05) ? `reaches ${t.reached[0].toFixed(2)} m/s`
       : Math.abs(dvy) > Math.max(0.25 * Math.abs(t.command[1]), 0.05) ? `drifts sideways at ${t.reached[1].toFixed(2)} m/s`
         : `turns at ${t.reached[2].toFixed(2)} rad/s`;
-    return `<span class="warn">${v}: stands but ${off}${slack}</span>`;
+    return `<span class="warn">${v}: stays up but ${off}${slack}</span>`;
   };
   function showCheck(note = '') {
     const sorted = [...check.trials].sort((a, b) => a.command[0] - b.command[0]);

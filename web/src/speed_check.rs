@@ -18,6 +18,8 @@ const MEASURED_SHARE: f64 = 0.5;
 /// What one trial found.
 #[derive(Clone, Debug, Serialize)]
 pub struct SpeedTrial {
+    /// The robot's name (the URDF's).
+    pub robot: String,
     /// The command tried: forward, lateral (m/s), yaw rate (rad/s).
     pub command: [f64; 3],
     /// Seconds walked (less than asked when the trial stopped on a fall).
@@ -61,6 +63,7 @@ pub fn speed_trial(
             "a speed trial's command is not finite: {command:?}"
         ));
     }
+    let name = robot.model.name.clone();
     let mut d = Designer::new(robot, own_stance, gait)?;
     d.set_command(command[0], command[1], command[2]);
     // The command as the designer holds it (clamped to its limits).
@@ -110,6 +113,7 @@ pub fn speed_trial(
         && tracks(reached[1], command[1], 0.05)
         && tracks(reached[2], command[2], 0.1);
     Ok(SpeedTrial {
+        robot: name,
         command,
         walked_s,
         reached,

@@ -724,6 +724,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     const t1 = (await simState(page)).time;
     console.log(`  ${c.name}: speed check: ${r.text.replace(/\s+/g, ' ').trim()} (the live simulation went on ${(t1 - t0).toFixed(1)} s meanwhile)`);
     assert(r.trials.length === 2 && r.trials.map((t) => t.command[0]).join() === '0.25,0.5', `trials ${JSON.stringify(r.trials.map((t) => t.command))}`);
+    assert(r.trials.every((t) => t.robot === DEFAULT_ROBOT), `trials of ${r.trials.map((t) => t.robot)}`);
     for (const t of r.trials) {
       assert(t.walks && t.fell_at == null && Math.abs(t.reached[0] - t.command[0]) < 0.1, `the trot at ${t.command[0]} m/s: ${JSON.stringify(t)}`);
       assert(Math.abs(t.walked_s - 4) < 0.01, `walked ${t.walked_s} s`);
@@ -740,6 +741,8 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     const stopped = await page.evaluate(() => window.quadcore.speedCheck());
     assert(!stopped.running && stopped.trials.length === 0, `after the change: ${JSON.stringify(stopped)}`);
     assert(await page.getByRole('button', { name: 'Check speeds' }).isVisible(), 'the button still says Stop check');
+  }, async () => {
+    await page.getByLabel('Gait preset').selectOption('trot');
   });
 
   await check(results, `${c.name}: a malformed gait and a malformed URDF show an error and change nothing`, async () => {
@@ -1059,6 +1062,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   });
 
   await check(results, `${c.name}: a third-party robot from a file (Go1, whose visuals are meshes) stands and trots`, async () => {
+    await page.getByLabel('Gait preset').selectOption('trot');
     const text = fs.readFileSync(erdRobot('go1_description/urdf/go1.urdf'), 'utf8');
     await page.setInputFiles('#urdf-file', { name: 'go1.urdf', mimeType: 'application/xml', buffer: Buffer.from(text) });
     await page.waitForFunction(() => window.quadcore.designer.robot_name() === 'go1', null, { timeout: 10_000 });
@@ -1074,6 +1078,14 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(!s.fallen && minZ > 0.3 && !s.sim_error, `the Go1 fell: lowest base ${minZ}, ${s.sim_error}`);
     assert(dx > 0.2, `the Go1 walked ${dx.toFixed(3)} m`);
     assert(!/fallen/.test(status), `status: ${status}`);
+    // The speed check runs the robot loaded from the file, not the default one.
+    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('0.5');
+    await page.getByRole('button', { name: 'Check speeds' }).click();
+    await page.waitForFunction(() => !window.quadcore.speedCheck().running, null, { timeout: 180_000, polling: 250 });
+    const chk = await page.evaluate(() => window.quadcore.speedCheck());
+    console.log(`  ${c.name}: Go1 speed check: ${chk.text.replace(/\s+/g, ' ').trim()}`);
+    assert(chk.trials.length === 2 && chk.trials.every((t) => t.robot === 'go1'), `the check ran ${JSON.stringify(chk.trials.map((t) => [t.robot, t.command[0]]))}`);
+    assert(chk.trials[0].walks, `the Go1 does not walk 0.25 m/s in the check: ${JSON.stringify(chk.trials[0])}`);
   }, async () => {
     await setCommand(page, 0);
     await page.getByRole('button', { name: 'Default robot' }).click();
