@@ -252,6 +252,53 @@ fn a_robot_upside_down_lands_on_its_base() {
     );
 }
 
+/// Lying on its side with the joints limp, the robot rests on its legs as
+/// well as its body: every joint and foot stays above the ground (a capsule's
+/// radius into it at most), where, when only the feet and the base met the
+/// ground, the lower legs sank through it.
+#[test]
+fn a_robot_on_its_side_rests_on_its_legs() {
+    use quadcore::model::{forward_kinematics, quadruped::foot_pose};
+    let robot = default_robot();
+    let mut plant = Plant::new(&robot, PlantSettings::default()).unwrap();
+    let mut q = standing_q(&robot, 0.3);
+    // A quarter turn about x: lying on its left side.
+    let a = std::f64::consts::FRAC_PI_4;
+    (q[3], q[4]) = (a.cos(), a.sin());
+    plant.reset(&q, &[0.0; 18]).unwrap();
+    let mut data = Data::new(&robot.model);
+    // The lowest joint or foot while landing, and once at rest (the last 0.5 s).
+    let (mut landing, mut resting) = (f64::INFINITY, f64::INFINITY);
+    for k in 0..2000 {
+        assert!(plant.step(&[0.0; 12]).state_finite);
+        if k % 10 == 0 {
+            forward_kinematics(&robot.model, &mut data, &plant.state().q);
+            let lowest = robot.legs.iter().fold(f64::INFINITY, |m, leg| {
+                let foot = foot_pose(&data, leg).trans.z - leg.foot_radius;
+                leg.bodies
+                    .iter()
+                    .map(|&b| data.x_world[b].trans.z)
+                    .fold(m.min(foot), f64::min)
+            });
+            landing = landing.min(lowest);
+            if k >= 1500 {
+                resting = resting.min(lowest);
+            }
+        }
+    }
+    println!(
+        "on its side: the lowest joint or foot at {landing:.4} m landing, {resting:.4} m at rest"
+    );
+    assert!(
+        resting > -0.005,
+        "at rest, a leg lies {resting} m in the ground"
+    );
+    assert!(
+        landing > -0.03,
+        "landing, a leg went {landing} m into the ground"
+    );
+}
+
 #[test]
 fn torque_limits_and_nan() {
     let robot = default_robot();

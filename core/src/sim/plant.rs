@@ -256,12 +256,14 @@ impl Plant {
 
         // Feet: spheres at the foot points, massless, meeting only the ground.
         let mut feet = Vec::with_capacity(4);
-        for leg in &robot.legs {
-            let r = if leg.foot_radius > 0.0 && leg.foot_radius.is_finite() {
+        let foot_radii = robot.legs.each_ref().map(|leg| {
+            if leg.foot_radius > 0.0 && leg.foot_radius.is_finite() {
                 leg.foot_radius
             } else {
                 MIN_FOOT_RADIUS
-            };
+            }
+        });
+        for (leg, &r) in robot.legs.iter().zip(&foot_radii) {
             let c = ColliderBuilder::ball(r)
                 .translation(gv(&leg.foot_offset))
                 .density(0.0)
@@ -279,7 +281,8 @@ impl Plant {
         // The base's own collision shapes, massless and meeting only the
         // ground, so that a robot that falls lands on its body instead of
         // sinking through the floor. Walking never touches them; the legs'
-        // shapes are left out, since a crouch may bring a knee near the ground.
+        // own shapes are left out (bones stand in for them, below), since
+        // theirs may reach into the foot and touch the ground in stance.
         let up_to_z = GQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
         let positive = |x: f64| x.is_finite() && x > 0.0;
         let length_ok = |x: f64| x.is_finite() && x >= 0.0;
@@ -314,6 +317,37 @@ impl Plant {
                 bodies[0],
                 &mut world.bodies,
             );
+        }
+
+        // The legs' bones, as capsules as thick as the foot, massless and
+        // meeting only the ground, so that a fallen robot lies on its legs
+        // too: the thigh from the hip-flexion joint to the knee, the shank
+        // from the knee to short of the foot. The shank's capsule ends the
+        // two radii and a centimetre before the foot's centre, so that with
+        // the foot on the ground it stays clear of it while the shank is
+        // above horizontal: walking touches the ground with the feet alone.
+        for (leg, &r) in robot.legs.iter().zip(&foot_radii) {
+            let [_, thigh, shank] = leg.bodies;
+            let knee = model.bodies[shank].placement.trans;
+            let foot = leg.foot_offset;
+            let cut = 2.0 * r + 0.01;
+            let mut bones = vec![(thigh, Vec3::zeros(), knee)];
+            if leg.foot_body == shank && foot.norm() > cut + r {
+                bones.push((shank, Vec3::zeros(), foot * (1.0 - cut / foot.norm())));
+            }
+            for (body, a, b) in bones {
+                if (b - a).norm() <= r {
+                    continue;
+                }
+                let c = ColliderBuilder::capsule_from_endpoints(gv(&a), gv(&b), r)
+                    .density(0.0)
+                    .friction(settings.ground_friction)
+                    .restitution(settings.restitution)
+                    .collision_groups(foot_groups);
+                world
+                    .colliders
+                    .insert_with_parent(c, bodies[body], &mut world.bodies);
+            }
         }
 
         let base_com = model.bodies[0].inertia.com();
