@@ -36,6 +36,8 @@ struct Record {
     min_height: f64,
     max_tilt: f64,
     finite: bool,
+    /// Control ticks at which something but a foot touched the ground.
+    body_contacts: usize,
     samples: Vec<(f64, [f64; 3], f64)>,
 }
 
@@ -45,12 +47,14 @@ impl Record {
             min_height: f64::INFINITY,
             max_tilt: 0.0,
             finite: true,
+            body_contacts: 0,
             samples: Vec::new(),
         }
     }
 
     fn run(&mut self, sim: &mut ClosedLoop, until: f64, cmd: &VelocityCommand) {
-        sim.run_until(until, cmd, |_, log| {
+        sim.run_until(until, cmd, |l, log| {
+            self.body_contacts += usize::from(l.plant.body_on_ground());
             self.min_height = self.min_height.min(log.base_position[2]);
             let o = log.base_orientation;
             self.max_tilt = self
@@ -106,6 +110,12 @@ fn assert_upright(r: &Record, what: &str) {
         r.max_tilt < MAX_TILT,
         "{what}: base tilted {:.3} rad",
         r.max_tilt
+    );
+    // The legs' bones and the base meet the ground too; walking uses the feet alone.
+    assert_eq!(
+        r.body_contacts, 0,
+        "{what}: the base or a leg touched the ground at {} ticks",
+        r.body_contacts
     );
 }
 
@@ -297,6 +307,10 @@ fn a_loop_that_stops_commanding_only_damps() {
     );
     let s = sim.plant.state();
     assert!(sim.fallen(), "unheld, the base is still at {} m", s.q[2]);
+    assert!(
+        sim.plant.body_on_ground(),
+        "folded down, nothing but the feet meets the ground"
+    );
     let speed = s.u.iter().map(|v| v.abs()).fold(0.0, f64::max);
     assert!(
         speed < 0.05,

@@ -196,6 +196,10 @@ fn drop_and_settle() {
     assert!(speed < 0.05, "largest velocity {speed}");
     let sensors = plant.sensors();
     assert_eq!(sensors.foot_contacts, [true; 4]);
+    assert!(
+        !plant.body_on_ground(),
+        "standing, a body other than a foot meets the ground"
+    );
     let total: Vector3<f64> = sensors.foot_forces.iter().sum();
     let weight = robot.model.total_mass() * 9.81;
     println!(
@@ -235,6 +239,10 @@ fn a_robot_upside_down_lands_on_its_base() {
         s.q[2]
     );
     assert!(lowest > 0.06, "the base sank to {lowest} m");
+    assert!(
+        plant.body_on_ground(),
+        "the base rests on the ground, yet no body meets it"
+    );
     assert!(
         (s.q[2] - 0.08).abs() < 0.02,
         "resting at {} m, the box's half height is 0.08",
@@ -292,6 +300,10 @@ fn a_robot_on_its_side_rests_on_its_legs() {
     assert!(
         resting > -0.005,
         "at rest, a leg lies {resting} m in the ground"
+    );
+    assert!(
+        plant.body_on_ground(),
+        "lying on its side, no body meets the ground"
     );
     assert!(
         landing > -0.03,

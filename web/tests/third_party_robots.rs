@@ -45,10 +45,11 @@ fn third_party_robots_stand_and_trot_in_the_designer() {
         let z0 = d.sim.plant.state().q[2];
         let x0 = d.sim.plant.state().q[0];
         d.set_command(0.2, 0.0, 0.0);
-        let mut min_z = f64::INFINITY;
-        for _ in 0..30 {
-            d.run_for(0.1, &now);
+        let (mut min_z, mut body_contacts) = (f64::INFINITY, 0);
+        for _ in 0..300 {
+            d.run_for(0.01, &now);
             min_z = min_z.min(d.sim.plant.state().q[2]);
+            body_contacts += usize::from(d.sim.plant.body_on_ground());
         }
         let dx = d.sim.plant.state().q[0] - x0;
         let state = d.state();
@@ -59,19 +60,20 @@ fn third_party_robots_stand_and_trot_in_the_designer() {
         );
         let error = state.sim_error;
         println!(
-            "{rel}: standing {z0:.3} m, lowest {min_z:.3} m, walked {dx:.3} m in 3 s at 0.2 m/s{}",
+            "{rel}: standing {z0:.3} m, lowest {min_z:.3} m, walked {dx:.3} m in 3 s at 0.2 m/s, a leg or the base on the ground at {body_contacts} of 300 samples{}",
             error
                 .as_deref()
                 .map(|e| format!(", stopped: {e}"))
                 .unwrap_or_default()
         );
-        if error.is_some() || min_z < 0.8 * z0 || dx < 0.3 {
+        // The legs' bones meet the ground too: walking touches it with the feet alone.
+        if error.is_some() || min_z < 0.8 * z0 || dx < 0.3 || body_contacts > 0 {
             failures.push(rel);
         }
     }
     assert!(
         failures.is_empty(),
-        "fell, stopped or did not walk: {failures:?}"
+        "fell, stopped, did not walk or touched the ground with more than the feet: {failures:?}"
     );
 }
 

@@ -18,6 +18,8 @@ use crate::model::{forward_kinematics, Data, JointKind, Quadruped, Shape};
 const NJ: usize = 12;
 /// Smallest foot sphere radius (m) used where the model gives none.
 const MIN_FOOT_RADIUS: f64 = 0.005;
+/// Gap below which two shapes count as touching (m).
+pub const TOUCH_DISTANCE: f64 = 0.001;
 /// Half extents of the ground box (m); its top face is z = 0.
 const GROUND_HALF: [f64; 3] = [200.0, 200.0, 1.0];
 /// Largest base coordinate (m) [`Plant::reset`] accepts.
@@ -65,6 +67,7 @@ pub struct Plant {
     /// Base centre of mass in the base frame.
     base_com: Vec3,
     feet: [ColliderHandle; 4],
+    ground: ColliderHandle,
     time: f64,
     prev_base_velocity: Vec3,
     base_acceleration: Vec3,
@@ -133,7 +136,7 @@ impl Plant {
                 .friction(settings.ground_friction)
                 .restitution(settings.restitution)
                 .collision_groups(ground_groups);
-        world
+        let ground = world
             .colliders
             .insert_with_parent(ground_collider, ground, &mut world.bodies);
 
@@ -363,6 +366,7 @@ impl Plant {
             effort,
             base_com,
             feet,
+            ground,
             time: 0.0,
             prev_base_velocity: Vec3::zeros(),
             base_acceleration: Vec3::zeros(),
@@ -620,6 +624,27 @@ impl Plant {
             }
             self.foot_forces[k] = nv(f / dt);
         }
+    }
+
+    /// Whether anything but a foot touches the ground after the last step
+    /// (within [`TOUCH_DISTANCE`]): the base or a leg's bone, a robot that is
+    /// down or a knee that hit. The solver's own contacts include predicted
+    /// ones, centimetres apart, so the distance decides.
+    pub fn body_on_ground(&self) -> bool {
+        self.world
+            .narrow_phase
+            .contact_pairs_with(self.ground)
+            .filter(|pair| {
+                let other = if pair.collider1 == self.ground {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
+                !self.feet.contains(&other)
+            })
+            .flat_map(|pair| pair.manifolds())
+            .flat_map(|m| &m.points)
+            .any(|p| p.dist <= TOUCH_DISTANCE)
     }
 
     /// Ground-truth state in the model's conventions.
