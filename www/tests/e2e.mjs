@@ -514,8 +514,12 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     console.log(`  ${c.name}: fall: base at ${s.base_position[2].toFixed(3)} m (fallen below ${s.fall_height.toFixed(3)} m or over ${s.fall_tilt} rad); status: ${status.slice(0, 120)}`);
     assert(s.fallen, `a 3000 N push did not fell the robot: base at ${s.base_position[2]}`);
     assert(s.mode === 'damping' && status.startsWith('Drives damping'), `fallen, the mode is ${s.mode}; status: ${status}`);
-    const speed = Math.hypot(...s.base_velocity);
-    assert(speed < 0.1, `the fallen robot still moves at ${speed.toFixed(3)} m/s`);
+    // Damped, it comes to rest (how long it tumbles first depends on how it lands).
+    let rest = s;
+    for (let k = 0; k < 10 && Math.hypot(...rest.base_velocity) >= 0.1; k++) rest = await waitSim(page, 0.5);
+    const speed = Math.hypot(...rest.base_velocity);
+    assert(speed < 0.1, `the fallen robot still moves at ${speed.toFixed(3)} m/s ${(rest.time - s.time).toFixed(1)} s later`);
+    assert(rest.mode === 'damping', `at rest, the mode is ${rest.mode}`);
     assert(status.includes(`has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)`), `status: ${status}`);
     await page.getByRole('button', { name: 'Reset', exact: true }).click();
     const up = await waitSim(page, 1.0);
@@ -1029,6 +1033,8 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   await check(results, `${c.name}: Overlays off hides the planner's drawings, on shows them again`, async () => {
     await restart(page, 'trot');
     await setCommand(page, 0.3);
+    // A fixed resolution: Auto may change it between the shots compared.
+    await page.getByLabel('Drawing resolution').selectOption('0.75');
     await waitSim(page, 1.0);
     await page.getByRole('button', { name: 'Pause' }).click();
     const shot = async () => {
@@ -1058,6 +1064,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(back < 0.05 * gone, `showing them again does not restore the view (${back} px differ)`);
   }, async () => {
     await page.getByLabel('Overlays', { exact: true }).check();
+    await page.getByLabel('Drawing resolution').selectOption('auto');
     await running(page);
   });
 
