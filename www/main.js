@@ -368,7 +368,10 @@ async function main() {
     const v = `${t.command[0].toFixed(2)} m/s`;
     if (t.error) return `<span class="bad">${v}: the simulation stopped: ${escapeHtml(t.error)}</span>`;
     if (t.fell_at != null) return `<span class="bad">${v}: falls after ${(t.walked_s).toFixed(1)} s</span>`;
-    const slack = t.max_plan_slack >= 0.005 ? ` — its plans let the ZMP out of the support by up to ${(1000 * t.max_plan_slack).toFixed(0)} mm` : '';
+    const notes = [];
+    if (t.max_plan_slack >= 0.005) notes.push(`its plans let the ZMP out of the support by up to ${(1000 * t.max_plan_slack).toFixed(0)} mm`);
+    if (t.torque_limited_share >= 0.01) notes.push(`a joint at its torque limit ${(100 * t.torque_limited_share).toFixed(0)} % of the time`);
+    const slack = notes.length ? ` — ${notes.join('; ')}` : '';
     if (t.walks) return `${v}: walks, reaching ${t.reached[0].toFixed(2)} m/s${slack}`;
     const [dvx, dvy, dwz] = [t.reached[0] - t.command[0], t.reached[1] - t.command[1], t.reached[2] - t.command[2]];
     const off = Math.abs(dvx) > Math.max(0.25 * Math.abs(t.command[0]), 0.05) ? `reaches ${t.reached[0].toFixed(2)} m/s`

@@ -7,7 +7,7 @@ use quadcore::gait::Gait;
 use quadcore::model::Quadruped;
 use serde::Serialize;
 
-use crate::designer::{Designer, STAND_BEFORE_WALK};
+use crate::designer::{Designer, STAND_BEFORE_WALK, TORQUE_LIMIT_FRACTION};
 
 /// Seconds of walking a trial may ask for.
 pub const MAX_WALK_S: f64 = 20.0;
@@ -35,6 +35,9 @@ pub struct SpeedTrial {
     pub max_plan_slack: f64,
     /// Control ticks whose re-plan failed (the last plan was followed on).
     pub failed_plans: u32,
+    /// The share of the walk's ticks at which a joint was at its torque
+    /// limit (as the page's status counts it): the legs could give no more.
+    pub torque_limited_share: f64,
     /// Whether it walked: no fall, no error, forward and lateral speed within
     /// 25 % of the command or 0.05 m/s, the yaw rate within 25 % or 0.1 rad/s.
     pub walks: bool,
@@ -74,6 +77,7 @@ pub fn speed_trial(
     let clock = || 0.0;
     let (mut sum, mut samples) = ([0.0; 3], 0usize);
     let (mut max_slack, mut failed_plans, mut fell_at) = (0.0f64, 0u32, None);
+    let (mut ticks, mut limited_ticks) = (0usize, 0usize);
     while d.time() < end - 1e-9 {
         if !d.tick(&clock) {
             break;
@@ -82,6 +86,15 @@ pub fn speed_trial(
         if t < start {
             continue;
         }
+        let plant = &d.sim.plant;
+        ticks += 1;
+        limited_ticks += usize::from(
+            plant
+                .applied_torques()
+                .iter()
+                .zip(plant.effort_limits())
+                .any(|(t, l)| t.abs() >= TORQUE_LIMIT_FRACTION * l),
+        );
         let last = &d.sim.control.last;
         max_slack = max_slack.max(last.plan_slack);
         failed_plans += u32::from(last.replanned && last.plan_error.is_some());
@@ -121,6 +134,7 @@ pub fn speed_trial(
         error,
         max_plan_slack: max_slack,
         failed_plans,
+        torque_limited_share: limited_ticks as f64 / ticks.max(1) as f64,
         walks,
     })
 }
@@ -150,6 +164,11 @@ mod tests {
         assert!(t.walks && t.fell_at.is_none(), "{t:?}");
         assert!((t.reached[0] - 0.5).abs() < 0.1, "{t:?}");
         assert!((t.walked_s - 3.0).abs() < 0.01, "{t:?}");
+        assert!(t.torque_limited_share < 0.01, "{t:?}");
+        // Asked for 1.2 m/s, the trot drives its knees to their limit (the
+        // page's status names them then).
+        let fast = trial(GaitPreset::Trot, [1.2, 0.0, 0.0], 3.0);
+        assert!(fast.torque_limited_share > 0.05, "{fast:?}");
         let still = trial(GaitPreset::Trot, [0.0, 0.0, 0.0], 2.0);
         assert!(still.walks && still.reached[0].abs() < 0.05, "{still:?}");
         let turn = trial(GaitPreset::Trot, [0.0, 0.0, 0.5], 3.0);

@@ -33,6 +33,8 @@ const ALL_CASES = [
   { name: 'webgpu auto', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000 },
   // The view alone (Hide panels): what redrawing the panels over the live view costs.
   { name: 'webgpu view only', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000, hidePanels: true },
+  // The speed check (four trials in a Web Worker) while the trot runs live.
+  { name: 'speed check', query: 'backend=webgl', flags: BASE_FLAGS, speedCheck: true },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
@@ -67,6 +69,42 @@ function percentile(xs, p) {
   if (!xs.length) return NaN;
   const s = [...xs].sort((a, b) => a - b);
   return s[Math.min(s.length - 1, Math.round((s.length - 1) * p))];
+}
+
+/// The speed check up to 1 m/s (four trials of 4.5 s simulated each) beside
+/// the live trot: its wall time, its trials' real-time factor in the worker,
+/// and the live view's frame rate and real-time factor meanwhile.
+async function runSpeedCheck(browserPath, baseUrl, c) {
+  const browser = await chromium.launch({ executablePath: browserPath, headless: true, args: c.flags });
+  try {
+    const page = await (await browser.newContext({ viewport: VIEWPORT, deviceScaleFactor: 1 })).newPage();
+    await page.goto(`${baseUrl}/index.html?${c.query}`, { waitUntil: 'load' });
+    await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
+    await page.getByLabel('Gait preset').selectOption('trot');
+    await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('1');
+    await sleep(3000);
+    return await page.evaluate(async () => {
+      const q = window.quadcore;
+      let frames = 0;
+      let counting = true;
+      const tick = () => { frames++; if (counting) requestAnimationFrame(tick); };
+      requestAnimationFrame(tick);
+      const t0 = q.state().time;
+      const w0 = performance.now();
+      document.getElementById('check-speeds').click();
+      await new Promise((done) => {
+        const poll = setInterval(() => { if (!q.speedCheck().running) { clearInterval(poll); done(); } }, 50);
+      });
+      counting = false;
+      const wallS = (performance.now() - w0) / 1000;
+      const r = q.speedCheck();
+      const simS = r.trials.reduce((a, t) => a + 0.5 + t.walked_s, 0);
+      return { wallS, simS, trials: r.trials.length, summary: r.summary, fps: frames / wallS, liveRtf: (q.state().time - t0) / wallS };
+    });
+  } finally {
+    await browser.close();
+  }
 }
 
 async function runCase(browserPath, baseUrl, c) {
@@ -226,6 +264,16 @@ async function main() {
   let failed = 0;
   try {
     for (const c of CASES) {
+      if (c.speedCheck) {
+        try {
+          const r = await withTimeout(runSpeedCheck(browserPath, baseUrl, c), 180_000, `page-bench ${c.name}`);
+          console.log(`page-bench: speed check: ${r.trials} trials (${r.simS.toFixed(1)} s simulated) in ${r.wallS.toFixed(1)} s, ${(r.simS / r.wallS).toFixed(1)}x real time in the worker; meanwhile the live view ${r.fps.toFixed(1)} fps at real-time factor ${r.liveRtf.toFixed(2)}; "${r.summary}"`);
+        } catch (err) {
+          failed++;
+          console.log(`page-bench: ${c.name}: could not run: ${err.message}`);
+        }
+        continue;
+      }
       try {
         const r = await withTimeout(runCase(browserPath, baseUrl, c), 120_000, `page-bench ${c.name}`);
         console.log(`page-bench: ${r.name} (${r.backend}) at ${VIEWPORT.width}x${VIEWPORT.height}: first frame ${r.firstFrameMs.toFixed(0)} ms after navigation (goal <= 2000)`);
