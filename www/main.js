@@ -368,6 +368,7 @@ async function main() {
     const v = `${t.command[0].toFixed(2)} m/s`;
     if (t.error) return `<span class="bad">${v}: the simulation stopped: ${escapeHtml(t.error)}</span>`;
     if (t.fell_at != null) return `<span class="bad">${v}: falls after ${(t.walked_s).toFixed(1)} s</span>`;
+    if (t.body_contact_at != null) return `<span class="bad">${v}: a knee or the body hits the ground ${(t.body_contact_at - t.walk_start).toFixed(1)} s into the walk</span>`;
     const notes = [];
     if (t.max_plan_slack >= 0.005) notes.push(`its plans let the ZMP out of the support by up to ${(1000 * t.max_plan_slack).toFixed(0)} mm`);
     if (t.torque_limited_share >= 0.01) notes.push(`a joint at its torque limit ${(100 * t.torque_limited_share).toFixed(0)} % of the time`);

@@ -22,6 +22,8 @@ pub struct SpeedTrial {
     pub robot: String,
     /// The command tried: forward, lateral (m/s), yaw rate (rad/s).
     pub command: [f64; 3],
+    /// Simulated time at which the walk began (it stands before).
+    pub walk_start: f64,
     /// Seconds walked (less than asked when the trial stopped on a fall).
     pub walked_s: f64,
     /// Mean velocity over the last half of the walk, in the robot's heading
@@ -31,14 +33,19 @@ pub struct SpeedTrial {
     pub fell_at: Option<f64>,
     /// The loop stopped on an error.
     pub error: Option<String>,
-    /// Largest distance the tracked plans let the ZMP leave its support (m).
+    /// Largest distance the tracked plans let the ZMP leave its support over
+    /// the last half of the walk (m).
     pub max_plan_slack: f64,
     /// Control ticks whose re-plan failed (the last plan was followed on).
     pub failed_plans: u32,
-    /// The share of the walk's ticks at which a joint was at its torque
-    /// limit (as the page's status counts it): the legs could give no more.
+    /// Simulated time at which something but a foot (a knee, the base) first
+    /// touched the ground, if it did.
+    pub body_contact_at: Option<f64>,
+    /// The share of the ticks of the walk's last half at which a joint was at
+    /// its torque limit (as the page's status counts it): the legs could give
+    /// no more.
     pub torque_limited_share: f64,
-    /// Whether it walked: no fall, no error, forward and lateral speed within
+    /// Whether it walked: on its feet alone, no fall, no error, forward and lateral speed within
     /// 25 % of the command or 0.05 m/s, the yaw rate within 25 % or 0.1 rad/s.
     pub walks: bool,
 }
@@ -77,7 +84,7 @@ pub fn speed_trial(
     let clock = || 0.0;
     let (mut sum, mut samples) = ([0.0; 3], 0usize);
     let (mut max_slack, mut failed_plans, mut fell_at) = (0.0f64, 0u32, None);
-    let (mut ticks, mut limited_ticks) = (0usize, 0usize);
+    let (mut limited_ticks, mut body_contact_at) = (0usize, None);
     while d.time() < end - 1e-9 {
         if !d.tick(&clock) {
             break;
@@ -87,7 +94,21 @@ pub fn speed_trial(
             continue;
         }
         let plant = &d.sim.plant;
-        ticks += 1;
+        if body_contact_at.is_none() && plant.body_on_ground() {
+            body_contact_at = Some(t);
+        }
+        let last = &d.sim.control.last;
+        failed_plans += u32::from(last.replanned && last.plan_error.is_some());
+        if d.sim.fallen() {
+            fell_at = Some(t);
+            break;
+        }
+        if t < measure_from {
+            continue;
+        }
+        // Past the start (the lean into the walk, the acceleration): what
+        // the gait does at this speed.
+        max_slack = max_slack.max(last.plan_slack);
         limited_ticks += usize::from(
             plant
                 .applied_torques()
@@ -95,32 +116,24 @@ pub fn speed_trial(
                 .zip(plant.effort_limits())
                 .any(|(t, l)| t.abs() >= TORQUE_LIMIT_FRACTION * l),
         );
-        let last = &d.sim.control.last;
-        max_slack = max_slack.max(last.plan_slack);
-        failed_plans += u32::from(last.replanned && last.plan_error.is_some());
-        if d.sim.fallen() {
-            fell_at = Some(t);
-            break;
-        }
-        if t >= measure_from {
-            let s = d.sim.plant.state();
-            let (q, u) = (&s.q, &s.u);
-            let yaw =
-                (2.0 * (q[3] * q[6] + q[4] * q[5])).atan2(1.0 - 2.0 * (q[5] * q[5] + q[6] * q[6]));
-            let (sy, cy) = yaw.sin_cos();
-            // The base's angular velocity is in its own frame: its z is the
-            // yaw rate where the base is level, as it is walking.
-            sum[0] += cy * u[0] + sy * u[1];
-            sum[1] += -sy * u[0] + cy * u[1];
-            sum[2] += u[5];
-            samples += 1;
-        }
+        let s = plant.state();
+        let (q, u) = (&s.q, &s.u);
+        let yaw =
+            (2.0 * (q[3] * q[6] + q[4] * q[5])).atan2(1.0 - 2.0 * (q[5] * q[5] + q[6] * q[6]));
+        let (sy, cy) = yaw.sin_cos();
+        // The base's angular velocity is in its own frame: its z is the
+        // yaw rate where the base is level, as it is walking.
+        sum[0] += cy * u[0] + sy * u[1];
+        sum[1] += -sy * u[0] + cy * u[1];
+        sum[2] += u[5];
+        samples += 1;
     }
     let error = d.state().sim_error;
     let reached = sum.map(|x| x / samples.max(1) as f64);
     let walked_s = (d.time() - start).max(0.0);
     let walks = fell_at.is_none()
         && error.is_none()
+        && body_contact_at.is_none()
         && samples > 0
         && tracks(reached[0], command[0], 0.05)
         && tracks(reached[1], command[1], 0.05)
@@ -128,13 +141,15 @@ pub fn speed_trial(
     Ok(SpeedTrial {
         robot: name,
         command,
+        walk_start: start,
         walked_s,
         reached,
         fell_at,
         error,
         max_plan_slack: max_slack,
         failed_plans,
-        torque_limited_share: limited_ticks as f64 / ticks.max(1) as f64,
+        body_contact_at,
+        torque_limited_share: limited_ticks as f64 / samples.max(1) as f64,
         walks,
     })
 }
@@ -164,7 +179,10 @@ mod tests {
         assert!(t.walks && t.fell_at.is_none(), "{t:?}");
         assert!((t.reached[0] - 0.5).abs() < 0.1, "{t:?}");
         assert!((t.walked_s - 3.0).abs() < 0.01, "{t:?}");
-        assert!(t.torque_limited_share < 0.01, "{t:?}");
+        assert!(
+            t.torque_limited_share < 0.01 && t.body_contact_at.is_none(),
+            "{t:?}"
+        );
         // Asked for 1.2 m/s, the trot drives its knees to their limit (the
         // page's status names them then).
         let fast = trial(GaitPreset::Trot, [1.2, 0.0, 0.0], 3.0);

@@ -99,7 +99,7 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
       counting = false;
       const wallS = (performance.now() - w0) / 1000;
       const r = q.speedCheck();
-      const simS = r.trials.reduce((a, t) => a + 0.5 + t.walked_s, 0);
+      const simS = r.trials.reduce((a, t) => a + t.walk_start + t.walked_s, 0);
       return { wallS, simS, trials: r.trials.length, summary: r.summary, fps: frames / wallS, liveRtf: (q.state().time - t0) / wallS };
     });
   } finally {
