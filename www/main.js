@@ -372,6 +372,7 @@ async function main() {
     const notes = [];
     if (t.max_plan_slack >= 0.005) notes.push(`its plans let the ZMP out of the support by up to ${(1000 * t.max_plan_slack).toFixed(0)} mm`);
     if (t.torque_limited_share >= 0.01) notes.push(`a joint at its torque limit ${(100 * t.torque_limited_share).toFixed(0)} % of the time`);
+    if (t.plan_error) notes.push(`its planner refused a horizon (${escapeHtml(t.plan_error)}) and it followed its last plan`);
     const slack = notes.length ? ` — ${notes.join('; ')}` : '';
     if (t.walks) return `${v}: walks, reaching ${t.reached[0].toFixed(2)} m/s${slack}`;
     const [dvx, dvy, dwz] = [t.reached[0] - t.command[0], t.reached[1] - t.command[1], t.reached[2] - t.command[2]];

@@ -36,8 +36,9 @@ pub struct SpeedTrial {
     /// Largest distance the tracked plans let the ZMP leave its support over
     /// the last half of the walk (m).
     pub max_plan_slack: f64,
-    /// Control ticks whose re-plan failed (the last plan was followed on).
-    pub failed_plans: u32,
+    /// The first re-plan that failed, if one did (the robot follows its last
+    /// plan then, as the page's status says).
+    pub plan_error: Option<String>,
     /// Simulated time at which something but a foot (a knee, the base) first
     /// touched the ground, if it did.
     pub body_contact_at: Option<f64>,
@@ -83,7 +84,7 @@ pub fn speed_trial(
     let measure_from = end - MEASURED_SHARE * walk_s;
     let clock = || 0.0;
     let (mut sum, mut samples) = ([0.0; 3], 0usize);
-    let (mut max_slack, mut failed_plans, mut fell_at) = (0.0f64, 0u32, None);
+    let (mut max_slack, mut plan_error, mut fell_at) = (0.0f64, None, None);
     let (mut limited_ticks, mut body_contact_at) = (0usize, None);
     while d.time() < end - 1e-9 {
         if !d.tick(&clock) {
@@ -98,7 +99,9 @@ pub fn speed_trial(
             body_contact_at = Some(t);
         }
         let last = &d.sim.control.last;
-        failed_plans += u32::from(last.replanned && last.plan_error.is_some());
+        if plan_error.is_none() {
+            plan_error.clone_from(&last.plan_error);
+        }
         if d.sim.fallen() {
             fell_at = Some(t);
             break;
@@ -147,7 +150,7 @@ pub fn speed_trial(
         fell_at,
         error,
         max_plan_slack: max_slack,
-        failed_plans,
+        plan_error,
         body_contact_at,
         torque_limited_share: limited_ticks as f64 / samples.max(1) as f64,
         walks,
@@ -180,7 +183,7 @@ mod tests {
         assert!((t.reached[0] - 0.5).abs() < 0.1, "{t:?}");
         assert!((t.walked_s - 3.0).abs() < 0.01, "{t:?}");
         assert!(
-            t.torque_limited_share < 0.01 && t.body_contact_at.is_none(),
+            t.torque_limited_share < 0.01 && t.body_contact_at.is_none() && t.plan_error.is_none(),
             "{t:?}"
         );
         // Asked for 1.2 m/s, the trot drives its knees to their limit (the
