@@ -584,6 +584,7 @@ async function main() {
     }
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
+    if (s.body_on_ground && !s.fallen && s.mode === 'walk') lines.push('<span class="warn">A knee or the body touches the ground: the legs fold too far, or a landing is too hard</span>');
     if (s.fallen) lines.push(`<span class="bad">The robot has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)${s.mode === 'damping' ? ': the drives damp, as on the robot when the bridge stops' : ''}. Press Reset.</span>`);
     return lines.join('\n');
   }

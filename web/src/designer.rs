@@ -53,6 +53,8 @@ pub struct DesignerState {
     pub fallen: bool,
     pub fall_height: f64,
     pub fall_tilt: f64,
+    /// Something but a foot touches the ground: a knee, a shank, the base.
+    pub body_on_ground: bool,
     pub paused: bool,
     pub speed: f64,
     /// Simulated seconds per wall second over the last frames.
@@ -523,6 +525,7 @@ impl Designer {
             fallen: self.sim.fallen(),
             fall_height: self.sim.fall_height(),
             fall_tilt: FALL_TILT,
+            body_on_ground: self.sim.plant.body_on_ground(),
             paused: self.paused,
             speed: self.speed,
             real_time_factor: self.rtf,

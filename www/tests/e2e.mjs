@@ -395,6 +395,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     }
     assert(magenta > 15, `the top view shows no CoM trail (${magenta} magenta px)`);
     assert(/Real-time factor/.test(b.status) && /Planner/.test(b.status), `status text: ${b.status}`);
+    assert(!b.s.body_on_ground && !/touches the ground/.test(b.status), `trotting, a knee or the body is said to touch the ground: ${b.status}`);
     assert(b.s.plan_solve_ms > 0, 'no planner time reported');
     const stats = await hideShot(`${c.name}-walking.png`);
     assert(stats.orangeAll >= 150, `robot not visible while walking (${stats.orangeAll} orange px)`);
@@ -520,11 +521,13 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     const speed = Math.hypot(...rest.base_velocity);
     assert(speed < 0.1, `the fallen robot still moves at ${speed.toFixed(3)} m/s ${(rest.time - s.time).toFixed(1)} s later`);
     assert(rest.mode === 'damping', `at rest, the mode is ${rest.mode}`);
+    assert(rest.body_on_ground, 'the fallen robot lies on the ground, yet nothing but its feet is said to touch it');
     assert(status.includes(`has fallen (base below ${s.fall_height.toFixed(2)} m, or tilted over ${s.fall_tilt.toFixed(1)} rad)`), `status: ${status}`);
     await page.getByRole('button', { name: 'Reset', exact: true }).click();
     const up = await waitSim(page, 1.0);
     const after = await page.locator('#status').textContent();
     assert(!up.fallen && up.mode !== 'damping' && up.base_position[2] > 0.35, `after Reset the robot is at ${up.base_position[2]} m (${up.mode})`);
+    assert(!up.body_on_ground, 'standing again, a knee or the body is said to touch the ground');
     assert(!/fallen/.test(after), `the status still says fallen after Reset: ${after}`);
   });
 
