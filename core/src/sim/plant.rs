@@ -67,6 +67,7 @@ pub struct Plant {
     /// Base centre of mass in the base frame.
     base_com: Vec3,
     feet: [ColliderHandle; 4],
+    /// The ground's collider.
     ground: ColliderHandle,
     time: f64,
     prev_base_velocity: Vec3,
@@ -136,7 +137,7 @@ impl Plant {
                 .friction(settings.ground_friction)
                 .restitution(settings.restitution)
                 .collision_groups(ground_groups);
-        let ground = world
+        let ground_shape = world
             .colliders
             .insert_with_parent(ground_collider, ground, &mut world.bodies);
 
@@ -366,7 +367,7 @@ impl Plant {
             effort,
             base_com,
             feet,
-            ground,
+            ground: ground_shape,
             time: 0.0,
             prev_base_velocity: Vec3::zeros(),
             base_acceleration: Vec3::zeros(),
