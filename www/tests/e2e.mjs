@@ -723,13 +723,22 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await restart(page, 'trot');
     await setCommand(page, 0);
     await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('0.5');
-    const t0 = (await simState(page)).time;
-    await page.getByRole('button', { name: 'Check speeds' }).click();
-    assert(await page.getByRole('button', { name: 'Stop check' }).isVisible(), 'the button does not offer to stop the check');
-    await page.waitForFunction(() => !window.quadcore.speedCheck().running, null, { timeout: 180_000, polling: 250 });
+    // Watched from inside the page: the live simulation's time and the wall
+    // clock from the click to the check's end.
+    const live = page.evaluate(async () => {
+      const q = window.quadcore;
+      const [t0, w0] = [q.state().time, performance.now()];
+      document.getElementById('check-speeds').click();
+      const stopOffered = document.getElementById('check-speeds').textContent === 'Stop check';
+      await new Promise((done) => {
+        const poll = setInterval(() => { if (!q.speedCheck().running) { clearInterval(poll); done(); } }, 50);
+      });
+      return { simS: q.state().time - t0, wallS: (performance.now() - w0) / 1000, stopOffered };
+    });
+    const l = await withTimeout(live, 180_000, 'the speed check');
     const r = await page.evaluate(() => window.quadcore.speedCheck());
-    const t1 = (await simState(page)).time;
-    console.log(`  ${c.name}: speed check: ${r.text.replace(/\s+/g, ' ').trim()} (the live simulation went on ${(t1 - t0).toFixed(1)} s meanwhile)`);
+    console.log(`  ${c.name}: speed check: ${r.text.replace(/\s+/g, ' ').trim()} (in ${l.wallS.toFixed(1)} s; the live simulation went on ${l.simS.toFixed(1)} s meanwhile)`);
+    assert(l.stopOffered, 'the button does not offer to stop the check');
     assert(r.trials.length === 2 && r.trials.map((t) => t.command[0]).join() === '0.25,0.5', `trials ${JSON.stringify(r.trials.map((t) => t.command))}`);
     assert(r.trials.every((t) => t.robot === DEFAULT_ROBOT), `trials of ${r.trials.map((t) => t.robot)}`);
     for (const t of r.trials) {
@@ -738,8 +747,9 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     }
     assert(r.summary === 'Walks every speed checked, up to 0.50 m/s.', `summary: ${r.summary}`);
     assert(/0\.25 m\/s: walks, reaching 0\.2\d m\/s/.test(r.text), `results: ${r.text}`);
-    // The page's own simulation ran on meanwhile: the check is not on its thread.
-    assert(t1 - t0 > 1.0, `the live simulation advanced ${t1 - t0} s during the check`);
+    // The page's own simulation ran on meanwhile (a check on the page's thread
+    // would stall it for the whole check): the check is not on its thread.
+    assert(l.simS > 0.3 * l.wallS, `the live simulation advanced ${l.simS.toFixed(2)} s in the check's ${l.wallS.toFixed(2)} s`);
     // A change of gait during a check stops it: its results would be of another gait.
     await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('1');
     await page.getByRole('button', { name: 'Check speeds' }).click();
@@ -832,6 +842,10 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       const x = await page.evaluate(() => ({ w: performance.now(), s: window.quadcore.state(), status: document.getElementById('status').textContent }));
       samples.push({ w: x.w, behind: x.s.real_time_factor < 0.95 * x.s.speed, warned: /cannot simulate in real time/.test(x.status), rtf: x.s.real_time_factor });
     };
+    // Before: real time, nothing said. The page's 2 s cannot start before this.
+    await sample();
+    const calm = samples.pop();
+    assert(!calm.behind && !calm.warned, `before throttling: real-time factor ${calm.rtf}, warned ${calm.warned}`);
     try {
       // A slow machine, made by throttling the page's CPU.
       await cdp.send('Emulation.setCPUThrottlingRate', { rate: 12 });
@@ -843,11 +857,12 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     }
     const firstBehind = samples.find((x) => x.behind);
     const firstWarned = samples.find((x) => x.warned);
-    console.log(`  ${c.name}: throttled 12x: real-time factor ${samples.at(-1).rtf.toFixed(2)}; behind from ${firstBehind ? (firstBehind.w - samples[0].w).toFixed(0) : '-'} ms, said from ${firstWarned ? (firstWarned.w - samples[0].w).toFixed(0) : '-'} ms`);
+    console.log(`  ${c.name}: throttled 12x: real-time factor ${samples.at(-1).rtf.toFixed(2)}; behind from ${firstBehind ? (firstBehind.w - calm.w).toFixed(0) : '-'} ms, said from ${firstWarned ? (firstWarned.w - calm.w).toFixed(0) : '-'} ms after the throttling began`);
     assert(firstBehind, 'throttled 12x, the simulation still kept real time');
     assert(firstWarned, 'the status never said the simulation cannot keep up');
-    // The page's own clock starts at the first status refresh (every 200 ms) that sees it behind.
-    assert(firstWarned.w - firstBehind.w >= 2000 - 300, `said after ${(firstWarned.w - firstBehind.w).toFixed(0)} ms behind`);
+    // The page's own clock starts at its first status refresh that sees it
+    // behind, after the throttling began: whatever this test's sampling.
+    assert(firstWarned.w - calm.w >= 2000, `said ${(firstWarned.w - calm.w).toFixed(0)} ms after the throttling began`);
     assert(samples.filter((x) => x.warned).every((x) => x.behind), 'said while keeping real time');
     // Unthrottled, the warning goes once the figure recovers.
     await page.waitForFunction(() => !/cannot simulate/.test(document.getElementById('status').textContent), null, { timeout: 15_000 });
