@@ -358,14 +358,21 @@ async function main() {
   $('overlays').addEventListener('change', () => designer.set_overlays($('overlays').checked));
   $('reset-view').addEventListener('click', () => designer.reset_view());
 
-  // --- speed check: the gait walked at forward speeds 0.25 m/s apart, in a worker
+  // --- speed check: the gait walked at speeds 0.25 apart along one axis, in a worker
   const CHECK_STEP = 0.25;
   const CHECK_WALK_S = 4;
-  const check = { worker: null, job: 0, running: false, trials: [], summary: '', gait: null, urdf: null };
+  // Per axis: its index in a command, its unit, and words for it.
+  const CHECK_AXES = {
+    forward: { k: 0, unit: 'm/s', words: 'forward' },
+    lateral: { k: 1, unit: 'm/s', words: 'to the left' },
+    yaw: { k: 2, unit: 'rad/s', words: 'turning left' },
+  };
+  const check = { worker: null, job: 0, running: false, trials: [], summary: '', gait: null, urdf: null, axis: CHECK_AXES.forward, commands: [] };
   const checkBox = $('speed-check');
   const checkBtn = $('check-speeds');
   const trialText = (t) => {
-    const v = `${t.command[0].toFixed(2)} m/s`;
+    const { k, unit } = check.axis;
+    const v = `${t.command[k].toFixed(2)} ${unit}`;
     if (t.error) return `<span class="bad">${v}: the simulation stopped: ${escapeHtml(t.error)}</span>`;
     if (t.fell_at != null) return `<span class="bad">${v}: falls after ${(t.walked_s).toFixed(1)} s</span>`;
     if (t.body_contact_at != null) return `<span class="bad">${v}: a knee or the body hits the ground ${(t.body_contact_at - t.walk_start).toFixed(1)} s into the walk</span>`;
@@ -374,22 +381,23 @@ async function main() {
     if (t.torque_limited_share >= 0.01) notes.push(`a joint at its torque limit ${(100 * t.torque_limited_share).toFixed(0)} % of the time`);
     if (t.plan_error) notes.push(`its planner refused a horizon (${escapeHtml(t.plan_error)}) and it followed its last plan`);
     const slack = notes.length ? ` — ${notes.join('; ')}` : '';
-    if (t.walks) return `${v}: walks, reaching ${t.reached[0].toFixed(2)} m/s${slack}`;
-    const [dvx, dvy, dwz] = [t.reached[0] - t.command[0], t.reached[1] - t.command[1], t.reached[2] - t.command[2]];
-    const off = Math.abs(dvx) > Math.max(0.25 * Math.abs(t.command[0]), 0.05) ? `reaches ${t.reached[0].toFixed(2)} m/s`
-      : Math.abs(dvy) > Math.max(0.25 * Math.abs(t.command[1]), 0.05) ? `drifts sideways at ${t.reached[1].toFixed(2)} m/s`
-        : `turns at ${t.reached[2].toFixed(2)} rad/s`;
-    return `<span class="warn">${v}: stays up but ${off}${slack}</span>`;
+    if (t.walks) return `${v}: walks, reaching ${t.reached[k].toFixed(2)} ${unit}${slack}`;
+    const floors = [0.05, 0.05, 0.1];
+    const off = [0, 1, 2].find((i) => Math.abs(t.reached[i] - t.command[i]) > Math.max(0.25 * Math.abs(t.command[i]), floors[i]));
+    const offText = off === 0 ? `goes ${t.reached[0].toFixed(2)} m/s forward`
+      : off === 1 ? `goes ${t.reached[1].toFixed(2)} m/s sideways` : `turns at ${t.reached[2].toFixed(2)} rad/s`;
+    return `<span class="warn">${v}: stays up but ${offText}${slack}</span>`;
   };
   function showCheck(note = '') {
-    const sorted = [...check.trials].sort((a, b) => a.command[0] - b.command[0]);
+    const { k, unit, words } = check.axis;
+    const sorted = [...check.trials].sort((a, b) => a.command[k] - b.command[k]);
     let upTo = null;
-    for (const t of sorted) { if (!t.walks) break; upTo = t.command[0]; }
+    for (const t of sorted) { if (!t.walks) break; upTo = t.command[k]; }
     const done = !check.running && sorted.length > 0;
     check.summary = !done ? '' : upTo === null ? 'Walks none of the speeds checked.'
-      : upTo === sorted.at(-1).command[0] ? `Walks every speed checked, up to ${upTo.toFixed(2)} m/s.`
-        : `Walks up to ${upTo.toFixed(2)} m/s.`;
-    const head = check.running ? `Checking ${check.gaitName}: ${sorted.length} of ${check.speeds.length} speeds…` : check.summary;
+      : upTo === sorted.at(-1).command[k] ? `Walks every speed checked, up to ${upTo.toFixed(2)} ${unit} ${words}.`
+        : `Walks up to ${upTo.toFixed(2)} ${unit} ${words}.`;
+    const head = check.running ? `Checking ${check.gaitName} ${words}: ${sorted.length} of ${check.commands.length} speeds…` : check.summary;
     checkBox.innerHTML = `${head ? `<div>${escapeHtml(head)}</div>` : ''}<ul>${sorted.map((t) => `<li>${trialText(t)}</li>`).join('')}</ul>${note ? `<div class="warn">${escapeHtml(note)}</div>` : ''}`;
     checkBtn.textContent = check.running ? 'Stop check' : 'Check speeds';
   }
@@ -401,9 +409,16 @@ async function main() {
   }
   checkBtn.addEventListener('click', () => {
     if (check.running) { stopCheck('Stopped.'); return; }
+    check.axis = CHECK_AXES[$('check-axis').value] || CHECK_AXES.forward;
+    // The other two axes keep the command set above.
+    const base = sliders.map((x) => Number(x.value));
     const max = Number($('check-max').value);
-    check.speeds = [];
-    for (let v = CHECK_STEP; v <= max + 1e-9; v += CHECK_STEP) check.speeds.push(Number(v.toFixed(2)));
+    check.commands = [];
+    for (let v = CHECK_STEP; v <= max + 1e-9; v += CHECK_STEP) {
+      const c = [...base];
+      c[check.axis.k] = Number(v.toFixed(2));
+      check.commands.push(c);
+    }
     check.gait = designer.gait_json();
     check.gaitName = JSON.parse(check.gait).name;
     check.urdf = designer.robot_urdf() ?? null;
@@ -424,15 +439,14 @@ async function main() {
       }
       if (m.trial) check.trials.push(m.trial);
       if (m.error) {
-        stopCheck(`The check failed${m.vx != null ? ` at ${m.vx} m/s` : ''}: ${m.error}`);
+        stopCheck(`The check failed${m.command ? ` at ${m.command.join(', ')}` : ''}: ${m.error}`);
         return;
       }
       if (m.done) { stopCheck(); return; }
       showCheck();
     };
     check.worker.onerror = (e) => stopCheck(`The check failed: ${e.message || 'its worker could not run'}`);
-    const [, vy, wz] = sliders.map((x) => Number(x.value));
-    check.worker.postMessage({ id: job, urdf: check.urdf, gait: check.gait, speeds: check.speeds, vy, wz, walkS: CHECK_WALK_S });
+    check.worker.postMessage({ id: job, urdf: check.urdf, gait: check.gait, commands: check.commands, walkS: CHECK_WALK_S });
     showCheck();
   });
 
@@ -659,7 +673,7 @@ async function main() {
     gaitJson: () => designer.gait_json(),
     presets,
     shareUrl,
-    speedCheck: () => ({ running: check.running, trials: check.trials, summary: check.summary, text: checkBox.textContent }),
+    speedCheck: () => ({ running: check.running, trials: check.trials, summary: check.summary, text: checkBox.textContent, axis: check.axis.k }),
     encodeGait,
     decodeGait,
     fps: () => fps,

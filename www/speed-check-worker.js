@@ -1,18 +1,18 @@
 // The speed check's worker: runs the page's closed loop without a view, one
-// trial per speed (`speed_trial` of the wasm module), off the page's thread so
+// trial per command (`speed_trial` of the wasm module), off the page's thread so
 // that the view and the live simulation go on. Posts each trial as it ends.
 //
 //   in:  { id, urdf (text, or null for the default robot), gait (JSON text),
-//          speeds: [vx...], vy, wz, walkS }
-//   out: { id, trial } per speed, { id, error, vx } for a speed that could not
-//        be tried, then { id, done: true }.
+//          commands: [[vx, vy, wz]...], walkS }
+//   out: { id, trial } per command, { id, error, command } for one that could
+//        not be tried, then { id, done: true }.
 
 import init, { speed_trial } from './pkg/web.js';
 
 const ready = init();
 
 self.onmessage = async (e) => {
-  const { id, urdf, gait, speeds, vy, wz, walkS } = e.data;
+  const { id, urdf, gait, commands, walkS } = e.data;
   try {
     await ready;
   } catch (err) {
@@ -20,11 +20,11 @@ self.onmessage = async (e) => {
     self.postMessage({ id, done: true });
     return;
   }
-  for (const vx of speeds) {
+  for (const command of commands) {
     try {
-      self.postMessage({ id, trial: speed_trial(urdf ?? undefined, gait, vx, vy, wz, walkS) });
+      self.postMessage({ id, trial: speed_trial(urdf ?? undefined, gait, command[0], command[1], command[2], walkS) });
     } catch (err) {
-      self.postMessage({ id, vx, error: String(err && err.message ? err.message : err) });
+      self.postMessage({ id, command, error: String(err && err.message ? err.message : err) });
     }
   }
   self.postMessage({ id, done: true });

@@ -82,7 +82,7 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
     await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
     await page.getByLabel('Gait preset').selectOption('trot');
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
-    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('1');
+    await page.getByLabel('Speed check: up to (m/s or rad/s)').selectOption('1');
     await sleep(3000);
     return await page.evaluate(async () => {
       const q = window.quadcore;

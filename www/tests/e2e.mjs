@@ -722,7 +722,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   await check(results, `${c.name}: the speed check walks the gait at each speed in a worker while the view goes on`, async () => {
     await restart(page, 'trot');
     await setCommand(page, 0);
-    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('0.5');
+    await page.getByLabel('Speed check: up to (m/s or rad/s)').selectOption('0.5');
     // Watched from inside the page: the live simulation's time and the wall
     // clock from the click to the check's end.
     const live = page.evaluate(async () => {
@@ -745,13 +745,23 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       assert(t.walks && t.fell_at == null && Math.abs(t.reached[0] - t.command[0]) < 0.1, `the trot at ${t.command[0]} m/s: ${JSON.stringify(t)}`);
       assert(Math.abs(t.walked_s - 4) < 0.01, `walked ${t.walked_s} s`);
     }
-    assert(r.summary === 'Walks every speed checked, up to 0.50 m/s.', `summary: ${r.summary}`);
+    assert(r.summary === 'Walks every speed checked, up to 0.50 m/s forward.', `summary: ${r.summary}`);
     assert(/0\.25 m\/s: walks, reaching 0\.2\d m\/s/.test(r.text), `results: ${r.text}`);
     // The page's own simulation ran on meanwhile (a check on the page's thread
     // would stall it for the whole check): the check is not on its thread.
     assert(l.simS > 0.3 * l.wallS, `the live simulation advanced ${l.simS.toFixed(2)} s in the check's ${l.wallS.toFixed(2)} s`);
+    // Turning, the other two axes as the command set (here zero).
+    await page.getByLabel('Speed check: along').selectOption('yaw');
+    await page.getByRole('button', { name: 'Check speeds' }).click();
+    await page.waitForFunction(() => !window.quadcore.speedCheck().running, null, { timeout: 180_000, polling: 250 });
+    const turn = await page.evaluate(() => window.quadcore.speedCheck());
+    console.log(`  ${c.name}: speed check turning: ${turn.text.replace(/\s+/g, ' ').trim()}`);
+    assert(turn.trials.map((t) => t.command.join()).join(' ') === '0,0,0.25 0,0,0.5', `turning trials ${JSON.stringify(turn.trials.map((t) => t.command))}`);
+    assert(turn.trials.every((t) => t.walks && Math.abs(t.reached[2] - t.command[2]) < 0.1), `turning: ${JSON.stringify(turn.trials)}`);
+    assert(turn.summary === 'Walks every speed checked, up to 0.50 rad/s turning left.', `summary: ${turn.summary}`);
+    await page.getByLabel('Speed check: along').selectOption('forward');
     // A change of gait during a check stops it: its results would be of another gait.
-    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('1');
+    await page.getByLabel('Speed check: up to (m/s or rad/s)').selectOption('1');
     await page.getByRole('button', { name: 'Check speeds' }).click();
     await page.getByLabel('Gait preset').selectOption('pace');
     await page.waitForFunction(() => /the gait or the robot changed/.test(window.quadcore.speedCheck().text), null, { timeout: 120_000, polling: 250 });
@@ -1104,7 +1114,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(dx > 0.2, `the Go1 walked ${dx.toFixed(3)} m`);
     assert(!/fallen/.test(status), `status: ${status}`);
     // The speed check runs the robot loaded from the file, not the default one.
-    await page.getByLabel('Speed check: forward speeds up to (m/s)').selectOption('0.5');
+    await page.getByLabel('Speed check: up to (m/s or rad/s)').selectOption('0.5');
     await page.getByRole('button', { name: 'Check speeds' }).click();
     await page.waitForFunction(() => !window.quadcore.speedCheck().running, null, { timeout: 180_000, polling: 250 });
     const chk = await page.evaluate(() => window.quadcore.speedCheck());
