@@ -137,9 +137,10 @@ impl Plant {
                 .friction(settings.ground_friction)
                 .restitution(settings.restitution)
                 .collision_groups(ground_groups);
-        let ground_shape = world
-            .colliders
-            .insert_with_parent(ground_collider, ground, &mut world.bodies);
+        let ground_shape =
+            world
+                .colliders
+                .insert_with_parent(ground_collider, ground, &mut world.bodies);
 
         // Bodies at the initial configuration.
         let mut q0 = crate::model::config::neutral(model);
