@@ -382,8 +382,7 @@ async function main() {
     if (t.plan_error) notes.push(`its planner refused a horizon (${escapeHtml(t.plan_error)}) and it followed its last plan`);
     const slack = notes.length ? ` — ${notes.join('; ')}` : '';
     if (t.walks) return `${v}: walks, reaching ${t.reached[k].toFixed(2)} ${unit}${slack}`;
-    const floors = [0.05, 0.05, 0.1];
-    const off = [0, 1, 2].find((i) => Math.abs(t.reached[i] - t.command[i]) > Math.max(0.25 * Math.abs(t.command[i]), floors[i]));
+    const off = t.untracked;
     const offText = off === 0 ? `goes ${t.reached[0].toFixed(2)} m/s forward`
       : off === 1 ? `goes ${t.reached[1].toFixed(2)} m/s sideways` : `turns at ${t.reached[2].toFixed(2)} rad/s`;
     return `<span class="warn">${v}: stays up but ${offText}${slack}</span>`;

@@ -98,18 +98,23 @@ export function createTimeline(root, onEdit, drag = {}) {
     el.addEventListener('pointercancel', end);
   }
 
+  /// The arrow keys on `el`: `onEdit(leg, phasesFor(d))` for a step `d`.
+  function bindKeys(el, leg, phasesFor) {
+    el.addEventListener('keydown', (e) => {
+      const d = arrowStep(e);
+      if (!current || d === undefined) return;
+      e.preventDefault();
+      e.stopPropagation();
+      onEdit(leg, phasesFor(d));
+    });
+  }
+
   function bindHandle(h, track, leg, which) {
     bindDrag(h, (e) => {
       const p = fixed(wrap(round(phaseOf(track, e))));
       if (current.legs[leg][which] !== p) onEdit(leg, { [which]: p });
     });
-    h.addEventListener('keydown', (e) => {
-      const d = arrowStep(e);
-      if (!current || d === undefined) return;
-      e.preventDefault();
-      e.stopPropagation();
-      onEdit(leg, { [which]: fixed(wrap(round(current.legs[leg][which] + d))) });
-    });
+    bindKeys(h, leg, (d) => ({ [which]: fixed(wrap(round(current.legs[leg][which] + d))) }));
   }
 
   /// Both edges of `leg` moved by `d` of the cycle from `from` (its phases).
@@ -120,19 +125,12 @@ export function createTimeline(root, onEdit, drag = {}) {
 
   function bindBar(b, track, leg) {
     bindDrag(b, (e, start) => {
-      const r = track.getBoundingClientRect();
-      const d = round((e.clientX - start.clientX) / Math.max(1, r.width));
+      const d = round(phaseOf(track, e) - phaseOf(track, start));
       const next = shifted(start.legs[leg], d);
       const now = current.legs[leg];
       if (next.touchdown !== now.touchdown || next.liftoff !== now.liftoff) onEdit(leg, next);
     });
-    b.addEventListener('keydown', (e) => {
-      const d = arrowStep(e);
-      if (!current || d === undefined) return;
-      e.preventDefault();
-      e.stopPropagation();
-      onEdit(leg, shifted(current.legs[leg], d));
-    });
+    bindKeys(b, leg, (d) => shifted(current.legs[leg], d));
   }
 
   /// Shows `gait` (the parsed gait file).

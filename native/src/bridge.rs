@@ -31,7 +31,7 @@ use quadcore::protocol::{
     status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
 };
 
-use crate::gait_arg::{parse_share_link, GaitArg};
+use crate::gait_arg::GaitArg;
 use crate::link::{open_port, stats, stop_flag, Clock, Link};
 use crate::robot_arg::load_robot;
 
@@ -87,11 +87,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--baud" => a.baud = f.number()? as u32,
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => {
-                let link = parse_share_link(&f.value()?)?;
-                a.gait = GaitArg::Given(Box::new(link.gait));
-                a.v = link.command;
-            }
+            "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
             "--rate" => a.rate = f.number()?,
             "--vx" => a.v[0] = f.number()?,
             "--vy" => a.v[1] = f.number()?,

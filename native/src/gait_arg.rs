@@ -12,6 +12,13 @@ pub enum GaitArg {
 }
 
 impl GaitArg {
+    /// `--link URL`: the share link's gait, and its command (forward,
+    /// lateral, yaw rate) for the command's flags to start from.
+    pub fn from_link(url: &str) -> Result<(GaitArg, [f64; 3]), String> {
+        let link = parse_share_link(url)?;
+        Ok((GaitArg::Given(Box::new(link.gait)), link.command))
+    }
+
     pub fn load(&self) -> Result<Gait, String> {
         match self {
             GaitArg::Named(arg) => load_gait(arg),
@@ -40,15 +47,15 @@ fn load_gait(arg: &str) -> Result<Gait, String> {
 
 /// What the page's share link holds.
 #[derive(Debug)]
-pub struct ShareLink {
-    pub gait: Gait,
+struct ShareLink {
+    gait: Gait,
     /// Forward, lateral (m/s) and yaw rate (rad/s); zero where the link has none.
-    pub command: [f64; 3],
+    command: [f64; 3],
 }
 
 /// Reads the page's share link, `…?gait=<base64url of the gait JSON>&vx=…&vy=…&wz=…`
 /// (the page's `shareUrl`). Only the query matters: the host and path may be any.
-pub fn parse_share_link(url: &str) -> Result<ShareLink, String> {
+fn parse_share_link(url: &str) -> Result<ShareLink, String> {
     let bad = |why: String| format!("--link: {why}");
     let query = url
         .split_once('?')

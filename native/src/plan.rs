@@ -9,7 +9,7 @@ use quadcore::plan::motion::{
 use serde::Deserialize;
 use serde_json::{json, Value};
 
-use crate::gait_arg::{parse_share_link, GaitArg};
+use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
 
 /// Optional start state; missing fields keep the standing robot's values.
@@ -51,11 +51,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         match flag {
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => {
-                let link = parse_share_link(&f.value()?)?;
-                a.gait = GaitArg::Given(Box::new(link.gait));
-                [a.vx, a.vy, a.wz] = link.command;
-            }
+            "--link" => (a.gait, [a.vx, a.vy, a.wz]) = GaitArg::from_link(&f.value()?)?,
             "--vx" => a.vx = f.number()?,
             "--vy" => a.vy = f.number()?,
             "--wz" => a.wz = f.number()?,

@@ -10,7 +10,7 @@ use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::sim::{Plant, PlantSettings};
 
-use crate::gait_arg::{parse_share_link, GaitArg};
+use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
 
 struct Push {
@@ -64,11 +64,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         match flag {
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => {
-                let link = parse_share_link(&f.value()?)?;
-                a.gait = GaitArg::Given(Box::new(link.gait));
-                a.v = link.command;
-            }
+            "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
             "--vx" => a.v[0] = f.number()?,
             "--vy" => a.v[1] = f.number()?,
             "--wz" => a.v[2] = f.number()?,

@@ -110,7 +110,7 @@ pub mod colors {
     pub const FORCE: [f32; 4] = [0.15, 0.15, 0.15, 1.0];
 }
 
-fn yaw_of(q: &[f64]) -> f64 {
+pub(crate) fn yaw_of(q: &[f64]) -> f64 {
     let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
@@ -159,6 +159,8 @@ pub struct Designer {
     owed: f64,
     /// Per joint, the simulated time until which it counts as at its torque limit.
     torque_limited_until: [f64; 12],
+    /// A joint was at its torque limit at the last control tick.
+    at_torque_limit: bool,
     sim_error: Option<String>,
     /// Feet positions at the last `foot_positions` update (world).
     feet: [Vector3<f64>; 4],
@@ -195,6 +197,7 @@ impl Designer {
             rtf: 0.0,
             owed: 0.0,
             torque_limited_until: [f64::NEG_INFINITY; 12],
+            at_torque_limit: false,
             sim_error: None,
             feet: [Vector3::zeros(); 4],
             com: Vector3::zeros(),
@@ -251,6 +254,7 @@ impl Designer {
         self.sim_error = None;
         self.owed = 0.0;
         self.torque_limited_until = [f64::NEG_INFINITY; 12];
+        self.at_torque_limit = false;
         self.update_feet();
     }
 
@@ -345,6 +349,12 @@ impl Designer {
         self.sim.plant.time()
     }
 
+    /// Whether a joint was at its torque limit at the last control tick (the
+    /// rule by which the status names the joints at their limit).
+    pub fn at_torque_limit(&self) -> bool {
+        self.at_torque_limit
+    }
+
     /// One control tick, and the physics steps up to the next one (2 or 3 of
     /// the plant's 1 ms steps for the 2.5 ms period). `now_ms` is a wall clock
     /// in milliseconds, for the timings reported.
@@ -361,6 +371,7 @@ impl Designer {
         let mut replanned_at = None;
         let t0 = now_ms();
         let limited = &mut self.torque_limited_until;
+        let mut at_limit = false;
         let r = self.sim.run_one_tick(&self.command, |l, log| {
             if l.control.last.replanned {
                 replanned_at = Some(log.time);
@@ -369,9 +380,11 @@ impl Designer {
             for (j, until) in limited.iter_mut().enumerate() {
                 if log.joint_torques[j].abs() >= TORQUE_LIMIT_FRACTION * limits[j] {
                     *until = log.time + TORQUE_LIMIT_HOLD;
+                    at_limit = true;
                 }
             }
         });
+        self.at_torque_limit = at_limit;
         let dt_ms = (now_ms() - t0).max(0.0);
         if let Err(e) = r {
             self.sim_error = Some(e.to_string());

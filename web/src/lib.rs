@@ -64,17 +64,23 @@ mod wasm {
         wz: f64,
         walk_s: f64,
     ) -> Result<JsValue, JsValue> {
-        let (robot, stance) = match urdf {
-            None => (default_robot(), Some(DEFAULT_STANDING_JOINTS)),
-            Some(text) => (
-                Quadruped::from_urdf_str(&text).map_err(|e| js_err(format!("URDF: {e}")))?,
-                None,
-            ),
-        };
+        let (robot, stance) = robot_of(urdf.as_deref())?;
         let gait = Gait::from_json(gait_json).map_err(js_err)?;
         let trial = crate::speed_check::speed_trial(robot, stance, gait, [vx, vy, wz], walk_s)
             .map_err(js_err)?;
         serde_wasm_bindgen::to_value(&trial).map_err(js_err)
+    }
+
+    /// The robot of a URDF text on the generic stance, or (none) the
+    /// embedded default robot on its own.
+    fn robot_of(urdf: Option<&str>) -> Result<(Quadruped, Option<[f64; 12]>), JsValue> {
+        Ok(match urdf {
+            None => (default_robot(), Some(DEFAULT_STANDING_JOINTS)),
+            Some(text) => (
+                Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?,
+                None,
+            ),
+        })
     }
 
     fn js_err(msg: impl std::fmt::Display) -> JsValue {
@@ -401,12 +407,7 @@ mod wasm {
         /// simulation. On error the current robot stays and the error carries
         /// the model's message.
         pub fn load_urdf(&mut self, text: &str) -> Result<(), JsValue> {
-            let robot: Quadruped =
-                Quadruped::from_urdf_str(text).map_err(|e| js_err(format!("URDF: {e}")))?;
-            self.use_robot(robot, None)
-                .map_err(|e| js_err(format!("URDF: {e}")))?;
-            self.urdf = Some(text.to_string());
-            Ok(())
+            self.use_urdf(Some(text))
         }
 
         /// The URDF text of the robot in use when it came from a file
@@ -417,10 +418,7 @@ mod wasm {
 
         /// Back to the embedded default robot, on its own stance.
         pub fn load_default_robot(&mut self) -> Result<(), JsValue> {
-            self.use_robot(default_robot(), Some(DEFAULT_STANDING_JOINTS))
-                .map_err(js_err)?;
-            self.urdf = None;
-            Ok(())
+            self.use_urdf(None)
         }
 
         /// Sets the joint positions shown (radians, canonical order LF, RF, LH,
@@ -450,10 +448,17 @@ mod wasm {
     }
 
     impl GaitDesigner {
-        fn use_robot(&mut self, robot: Quadruped, stance: Option<[f64; 12]>) -> Result<(), String> {
-            self.designer.set_robot(robot.clone(), stance)?;
+        /// Uses the robot of `urdf` (see [`robot_of`]) and restarts; on error
+        /// nothing changes.
+        fn use_urdf(&mut self, urdf: Option<&str>) -> Result<(), JsValue> {
+            let (robot, stance) = robot_of(urdf)?;
+            let what = if urdf.is_some() { "URDF: " } else { "" };
+            self.designer
+                .set_robot(robot.clone(), stance)
+                .map_err(|e| js_err(format!("{what}{e}")))?;
             self.scene = RobotScene::new(robot, Some(&self.designer.joints()[..]));
             self.frame_robot();
+            self.urdf = urdf.map(str::to_string);
             Ok(())
         }
 

@@ -7,7 +7,7 @@ use quadcore::gait::Gait;
 use quadcore::model::Quadruped;
 use serde::Serialize;
 
-use crate::designer::{Designer, STAND_BEFORE_WALK, TORQUE_LIMIT_FRACTION};
+use crate::designer::{yaw_of, Designer, STAND_BEFORE_WALK};
 
 /// Seconds of walking a trial may ask for.
 pub const MAX_WALK_S: f64 = 20.0;
@@ -46,14 +46,17 @@ pub struct SpeedTrial {
     /// its torque limit (as the page's status counts it): the legs could give
     /// no more.
     pub torque_limited_share: f64,
-    /// Whether it walked: on its feet alone, no fall, no error, forward and lateral speed within
-    /// 25 % of the command or 0.05 m/s, the yaw rate within 25 % or 0.1 rad/s.
+    /// The first axis of the command (0 forward, 1 lateral, 2 yaw) whose
+    /// speed reached is off: by more than 25 % of the command or 0.05 m/s
+    /// (0.1 rad/s for the yaw rate).
+    pub untracked: Option<usize>,
+    /// Whether it walked: on its feet alone, no fall, no error, every axis
+    /// of the command reached.
     pub walks: bool,
 }
 
-fn tracks(reached: f64, wanted: f64, floor: f64) -> bool {
-    (reached - wanted).abs() <= (0.25 * wanted.abs()).max(floor)
-}
+/// The least error [`SpeedTrial::untracked`] allows per axis.
+const TRACKING_FLOOR: [f64; 3] = [0.05, 0.05, 0.1];
 
 /// Stands `robot` (on `own_stance`, see [`Designer::new`]) with `gait`, then
 /// walks it at `command` for `walk_s` seconds, stopping at a fall.
@@ -102,7 +105,8 @@ pub fn speed_trial(
         if plan_error.is_none() {
             plan_error.clone_from(&last.plan_error);
         }
-        if d.sim.fallen() {
+        // The designer stops commanding at the fall (the page's rule).
+        if !d.sim.commanding() {
             fell_at = Some(t);
             break;
         }
@@ -112,18 +116,10 @@ pub fn speed_trial(
         // Past the start (the lean into the walk, the acceleration): what
         // the gait does at this speed.
         max_slack = max_slack.max(last.plan_slack);
-        limited_ticks += usize::from(
-            plant
-                .applied_torques()
-                .iter()
-                .zip(plant.effort_limits())
-                .any(|(t, l)| t.abs() >= TORQUE_LIMIT_FRACTION * l),
-        );
+        limited_ticks += usize::from(d.at_torque_limit());
         let s = plant.state();
-        let (q, u) = (&s.q, &s.u);
-        let yaw =
-            (2.0 * (q[3] * q[6] + q[4] * q[5])).atan2(1.0 - 2.0 * (q[5] * q[5] + q[6] * q[6]));
-        let (sy, cy) = yaw.sin_cos();
+        let u = &s.u;
+        let (sy, cy) = yaw_of(&s.q).sin_cos();
         // The base's angular velocity is in its own frame: its z is the
         // yaw rate where the base is level, as it is walking.
         sum[0] += cy * u[0] + sy * u[1];
@@ -134,13 +130,14 @@ pub fn speed_trial(
     let error = d.state().sim_error;
     let reached = sum.map(|x| x / samples.max(1) as f64);
     let walked_s = (d.time() - start).max(0.0);
+    let untracked = (0..3).find(|&i| {
+        (reached[i] - command[i]).abs() > (0.25 * command[i].abs()).max(TRACKING_FLOOR[i])
+    });
     let walks = fell_at.is_none()
         && error.is_none()
         && body_contact_at.is_none()
         && samples > 0
-        && tracks(reached[0], command[0], 0.05)
-        && tracks(reached[1], command[1], 0.05)
-        && tracks(reached[2], command[2], 0.1);
+        && untracked.is_none();
     Ok(SpeedTrial {
         robot: name,
         command,
@@ -153,6 +150,7 @@ pub fn speed_trial(
         plan_error,
         body_contact_at,
         torque_limited_share: limited_ticks as f64 / samples.max(1) as f64,
+        untracked,
         walks,
     })
 }
