@@ -1,4 +1,4 @@
-//! Per-call cost of the small planners: the foothold QP (section 4) and the
+//! Per-call cost of the small planners: the foothold QP (docs/ALGORITHMS.md section 4) and the
 //! swing trajectory (section 5). Prints one JSON line per case: median and
 //! p99 in microseconds over batches of calls.
 //!

@@ -1,6 +1,7 @@
 //! quadcore: the platform-agnostic locomotion core (no I/O, no global state,
 //! no threads required), built natively and for wasm32.
 
+pub mod assess;
 pub mod control;
 pub mod estimate;
 pub mod gait;

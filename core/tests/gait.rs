@@ -1,4 +1,4 @@
-//! Gait patterns, contact schedules, support polygons and support sequences (ALGORITHMS.md
+//! Gait patterns, contact schedules, support polygons and support sequences (docs/ALGORITHMS.md
 //! section 2).
 
 use nalgebra::Vector2;

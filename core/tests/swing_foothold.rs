@@ -1,4 +1,4 @@
-//! Swing trajectories (ALGORITHMS.md section 5) and the foothold QP (section 4).
+//! Swing trajectories (docs/ALGORITHMS.md section 5) and the foothold QP (section 4).
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};

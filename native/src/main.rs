@@ -1,5 +1,6 @@
 //! `quadctl`: the native command line of the quadruped locomotion stack.
 
+mod agree;
 mod bridge;
 mod dynamics;
 mod emulate;
@@ -20,11 +21,18 @@ quadctl: quadruped gait design and control
 USAGE:
     quadctl inspect ROBOT [--json]    legs, joints, limits, masses, feet, standing height
     quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
-    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json | --link URL] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--json]
-                                      one planned horizon: segments, polygons, CoM splines, footholds
+    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json | --link URL] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--from-rest] [--json]
+                                      one planned horizon and its verdict (feasible, or each reason: kind,
+                                      leg, where in the cycle, by how much), then segments, polygons, CoM
+                                      splines, footholds; planned moving at the command unless --from-rest;
+                                      exit status 3 when the plan is infeasible
     quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
                 [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
                                       the closed loop in the physics plant (400 Hz control, 1 kHz physics)
+    quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR] [--jsonl FILE]
+                                      how often the planner's verdict (feasible or not) agrees with the closed
+                                      loop over N seeded gaits and commands (default 210, seed 1); --erd is the
+                                      example-robot-data robots folder (default $QUADCORE_ERD_ROBOTS, else .venv's)
     quadctl emulate (--pty | --port PATH) [--robot ROBOT] [--noise] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
                                       the robot behind the serial protocol (real-time plant, watchdog);
                                       --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
@@ -58,6 +66,7 @@ fn main() -> ExitCode {
         Some("dynamics") => dynamics::run(&args[1..]),
         Some("plan") => plan::run(&args[1..]),
         Some("sim") => sim::run(&args[1..]),
+        Some("agree") => agree::run(&args[1..]),
         Some("emulate") => emulate::run(&args[1..]),
         Some("bridge") => bridge::run(&args[1..]),
         Some("-h") | Some("--help") | Some("help") => {
@@ -69,6 +78,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(msg) if msg == plan::INFEASIBLE => {
+            eprintln!("quadctl: {msg}");
+            ExitCode::from(3)
+        }
         Err(msg) => {
             eprintln!("quadctl: {msg}");
             ExitCode::FAILURE

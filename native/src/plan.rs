@@ -6,6 +6,7 @@ use nalgebra::{Vector2, Vector3};
 use quadcore::plan::motion::{
     plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
 };
+use quadcore::plan::verdict::{judge, judge_gait, Verdict, VerdictSettings};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -34,6 +35,7 @@ struct Args {
     wz: f64,
     json: bool,
     state: Option<String>,
+    from_rest: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -45,6 +47,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         wz: 0.0,
         json: false,
         state: None,
+        from_rest: false,
     };
     let mut f = crate::flags::Flags::new("plan", args);
     while let Some(flag) = f.next_flag() {
@@ -57,6 +60,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--wz" => a.wz = f.number()?,
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
+            "--from-rest" => a.from_rest = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -73,7 +77,19 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = PlannerSettings::for_robot(&robot, &joints);
+    let command = VelocityCommand {
+        v: Vector2::new(a.vx, a.vy),
+        omega_z: a.wz,
+    };
+    // The gait at the command: standing, already moving at it (the control
+    // loop ramps the command over seconds; a plan from rest also holds the
+    // whole acceleration to it in one cycle).
     let mut start = PlanStart::standing(&robot, &joints);
+    if !a.from_rest {
+        let v = Vector3::new(a.vx, a.vy, 0.0);
+        start.base_velocity = v;
+        start.com.v = v;
+    }
     if let Some(path) = &a.state {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read state file '{path}': {e}"))?;
@@ -103,26 +119,51 @@ pub fn run(args: &[String]) -> Result<(), String> {
             start.phase = ph
         }
     }
-    let command = VelocityCommand {
-        v: Vector2::new(a.vx, a.vy),
-        omega_z: a.wz,
-    };
+    // Without a given state the plan timed, judged and printed is the walk's
+    // own, after settling cycles (see `judge_gait`).
     let t0 = Instant::now();
     let plan =
         plan_motion(&robot, &gait, &start, &command, &settings, None).map_err(|e| e.to_string())?;
-    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let report = report(&plan, solve_ms);
+    let mut solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let (plan, verdict) = if a.state.is_none() && !a.from_rest {
+        let (settled, verdict) =
+            judge_gait(&robot, &joints, &gait, &command, &settings).map_err(|e| e.to_string())?;
+        let t0 = Instant::now();
+        let warm = Some((&settled, 0.0));
+        let _ = plan_motion(&robot, &gait, &settled.start, &command, &settings, warm);
+        solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+        (settled, verdict)
+    } else {
+        let v = judge(
+            &robot,
+            &joints,
+            &plan,
+            &settings,
+            &VerdictSettings::default(),
+        );
+        (plan, v)
+    };
+    let report = report(&plan, &verdict, solve_ms);
     let text = if a.json {
         serde_json::to_string_pretty(&report).map_err(|e| e.to_string())? + "\n"
     } else {
         render_text(&report)
     };
-    crate::write_stdout(&text)
+    crate::write_stdout(&text)?;
+    if verdict.feasible {
+        Ok(())
+    } else {
+        Err(INFEASIBLE.into())
+    }
 }
+
+/// What `plan` says on its error stream, after the plan, when the verdict is
+/// "infeasible" (the exit status is then 3: planned, but not walkable).
+pub const INFEASIBLE: &str = "the plan is infeasible (see its verdict)";
 
 const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
 
-fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
+fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
     let segments: Vec<Value> = plan
         .support
         .segments()
@@ -156,9 +197,28 @@ fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
             })
         })
         .collect();
+    let reasons: Vec<Value> = verdict
+        .reasons
+        .iter()
+        .map(|r| {
+            json!({
+                "kind": r.kind.name(),
+                "leg": r.leg.map(|l| LEGS[l]),
+                "time": r.time,
+                "phase": r.phase,
+                "phase_from": r.phase_from,
+                "phase_to": r.phase_to,
+                "amount": r.amount,
+                "unit": r.unit,
+                "message": r.message,
+            })
+        })
+        .collect();
     json!({
         "format": "quadcore-plan",
         "version": 1,
+        "verdict": {"feasible": verdict.feasible, "summary": verdict.summary(), "reasons": reasons, "notes": verdict.notes},
+        "start": {"phase": plan.start.phase, "com": [plan.start.com.p.x, plan.start.com.p.y, plan.start.com.p.z], "com_velocity": [plan.start.com.v.x, plan.start.com.v.y, plan.start.com.v.z]},
         "gait": plan.gait.name,
         "gait_definition": serde_json::from_str::<Value>(&plan.gait.to_json()).unwrap_or(Value::Null),
         "command": {"vx": plan.command.v.x, "vy": plan.command.v.y, "wz": plan.command.omega_z},
@@ -179,13 +239,30 @@ fn report(plan: &MotionPlan, solve_ms: f64) -> Value {
 fn render_text(r: &Value) -> String {
     use std::fmt::Write;
     let mut s = String::new();
+    let v = &r["verdict"];
+    let _ = writeln!(s, "{}", v["summary"].as_str().unwrap_or(""));
+    for reason in v["reasons"].as_array().into_iter().flatten() {
+        let _ = writeln!(
+            s,
+            "  {:10} {:2} at {:.2}-{:.2} of the cycle: {}",
+            reason["kind"].as_str().unwrap_or(""),
+            reason["leg"].as_str().unwrap_or("  "),
+            reason["phase_from"].as_f64().unwrap_or(0.0),
+            reason["phase_to"].as_f64().unwrap_or(0.0),
+            reason["message"].as_str().unwrap_or("")
+        );
+    }
+    for note in v["notes"].as_array().into_iter().flatten() {
+        let _ = writeln!(s, "  note: {}", note.as_str().unwrap_or(""));
+    }
     let _ = writeln!(
         s,
-        "{} over {:.3} s: {} SQP iterations, solved in {:.2} ms; ZMP slack {:.4} m, height slack {:.4} m{}",
+        "{} over {:.3} s: {} SQP iterations, solved in {:.2} ms; ZMP outside the support by {:.4} m (slack {:.4} m), height slack {:.4} m{}",
         r["gait"].as_str().unwrap_or(""),
         r["horizon"].as_f64().unwrap_or(0.0),
         r["sqp_iterations"],
         r["solve_time_ms"].as_f64().unwrap_or(0.0),
+        r["zmp_outside_support"].as_f64().unwrap_or(0.0),
         r["zmp_slack"].as_f64().unwrap_or(0.0),
         r["height_slack"].as_f64().unwrap_or(0.0),
         if r["fully_softened"].as_bool() == Some(true) { " (every ZMP sample had to be softened)" } else { "" }

@@ -160,6 +160,38 @@ fn plan_prints_segments_splines_and_footholds() {
     assert!(v["sqp_iterations"].as_u64().unwrap_or(0) >= 1);
 }
 
+/// The verdict comes first: a trot at 0.5 m/s is feasible (exit 0); the
+/// bound's point-mass plan leaves its support (exit 3, the reason in JSON and
+/// in words, the plan still printed).
+#[test]
+fn plan_says_its_verdict_first() {
+    let (code, out, err) = quadctl(&["plan", "--gait", "trot", "--vx", "0.5", "--json"], "");
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert_eq!(v["verdict"]["feasible"], true, "{}", v["verdict"]);
+    assert_eq!(v["verdict"]["reasons"].as_array().map(|r| r.len()), Some(0));
+    let (code, out, err) = quadctl(&["plan", "--gait", "bound", "--vx", "0.5", "--json"], "");
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("infeasible"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert_eq!(v["verdict"]["feasible"], false);
+    let reasons = v["verdict"]["reasons"].as_array().expect("reasons");
+    let support = reasons
+        .iter()
+        .find(|r| r["kind"] == "support")
+        .expect("a support reason");
+    assert_eq!(support["unit"], "m");
+    assert!(support["amount"].as_f64().unwrap_or(0.0) > 0.2, "{support}");
+    let phase = support["phase"].as_f64().expect("phase");
+    assert!((0.0..1.0).contains(&phase), "{support}");
+    assert!(v["segments"].as_array().is_some_and(|s| !s.is_empty()));
+    let (code, text, _) = quadctl(&["plan", "--gait", "bound", "--vx", "0.5"], "");
+    assert_eq!(code, 3);
+    let first = text.lines().next().unwrap_or("");
+    assert!(first.starts_with("infeasible (support"), "{text}");
+    assert!(text.contains("ZMP outside the support by 0."), "{text}");
+}
+
 #[test]
 fn plan_refuses_a_bad_gait_clearly() {
     let dir = std::env::temp_dir().join(format!("quadctl-gait-{}", std::process::id()));
@@ -179,5 +211,82 @@ fn plan_refuses_a_bad_gait_clearly() {
     let (code, _, err) = quadctl(&["plan", "--vx", "NaN"], "");
     assert_ne!(code, 0);
     assert!(err.contains("finite"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn agree_refuses_bad_flags_clearly() {
+    let (code, _, err) = quadctl(&["agree", "--cases", "0"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("--cases"), "{err}");
+    let (code, _, err) = quadctl(&["agree", "--cases", "many"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("many"), "{err}");
+    let (code, _, err) = quadctl(&["agree", "--robots", "default,robodog"], "");
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("robodog") && err.contains("go1"),
+        "names the robot and the known ones: {err}"
+    );
+    let (code, _, err) = quadctl(
+        &["agree", "--robots", "go1", "--erd", "/nonexistent/robots"],
+        "",
+    );
+    assert_ne!(code, 0);
+    assert!(err.contains("make setup-python"), "{err}");
+    let (code, _, err) = quadctl(&["agree", "--threads", "0"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("--threads"), "{err}");
+    let (code, _, err) = quadctl(&["agree", "--walk"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("--walk"), "{err}");
+}
+
+/// Two cases on one thread and on two: the same lines, the same JSON (the
+/// trials are deterministic), and a summary whose figures add up.
+#[test]
+fn agree_results_do_not_depend_on_the_threads() {
+    let dir = std::env::temp_dir().join(format!("quadctl-agree-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let mut runs = Vec::new();
+    for threads in ["1", "2"] {
+        let path = dir.join(format!("agree-{threads}.jsonl"));
+        let (code, out, err) = quadctl(
+            &[
+                "agree",
+                "--cases",
+                "2",
+                "--seed",
+                "3",
+                "--robots",
+                "default",
+                "--threads",
+                threads,
+                "--jsonl",
+                path.to_str().expect("utf8"),
+            ],
+            "",
+        );
+        assert_eq!(code, 0, "{err}");
+        let jsonl = std::fs::read_to_string(&path).expect("the JSON lines");
+        let lines: Vec<serde_json::Value> = jsonl
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("JSON"))
+            .collect();
+        assert_eq!(lines.len(), 2, "{jsonl}");
+        for (i, v) in lines.iter().enumerate() {
+            assert_eq!(v["case"]["index"], i);
+            assert!(v["said_feasible"].is_boolean() && v["outcome"]["walks"].is_boolean());
+            assert_eq!(
+                v["agree"].as_bool(),
+                Some(v["said_feasible"] == v["outcome"]["walks"])
+            );
+        }
+        assert!(out.contains("verdict agreed with the loop:"), "{out}");
+        assert!(out.contains("wall time:"), "{out}");
+        let without_wall: Vec<&str> = out.lines().filter(|l| !l.contains("wall time")).collect();
+        runs.push((without_wall.join("\n"), jsonl));
+    }
+    assert_eq!(runs[0], runs[1]);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,5 +1,5 @@
 //! Prioritized least squares with inequalities (de Lasa et al. 2010, Bellicoso
-//! et al. 2016; ALGORITHMS.md section 6): each level is solved in the null
+//! et al. 2016; docs/ALGORITHMS.md 6.2): each level is solved in the null
 //! space of the equality tasks above it, keeping the inequality slacks of the
 //! higher levels frozen at their optimal values.
 //!

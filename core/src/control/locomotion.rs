@@ -11,7 +11,7 @@
 //! tracking the current plan while someone else solves it ([`PlanJob::solve`],
 //! e.g. a planner thread) and hands the result back
 //! ([`Locomotion::accept_plan`]): every tick then costs one controller solve
-//! (ALGORITHMS.md section 3: the optimization runs in parallel with the loop).
+//! (docs/ALGORITHMS.md 7.3: the optimization runs in parallel with the loop).
 
 use std::sync::Arc;
 
@@ -1127,7 +1127,7 @@ impl Locomotion {
         self.record_base(m, command, dt);
         self.update_velocity_correction(m, command, dt);
         // A re-plan less than a minimum segment before a contact event would
-        // merge that event to the plan's start [section 2]: the liftoff would
+        // merge that event to the plan's start [docs/ALGORITHMS.md 2.2]: the liftoff would
         // come up to 20 ms early, before the incoming feet are down (a flight
         // the trot does not plan). It waits for the event instead.
         let due = match &self.plan {

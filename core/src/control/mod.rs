@@ -1,4 +1,4 @@
-//! Whole-body control by hierarchical optimization (ALGORITHMS.md section 6).
+//! Whole-body control by hierarchical optimization (docs/ALGORITHMS.md section 6).
 
 pub mod hierarchy;
 pub mod wbc;

@@ -1,4 +1,4 @@
-//! Hierarchical whole-body controller (ALGORITHMS.md section 6): decision
+//! Hierarchical whole-body controller (docs/ALGORITHMS.md section 6): decision
 //! `[du; lambda]`, three priority levels, joint torques by [3-11].
 
 use nalgebra::{Matrix3, SVector, Vector3};
@@ -57,7 +57,7 @@ pub struct WbcSettings {
 impl Default for WbcSettings {
     fn default() -> Self {
         Self {
-            mu: 0.55,
+            mu: crate::plan::verdict::CONTACT_FRICTION,
             gains: WbcGains {
                 kp_com: 100.0,
                 kd_com: 20.0,
@@ -264,7 +264,7 @@ impl WholeBodyController {
         let omega_b = Vector3::new(u[3], u[4], u[5]);
 
         // Level 1: floating-base equations of motion [3-1], no contact motion [3-2],
-        // friction pyramids [3-3..3-6], torque limits [3-7], and (beyond section 6)
+        // friction pyramids [3-3..3-6], torque limits [3-7], and (docs/ALGORITHMS.md 6.3)
         // the position limits of the joints near one. Row-major rows of length n.
         let [l1, l2, l3] = &mut self.levels;
         l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);

@@ -1,4 +1,4 @@
-//! State estimation for the real robot (ALGORITHMS.md section 7): base pose and
+//! State estimation for the real robot (docs/ALGORITHMS.md 7.1): base pose and
 //! velocity from the IMU and the leg kinematics.
 //!
 //! # The filter

@@ -17,7 +17,7 @@ pub const fn state_foot(k: usize) -> usize {
     6 + 3 * k
 }
 
-/// Standard gravity along -z of I (ALGORITHMS.md section 0).
+/// Standard gravity along -z of I (docs/ALGORITHMS.md section 0).
 pub const GRAVITY: f64 = 9.81;
 
 /// One sample of the sensors, everything at the same instant.

@@ -1,13 +1,13 @@
-//! Gait patterns, contact schedules and support polygon sequences (ALGORITHMS.md section 2).
+//! Gait patterns, contact schedules and support polygon sequences (docs/ALGORITHMS.md section 2).
 //!
 //! - [`pattern`]: [`Gait`] (cycle and per-leg touchdown / liftoff phases), the presets of
-//!   sections 2 and 3.6, and the versioned JSON gait file;
+//!   docs/ALGORITHMS.md 2.1, and the versioned JSON gait file;
 //! - [`schedule`]: the [`ContactSchedule`] of a gait over a horizon, with short segments
 //!   merged away;
 //! - [`polygon`]: [`SupportPolygon`], the convex support region as half-planes [2-15],
 //!   including the line, point and flight cases;
 //! - [`sequence`]: the [`SupportSequence`], one polygon per contact segment, for the CoM motion
-//!   optimization of section 3;
+//!   optimization of docs/ALGORITHMS.md section 3;
 //! - [`transition`]: when and at which phase to switch from one gait to another on the fly.
 //!
 //! Legs are indexed 0..4 in the order LF, RF, LH, RH (see [`crate::model::LegId`]).

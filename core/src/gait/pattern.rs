@@ -1,5 +1,5 @@
-//! Gait patterns: cycle duration and per-leg touchdown / liftoff phases (ALGORITHMS.md section 2),
-//! the published presets (section 3.6) and the versioned JSON gait file.
+//! Gait patterns: cycle duration and per-leg touchdown / liftoff phases (docs/ALGORITHMS.md 2.1),
+//! the published presets (the same section) and the versioned JSON gait file.
 //!
 //! # Phases
 //!
@@ -78,7 +78,7 @@ pub struct Gait {
     pub legs: [LegPhases; 4],
 }
 
-/// The gaits of ALGORITHMS.md sections 2 and 3.6.
+/// The preset gaits of docs/ALGORITHMS.md 2.1.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum GaitPreset {
     StaticWalk,
@@ -150,7 +150,7 @@ impl Gait {
     }
 
     /// The preset gaits, with the published ANYmal stride durations and swing fractions
-    /// (ALGORITHMS.md 3.6; duty factor = 1 - swing fraction):
+    /// (docs/ALGORITHMS.md 2.1; duty factor = 1 - swing fraction):
     ///
     /// | preset        | cycle  | duty | legs                                                   |
     /// |---------------|--------|------|--------------------------------------------------------|

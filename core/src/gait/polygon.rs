@@ -1,4 +1,4 @@
-//! Support polygons (ALGORITHMS.md section 2): the convex hull of the stance feet in the terrain
+//! Support polygons (docs/ALGORITHMS.md 2.3): the convex hull of the stance feet in the terrain
 //! plane as linear inequalities, one per edge, `normal . p + offset >= 0` with `normal` the unit
 //! inward normal [2-15].
 //!

@@ -1,4 +1,4 @@
-//! Contact schedule over a horizon (ALGORITHMS.md section 2): the sorted touchdown and liftoff
+//! Contact schedule over a horizon (docs/ALGORITHMS.md 2.2): the sorted touchdown and liftoff
 //! events and the segments between them, each with a fixed set of stance feet.
 //!
 //! Time `t` is relative to the horizon start; the gait is at phase `start_phase` at `t = 0` and
@@ -26,7 +26,7 @@
 use super::error::GaitError;
 use super::pattern::{wrap01, Gait};
 
-/// Default minimum segment duration in seconds (ALGORITHMS.md section 2: "about 20 ms").
+/// Default minimum segment duration in seconds (docs/ALGORITHMS.md 2.2).
 pub const DEFAULT_MIN_SEGMENT: f64 = 0.02;
 /// Segments shorter than this are merged even when `min_segment` is smaller (seconds).
 pub const MIN_SEGMENT_FLOOR: f64 = 1e-9;

@@ -1,4 +1,4 @@
-//! Support polygon sequence (ALGORITHMS.md section 2, consumed by section 3): one support
+//! Support polygon sequence (docs/ALGORITHMS.md 2.4, consumed by section 3): one support
 //! polygon per contact segment, built from where each stance foot stands.
 //!
 //! Foot positions: a foot in stance at `t = 0` stands at `current_feet[leg]` until it lifts off;
@@ -145,7 +145,7 @@ impl SupportSequence {
     }
 
     /// Whether the CoM acceleration may jump at the junction between segments `k` and `k + 1`
-    /// (ALGORITHMS.md 3.3, [2-6]): true when either support is a line, a point or a flight, or
+    /// (docs/ALGORITHMS.md 2.4, [2-6]): true when either support is a line, a point or a flight, or
     /// the two polygons do not overlap. False when there is no such junction.
     pub fn acceleration_may_jump(&self, k: usize) -> bool {
         let (Some(a), Some(b)) = (self.segments.get(k), self.segments.get(k + 1)) else {

@@ -1,5 +1,5 @@
 //! Generalized coordinates on SE(3) x R^n: `q = [r_IB; q_IB (w,x,y,z); q_j]`,
-//! `u = [I_v_B; B_omega_IB; dq_j]` (ALGORITHMS.md section 0).
+//! `u = [I_v_B; B_omega_IB; dq_j]` (docs/ALGORITHMS.md section 0).
 
 use nalgebra::{DVector, Quaternion, UnitQuaternion};
 

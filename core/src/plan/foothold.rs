@@ -1,4 +1,4 @@
-//! Foothold optimization (ALGORITHMS.md section 4, QP [2-20]).
+//! Foothold optimization (docs/ALGORITHMS.md section 4, QP [2-20]).
 //!
 //! Decision vector: the x, y of the next foothold of each foot (LF, RF, LH,
 //! RH), 8 numbers, on flat ground at `terrain_height`. For conditioning the QP

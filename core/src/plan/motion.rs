@@ -363,7 +363,7 @@ fn check_start(start: &PlanStart, command: &VelocityCommand) -> Result<(), PlanE
     }
 }
 
-/// Plans one horizon from `start` (ALGORITHMS.md sections 2 to 5).
+/// Plans one horizon from `start` (docs/ALGORITHMS.md sections 2 to 5).
 ///
 /// `warm` is a previous plan and its time shift (its time `t + shift` is the
 /// new plan's `t`), used to start the SQP.
@@ -613,7 +613,7 @@ fn zmp_outside_support(plan: &MotionPlan, samples: usize, g: f64) -> f64 {
 }
 
 /// The path regularizer [2-2]: it passes the time-averaged footprint centre at
-/// mid-horizon (the spec's "average of the footprint centres"), moving with the command.
+/// mid-horizon (docs/ALGORITHMS.md 3.2), moving with the command.
 fn path_reference(
     support: &SupportSequence,
     start: &PlanStart,

@@ -1,4 +1,4 @@
-//! Swing-leg trajectories (ALGORITHMS.md section 5).
+//! Swing-leg trajectories (docs/ALGORITHMS.md section 5).
 //!
 //! A swing goes from the liftoff position `p0` at time `t0` to the target
 //! foothold `p1` at the touchdown time `t1`, with zero velocity and zero
@@ -13,7 +13,7 @@
 //!   reached exactly at mid-swing.
 //! - Touchdown speed: [`SwingTrajectory::with_touchdown_speed`] ends the
 //!   descent at `z1` moving down at that speed (zero acceleration) instead of
-//!   at rest; ALGORITHMS.md section 5's rest-to-rest swing is speed 0 (what
+//!   at rest; the seed's rest-to-rest swing (docs/ALGORITHMS.md 5.2) is speed 0 (what
 //!   [`SwingTrajectory::new`] plans). A foot that comes to rest on its target
 //!   reaches the last millimetre over the last ~10 ms of the swing, so a
 //!   millimetre of tracking error or contact margin moves the touchdown by that

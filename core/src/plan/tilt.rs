@@ -1,9 +1,9 @@
-//! The base roll and pitch a CoM plan implies.
+//! The base roll and pitch a CoM plan implies (docs/ALGORITHMS.md 9.2).
 //!
 //! The CoM planner's ZMP model [2-12..2-14] neglects the rate of angular
 //! momentum. Where the support cannot hold the ZMP the plan needs (a line at
 //! one end of the body, as in the bound, or a single foot, as in the gallop),
-//! the plan's ZMP leaves the support: softened [3.5], or on purpose (for those
+//! the plan's ZMP leaves the support: softened [docs/ALGORITHMS.md 3.5], or on purpose (for those
 //! gaits the planner grows the polygons, see
 //! `PlannerSettings::end_support_growth`). The contact force the plan asks
 //! for, `F = m (ddp - g)` [2-14], then acts at the point `c` of the support

@@ -15,7 +15,7 @@
 //! link torques through the Jacobian transpose, so the joint sees exactly
 //! `tau` and no other degree of freedom sees anything (a couple is internal).
 //!
-//! Conventions are those of the model (ALGORITHMS.md section 0): `q` (19) =
+//! Conventions are those of the model (docs/ALGORITHMS.md section 0): `q` (19) =
 //! base position in I, base quaternion (w, x, y, z), 12 joint angles; `u` (18)
 //! = base linear velocity of the base origin in I, base angular velocity in B,
 //! 12 joint rates. rapier's free root works with the velocity of the base's

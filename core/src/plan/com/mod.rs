@@ -1,4 +1,4 @@
-//! CoM motion optimization (ALGORITHMS.md section 3): one quintic spline per
+//! CoM motion optimization (docs/ALGORITHMS.md section 3): one quintic spline per
 //! support segment, ballistic arcs through flight phases, ZMP constraints on
 //! the support polygons, solved by SQP over convex QPs.
 //!
@@ -25,7 +25,7 @@ pub struct ComSegment {
     /// the ground plane [2-15]; empty for a flight phase.
     pub edges: Vec<(Vector2<f64>, f64)>,
     /// The CoM acceleration may jump at the junction to the next segment (line
-    /// or point supports, polygons that do not overlap: ALGORITHMS.md 3.3).
+    /// or point supports, polygons that do not overlap: docs/ALGORITHMS.md 2.4, 3.3).
     pub acceleration_may_jump: bool,
 }
 
@@ -68,7 +68,7 @@ pub enum QpBackend {
     Clarabel,
 }
 
-/// Weights and tolerances; the defaults follow the ANYmal figures of ALGORITHMS.md 3.6.
+/// Weights and tolerances; the defaults follow the ANYmal figures (docs/ALGORITHMS.md 3.8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ComOptions {
     /// ZMP and path samples per spline, plus its end point (at least).
@@ -181,6 +181,15 @@ impl ComPlan {
     pub fn acceleration(&self, t: f64) -> Vector3<f64> {
         let (k, tl) = self.locate(t);
         self.splines[k].acceleration(tl)
+    }
+
+    /// Position, velocity and acceleration at horizon time `t`.
+    pub fn state(&self, t: f64) -> ComState {
+        ComState {
+            p: self.position(t),
+            v: self.velocity(t),
+            a: self.acceleration(t),
+        }
     }
 
     /// The ZMP [2-12] at horizon time `t`; `None` in flight (no contact force).

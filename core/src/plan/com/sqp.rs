@@ -1,6 +1,6 @@
 //! The SQP loop: linearize the ZMP constraints at the iterate, solve the convex
 //! QP (cost Hessian only: the indefinite constraint Hessian [2-18] is dropped),
-//! repeat until no sample moves (ALGORITHMS.md 3.6).
+//! repeat until no sample moves (docs/ALGORITHMS.md 3.6).
 
 use nalgebra::DVector;
 
@@ -262,9 +262,9 @@ fn run_sqp(
     })
 }
 
-/// Optimizes the CoM motion over `segments` from `initial` (ALGORITHMS.md section 3).
+/// Optimizes the CoM motion over `segments` from `initial` (docs/ALGORITHMS.md section 3).
 ///
-/// The first `soft_fraction` of the ZMP samples are softened [3.5]; should the
+/// The first `soft_fraction` of the ZMP samples are softened (docs/ALGORITHMS.md 3.5); should the
 /// QP still be infeasible, every sample is softened and the plan says so.
 pub fn plan_com(
     segments: &[ComSegment],
