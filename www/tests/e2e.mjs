@@ -701,8 +701,11 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await setCommand(page, 0);
     const plan = (...extra) => {
       const r = spawnSync(QUADCTL, ['plan', '--link', url, ...extra, '--json'], { encoding: 'utf8', timeout: 60_000 });
-      assert(r.status === 0, `quadctl plan --link failed (${r.status}): ${r.stderr || r.error}`);
-      return JSON.parse(r.stdout);
+      // 0: a feasible plan, 3: planned but infeasible (its verdict says why).
+      assert(r.status === 0 || r.status === 3, `quadctl plan --link failed (${r.status}): ${r.stderr || r.error}`);
+      const out = JSON.parse(r.stdout);
+      assert(out.verdict.feasible === (r.status === 0), `the exit status ${r.status} and the verdict ${JSON.stringify(out.verdict)} disagree`);
+      return out;
     };
     const p = plan();
     // Compared whatever the order of the keys (quadctl's JSON sorts them).
