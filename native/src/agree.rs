@@ -267,41 +267,24 @@ fn summary(
         "agreement of the planner's verdict (quadctl plan's) with the closed loop, {} cases, seed {}:",
         g.cases, a.seed
     );
-    let _ = writeln!(
-        s,
-        "  cases:                                        {}",
-        g.cases
-    );
-    let _ = writeln!(
-        s,
-        "  walked in the closed loop:                    {} ({})",
-        of(g.walked),
-        pct(g.walked_share)
-    );
-    let _ = writeln!(
-        s,
-        "  said feasible:                                {} ({})",
-        of(g.said_feasible),
-        pct(g.said_feasible_share)
-    );
-    let _ = writeln!(
-        s,
-        "  verdict agreed with the loop:                 {} ({})",
-        of(g.agreed),
-        pct(g.agreement)
-    );
-    let _ = writeln!(
-        s,
-        "  false \"feasible\" (said feasible, fell/missed): {} ({})",
-        of(g.false_feasible),
-        pct(g.false_feasible_share)
-    );
-    let _ = writeln!(
-        s,
-        "  false \"infeasible\" (said infeasible, walked):  {} ({})",
-        of(g.false_infeasible),
-        pct(g.false_infeasible_share)
-    );
+    let _ = writeln!(s, "  cases:{:40}{}", "", g.cases);
+    for (label, count, share) in [
+        ("walked in the closed loop:", g.walked, g.walked_share),
+        ("said feasible:", g.said_feasible, g.said_feasible_share),
+        ("verdict agreed with the loop:", g.agreed, g.agreement),
+        (
+            "false \"feasible\" (said feasible, fell/missed):",
+            g.false_feasible,
+            g.false_feasible_share,
+        ),
+        (
+            "false \"infeasible\" (said infeasible, walked):",
+            g.false_infeasible,
+            g.false_infeasible_share,
+        ),
+    ] {
+        let _ = writeln!(s, "  {label:46} {} ({})", of(count), pct(share));
+    }
     let _ = writeln!(s, "  by robot:");
     for (robot, ag) in Agreement::by(results, |r| r.case.robot.clone()) {
         let _ = writeln!(s, "{}", group_line(&names[&robot], &ag));

@@ -6,7 +6,7 @@ use nalgebra::{Vector2, Vector3};
 use quadcore::plan::motion::{
     plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
 };
-use quadcore::plan::verdict::{judge, judge_gait, Verdict, VerdictSettings};
+use quadcore::plan::verdict::{judge, settle, Verdict, VerdictSettings};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -81,15 +81,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         v: Vector2::new(a.vx, a.vy),
         omega_z: a.wz,
     };
-    // The gait at the command: standing, already moving at it (the control
-    // loop ramps the command over seconds; a plan from rest also holds the
-    // whole acceleration to it in one cycle).
+    // Without a given state the plan timed, judged and printed is the walk's
+    // own (see `settle`): standing, already moving at the command, re-planned
+    // as the control loop does.
     let mut start = PlanStart::standing(&robot, &joints);
-    if !a.from_rest {
-        let v = Vector3::new(a.vx, a.vy, 0.0);
-        start.base_velocity = v;
-        start.com.v = v;
-    }
+    let mut previous = None;
     if let Some(path) = &a.state {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read state file '{path}': {e}"))?;
@@ -119,30 +115,23 @@ pub fn run(args: &[String]) -> Result<(), String> {
             start.phase = ph
         }
     }
-    // Without a given state the plan timed, judged and printed is the walk's
-    // own, after settling cycles (see `judge_gait`).
+    if a.state.is_none() && !a.from_rest {
+        let s = settle(&robot, &joints, &gait, &command, &settings).map_err(|e| e.to_string())?;
+        start = s.start;
+        previous = Some((s.previous, s.shift));
+    }
+    let warm = previous.as_ref().map(|(p, shift)| (p, *shift));
     let t0 = Instant::now();
     let plan =
-        plan_motion(&robot, &gait, &start, &command, &settings, None).map_err(|e| e.to_string())?;
-    let mut solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let (plan, verdict) = if a.state.is_none() && !a.from_rest {
-        let (settled, verdict) =
-            judge_gait(&robot, &joints, &gait, &command, &settings).map_err(|e| e.to_string())?;
-        let t0 = Instant::now();
-        let warm = Some((&settled, 0.0));
-        let _ = plan_motion(&robot, &gait, &settled.start, &command, &settings, warm);
-        solve_ms = t0.elapsed().as_secs_f64() * 1e3;
-        (settled, verdict)
-    } else {
-        let v = judge(
-            &robot,
-            &joints,
-            &plan,
-            &settings,
-            &VerdictSettings::default(),
-        );
-        (plan, v)
-    };
+        plan_motion(&robot, &gait, &start, &command, &settings, warm).map_err(|e| e.to_string())?;
+    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let verdict = judge(
+        &robot,
+        &joints,
+        &plan,
+        &settings,
+        &VerdictSettings::default(),
+    );
     let report = report(&plan, &verdict, solve_ms);
     let text = if a.json {
         serde_json::to_string_pretty(&report).map_err(|e| e.to_string())? + "\n"
@@ -211,6 +200,7 @@ fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
                 "amount": r.amount,
                 "unit": r.unit,
                 "message": r.message,
+                "velocity_shortfall": r.velocity_shortfall,
             })
         })
         .collect();

@@ -6,9 +6,8 @@ use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::tilt;
-use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings};
+use quadcore::control::ClosedLoop;
 use quadcore::plan::motion::VelocityCommand;
-use quadcore::sim::{Plant, PlantSettings};
 
 use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
@@ -90,12 +89,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
-    let mut plant = Plant::new(&robot, PlantSettings::default()).map_err(|e| e.to_string())?;
-    let q = robot.standing_configuration(&joints, 0.005);
-    plant.reset(&q, &[0.0; 18]).map_err(|e| e.to_string())?;
-    let settings = LocomotionSettings::for_robot(&robot, &joints);
-    let control = Locomotion::new(robot, gait, settings);
-    let mut sim = ClosedLoop::new(plant, control, 1.0 / a.rate);
+    let mut sim = ClosedLoop::standing(&robot, &joints, gait, 1.0 / a.rate)?;
     let mut log = match &a.log {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,

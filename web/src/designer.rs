@@ -7,13 +7,12 @@
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::FALL_TILT;
-use quadcore::control::{ClosedLoop, Locomotion, LocomotionSettings, Mode};
+use quadcore::control::{ClosedLoop, Mode};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::RobotLinkConfig;
-use quadcore::sim::{Plant, PlantSettings};
 
 /// Control period of the loop (400 Hz).
 pub const CONTROL_PERIOD: f64 = 0.0025;
@@ -30,8 +29,6 @@ pub const FRAME_COMPUTE_BUDGET_MS: f64 = 25.0;
 pub const TORQUE_LIMIT_FRACTION: f64 = 0.98;
 /// How long (simulated s) a joint is reported at its limit after it was last there.
 pub const TORQUE_LIMIT_HOLD: f64 = 0.5;
-/// Lift of the base above its standing height at a (re)start (m).
-pub const START_LIFT: f64 = 0.005;
 
 /// Everything `state()` reports to the page.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -180,7 +177,7 @@ impl Designer {
     ) -> Result<Designer, String> {
         gait.validate().map_err(|e| e.to_string())?;
         let joints = robot.standing_joints(own_stance);
-        let sim = Self::make_loop(&robot, &joints, gait)?;
+        let sim = ClosedLoop::standing(&robot, &joints, gait, CONTROL_PERIOD)?;
         let data = quadcore::model::Data::new(&robot.model);
         let mut d = Designer {
             sim,
@@ -207,24 +204,6 @@ impl Designer {
         Ok(d)
     }
 
-    fn make_loop(robot: &Quadruped, joints: &[f64; 12], gait: Gait) -> Result<ClosedLoop, String> {
-        let mut plant = Plant::new(robot, PlantSettings::default())
-            .map_err(|e| format!("the physics plant refused the robot: {e}"))?;
-        let height = robot.standing_height(joints);
-        if !height.is_finite() || height <= 0.0 {
-            return Err(format!(
-                "the robot cannot stand: standing height {height} m"
-            ));
-        }
-        let q = robot.standing_configuration(joints, START_LIFT);
-        plant
-            .reset(&q, &[0.0; 18])
-            .map_err(|e| format!("the physics plant refused the start pose: {e}"))?;
-        let settings = LocomotionSettings::for_robot(robot, joints);
-        let control = Locomotion::new(robot.clone(), gait, settings);
-        Ok(ClosedLoop::new(plant, control, CONTROL_PERIOD))
-    }
-
     /// The embedded default robot on its own stance.
     pub fn with_default_robot(gait: Gait) -> Result<Designer, String> {
         Self::new(default_robot(), Some(DEFAULT_STANDING_JOINTS), gait)
@@ -238,7 +217,7 @@ impl Designer {
         own_stance: Option<[f64; 12]>,
     ) -> Result<(), String> {
         let joints = robot.standing_joints(own_stance);
-        let sim = Self::make_loop(&robot, &joints, self.gait().clone())?;
+        let sim = ClosedLoop::standing(&robot, &joints, self.gait().clone(), CONTROL_PERIOD)?;
         self.data = quadcore::model::Data::new(&robot.model);
         self.robot = robot;
         self.joints = joints;
@@ -260,7 +239,12 @@ impl Designer {
 
     /// Restarts the simulation from standing, keeping robot, gait and command.
     pub fn reset(&mut self) -> Result<(), String> {
-        let sim = Self::make_loop(&self.robot, &self.joints, self.gait().clone())?;
+        let sim = ClosedLoop::standing(
+            &self.robot,
+            &self.joints,
+            self.gait().clone(),
+            CONTROL_PERIOD,
+        )?;
         self.install(sim);
         Ok(())
     }

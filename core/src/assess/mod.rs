@@ -76,15 +76,10 @@ pub fn plan_verdict(
         omega_z: command[2],
     };
     match judge_gait(robot, joints, gait, &command, &settings) {
-        Ok((_, v)) => {
-            let mut kinds: Vec<String> = Vec::new();
-            for r in &v.reasons {
-                if !kinds.iter().any(|k| k == r.kind.name()) {
-                    kinds.push(r.kind.name().to_string());
-                }
-            }
-            (v.feasible, kinds)
-        }
+        Ok((_, v)) => (
+            v.feasible,
+            v.kinds().iter().map(|k| k.name().to_string()).collect(),
+        ),
         Err(_) => (false, vec!["error".into()]),
     }
 }

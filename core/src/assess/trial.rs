@@ -12,11 +12,10 @@
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::control::{ClosedLoop, Locomotion, LocomotionSettings};
+use crate::control::ClosedLoop;
 use crate::gait::Gait;
 use crate::model::Quadruped;
 use crate::plan::motion::VelocityCommand;
-use crate::sim::{Plant, PlantSettings};
 
 /// How long a trial stands and walks, and how closely it must track.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,20 +137,10 @@ pub fn closed_loop_trial(
     if command.iter().any(|x| !x.is_finite()) {
         return failed(format!("the command is not finite: {command:?}"));
     }
-    let mut plant = match Plant::new(robot, PlantSettings::default()) {
-        Ok(p) => p,
-        Err(e) => return failed(format!("plant: {e}")),
+    let mut sim = match ClosedLoop::standing(robot, joints, gait.clone(), 1.0 / s.control_rate) {
+        Ok(sim) => sim,
+        Err(e) => return failed(e),
     };
-    let q = robot.standing_configuration(joints, 0.005);
-    if let Err(e) = plant.reset(&q, &[0.0; 18]) {
-        return failed(format!("plant reset: {e}"));
-    }
-    let control = Locomotion::new(
-        robot.clone(),
-        gait.clone(),
-        LocomotionSettings::for_robot(robot, joints),
-    );
-    let mut sim = ClosedLoop::new(plant, control, 1.0 / s.control_rate);
     let velocity = VelocityCommand {
         v: Vector2::new(command[0], command[1]),
         omega_z: command[2],

@@ -5,10 +5,14 @@
 
 use nalgebra::Vector3;
 
-use super::locomotion::{JointCommand, Locomotion, LocomotionError, Measurement};
+use super::locomotion::{
+    JointCommand, Locomotion, LocomotionError, LocomotionSettings, Measurement,
+};
 use crate::estimate::{Estimator, EstimatorInput};
+use crate::gait::Gait;
+use crate::model::Quadruped;
 use crate::plan::motion::VelocityCommand;
-use crate::sim::Plant;
+use crate::sim::{Plant, PlantSettings};
 
 /// One control tick as logged.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -55,6 +59,10 @@ pub fn tilt(q: &[f64]) -> f64 {
 /// Tilt beyond which the robot counts as fallen (rad).
 pub const FALL_TILT: f64 = 0.8;
 
+/// How high above the ground a loop made by [`ClosedLoop::standing`] starts
+/// the robot's lowest foot (m): a little lets the plant settle onto its feet.
+pub const START_LIFT: f64 = 0.005;
+
 impl ClosedLoop {
     /// Base height below which the robot counts as fallen: half the planner's
     /// CoM height, so that it scales with the robot (a Solo-12 stands at 0.27 m).
@@ -67,6 +75,33 @@ impl ClosedLoop {
     pub fn fallen(&self) -> bool {
         let q = self.plant.state().q;
         q[2] < self.fall_height() || tilt(&q) > FALL_TILT
+    }
+
+    /// The robot standing on `joints` in a default plant ([`START_LIFT`] above
+    /// the ground, at rest), controlled with its default settings to walk
+    /// `gait`, ticking every `control_period`: the loop of the page, `quadctl
+    /// sim` and the agreement trials.
+    pub fn standing(
+        robot: &Quadruped,
+        joints: &[f64; 12],
+        gait: Gait,
+        control_period: f64,
+    ) -> Result<ClosedLoop, String> {
+        let mut plant = Plant::new(robot, PlantSettings::default())
+            .map_err(|e| format!("the physics plant refused the robot: {e}"))?;
+        let height = robot.standing_height(joints);
+        if !height.is_finite() || height <= 0.0 {
+            return Err(format!(
+                "the robot cannot stand: standing height {height} m"
+            ));
+        }
+        let q = robot.standing_configuration(joints, START_LIFT);
+        plant
+            .reset(&q, &[0.0; 18])
+            .map_err(|e| format!("the physics plant refused the start pose: {e}"))?;
+        let settings = LocomotionSettings::for_robot(robot, joints);
+        let control = Locomotion::new(robot.clone(), gait, settings);
+        Ok(ClosedLoop::new(plant, control, control_period))
     }
 
     pub fn new(plant: Plant, control: Locomotion, control_period: f64) -> Self {

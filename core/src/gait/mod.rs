@@ -21,7 +21,8 @@ pub mod transition;
 
 pub use error::{leg_name, GaitError};
 pub use pattern::{
-    Gait, GaitPreset, LegPhases, GAIT_FORMAT, GAIT_FORMAT_VERSION, MAX_CYCLE, PHASE_TOLERANCE,
+    Gait, GaitPreset, LegPhases, StanceInterval, GAIT_FORMAT, GAIT_FORMAT_VERSION, MAX_CYCLE,
+    PHASE_TOLERANCE,
 };
 pub use polygon::{
     Edge, PolygonOptions, SupportKind, SupportPolygon, GEOMETRY_TOLERANCE,

@@ -69,6 +69,17 @@ impl LegPhases {
     }
 }
 
+/// A stretch of the cycle over which the same legs are in stance ([`Gait::stance_intervals`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StanceInterval {
+    /// Phase where it starts, in [0, 1).
+    pub start: f64,
+    /// Its length as a fraction of the cycle.
+    pub length: f64,
+    /// Which legs (LF, RF, LH, RH) are down.
+    pub stance: [bool; 4],
+}
+
 /// A periodic gait: cycle duration and, per leg (LF, RF, LH, RH), its stance interval.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Gait {
@@ -287,22 +298,55 @@ impl Gait {
     }
 
     /// Whether some phase of the cycle has no leg in stance. Exact: the stance set only changes
-    /// at the eight event phases, so checking between each consecutive pair suffices.
+    /// at the eight event phases (see [`Self::stance_intervals`]).
     pub fn has_flight_phase(&self) -> bool {
-        let mut ph = [0.0f64; 8];
-        for (i, l) in self.legs.iter().enumerate() {
-            ph[2 * i] = wrap01(l.touchdown);
-            ph[2 * i + 1] = wrap01(l.liftoff);
+        let finite = self
+            .legs
+            .iter()
+            .all(|l| l.touchdown.is_finite() && l.liftoff.is_finite());
+        let (intervals, n) = self.stance_intervals();
+        finite && intervals[..n].iter().any(|i| i.stance == [false; 4])
+    }
+
+    /// The cycle cut at its event phases into the intervals over which the set of legs in
+    /// stance stays the same, in phase order from the first event: the first `n` of the array
+    /// (empty intervals left out; one interval over the whole cycle for a gait without finite
+    /// events). Allocation-free: the control loop asks this on its ticks.
+    pub fn stance_intervals(&self) -> ([StanceInterval; 8], usize) {
+        let mut phases = [0.0; 8];
+        let mut count = 0;
+        for p in self.legs.iter().flat_map(|l| [l.touchdown, l.liftoff]) {
+            if p.is_finite() {
+                phases[count] = wrap01(p);
+                count += 1;
+            }
         }
-        if ph.iter().any(|p| !p.is_finite()) {
-            return false;
+        let phases = &mut phases[..count];
+        phases.sort_by(f64::total_cmp);
+        let mut out = [StanceInterval {
+            start: 0.0,
+            length: 1.0,
+            stance: [false; 4],
+        }; 8];
+        if phases.is_empty() {
+            out[0].stance = std::array::from_fn(|l| self.in_stance(l, 0.0));
+            return (out, 1);
         }
-        ph.sort_by(f64::total_cmp);
-        (0..8).any(|k| {
-            let a = ph[k];
-            let b = if k + 1 < 8 { ph[k + 1] } else { ph[0] + 1.0 };
-            b - a > 1e-12 && self.stance_count(0.5 * (a + b)) == 0
-        })
+        let mut n = 0;
+        for k in 0..phases.len() {
+            let a = phases[k];
+            let b = phases.get(k + 1).copied().unwrap_or(phases[0] + 1.0);
+            if b - a >= 1e-9 {
+                let mid = wrap01(0.5 * (a + b));
+                out[n] = StanceInterval {
+                    start: a,
+                    length: b - a,
+                    stance: std::array::from_fn(|l| self.in_stance(l, mid)),
+                };
+                n += 1;
+            }
+        }
+        (out, n)
     }
 
     /// The gait as a version-1 gait file (see the module docs). Non-finite numbers, which only

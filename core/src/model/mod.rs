@@ -24,7 +24,7 @@ pub use kinematics::{
     forward_kinematics, forward_kinematics_velocity, point_bias_acceleration, point_jacobian,
     point_position, point_velocity,
 };
-pub use quadruped::{FootKinematics, Leg, LegId, Quadruped};
+pub use quadruped::{FootKinematics, Leg, LegId, LegIk, Quadruped};
 pub use rnea::{nonlinear_effects, rnea};
 pub use robot::{Body, Frame, Geometry, JointKind, JointLimits, Model, Shape, BASE};
 pub use urdf::model_from_urdf_str;

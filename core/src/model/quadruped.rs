@@ -217,31 +217,20 @@ impl Quadruped {
                 for (i, &b) in leg.bodies.iter().enumerate() {
                     q[7 + b - 1] = seed[i];
                 }
-                for _ in 0..100 {
-                    super::kinematics::forward_kinematics(model, &mut data, q.as_slice());
-                    let e = targets[k] - point_position(&data, leg.foot_body, &leg.foot_offset);
-                    if e.norm() < 1e-10 {
-                        break;
-                    }
-                    point_jacobian(model, &data, leg.foot_body, &leg.foot_offset, &mut jac);
-                    let j = nalgebra::Matrix3::from_fn(|r, c| jac[(r, 6 + leg.bodies[c] - 1)]);
-                    let jt = j.transpose();
-                    let damped = j * jt + nalgebra::Matrix3::identity() * 1e-6;
-                    let Some(dq) = damped.try_inverse().map(|inv| jt * (inv * e)) else {
-                        break;
-                    };
-                    for (i, &b) in leg.bodies.iter().enumerate() {
-                        q[7 + b - 1] += dq[i].clamp(-0.3, 0.3);
-                    }
-                }
-                super::kinematics::forward_kinematics(model, &mut data, q.as_slice());
-                let e = targets[k] - point_position(&data, leg.foot_body, &leg.foot_offset);
+                let ik = LegIk {
+                    iterations: 100,
+                    tolerance: 1e-10,
+                    damping: 1e-6,
+                    within_limits: false,
+                };
+                let miss =
+                    self.solve_leg(k, &targets[k], &ik, &mut data, q.as_mut_slice(), &mut jac);
                 let within = leg.bodies.iter().all(|&b| {
                     let l = &model.bodies[b].limits;
                     let x = q[7 + b - 1];
                     x >= l.lower - 1e-9 && x <= l.upper + 1e-9
                 });
-                if e.norm() < 1e-6 && within {
+                if miss < 1e-6 && within {
                     solved = Some(std::array::from_fn::<f64, 3, _>(|i| {
                         q[7 + leg.bodies[i] - 1]
                     }));
@@ -252,6 +241,64 @@ impl Quadruped {
             out[3 * k..3 * k + 3].copy_from_slice(&sol);
         }
         Some(out)
+    }
+}
+
+/// How [`Quadruped::solve_leg`] iterates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LegIk {
+    pub iterations: usize,
+    /// Stop once the foot is this close to its target (m).
+    pub tolerance: f64,
+    /// Added to `J J^T` before it is inverted: near a stretched leg the step
+    /// stays bounded instead of blowing up.
+    pub damping: f64,
+    /// Keep each joint within its URDF position limits at every step.
+    pub within_limits: bool,
+}
+
+impl Quadruped {
+    /// Moves leg `leg`'s three joints in the configuration `q` (base
+    /// included, which stays) by damped Gauss-Newton on the foot's 3 x 3
+    /// Jacobian until the foot is at `target` (inertial frame), at most 0.3 rad
+    /// per joint and step. Returns the distance left; `data` then holds the
+    /// kinematics and `jac` (3 x nv) the foot Jacobian at the final `q`.
+    pub fn solve_leg(
+        &self,
+        leg: usize,
+        target: &Vec3,
+        ik: &LegIk,
+        data: &mut Data,
+        q: &mut [f64],
+        jac: &mut DMatrix<f64>,
+    ) -> f64 {
+        let model = &self.model;
+        let l = &self.legs[leg];
+        let cols = l.bodies.map(|b| model.dof_of(b));
+        for step in 0..=ik.iterations {
+            super::kinematics::forward_kinematics(model, data, q);
+            let e = target - point_position(data, l.foot_body, &l.foot_offset);
+            point_jacobian(model, data, l.foot_body, &l.foot_offset, jac);
+            if e.norm() < ik.tolerance || step == ik.iterations {
+                return e.norm();
+            }
+            let j = nalgebra::Matrix3::from_fn(|r, c| jac[(r, cols[c])]);
+            let jt = j.transpose();
+            let damped = j * jt + nalgebra::Matrix3::identity() * ik.damping;
+            let Some(inv) = damped.try_inverse() else {
+                return e.norm();
+            };
+            let dq = jt * (inv * e);
+            for (i, &b) in l.bodies.iter().enumerate() {
+                let x = &mut q[7 + b - 1];
+                *x += dq[i].clamp(-0.3, 0.3);
+                if ik.within_limits {
+                    let lim = &model.bodies[b].limits;
+                    *x = x.clamp(lim.lower, lim.upper);
+                }
+            }
+        }
+        f64::INFINITY
     }
 }
 

@@ -271,9 +271,9 @@ impl From<SwingError> for PlanError {
 /// hind pair) makes it surge and pitch; a single foot does both. Diagonal pairs,
 /// three or four feet, and flight leave the horizontal velocity nearly steady.
 pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
-    let (sets, n) = support_phases(gait);
+    let (intervals, n) = gait.stance_intervals();
     let mut axes = [false; 2];
-    for stance in &sets[..n] {
+    for stance in intervals[..n].iter().map(|i| &i.stance) {
         // LF 0, RF 1, LH 2, RH 3: left = even, front = 0 or 1.
         let Some(first) = (0..4).find(|&l| stance[l]) else {
             continue;
@@ -288,43 +288,10 @@ pub fn oscillating_axes(gait: &Gait) -> [bool; 2] {
 /// Whether at least three feet of the gait are down at every phase (a static
 /// walk): its support is always a polygon with area, never a line or a point.
 pub fn statically_stable(gait: &Gait) -> bool {
-    let (sets, n) = support_phases(gait);
-    sets[..n]
+    let (intervals, n) = gait.stance_intervals();
+    intervals[..n]
         .iter()
-        .all(|stance| stance.iter().filter(|&&s| s).count() >= 3)
-}
-
-/// The stance set of each phase of the cycle between two consecutive gait
-/// events (taken at its middle; the set only changes at events), or the one
-/// set of a gait without events; the first `n` of the array. Allocation-free:
-/// the control loop asks this on its ticks.
-fn support_phases(gait: &Gait) -> ([[bool; 4]; 8], usize) {
-    let mut phases = [0.0; 8];
-    let mut count = 0;
-    for p in gait.legs.iter().flat_map(|l| [l.touchdown, l.liftoff]) {
-        if p.is_finite() {
-            phases[count] = p.rem_euclid(1.0);
-            count += 1;
-        }
-    }
-    let phases = &mut phases[..count];
-    phases.sort_by(f64::total_cmp);
-    let mut sets = [[false; 4]; 8];
-    if phases.is_empty() {
-        sets[0] = std::array::from_fn(|l| gait.in_stance(l, 0.0));
-        return (sets, 1);
-    }
-    let mut n = 0;
-    for k in 0..phases.len() {
-        let a = phases[k];
-        let b = phases.get(k + 1).copied().unwrap_or(phases[0] + 1.0);
-        if b - a >= 1e-9 {
-            let mid = (0.5 * (a + b)).rem_euclid(1.0);
-            sets[n] = std::array::from_fn(|l| gait.in_stance(l, mid));
-            n += 1;
-        }
-    }
-    (sets, n)
+        .all(|i| i.stance.iter().filter(|&&s| s).count() >= 3)
 }
 
 /// Time of the first touchdown of `leg` at or after `t` (gait time from the horizon start).

@@ -19,7 +19,7 @@ use super::motion::{
     plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, VelocityCommand,
 };
 use crate::gait::Gait;
-use crate::model::{forward_kinematics, point_jacobian, point_position, Data, Quadruped};
+use crate::model::{forward_kinematics, point_jacobian, Data, LegIk, Quadruped};
 use crate::qp::active_set::ActiveSetSolver;
 use crate::qp::DenseQp;
 
@@ -102,17 +102,23 @@ pub struct Verdict {
 }
 
 impl Verdict {
+    /// The kinds of its reasons, each once, in the reasons' order.
+    pub fn kinds(&self) -> Vec<ReasonKind> {
+        let mut kinds = Vec::new();
+        for r in &self.reasons {
+            if !kinds.contains(&r.kind) {
+                kinds.push(r.kind);
+            }
+        }
+        kinds
+    }
+
     /// The verdict in words, one line (the first thing `quadctl plan` prints).
     pub fn summary(&self) -> String {
         if self.feasible {
             return "feasible: the plan's forces push, stay in their friction pyramids and the support, within the joints' torque limits, and every flight lands".into();
         }
-        let mut kinds: Vec<&str> = Vec::new();
-        for r in &self.reasons {
-            if !kinds.contains(&r.kind.name()) {
-                kinds.push(r.kind.name());
-            }
-        }
+        let kinds: Vec<&str> = self.kinds().iter().map(|k| k.name()).collect();
         format!(
             "infeasible ({}): {}",
             kinds.join(", "),
@@ -262,33 +268,14 @@ fn launch_reasons(
     min_segment: f64,
     out: &mut Vec<Reason>,
 ) {
-    // Cycle phases where the set of legs down changes.
-    let mut cuts: Vec<f64> = gait
-        .legs
+    let (all, n) = gait.stance_intervals();
+    // (start phase, length in phases, total push of the legs down) per
+    // interval; those shorter than the schedule resolves are merged away.
+    let intervals: Vec<(f64, f64, f64)> = all[..n]
         .iter()
-        .flat_map(|l| [l.touchdown, l.liftoff])
-        .map(|p| p.rem_euclid(1.0))
-        .collect();
-    cuts.sort_by(f64::total_cmp);
-    cuts.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-    if cuts.is_empty() {
-        return;
-    }
-    // (start phase, length in phases, total push of the legs down) per interval.
-    let intervals: Vec<(f64, f64, f64)> = (0..cuts.len())
-        .map(|k| {
-            let a = cuts[k];
-            let b = if k + 1 < cuts.len() {
-                cuts[k + 1]
-            } else {
-                cuts[0] + 1.0
-            };
-            let mid = (0.5 * (a + b)).rem_euclid(1.0);
-            let push = (0..4)
-                .filter(|&l| gait.in_stance(l, mid))
-                .map(|l| pushes[l])
-                .sum();
-            (a, b - a, push)
+        .map(|i| {
+            let push = (0..4).filter(|&l| i.stance[l]).map(|l| pushes[l]).sum();
+            (i.start, i.length, push)
         })
         .filter(|i| i.1 * gait.cycle >= min_segment)
         .collect();
@@ -440,37 +427,23 @@ impl<'a> StanceKinematics<'a> {
     }
 
     fn solve_leg_from_current(&mut self, leg: usize, target: &Vector3<f64>) -> (f64, Matrix3<f64>) {
-        let model = &self.robot.model;
-        let l = &self.robot.legs[leg];
-        let cols = l.bodies.map(|b| model.dof_of(b));
-        let mut miss = f64::INFINITY;
-        for _ in 0..40 {
-            forward_kinematics(model, &mut self.data, self.q.as_slice());
-            let e = target - point_position(&self.data, l.foot_body, &l.foot_offset);
-            miss = e.norm();
-            point_jacobian(
-                model,
-                &self.data,
-                l.foot_body,
-                &l.foot_offset,
-                &mut self.jac,
-            );
-            if miss < 1e-6 {
-                break;
-            }
-            let j = Matrix3::from_fn(|r, c| self.jac[(r, cols[c])]);
-            let jt = j.transpose();
-            let damped = j * jt + Matrix3::identity() * 1e-4;
-            let Some(inv) = damped.try_inverse() else {
-                break;
-            };
-            let dq = jt * (inv * e);
-            for (i, &b) in l.bodies.iter().enumerate() {
-                let lim = &model.bodies[b].limits;
-                let x = &mut self.q[7 + b - 1];
-                *x = (*x + dq[i].clamp(-0.3, 0.3)).clamp(lim.lower, lim.upper);
-            }
-        }
+        let ik = LegIk {
+            iterations: 40,
+            tolerance: 1e-6,
+            damping: 1e-4,
+            within_limits: true,
+        };
+        let miss = self.robot.solve_leg(
+            leg,
+            target,
+            &ik,
+            &mut self.data,
+            self.q.as_mut_slice(),
+            &mut self.jac,
+        );
+        let cols = self.robot.legs[leg]
+            .bodies
+            .map(|b| self.robot.model.dof_of(b));
         (miss, Matrix3::from_fn(|r, c| self.jac[(r, cols[c])]))
     }
 }
@@ -804,21 +777,30 @@ pub const SETTLING_CYCLES: f64 = 2.0;
 /// re-plan period (`LocomotionSettings::replan_period`).
 pub const SETTLING_REPLAN_PERIOD: f64 = 0.05;
 
+/// Where the walk's own plan starts ([`settle`]), and the plan before it,
+/// whose time `shift` is that start (the warm start of the next plan).
+#[derive(Clone, Debug)]
+pub struct Settled {
+    pub start: PlanStart,
+    pub previous: MotionPlan,
+    pub shift: f64,
+}
+
 /// The gait walked at `command`: a horizon planned from `robot` standing on
 /// `joints` but already moving at the command, then re-planned every
 /// [`SETTLING_REPLAN_PERIOD`] from where the last plan is then (CoM state,
 /// feet on their footholds or along their swings, warm-started: as the
-/// control loop re-plans) for [`SETTLING_CYCLES`] cycles, and the last plan
-/// with its verdict. A plan from rest would also hold the whole acceleration
+/// control loop re-plans) for [`SETTLING_CYCLES`] cycles; returns where the
+/// next plan starts. A plan from rest would also hold the whole acceleration
 /// to the command in one cycle (the control loop spreads it over seconds),
 /// and the first plan from standing steps out of a stance the walk never has.
-pub fn judge_gait(
+pub fn settle(
     robot: &Quadruped,
     joints: &[f64; 12],
     gait: &Gait,
     command: &VelocityCommand,
     settings: &PlannerSettings,
-) -> Result<(MotionPlan, Verdict), PlanError> {
+) -> Result<Settled, PlanError> {
     let mut start = PlanStart::standing(robot, joints);
     let v = Vector3::new(command.v.x, command.v.y, 0.0);
     start.base_velocity = v;
@@ -827,20 +809,43 @@ pub fn judge_gait(
     let mut plan = plan_motion(robot, gait, &start, command, settings, None)?;
     let steps = (SETTLING_CYCLES * gait.cycle / SETTLING_REPLAN_PERIOD).ceil() as usize;
     let dt = (SETTLING_CYCLES * gait.cycle / steps.max(1) as f64).min(plan.horizon());
-    for _ in 0..steps {
+    let next_start = |plan: &MotionPlan| {
         let com = plan.com.state(dt);
         let yaw = plan.start.base_yaw + command.omega_z * dt;
         let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-        let next = PlanStart {
+        PlanStart {
             base_position: com.p + rot * offset,
             base_yaw: yaw,
             base_velocity: com.v,
             com,
             feet: std::array::from_fn(|l| plan.foot(l, dt).p),
             phase: (plan.schedule.start_phase() + dt / gait.cycle).rem_euclid(1.0),
-        };
+        }
+    };
+    // The last of the `steps` re-plans is the caller's.
+    for _ in 1..steps {
+        let next = next_start(&plan);
         plan = plan_motion(robot, gait, &next, command, settings, Some((&plan, dt)))?;
     }
+    Ok(Settled {
+        start: next_start(&plan),
+        previous: plan,
+        shift: dt,
+    })
+}
+
+/// The walk's own plan at `command` (planned from where [`settle`] leaves
+/// it) and its verdict: what `quadctl plan` and the agreement measurement judge.
+pub fn judge_gait(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    gait: &Gait,
+    command: &VelocityCommand,
+    settings: &PlannerSettings,
+) -> Result<(MotionPlan, Verdict), PlanError> {
+    let s = settle(robot, joints, gait, command, settings)?;
+    let warm = Some((&s.previous, s.shift));
+    let plan = plan_motion(robot, gait, &s.start, command, settings, warm)?;
     let verdict = judge(robot, joints, &plan, settings, &VerdictSettings::default());
     Ok((plan, verdict))
 }
