@@ -19,6 +19,8 @@ use quadcore::assess::{
 use quadcore::model::default_robot::DEFAULT_ROBOT_URDF;
 use quadcore::model::Quadruped;
 
+use crate::flags::Range;
+
 /// The robots `--robots` knows by name: their URDFs under the
 /// example-robot-data robots folder. (That package ships ANYmal B and C
 /// only in their `_simple_description` form.)
@@ -37,6 +39,47 @@ const NAMED_ROBOTS: [(&str, &str); 7] = [
 const VENV_ERD: &str =
     ".venv/lib/python3.11/site-packages/cmeel.prefix/share/example-robot-data/robots";
 
+const CASES: Range = Range::closed(1.0, 100_000.0, "cases");
+const THREADS: Range = Range::closed(1.0, 256.0, "threads");
+
+pub fn usage() -> String {
+    use crate::flags::line;
+    format!(
+        "\
+quadctl agree: how often the planner's verdict (feasible or not) agrees with the closed loop,
+over N seeded gaits and commands: each case is planned once from standing (the verdict) and
+walked once in the plant (the truth). Deterministic: the results do not depend on --threads.
+
+USAGE:
+    quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR]
+                  [--jsonl FILE]
+
+FLAGS:
+{}{}{}{}{}{}
+EXIT STATUS:
+    0  measured; 1  a flag was refused, a robot could not be read, or a case could not be written
+",
+        line("--cases N", &format!("how many cases, a whole number in {CASES} (default 210)")),
+        line("--seed S", "the cases' seed, a whole number in [0, 2^64) (default 1)"),
+        line(
+            "--threads T",
+            &format!("threads the trials run on, a whole number in {THREADS} (default: the CPUs)")
+        ),
+        line(
+            "--robots LIST",
+            &format!(
+                "comma-separated: default, {} or a URDF path under --erd (default default,anymal_c,go1)",
+                NAMED_ROBOTS.map(|(n, _)| n).join(", ")
+            )
+        ),
+        line(
+            "--erd DIR",
+            "the example-robot-data robots folder (default $QUADCORE_ERD_ROBOTS, else .venv's)"
+        ),
+        line("--jsonl FILE", "every case's result as a JSON line"),
+    )
+}
+
 struct Args {
     cases: usize,
     seed: u64,
@@ -44,17 +87,6 @@ struct Args {
     robots: Vec<String>,
     erd: Option<String>,
     jsonl: Option<String>,
-}
-
-fn integer<T: std::str::FromStr>(
-    f: &mut crate::flags::Flags,
-    flag: &str,
-    what: &str,
-) -> Result<T, String> {
-    let v = f.value()?;
-    v.trim()
-        .parse::<T>()
-        .map_err(|_| format!("agree: {flag} takes {what}, not '{v}'"))
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -69,9 +101,9 @@ fn parse(args: &[String]) -> Result<Args, String> {
     let mut f = crate::flags::Flags::new("agree", args);
     while let Some(flag) = f.next_flag() {
         match flag {
-            "--cases" => a.cases = integer(&mut f, flag, "a whole number of cases")?,
-            "--seed" => a.seed = integer(&mut f, flag, "a whole number in [0, 2^64)")?,
-            "--threads" => a.threads = integer(&mut f, flag, "a whole number of threads")?,
+            "--cases" => a.cases = f.whole_in(CASES)? as usize,
+            "--seed" => a.seed = f.whole("a whole number in [0, 2^64)")?,
+            "--threads" => a.threads = f.whole_in(THREADS)? as usize,
             "--robots" => {
                 a.robots = f
                     .value()?
@@ -85,18 +117,8 @@ fn parse(args: &[String]) -> Result<Args, String> {
             other => return Err(f.unknown(other)),
         }
     }
-    if !(1..=100_000).contains(&a.cases) {
-        return Err(format!(
-            "agree: --cases must be in [1, 100000], not {}",
-            a.cases
-        ));
-    }
-    if !(1..=256).contains(&a.threads) {
-        return Err(format!(
-            "agree: --threads must be in [1, 256], not {}",
-            a.threads
-        ));
-    }
+    // The default is the machine's: held to the same range as a given one.
+    a.threads = a.threads.min(THREADS.hi as usize);
     if a.robots.is_empty() {
         return Err("agree: --robots names no robot".into());
     }

@@ -31,9 +31,11 @@ use quadcore::protocol::{
     status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
 };
 
+use crate::flags::{self, Range};
 use crate::gait_arg::GaitArg;
 use crate::link::{open_port, stats, stop_flag, Clock, Link};
 use crate::robot_arg::load_robot;
+use crate::stop::Stop;
 
 /// Share of the period a tick waits for the controller's answer.
 const BUDGET: f64 = 0.8;
@@ -84,40 +86,107 @@ fn parse(args: &[String]) -> Result<Args, String> {
     while let Some(flag) = f.next_flag() {
         match flag {
             "--port" => a.port = f.value()?,
-            "--baud" => a.baud = f.number()? as u32,
+            "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
             "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
-            "--rate" => a.rate = f.number()?,
-            "--vx" => a.v[0] = f.number()?,
-            "--vy" => a.v[1] = f.number()?,
-            "--wz" => a.v[2] = f.number()?,
-            "--stand" => a.stand = f.number()?,
-            "--duration" => a.duration = Some(f.number()?),
+            "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
+            "--vx" => a.v[0] = f.command_axis(0)?,
+            "--vy" => a.v[1] = f.command_axis(1)?,
+            "--wz" => a.v[2] = f.command_axis(2)?,
+            "--stand" => a.stand = f.number_in(flags::STAND)?,
+            "--duration" => a.duration = Some(f.number_in(flags::DURATION)?),
             "--log" => a.log = Some(f.value()?),
-            "--max-missed" => a.max_missed = f.number()? as u32,
-            "--max-error-rate" => a.max_error_rate = f.number()? as f32,
-            "--max-tilt" => a.max_tilt = f.number()? as f32,
-            "--min-height" => a.min_height = Some(f.number()?),
-            "--joint-margin" => a.joint_margin = f.number()?,
+            "--max-missed" => a.max_missed = f.whole_in(MAX_MISSED)? as u32,
+            "--max-error-rate" => a.max_error_rate = f.number_in(MAX_ERROR_RATE)? as f32,
+            "--max-tilt" => a.max_tilt = f.number_in(MAX_TILT)? as f32,
+            "--min-height" => a.min_height = Some(f.number_in(MIN_HEIGHT)?),
+            "--joint-margin" => a.joint_margin = f.number_in(JOINT_MARGIN)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
             other => return Err(f.unknown(other)),
         }
     }
     if a.port.is_empty() {
-        return Err("bridge: --port PATH is required".into());
+        return Err("bridge: --port PATH is required (quadctl bridge --help)".into());
     }
-    if !(a.rate >= 50.0 && a.rate <= 2000.0) {
-        return Err("bridge: --rate must be in [50, 2000] Hz".into());
-    }
-    if !(0.0..=1.0).contains(&a.joint_margin) {
-        return Err("bridge: --joint-margin must be in [0, 1] rad".into());
-    }
-    if a.max_missed == 0 {
-        return Err("bridge: --max-missed must be at least 1".into());
+    flags::check_command("bridge", a.v)?;
+    if let Some(d) = a.duration {
+        flags::check_run_length("bridge", a.stand, d)?;
     }
     Ok(a)
+}
+
+/// States missed in a row before the link counts as lost (ticks).
+const MAX_MISSED: Range = Range::closed(1.0, 1000.0, "ticks");
+/// Share of the robot's frames rejected (CRC, framing) before stopping.
+const MAX_ERROR_RATE: Range = Range::closed(0.0, 1.0, "");
+/// Base tilt from vertical that stops the bridge; near a right angle the
+/// robot lies on its side and no larger tilt means anything.
+const MAX_TILT: Range = Range::above(0.0, 1.5, "rad");
+/// Estimated base height below which the robot counts as fallen.
+const MIN_HEIGHT: Range = Range::closed(0.0, 5.0, "m");
+/// How far past its URDF limits a joint may read (a drive at its stop reads
+/// a little beyond it).
+const JOINT_MARGIN: Range = Range::closed(0.0, 1.0, "rad");
+
+pub fn usage() -> String {
+    use crate::flags::line;
+    format!(
+        "\
+quadctl bridge: the PC side of the robot link: Enable, stand, walk over a serial port, the
+controller at --rate (planner and whole-body controller on threads of their own). It walks at
+the command of --vx, --vy, --wz; then stdin changes it: keys on a terminal (w/s a/d q/e, space
+stop, x e-stop) or JSON lines ({{\"vx\":0.3}}, {{\"estop\":true}}), each clamped to +-{} m/s
+forward, +-{} m/s sideways, +-{} rad/s. Stops on link loss, bad frames, tilt, a fall, joint
+limits, Ctrl-C; then sends Disable (or EStop) and prints a JSON summary whose `exit` and `stop`
+say why (the rule, the value, the time).
+
+USAGE:
+    quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G | --link URL] [--rate HZ]
+                   [--vx V] [--vy V] [--wz W] [--stand S] [--duration S] [--log FILE.jsonl]
+                   [--max-missed N] [--max-error-rate R] [--max-tilt RAD] [--min-height M]
+                   [--joint-margin RAD] [--estop] [--no-rt]
+
+FLAGS:
+{}{}{}{}{}{}{}{}{}{}{}{}{}{}
+EXIT STATUS:
+    0  the duration ended, Ctrl-C / SIGTERM, or an e-stop asked on stdin; 1  a stop rule stopped
+       it (stderr and the summary say which), the robot did not answer, or a flag was refused
+",
+        crate::keyboard::LIMIT[0],
+        crate::keyboard::LIMIT[1],
+        crate::keyboard::LIMIT[2],
+        line("--port PATH", "the serial device (a UART, a USB CDC port, a pseudo-terminal); required"),
+        line("--baud N", &format!("the port's speed, a whole number in {} (default 2000000)", flags::BAUD)),
+        flags::robot_gait_command_help(),
+        line("--rate HZ", &format!("control rate, in {} (default 400)", flags::CONTROL_RATE)),
+        line("--stand S", &format!("standing time before walking, in {} (default 2)", flags::STAND)),
+        line(
+            "--duration S",
+            &format!("walking time after the stand, in {} (default: until stopped)", flags::DURATION)
+        ),
+        line("--log FILE.jsonl", "every tick as a JSON line"),
+        line(
+            "--max-missed N",
+            &format!("stop after N ticks without a State, a whole number in {MAX_MISSED} (default 10)")
+        ),
+        line(
+            "--max-error-rate R",
+            &format!("stop when this share of the robot's frames is rejected, in {MAX_ERROR_RATE} (default 0.05)")
+        ),
+        line("--max-tilt RAD", &format!("stop beyond this base tilt, in {MAX_TILT} (default 0.8)")),
+        line(
+            "--min-height M",
+            &format!("stop below this estimated base height, in {MIN_HEIGHT} (default: half the standing height)")
+        ),
+        line(
+            "--joint-margin RAD",
+            &format!("stop when a joint reads this far past its URDF limits, in {JOINT_MARGIN} (default 0.1)")
+        ),
+        line("--estop", "send EStop instead of Disable on exit"),
+        line("--no-rt", "keep the normal scheduler (no SCHED_FIFO)"),
+    )
 }
 
 /// A request to the controller thread.
@@ -273,46 +342,90 @@ fn joint_bounds(robot: &quadcore::model::Quadruped, margin: f64) -> [(f32, f32);
     })
 }
 
+/// The monitor's stop reason, with its values and the bound it crossed, at
+/// `time` (s from the first tick).
 fn describe(
     r: &StopReason,
     a: &Args,
     tick_us: u64,
     joints: &[String],
     bounds: &[(f32, f32); NUM_JOINTS],
-) -> String {
+    time: f64,
+) -> Stop {
+    let at = format!("at {time:.3} s");
     match r {
-        StopReason::StateTimeout { age_us } => format!(
-            "no State from the robot for {} ticks ({:.1} ms; limit {} ticks): link lost",
-            age_us / tick_us,
-            *age_us as f64 / 1000.0,
-            a.max_missed
-        ),
-        StopReason::ErrorRate { bad, window } => format!(
-            "CRC/frame error rate too high: {bad} of the last {window} frames from the robot rejected (limit {:.1} %)",
-            a.max_error_rate * 100.0
+        StopReason::StateTimeout { age_us } => {
+            let ms = *age_us as f64 / 1000.0;
+            let limit_ms = (a.max_missed as u64 * tick_us) as f64 / 1000.0;
+            Stop::crossed(
+                "state_timeout",
+                ms,
+                limit_ms,
+                "ms",
+                time,
+                format!(
+                    "{at}: no State from the robot for {} ticks ({ms:.1} ms; limit {} ticks): link lost",
+                    age_us / tick_us,
+                    a.max_missed
+                ),
+            )
+        }
+        StopReason::ErrorRate { bad, window } => Stop::crossed(
+            "error_rate",
+            *bad as f64 / (*window).max(1) as f64,
+            a.max_error_rate as f64,
+            "",
+            time,
+            format!(
+                "{at}: CRC/frame error rate too high: {bad} of the last {window} frames from the robot rejected (limit {:.1} %)",
+                a.max_error_rate * 100.0
+            ),
         ),
         StopReason::JointLimit { joint, q } => {
             let j = *joint as usize;
             let (lo, hi) = bounds.get(j).copied().unwrap_or((f32::NAN, f32::NAN));
-            format!(
-                "joint {j} ({}) at {q:.3} rad is outside its bounds [{lo:.3}, {hi:.3}] rad (URDF limits +- {:.3})",
-                joints.get(j).map(String::as_str).unwrap_or("?"),
-                a.joint_margin
+            let bound = if *q < lo { lo } else { hi };
+            Stop::crossed(
+                "joint_limit",
+                *q as f64,
+                bound as f64,
+                "rad",
+                time,
+                format!(
+                    "{at}: joint {j} ({}) at {q:.3} rad is outside its bounds [{lo:.3}, {hi:.3}] rad (URDF limits +- {:.3})",
+                    joints.get(j).map(String::as_str).unwrap_or("?"),
+                    a.joint_margin
+                ),
             )
         }
-        StopReason::Tilt { tilt_rad } => format!(
-            "base tilt {:.1} deg exceeds the bound {:.1} deg",
-            tilt_rad.to_degrees(),
-            a.max_tilt.to_degrees()
+        StopReason::Tilt { tilt_rad } => Stop::crossed(
+            "tilt",
+            *tilt_rad as f64,
+            a.max_tilt as f64,
+            "rad",
+            time,
+            format!(
+                "{at}: base tilt {:.1} deg exceeds the bound {:.1} deg (--max-tilt)",
+                tilt_rad.to_degrees(),
+                a.max_tilt.to_degrees()
+            ),
         ),
-        StopReason::NonFiniteState => "the robot sent a non-finite State".into(),
-        StopReason::RobotStatus { status } => format!(
-            "the robot left Enabled or reports ESTOP/FAULT (status 0x{status:04x}{})",
-            if status & status::WATCHDOG_TRIPPED != 0 {
-                ", its watchdog tripped"
-            } else {
-                ""
-            }
+        StopReason::NonFiniteState => Stop::plain(
+            "non_finite_state",
+            time,
+            format!("{at}: the robot sent a non-finite State"),
+        ),
+        StopReason::RobotStatus { status } => Stop::plain(
+            "robot_status",
+            time,
+            format!(
+                "{at}: the robot left Enabled or reports ESTOP/FAULT (status 0x{status:04x}{})",
+                if status & status::WATCHDOG_TRIPPED != 0 {
+                    ", its watchdog tripped"
+                } else {
+                    ""
+                }
+            ),
         ),
     }
 }
@@ -532,7 +645,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut last_echo: u32 = 0;
     let mut prev_wake: Option<u64> = None;
     let mut tick: u64 = 0;
-    let mut outcome: Result<&str, String> = Ok("duration");
+    let mut outcome: Result<&str, Stop> = Ok("duration");
+    let since_start = |now: u64| now.saturating_sub(start) as f64 * 1e-6;
     loop {
         if total_ticks.is_some_and(|n| tick >= n) {
             break;
@@ -599,7 +713,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
             rtts.push(r);
         }
         if let Some(reason) = monitor.poll(clock.now_us()) {
-            outcome = Err(describe(&reason, &a, tick_us, &joint_names, &bounds));
+            let time = since_start(clock.now_us());
+            outcome = Err(describe(&reason, &a, tick_us, &joint_names, &bounds, time));
             break;
         }
         if !enabled_seen {
@@ -608,7 +723,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 link.send(&Message::Enable);
             }
             if now - start > 1_000_000 {
-                outcome = Err("the robot did not become Enabled within 1 s".into());
+                let time = since_start(now);
+                outcome = Err(Stop::crossed(
+                    "not_enabled",
+                    time,
+                    1.0,
+                    "s",
+                    time,
+                    format!("at {time:.3} s: the robot did not become Enabled within 1 s"),
+                ));
                 break;
             }
         }
@@ -617,9 +740,17 @@ pub fn run(args: &[String]) -> Result<(), String> {
             // A fall the tilt bound misses (the legs folding): the estimated base
             // height, once the robot has stood up under command.
             if enabled_seen && m.q[2] < min_height {
-                outcome = Err(format!(
-                    "the estimated base height {:.3} m is below the bound {min_height:.3} m: the robot fell",
-                    m.q[2]
+                let time = since_start(now);
+                outcome = Err(Stop::crossed(
+                    "base_height",
+                    m.q[2],
+                    min_height,
+                    "m",
+                    time,
+                    format!(
+                        "at {time:.3} s: the estimated base height {:.3} m is below the bound {min_height:.3} m: the robot fell (--min-height)",
+                        m.q[2]
+                    ),
                 ));
                 break;
             }
@@ -671,7 +802,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             match r.cmd {
                 Ok(c) => current = Some(c),
                 Err(e) => {
-                    outcome = Err(format!("the controller failed: {e}"));
+                    let time = since_start(clock.now_us());
+                    let message = format!("at {time:.3} s: the controller failed: {e}");
+                    outcome = Err(Stop::plain("controller_error", time, message));
                     break;
                 }
             }
@@ -727,8 +860,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let percent = |s: f64| (100.0 * s / wall.max(1e-9) * 10.0).round() / 10.0;
     let dstats = *link.decoder().stats();
     let summary = serde_json::json!({
-        "exit": match &outcome { Ok(r) => r.to_string(), Err(e) => e.clone() },
+        "exit": match &outcome { Ok(r) => r.to_string(), Err(s) => s.message.clone() },
         "ok": outcome.is_ok(),
+        "stop": outcome.as_ref().err().map(Stop::json),
         "sent_on_exit": if final_msg == Message::EStop { "EStop" } else { "Disable" },
         "rate_hz": a.rate,
         "realtime": realtime,
@@ -762,8 +896,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     drop(terminal);
     match outcome {
         Ok(_) => Ok(()),
-        Err(e) => Err(format!(
-            "bridge: stopped: {e}; sent {}",
+        Err(stop) => Err(format!(
+            "bridge: stopped: {}; sent {}",
+            stop.message,
             if final_msg == Message::EStop {
                 "EStop"
             } else {

@@ -20,9 +20,40 @@ struct StateLine {
     du: Option<Vec<f64>>,
 }
 
+pub fn usage() -> String {
+    format!(
+        "\
+quadctl dynamics: the model's numbers for states read as JSON lines, to check them against
+another rigid-body library.
+
+USAGE:
+    quadctl dynamics ROBOT < states.jsonl
+
+ARGUMENTS:
+{}
+Each stdin line is {{\"q\": [19], \"u\": [18], \"du\": [18]}} (du optional, zero by default); each
+gets one stdout line with M, h, tau, ddu, com, Jcom and per foot p, J, dJu (see the README). A
+line that cannot be evaluated (bad JSON, wrong length, NaN or infinite numbers, a zero
+quaternion, or numbers so large that a result overflows) gets {{\"error\": \"line N: ...\"}} and
+the next lines are still evaluated.
+
+EXIT STATUS:
+    0  every line evaluated; 1  a line could not be evaluated (stderr names the first), or the robot
+       could not be read
+",
+        crate::flags::line(
+            "ROBOT",
+            "a URDF file, or `default` (the embedded ANYmal-C-class robot)"
+        ),
+    )
+}
+
 pub fn run(args: &[String]) -> Result<(), String> {
     let [robot_arg] = args else {
-        return Err("dynamics: usage: quadctl dynamics ROBOT < states.jsonl".into());
+        return Err(
+            "dynamics: usage: quadctl dynamics ROBOT < states.jsonl (quadctl dynamics --help)"
+                .into(),
+        );
     };
     let (robot, _) = load_robot(robot_arg)?;
     let mut eval = Evaluator::new(&robot);
@@ -30,6 +61,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     let mut failures = 0usize;
+    let mut first_failure = None;
     for (n, line) in stdin.lock().lines().enumerate() {
         let line = line.map_err(|e| format!("reading stdin: {e}"))?;
         if line.trim().is_empty() {
@@ -39,14 +71,18 @@ pub fn run(args: &[String]) -> Result<(), String> {
             Ok(v) => v,
             Err(e) => {
                 failures += 1;
-                json!({ "error": format!("line {}: {e}", n + 1) })
+                let e = format!("line {}: {e}", n + 1);
+                first_failure.get_or_insert_with(|| e.clone());
+                json!({ "error": e })
             }
         };
         writeln!(out, "{value}").map_err(|e| e.to_string())?;
     }
     out.flush().map_err(|e| e.to_string())?;
-    if failures > 0 {
-        Err(format!("{failures} line(s) could not be evaluated"))
+    if let Some(first) = first_failure {
+        Err(format!(
+            "{failures} line(s) could not be evaluated (the first: {first})"
+        ))
     } else {
         Ok(())
     }
@@ -93,6 +129,35 @@ impl<'a> Evaluator<'a> {
         let com = center_of_mass(model, &mut self.data, &q);
         let jcom = self.data.com_jacobian.clone();
         self.feet.update(self.robot, &mut self.data, &q, &s.u);
+        // JSON has no NaN nor infinity (serde writes `null`): a state whose
+        // numbers overflow a result is refused, not answered with holes.
+        let mut results: Vec<(&str, &[f64])> = vec![
+            ("M", m.as_slice()),
+            ("h", h.as_slice()),
+            ("tau", tau.as_slice()),
+            ("ddu", ddu.as_slice()),
+            ("com", com.as_slice()),
+            ("Jcom", jcom.as_slice()),
+        ];
+        for k in 0..self.robot.legs.len() {
+            results.push(("a foot's p", self.feet.position[k].as_slice()));
+            results.push(("a foot's J", self.feet.jacobian[k].as_slice()));
+            results.push(("a foot's dJu", self.feet.bias[k].as_slice()));
+        }
+        if let Some((name, _)) = results
+            .iter()
+            .find(|(_, x)| x.iter().any(|v| !v.is_finite()))
+        {
+            let largest = [("q", &s.q), ("u", &s.u), ("du", &du)]
+                .into_iter()
+                .flat_map(|(n, x)| x.iter().map(move |v| (n, v.abs())))
+                .fold(("q", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            return Err(format!(
+                "the result {name} is not finite: the state's numbers overflow the model's \
+                 arithmetic (its largest, in {}, is {:e})",
+                largest.0, largest.1
+            ));
+        }
         let feet: Vec<Value> = self
             .robot
             .legs

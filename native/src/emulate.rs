@@ -14,6 +14,7 @@ use quadcore::protocol::{
 use quadcore::sim::{NoiseSettings, Plant, PlantSettings};
 use serialport::TTYPort;
 
+use crate::flags::{self, Range};
 use crate::link::{open_port, stop_flag, Clock, Link};
 use crate::robot_arg::load_robot;
 
@@ -53,26 +54,87 @@ fn parse(args: &[String]) -> Result<Args, String> {
         match flag {
             "--pty" => a.pty = true,
             "--port" => a.port = Some(f.value()?),
-            "--baud" => a.baud = f.number()? as u32,
+            "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
             "--robot" => a.robot = f.value()?,
             "--noise" => a.noise = true,
             "--no-rt" => a.rt = false,
-            "--duration" => a.duration = Some(f.number()?),
-            "--corrupt" => a.corrupt = f.number()?,
-            "--watchdog-ms" => a.watchdog_ms = f.number()?,
+            "--duration" => a.duration = Some(f.number_in(flags::DURATION)?),
+            "--corrupt" => a.corrupt = f.number_in(CORRUPT)?,
+            "--watchdog-ms" => a.watchdog_ms = f.number_in(WATCHDOG_MS)?,
             other => return Err(f.unknown(other)),
         }
     }
     if a.pty == a.port.is_some() {
-        return Err("emulate: give exactly one of --pty or --port PATH".into());
-    }
-    if !(0.0..=1.0).contains(&a.corrupt) {
-        return Err("emulate: --corrupt is a probability per frame, in [0, 1]".into());
-    }
-    if !(a.watchdog_ms > 0.0 && a.watchdog_ms <= 10_000.0) {
-        return Err("emulate: --watchdog-ms must be in (0, 10000]".into());
+        return Err(
+            "emulate: give exactly one of --pty or --port PATH (quadctl emulate --help)".into(),
+        );
     }
     Ok(a)
+}
+
+/// The probability per frame that one bit of it is flipped.
+const CORRUPT: Range = Range::closed(0.0, 1.0, "");
+/// The robot's watchdog: no Command for this long and it damps.
+const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
+
+pub fn usage() -> String {
+    use crate::flags::line;
+    format!(
+        "\
+quadctl emulate: the robot behind the serial protocol: the physics plant in real time at 1 kHz,
+frames from the PC through the protocol decoder into the robot's safety state machine
+(watchdog), a State frame out every 2.5 ms. Events go to stderr as `EVENT {{json}}`; a JSON
+summary goes to stdout on exit (the duration, SIGINT/SIGTERM, or stdin closed).
+
+USAGE:
+    quadctl emulate (--pty | --port PATH) [--baud N] [--robot ROBOT] [--noise] [--duration S]
+                    [--corrupt P] [--watchdog-ms MS] [--no-rt]
+
+FLAGS:
+{}{}{}{}{}{}{}{}{}
+EXIT STATUS:
+    0  ended (duration, signal, stdin closed); 1  a flag was refused, or the port or robot could
+       not be opened
+",
+        line(
+            "--pty",
+            "open a pseudo-terminal and print `PTY <device>` on stdout first"
+        ),
+        line("--port PATH", "or use this serial device"),
+        line(
+            "--baud N",
+            &format!(
+                "the port's speed, a whole number in {} (default 2000000)",
+                flags::BAUD
+            )
+        ),
+        line(
+            "--robot ROBOT",
+            "a URDF file, or `default` (the embedded ANYmal-C-class robot; the default)"
+        ),
+        line(
+            "--noise",
+            "seeded sensor noise on the encoders, gyro, accelerometer and orientation"
+        ),
+        line(
+            "--duration S",
+            &format!(
+                "run for this long, in {} (default: until stopped)",
+                flags::DURATION
+            )
+        ),
+        line(
+            "--corrupt P",
+            &format!(
+                "flip one bit in an outgoing frame with this probability, in {CORRUPT} (default 0)"
+            )
+        ),
+        line(
+            "--watchdog-ms MS",
+            &format!("the watchdog's timeout, in {WATCHDOG_MS} (default 50)")
+        ),
+        line("--no-rt", "keep the normal scheduler (no SCHED_FIFO)"),
+    )
 }
 
 fn now_wall(c: &Clock) -> f64 {

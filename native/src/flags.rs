@@ -1,5 +1,181 @@
 //! `--flag value` command lines read one flag at a time, with the command's
-//! name in every error (shared by the subcommands).
+//! name in every error, and the ranges numeric flags are held to. The rules
+//! `plan`, `sim` and `bridge` share (the velocity command, the control rate,
+//! the stand and walk times) live here once, so that a value one of them
+//! takes the others take too, and `--help` prints the range that is checked.
+
+use std::fmt;
+
+/// The interval a numeric flag must lie in, and its unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+    /// `lo` itself is refused (a period of zero seconds means nothing).
+    pub lo_open: bool,
+    pub unit: &'static str,
+}
+
+impl Range {
+    /// `[lo, hi]`.
+    pub const fn closed(lo: f64, hi: f64, unit: &'static str) -> Self {
+        Self {
+            lo,
+            hi,
+            lo_open: false,
+            unit,
+        }
+    }
+
+    /// `(lo, hi]`.
+    pub const fn above(lo: f64, hi: f64, unit: &'static str) -> Self {
+        Self {
+            lo,
+            hi,
+            lo_open: true,
+            unit,
+        }
+    }
+
+    /// `[-limit, limit]`.
+    pub const fn symmetric(limit: f64, unit: &'static str) -> Self {
+        Self::closed(-limit, limit, unit)
+    }
+
+    /// False for NaN and the infinities too.
+    pub fn contains(&self, x: f64) -> bool {
+        let above_lo = if self.lo_open {
+            x > self.lo
+        } else {
+            x >= self.lo
+        };
+        x.is_finite() && above_lo && x <= self.hi
+    }
+
+    /// `x`, or the error naming `flag` and this range.
+    pub fn check(&self, command: &str, flag: &str, x: f64) -> Result<f64, String> {
+        if self.contains(x) {
+            Ok(x)
+        } else {
+            Err(format!("{command}: {flag} must be in {self}, not {x}"))
+        }
+    }
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let open = if self.lo_open { '(' } else { '[' };
+        write!(f, "{open}{}, {}]", self.lo, self.hi)?;
+        if !self.unit.is_empty() {
+            write!(f, " {}", self.unit)?;
+        }
+        Ok(())
+    }
+}
+
+/// The velocity command's flags and the largest command each takes:
+/// forward and lateral (m/s), yaw rate (rad/s) in the heading frame. Twice
+/// what the fastest runs walk (a trot at 1.5 m/s, the 0.5 s trot falls at
+/// 2 m/s; the page's sliders end at 1.5, 0.5 and 1), so a command that fails
+/// can still be tried; beyond it a number is a slip of the keyboard, and one
+/// such as 1e9 runs the planner into its numerical bounds.
+pub const COMMAND: [(&str, &str, Range); 3] = [
+    ("--vx", "forward speed", Range::symmetric(3.0, "m/s")),
+    ("--vy", "lateral speed", Range::symmetric(1.5, "m/s")),
+    ("--wz", "yaw rate", Range::symmetric(3.0, "rad/s")),
+];
+
+/// The control loop's rate (`sim`, `bridge`); the plant steps at 1 kHz.
+pub const CONTROL_RATE: Range = Range::closed(50.0, 2000.0, "Hz");
+/// Standing at zero command before walking (`sim`, `bridge`).
+pub const STAND: Range = Range::closed(0.0, 3600.0, "s");
+/// Walking after the stand (`sim`, `bridge`; `emulate`'s whole run).
+pub const DURATION: Range = Range::closed(0.0, 3600.0, "s");
+/// A serial port's speed (`emulate`, `bridge`; a pseudo-terminal ignores it).
+pub const BAUD: Range = Range::closed(1200.0, 12_000_000.0, "baud");
+
+/// The velocity command (`--vx`, `--vy`, `--wz`, or a share link's), held to
+/// [`COMMAND`]: checked after all the flags are read, since `--link` sets it too.
+pub fn check_command(command: &str, v: [f64; 3]) -> Result<(), String> {
+    for ((flag, what, range), x) in COMMAND.iter().zip(v) {
+        if !range.contains(x) {
+            return Err(format!(
+                "{command}: the {what} {flag} must be in {range}, not {x}"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A run of `stand` then `duration` seconds that simulates or commands
+/// something.
+pub fn check_run_length(command: &str, stand: f64, duration: f64) -> Result<(), String> {
+    if stand + duration > 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "{command}: --stand and --duration are both 0: there is nothing to run"
+        ))
+    }
+}
+
+/// The `--help` lines of the flags `plan`, `sim` and `bridge` share: the
+/// robot, the gait and the velocity command.
+pub fn robot_gait_command_help() -> String {
+    let presets: Vec<&str> = quadcore::gait::GaitPreset::ALL
+        .iter()
+        .map(|p| p.name())
+        .collect();
+    let mut s = String::new();
+    s += &line(
+        "--robot ROBOT",
+        "a URDF file, or `default` (the embedded ANYmal-C-class robot; the default)",
+    );
+    s += &line(
+        "--gait G",
+        &format!(
+            "a gait preset ({}; default trot) or a gait file saved by the page",
+            presets.join(", ")
+        ),
+    );
+    s += &line(
+        "--link URL",
+        "the page's share link: its gait and its command (a later --vx, --vy or --wz changes that part)",
+    );
+    for (flag, what, range) in COMMAND {
+        s += &line(
+            &format!("{flag} V"),
+            &format!("{what}, in {range} (default 0)"),
+        );
+    }
+    s
+}
+
+/// One flag's line in a `--help` text, its words wrapped under the
+/// description's column.
+pub fn line(flag: &str, what: &str) -> String {
+    const INDENT: usize = 28;
+    const WIDTH: usize = 100;
+    let mut s = format!("    {flag:<24}");
+    if s.len() > INDENT {
+        s.push('\n');
+        s += &" ".repeat(INDENT);
+    }
+    let mut column = INDENT;
+    for (i, word) in what.split_whitespace().enumerate() {
+        if i > 0 && column + 1 + word.len() > WIDTH {
+            s.push('\n');
+            s += &" ".repeat(INDENT);
+            column = INDENT;
+        } else if i > 0 {
+            s.push(' ');
+            column += 1;
+        }
+        s += word;
+        column += word.len();
+    }
+    s + "\n"
+}
 
 pub struct Flags<'a> {
     command: &'static str,
@@ -30,22 +206,89 @@ impl<'a> Flags<'a> {
             .ok_or_else(|| format!("{}: {} needs a value", self.command, self.flag))
     }
 
-    /// The current flag's value as a finite number.
-    pub fn number(&mut self) -> Result<f64, String> {
+    /// The current flag's value as a number in `range`.
+    pub fn number_in(&mut self, range: Range) -> Result<f64, String> {
         let v = self.value()?;
-        v.parse::<f64>()
+        let x = v
+            .trim()
+            .parse::<f64>()
             .ok()
             .filter(|x| x.is_finite())
             .ok_or_else(|| {
                 format!(
-                    "{}: {} must be a finite number, not '{v}'",
+                    "{}: {} must be a finite number in {range}, not '{v}'",
                     self.command, self.flag
                 )
-            })
+            })?;
+        range.check(self.command, self.flag, x)
+    }
+
+    /// The current flag's value as the velocity command's `axis` (0 forward,
+    /// 1 lateral, 2 yaw rate), held to [`COMMAND`].
+    pub fn command_axis(&mut self, axis: usize) -> Result<f64, String> {
+        self.number_in(COMMAND[axis].2)
+    }
+
+    /// The current flag's value as a whole number in `range`.
+    pub fn whole_in(&mut self, range: Range) -> Result<u64, String> {
+        let v = self.value()?;
+        let n = v.trim().parse::<u64>().map_err(|_| {
+            format!(
+                "{}: {} must be a whole number in {range}, not '{v}'",
+                self.command, self.flag
+            )
+        })?;
+        range.check(self.command, self.flag, n as f64)?;
+        Ok(n)
+    }
+
+    /// The current flag's value as any whole number of `T` (a seed).
+    pub fn whole<T: std::str::FromStr>(&mut self, what: &str) -> Result<T, String> {
+        let v = self.value()?;
+        v.trim()
+            .parse::<T>()
+            .map_err(|_| format!("{}: {} takes {what}, not '{v}'", self.command, self.flag))
     }
 
     /// The error for a flag the command does not know.
     pub fn unknown(&self, flag: &str) -> String {
-        format!("{}: unknown option '{flag}'", self.command)
+        format!(
+            "{}: unknown option '{flag}' (quadctl {} --help lists them)",
+            self.command, self.command
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_refuse_what_lies_outside_and_say_so() {
+        let r = Range::above(0.0, 10.0, "s");
+        assert!(r.contains(10.0) && r.contains(1e-9));
+        for x in [0.0, -1.0, 10.5, f64::NAN, f64::INFINITY] {
+            assert!(!r.contains(x), "{x}");
+        }
+        assert_eq!(r.to_string(), "(0, 10] s");
+        let e = r.check("sim", "--stand", 1e9).unwrap_err();
+        assert_eq!(e, "sim: --stand must be in (0, 10] s, not 1000000000");
+    }
+
+    #[test]
+    fn the_command_limit_names_the_axis() {
+        assert!(check_command("plan", [3.0, -1.5, 3.0]).is_ok());
+        let e = check_command("sim", [0.0, 0.0, -3.5]).unwrap_err();
+        assert!(e.contains("--wz") && e.contains("[-3, 3] rad/s"), "{e}");
+        assert!(check_command("sim", [f64::NAN, 0.0, 0.0]).is_err());
+    }
+
+    /// The bridge's keys and JSON lines stay inside the command every
+    /// subcommand accepts.
+    #[test]
+    fn the_bridge_keys_stay_within_the_command_limit() {
+        for (limit, (_, _, range)) in crate::keyboard::LIMIT.iter().zip(COMMAND) {
+            assert!(range.contains(*limit) && range.contains(-limit));
+        }
     }
 }

@@ -7,13 +7,39 @@ use serde_json::{json, Value};
 
 use crate::robot_arg::load_robot;
 
+pub fn usage() -> String {
+    format!(
+        "\
+quadctl inspect: what the model loader understood of a robot: legs with joint names, axes and
+limits, the foot frames and radii, link masses, total mass and the standing height.
+
+USAGE:
+    quadctl inspect ROBOT [--json]
+
+ARGUMENTS:
+{}{}
+EXIT STATUS:
+    0  printed; 1  the robot could not be read or identified, or a bad argument
+",
+        crate::flags::line(
+            "ROBOT",
+            "a URDF file, or `default` (the embedded ANYmal-C-class robot)"
+        ),
+        crate::flags::line("--json", "the report as JSON instead of text"),
+    )
+}
+
 pub fn run(args: &[String]) -> Result<(), String> {
     let mut robot_arg = None;
     let mut as_json = false;
     for a in args {
         match a.as_str() {
             "--json" => as_json = true,
-            s if s.starts_with('-') => return Err(format!("inspect: unknown option '{s}'")),
+            s if s.starts_with('-') => {
+                return Err(format!(
+                    "inspect: unknown option '{s}' (quadctl inspect --help lists them)"
+                ))
+            }
             s if robot_arg.is_none() => robot_arg = Some(s.to_string()),
             s => return Err(format!("inspect: unexpected argument '{s}'")),
         }

@@ -12,43 +12,83 @@ mod link;
 mod plan;
 mod robot_arg;
 mod sim;
+mod stop;
 
 use std::process::ExitCode;
 
-const USAGE: &str = "\
-quadctl: quadruped gait design and control
+/// A subcommand: its name, its line in the overview, its own `--help` text
+/// and what runs it.
+struct Subcommand {
+    name: &'static str,
+    summary: &'static str,
+    usage: fn() -> String,
+    run: fn(&[String]) -> Result<(), String>,
+}
 
-USAGE:
-    quadctl inspect ROBOT [--json]    legs, joints, limits, masses, feet, standing height
-    quadctl dynamics ROBOT            JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet
-    quadctl plan [--robot ROBOT] [--gait PRESET|FILE.json | --link URL] [--vx V] [--vy V] [--wz W] [--state FILE.json] [--from-rest] [--json]
-                                      one planned horizon and its verdict (feasible, or each reason: kind,
-                                      leg, where in the cycle, by how much), then segments, polygons, CoM
-                                      splines, footholds; planned moving at the command unless --from-rest;
-                                      exit status 3 when the plan is infeasible
-    quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W] [--duration S] [--stand S]
-                [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
-                                      the closed loop in the physics plant (400 Hz control, 1 kHz physics)
-    quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR] [--jsonl FILE]
-                                      how often the planner's verdict (feasible or not) agrees with the closed
-                                      loop over N seeded gaits and commands (default 210, seed 1); --erd is the
-                                      example-robot-data robots folder (default $QUADCORE_ERD_ROBOTS, else .venv's)
-    quadctl emulate (--pty | --port PATH) [--robot ROBOT] [--noise] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
-                                      the robot behind the serial protocol (real-time plant, watchdog);
-                                      --pty prints `PTY <device>`; a JSON summary on exit (signal, stdin EOF)
-    quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G | --link URL] [--rate HZ] [--vx V] [--vy V] [--wz W]
-                [--stand S] [--duration S] [--log FILE.jsonl] [--max-missed N] [--max-error-rate R]
-                [--max-tilt RAD] [--min-height M] [--joint-margin RAD] [--estop] [--no-rt]
-                                      the controller over the serial link: Enable, stand, walk; keys on a
-                                      terminal (w/s a/d q/e, space stop, x e-stop) or JSON lines on stdin
-                                      ({\"vx\":0.3}); stops on link loss, bad frames, tilt, a fall, joint limits, Ctrl-C
+const SUBCOMMANDS: [Subcommand; 7] = [
+    Subcommand {
+        name: "inspect",
+        summary: "legs, joints, limits, masses, feet, standing height of a robot",
+        usage: inspect::usage,
+        run: inspect::run,
+    },
+    Subcommand {
+        name: "dynamics",
+        summary: "JSON lines {q, u, du} on stdin -> M, h, tau, ddu, com, feet",
+        usage: dynamics::usage,
+        run: dynamics::run,
+    },
+    Subcommand {
+        name: "plan",
+        summary: "one planned horizon and its verdict (exit status 3 when infeasible)",
+        usage: plan::usage,
+        run: plan::run,
+    },
+    Subcommand {
+        name: "sim",
+        summary: "the closed loop in the physics plant (400 Hz control, 1 kHz physics)",
+        usage: sim::usage,
+        run: sim::run,
+    },
+    Subcommand {
+        name: "agree",
+        summary: "how often the planner's verdict agrees with the closed loop",
+        usage: agree::usage,
+        run: agree::run,
+    },
+    Subcommand {
+        name: "emulate",
+        summary: "the robot behind the serial protocol (real-time plant, watchdog)",
+        usage: emulate::usage,
+        run: emulate::run,
+    },
+    Subcommand {
+        name: "bridge",
+        summary: "the controller over the serial link: Enable, stand, walk",
+        usage: bridge::usage,
+        run: bridge::run,
+    },
+];
+
+fn usage() -> String {
+    let mut s = String::from("quadctl: quadruped gait design and control\n\nUSAGE:\n");
+    for c in &SUBCOMMANDS {
+        s += &format!("    quadctl {:<10}{}\n", c.name, c.summary);
+    }
+    s += "\n\
+`quadctl COMMAND --help` (or -h, or `quadctl help COMMAND`) gives a command's flags, their ranges
+and defaults, and its exit status.
 
 ROBOT is a URDF file, or `default` for the embedded ANYmal-C-class robot.
-G is a gait preset or a gait file saved by the page; --link URL takes the page's share link:
-its gait and its velocity command (a --vx, --vy or --wz after it changes that part).
 Conventions: q = [base position (3), quaternion w x y z (4), 12 joints in LF RF LH RH x HAA HFE KFE order];
 u = [base linear velocity in the world frame (3), angular velocity in the base frame (3), 12 joint rates].
 ";
+    s
+}
+
+fn is_help(arg: &str) -> bool {
+    matches!(arg, "-h" | "--help")
+}
 
 /// Writes to stdout; a closed pipe (`quadctl inspect | head`) is not an error.
 pub(crate) fn write_stdout(text: &str) -> Result<(), String> {
@@ -61,20 +101,23 @@ pub(crate) fn write_stdout(text: &str) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    let find = |name: &str| SUBCOMMANDS.iter().find(|c| c.name == name);
     let result = match args.first().map(String::as_str) {
-        Some("inspect") => inspect::run(&args[1..]),
-        Some("dynamics") => dynamics::run(&args[1..]),
-        Some("plan") => plan::run(&args[1..]),
-        Some("sim") => sim::run(&args[1..]),
-        Some("agree") => agree::run(&args[1..]),
-        Some("emulate") => emulate::run(&args[1..]),
-        Some("bridge") => bridge::run(&args[1..]),
-        Some("-h") | Some("--help") | Some("help") => {
-            print!("{USAGE}");
-            Ok(())
-        }
-        Some(other) => Err(format!("unknown command '{other}'\n\n{USAGE}")),
-        None => Err(USAGE.to_string()),
+        None => Err(usage()),
+        Some(first) if first == "help" || is_help(first) => match args.get(1) {
+            None => crate::write_stdout(&usage()),
+            Some(name) => match find(name) {
+                Some(c) => crate::write_stdout(&(c.usage)()),
+                None => Err(format!("help: unknown command '{name}'\n\n{}", usage())),
+            },
+        },
+        Some(name) => match find(name) {
+            // Before any flag is read: `--help` anywhere asks for the usage,
+            // never for a run (nor for a robot file named `--help`).
+            Some(c) if args[1..].iter().any(|a| is_help(a)) => crate::write_stdout(&(c.usage)()),
+            Some(c) => (c.run)(&args[1..]),
+            None => Err(format!("unknown command '{name}'\n\n{}", usage())),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -55,16 +55,50 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
             "--link" => (a.gait, [a.vx, a.vy, a.wz]) = GaitArg::from_link(&f.value()?)?,
-            "--vx" => a.vx = f.number()?,
-            "--vy" => a.vy = f.number()?,
-            "--wz" => a.wz = f.number()?,
+            "--vx" => a.vx = f.command_axis(0)?,
+            "--vy" => a.vy = f.command_axis(1)?,
+            "--wz" => a.wz = f.command_axis(2)?,
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
             "--from-rest" => a.from_rest = true,
             other => return Err(f.unknown(other)),
         }
     }
+    crate::flags::check_command("plan", [a.vx, a.vy, a.wz])?;
     Ok(a)
+}
+
+pub fn usage() -> String {
+    use crate::flags::line;
+    format!(
+        "\
+quadctl plan: one planned horizon and its verdict: feasible, or each reason (kind, leg, where in
+the cycle, by how much); then the segments, support polygons, CoM splines and footholds. The
+plan is the walk's own: planned standing but moving at the command, re-planned every 50 ms for
+two cycles as the control loop does.
+
+USAGE:
+    quadctl plan [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
+                 [--state FILE.json] [--from-rest] [--json]
+
+FLAGS:
+{}{}{}{}
+EXIT STATUS:
+    0  planned and feasible; 3  planned, the verdict infeasible (the plan is still printed);
+    1  a flag was refused, or the robot, gait or state could not be read or planned
+",
+        crate::flags::robot_gait_command_help(),
+        line(
+            "--state FILE.json",
+            "plan from this state: any of base_position, base_yaw, base_velocity, com_position, \
+             com_velocity, com_acceleration, feet, phase"
+        ),
+        line(
+            "--from-rest",
+            "plan from standing still instead of the walk's own start"
+        ),
+        line("--json", "the plan and its verdict as JSON instead of text"),
+    )
 }
 
 fn v3(x: [f64; 3]) -> Vector3<f64> {

@@ -5,12 +5,14 @@ use std::io::Write;
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::closed_loop::tilt;
+use quadcore::control::closed_loop::{tilt, TickLog, FALL_TILT};
 use quadcore::control::ClosedLoop;
 use quadcore::plan::motion::VelocityCommand;
 
+use crate::flags::{self, Range};
 use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
+use crate::stop::Stop;
 
 struct Push {
     time: f64,
@@ -29,22 +31,33 @@ struct Args {
     rate: f64,
 }
 
+/// A push's force on each axis (N): ten times the default robot's weight,
+/// far past any push a gait survives; more only makes the plant diverge.
+const PUSH_FORCE: Range = Range::symmetric(5000.0, "N");
+/// How long a push lasts (s).
+const PUSH_DURATION: Range = Range::above(0.0, 10.0, "s");
+
 fn parse_push(s: &str) -> Result<Push, String> {
     let parts: Vec<&str> = s.split(':').collect();
-    let err = || format!("--push takes T:FX,FY,FZ:DT (seconds, newtons, seconds), not '{s}'");
+    let err = || format!("sim: --push takes T:FX,FY,FZ:DT (seconds, newtons, seconds), not '{s}'");
     if parts.len() != 3 {
         return Err(err());
     }
     let num = |x: &str| x.trim().parse::<f64>().ok().filter(|v| v.is_finite());
     let f: Vec<f64> = parts[1].split(',').filter_map(num).collect();
-    match (num(parts[0]), f.as_slice(), num(parts[2])) {
-        (Some(t), [fx, fy, fz], Some(dt)) if dt > 0.0 => Ok(Push {
-            time: t,
-            force: Vector3::new(*fx, *fy, *fz),
-            duration: dt,
-        }),
-        _ => Err(err()),
+    let (Some(time), [fx, fy, fz], Some(duration)) = (num(parts[0]), f.as_slice(), num(parts[2]))
+    else {
+        return Err(err());
+    };
+    for (axis, x) in ["FX", "FY", "FZ"].iter().zip([fx, fy, fz]) {
+        PUSH_FORCE.check("sim", &format!("--push's {axis}"), *x)?;
     }
+    PUSH_DURATION.check("sim", "--push's DT", duration)?;
+    Ok(Push {
+        time,
+        force: Vector3::new(*fx, *fy, *fz),
+        duration,
+    })
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -64,24 +77,125 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--robot" => a.robot = f.value()?,
             "--gait" => a.gait = GaitArg::Named(f.value()?),
             "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
-            "--vx" => a.v[0] = f.number()?,
-            "--vy" => a.v[1] = f.number()?,
-            "--wz" => a.v[2] = f.number()?,
-            "--duration" => a.duration = f.number()?,
-            "--stand" => a.stand = f.number()?,
-            "--rate" => a.rate = f.number()?,
+            "--vx" => a.v[0] = f.command_axis(0)?,
+            "--vy" => a.v[1] = f.command_axis(1)?,
+            "--wz" => a.v[2] = f.command_axis(2)?,
+            "--duration" => a.duration = f.number_in(flags::DURATION)?,
+            "--stand" => a.stand = f.number_in(flags::STAND)?,
+            "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
             "--push" => a.push = Some(parse_push(&f.value()?)?),
             "--log" => a.log = Some(f.value()?),
             other => return Err(f.unknown(other)),
         }
     }
-    if !(a.duration > 0.0 && a.duration <= 3600.0) {
-        return Err("sim: --duration must be in (0, 3600] s".into());
-    }
-    if !(a.rate >= 50.0 && a.rate <= 2000.0) {
-        return Err("sim: --rate must be in [50, 2000] Hz".into());
+    flags::check_command("sim", a.v)?;
+    flags::check_run_length("sim", a.stand, a.duration)?;
+    if let Some(p) = &a.push {
+        // From the start of the run to the end of the walk, in the walk's time.
+        Range::closed(-a.stand, a.duration, "s").check("sim", "--push's T", p.time)?;
     }
     Ok(a)
+}
+
+pub fn usage() -> String {
+    use crate::flags::line;
+    format!(
+        "\
+quadctl sim: the closed loop (planner + whole-body controller) in the physics plant (control at
+--rate, physics at 1 kHz): stands --stand seconds at zero command, then walks --duration seconds
+at the command; stops at the first fall. Prints a JSON summary (mean velocity and its error,
+lowest base height, largest tilt, peak torques, real-time factor, and `stop`: the rule that
+ended the run early, its value and time, or null).
+
+USAGE:
+    quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
+                [--duration S] [--stand S] [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
+
+FLAGS:
+{}{}{}{}{}{}
+FALL RULES (as the agreement trials and the page judge them):
+    base height   below half the planned CoM height
+    tilt          the base tilted beyond {FALL_TILT} rad from vertical
+
+EXIT STATUS:
+    0  the run ended at its duration, standing; 1  the robot fell or the loop stopped (stderr and
+       the summary's `stop` say which rule, the value and the time), or a flag was refused
+",
+        flags::robot_gait_command_help(),
+        line(
+            "--duration S",
+            &format!("walking time, in {} (default 10)", flags::DURATION)
+        ),
+        line(
+            "--stand S",
+            &format!(
+                "standing time before the walk, in {} (default 1)",
+                flags::STAND
+            )
+        ),
+        line(
+            "--push T:FX,FY,FZ:DT",
+            &format!(
+                "push the base at T s after the walk starts (from -stand to --duration) with a \
+                 world-frame force, each axis in {PUSH_FORCE}, for DT in {PUSH_DURATION}"
+            )
+        ),
+        line(
+            "--log FILE.jsonl",
+            "every control tick as a JSON line (state, torques, contacts, forces)"
+        ),
+        line(
+            "--rate HZ",
+            &format!("control rate, in {} (default 400)", flags::CONTROL_RATE)
+        ),
+    )
+}
+
+/// The fall rule the tick breaks, if any: the rules of
+/// [`ClosedLoop::fallen`], each named with its value.
+fn fall(tick: &TickLog, fall_height: f64, stand: f64) -> Option<Stop> {
+    let o = tick.base_orientation;
+    let height = tick.base_position[2];
+    let tilted = tilt(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]);
+    let when = when(tick.time, stand);
+    if height < fall_height {
+        Some(Stop::crossed(
+            "base_height",
+            height,
+            fall_height,
+            "m",
+            tick.time,
+            format!(
+                "the robot fell {when}: the base height {height:.4} m is below the bound \
+                 {fall_height:.4} m (half the planned CoM height)"
+            ),
+        ))
+    } else if tilted > FALL_TILT {
+        Some(Stop::crossed(
+            "tilt",
+            tilted,
+            FALL_TILT,
+            "rad",
+            tick.time,
+            format!(
+                "the robot fell {when}: the base tilt {tilted:.4} rad ({:.2} deg) exceeds the \
+                 bound {FALL_TILT} rad ({:.2} deg)",
+                tilted.to_degrees(),
+                FALL_TILT.to_degrees()
+            ),
+        ))
+    } else {
+        None
+    }
+}
+
+/// "at 3.210 s (2.210 s into the walk)".
+fn when(time: f64, stand: f64) -> String {
+    if time < stand {
+        format!("at {time:.3} s (standing)")
+    } else {
+        format!("at {time:.3} s ({:.3} s into the walk)", time - stand)
+    }
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
@@ -101,35 +215,52 @@ pub fn run(args: &[String]) -> Result<(), String> {
         omega_z: a.v[2],
     };
     let total = a.stand + a.duration;
+    let push_at = a.push.as_ref().map(|p| a.stand + p.time);
+    let fall_height = sim.fall_height();
     let wall = Instant::now();
     let (mut min_height, mut max_tilt, mut ticks) = (f64::INFINITY, 0.0f64, 0usize);
-    let mut walk_start: Option<([f64; 3], f64, f64)> = None;
-    let mut errors = Vec::new();
+    let mut walk_start: Option<([f64; 3], f64)> = None;
+    let mut stop: Option<Stop> = None;
     let mut sum_err = 0.0;
     let mut n_err = 0usize;
-    let mut phase_end = a.stand;
-    let mut stage = 0;
-    let mut pushed = false;
-    while sim.plant.time() < total - 1e-9 {
-        let until = match (&a.push, pushed) {
-            (Some(p), false)
-                if p.time + a.stand < phase_end && p.time + a.stand > sim.plant.time() =>
-            {
-                p.time + a.stand
+    let (mut walking, mut pushed) = (false, false);
+    // One control period at a time, cut at the walk's start and the push, so
+    // that the run ends at the tick that broke a fall rule.
+    while sim.plant.time() < total - 1e-9 && stop.is_none() {
+        let now = sim.plant.time();
+        if !walking && now >= a.stand - 1e-9 {
+            let m = sim.measurement();
+            sim.control.walk(&m);
+            walk_start = Some(([m.q[0], m.q[1], m.q[2]], m.time));
+            walking = true;
+        }
+        if let (Some(p), Some(at), false) = (&a.push, push_at, pushed) {
+            if now >= at - 1e-9 {
+                sim.push(p.force, p.duration);
+                pushed = true;
             }
-            _ => phase_end,
-        };
-        let cmd = if stage == 0 {
-            VelocityCommand::default()
-        } else {
+        }
+        let mut until = (now + sim.control_period).min(total);
+        if !walking {
+            until = until.min(a.stand);
+        }
+        if let (Some(at), false) = (push_at, pushed) {
+            until = until.min(at);
+        }
+        let cmd = if walking {
             command
+        } else {
+            VelocityCommand::default()
         };
         let result = sim.run_until(until, &cmd, |loop_, tick| {
+            if stop.is_some() {
+                return;
+            }
             ticks += 1;
             min_height = min_height.min(tick.base_position[2]);
             let o = tick.base_orientation;
             max_tilt = max_tilt.max(tilt(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]));
-            if stage == 1 && tick.time > a.stand + 2.0 {
+            if walking && tick.time > a.stand + 2.0 {
                 let v = Vector2::new(tick.base_linear_velocity[0], tick.base_linear_velocity[1]);
                 let yaw = 2.0 * o[3].atan2(o[0]);
                 let (s, c) = yaw.sin_cos();
@@ -146,27 +277,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     serde_json::json!(loop_.control.last.forces.map(|f| [f.x, f.y, f.z]));
                 let _ = writeln!(w, "{line}");
             }
+            stop = fall(tick, fall_height, a.stand);
         });
         if let Err(e) = result {
-            errors.push(e.to_string());
-            break;
-        }
-        if let (Some(p), false) = (&a.push, pushed) {
-            if (sim.plant.time() - (p.time + a.stand)).abs() < 1e-6 {
-                sim.push(p.force, p.duration);
-                pushed = true;
-                continue;
-            }
-        }
-        if stage == 0 {
-            stage = 1;
-            phase_end = total;
-            let m = sim.measurement();
-            sim.control.walk(&m);
-        }
-        if stage == 1 && walk_start.is_none() {
-            let m = sim.measurement();
-            walk_start = Some(([m.q[0], m.q[1], m.q[2]], m.time, 0.0));
+            let time = sim.plant.time();
+            let message = format!("the loop stopped {}: {e}", when(time, a.stand));
+            stop = Some(Stop::plain("loop_error", time, message));
         }
     }
     if let Some(w) = log.as_mut() {
@@ -174,9 +290,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let end = sim.plant.state();
-    let fell =
-        min_height < sim.fall_height() || max_tilt > quadcore::control::closed_loop::FALL_TILT;
-    let walked = walk_start.map(|(p0, t0, _)| {
+    let fell = stop.as_ref().is_some_and(|s| s.rule != "loop_error");
+    let walked = walk_start.map(|(p0, t0)| {
         let dt = (end.time - t0).max(1e-9);
         ((end.q[0] - p0[0]) / dt, (end.q[1] - p0[1]) / dt)
     });
@@ -189,17 +304,17 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "min_base_height": min_height,
         "max_tilt_rad": max_tilt,
         "fell": fell,
+        "stop": stop.as_ref().map(Stop::json),
         "peak_torque": sim.peak_torque,
         "clamped_torques": sim.clamped,
         "real_time_factor": end.time / wall_s.max(1e-9),
-        "errors": errors,
+        "errors": stop.iter().map(|s| s.message.as_str()).collect::<Vec<_>>(),
     });
     crate::write_stdout(
         &(serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n"),
     )?;
-    if fell || !errors.is_empty() {
-        Err("the robot fell or the loop stopped (see the summary)".into())
-    } else {
-        Ok(())
+    match stop {
+        Some(s) => Err(format!("sim: {}", s.message)),
+        None => Ok(()),
     }
 }

@@ -1,7 +1,8 @@
 //! `quadctl` as a user runs it: real process, real stdin and stdout.
 
-use std::io::Write;
+use std::io::{BufRead, Write};
 use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 fn quadctl(args: &[&str], stdin: &str) -> (i32, String, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
@@ -24,6 +25,37 @@ fn quadctl(args: &[&str], stdin: &str) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// `quadctl` with no stdin, failed when it runs longer than `limit` (a flag
+/// that is not refused may start an endless run).
+fn quadctl_within(args: &[&str], limit: Duration) -> (i32, String, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("quadctl starts");
+    let t0 = Instant::now();
+    while child.try_wait().expect("try_wait").is_none() {
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("quadctl {args:?} still ran after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().expect("quadctl ends");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+const SUBCOMMANDS: [&str; 7] = [
+    "inspect", "dynamics", "plan", "sim", "agree", "emulate", "bridge",
+];
 
 fn neutral_line() -> String {
     let mut q = vec![0.0; 19];
@@ -289,4 +321,370 @@ fn agree_results_do_not_depend_on_the_threads() {
     }
     assert_eq!(runs[0], runs[1]);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `--help` and `-h`, anywhere on the line, print the subcommand's own usage
+/// and exit 0 without running it; every flag of its synopsis is explained.
+#[test]
+fn every_subcommand_answers_help_with_its_own_usage() {
+    let (code, overview, err) = quadctl(&["--help"], "");
+    assert_eq!(code, 0, "{err}");
+    for name in SUBCOMMANDS {
+        assert!(overview.contains(&format!("quadctl {name} ")), "{overview}");
+        let (code, help, err) = quadctl(&[name, "--help"], "");
+        assert_eq!(code, 0, "{name}: {err}");
+        assert!(err.is_empty(), "{name}: {err}");
+        assert!(help.starts_with(&format!("quadctl {name}: ")), "{help}");
+        for section in ["USAGE:", "EXIT STATUS:"] {
+            assert!(
+                help.contains(section),
+                "{name} --help lacks {section}:\n{help}"
+            );
+        }
+        let (code, short, _) = quadctl(&[name, "-h"], "");
+        assert_eq!((code, &short), (0, &help), "{name} -h");
+        let (code, again, _) = quadctl(&["help", name], "");
+        assert_eq!((code, &again), (0, &help), "quadctl help {name}");
+        // Every `--flag` of the synopsis has a line of its own below it.
+        let usage = &help[help.find("USAGE:").unwrap_or(0)..];
+        let (synopsis, rest) = usage.split_once("\n\n").unwrap_or((usage, ""));
+        let flags: Vec<&str> = synopsis
+            .split(|c: char| c.is_whitespace() || "[]()|".contains(c))
+            .filter(|w| w.starts_with("--"))
+            .collect();
+        assert!(
+            name == "dynamics" || !flags.is_empty(),
+            "{name}: {synopsis}"
+        );
+        for flag in flags {
+            assert!(
+                rest.lines()
+                    .any(|l| l.trim_start().starts_with(&format!("{flag} "))
+                        || l.trim_start() == flag),
+                "{name} --help does not explain {flag}:\n{help}"
+            );
+        }
+    }
+    // Not a run: a sim of an hour, an emulator that would open a pty.
+    let (code, help, _) = quadctl_within(
+        &["sim", "--duration", "3600", "--help"],
+        Duration::from_secs(10),
+    );
+    assert_eq!(code, 0);
+    assert!(
+        help.contains("--stand S") && help.contains("[0, 3600] s"),
+        "{help}"
+    );
+    let (code, help, _) = quadctl_within(&["emulate", "--pty", "-h"], Duration::from_secs(10));
+    assert_eq!(code, 0);
+    assert!(!help.contains("PTY /"), "{help}");
+    let (code, _, err) = quadctl(&["help", "fly"], "");
+    assert_ne!(code, 0);
+    assert!(err.contains("unknown command 'fly'"), "{err}");
+}
+
+/// Each refused value: a non-zero exit (at once, no run), and an error that
+/// names the flag and its range.
+#[test]
+fn out_of_range_flags_are_refused_naming_the_flag_and_its_range() {
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["sim", "--stand", "1e9"],
+            &["--stand", "[0, 3600] s", "1000000000"],
+        ),
+        (&["sim", "--stand", "-1"], &["--stand", "[0, 3600] s"]),
+        (
+            &["sim", "--duration", "-0.5"],
+            &["--duration", "[0, 3600] s"],
+        ),
+        (
+            &["sim", "--stand", "0", "--duration", "0"],
+            &["--stand", "--duration", "nothing"],
+        ),
+        (&["sim", "--rate", "10"], &["--rate", "[50, 2000] Hz"]),
+        (
+            &["sim", "--rate", "inf"],
+            &["--rate", "finite", "[50, 2000] Hz"],
+        ),
+        (&["sim", "--vx", "NaN"], &["--vx", "finite", "[-3, 3] m/s"]),
+        (&["sim", "--vy", "2"], &["--vy", "[-1.5, 1.5] m/s"]),
+        (&["sim", "--wz", "-1e9"], &["--wz", "[-3, 3] rad/s"]),
+        (
+            &["sim", "--push", "1:0,1e6,0:0.1"],
+            &["--push", "FY", "[-5000, 5000] N"],
+        ),
+        (
+            &["sim", "--push", "1:0,100,0:0"],
+            &["--push", "DT", "(0, 10] s"],
+        ),
+        (
+            &["sim", "--push", "20:0,100,0:0.1"],
+            &["--push", "T", "[-1, 10] s"],
+        ),
+        (&["plan", "--wz", "4"], &["--wz", "[-3, 3] rad/s"]),
+        (
+            &["bridge", "--port", "/nonexistent", "--stand", "-1"],
+            &["--stand", "[0, 3600] s"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--duration", "1e9"],
+            &["--duration", "[0, 3600] s"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--rate", "1e9"],
+            &["--rate", "[50, 2000] Hz"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--baud", "1e20"],
+            &["--baud", "whole number", "[1200, 12000000]"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--max-missed", "0"],
+            &["--max-missed", "[1, 1000] ticks"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--max-error-rate", "2"],
+            &["--max-error-rate", "[0, 1]"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--max-tilt", "0"],
+            &["--max-tilt", "(0, 1.5] rad"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--min-height", "-1"],
+            &["--min-height", "[0, 5] m"],
+        ),
+        (
+            &["bridge", "--port", "/nonexistent", "--joint-margin", "5"],
+            &["--joint-margin", "[0, 1] rad"],
+        ),
+        (
+            &["emulate", "--pty", "--corrupt", "1.5"],
+            &["--corrupt", "[0, 1]"],
+        ),
+        (
+            &["emulate", "--pty", "--watchdog-ms", "0"],
+            &["--watchdog-ms", "(0, 10000] ms"],
+        ),
+        (
+            &["emulate", "--pty", "--duration", "-1"],
+            &["--duration", "[0, 3600] s"],
+        ),
+        (
+            &["emulate", "--pty", "--baud", "-9600"],
+            &["--baud", "[1200, 12000000]"],
+        ),
+        (&["agree", "--threads", "1000"], &["--threads", "[1, 256]"]),
+    ];
+    for (args, wanted) in cases {
+        let (code, out, err) = quadctl_within(args, Duration::from_secs(10));
+        assert_eq!(code, 1, "{args:?}: {out}{err}");
+        assert!(out.is_empty(), "{args:?} ran: {out}");
+        assert!(
+            err.starts_with(&format!("quadctl: {}: ", args[0])),
+            "{args:?}: {err}"
+        );
+        for w in *wanted {
+            assert!(err.contains(w), "{args:?}: the error lacks '{w}': {err}");
+        }
+    }
+}
+
+/// The RFC 4648 base64url of `bytes`, as the page writes a share link's gait.
+fn base64url(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+    let mut s = String::new();
+    for chunk in bytes.chunks(3) {
+        let v = chunk
+            .iter()
+            .enumerate()
+            .fold(0u32, |v, (k, &b)| v | u32::from(b) << (16 - 8 * k));
+        for k in 0..=chunk.len() {
+            s.push(A[(v >> (18 - 6 * k) & 63) as usize] as char);
+        }
+    }
+    s
+}
+
+/// `plan`, `sim` and `bridge` hold the velocity command to one rule: the
+/// same value is refused by all three with the same words, from a flag or
+/// from a share link.
+#[test]
+fn plan_sim_and_bridge_share_the_command_limit() {
+    let mut messages = Vec::new();
+    for cmd in ["plan", "sim", "bridge"] {
+        let mut args = vec![cmd, "--vx", "1e9"];
+        if cmd == "bridge" {
+            args.extend(["--port", "/nonexistent"]);
+        }
+        let (code, _, err) = quadctl_within(&args, Duration::from_secs(10));
+        assert_eq!(code, 1, "{cmd}: {err}");
+        let prefix = format!("quadctl: {cmd}: ");
+        let rest = err.strip_prefix(&prefix).unwrap_or_else(|| panic!("{err}"));
+        assert!(
+            rest.contains("--vx") && rest.contains("[-3, 3] m/s"),
+            "{err}"
+        );
+        messages.push(rest.to_string());
+        // Inside the limit it is not refused.
+        let ok = ["plan", "--vx", "3", "--json"];
+        if cmd == "plan" {
+            let (code, _, err) = quadctl(&ok, "");
+            assert!(code == 0 || code == 3, "{err}");
+        }
+    }
+    assert!(messages.windows(2).all(|m| m[0] == m[1]), "{messages:?}");
+    let (_, plan, _) = quadctl(&["plan", "--json"], "");
+    let gait = serde_json::from_str::<serde_json::Value>(&plan).expect("JSON")["gait_definition"]
+        .to_string();
+    let link = format!(
+        "http://host/index.html?gait={}&vx=9",
+        base64url(gait.as_bytes())
+    );
+    let (code, _, err) = quadctl_within(&["sim", "--link", &link], Duration::from_secs(10));
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--vx") && err.contains("not 9"), "{err}");
+}
+
+/// A state whose numbers overflow a result is refused on its own line (JSON
+/// has no infinity: it would be written `null`), the next lines still answered.
+#[test]
+fn dynamics_refuses_a_line_whose_results_are_not_finite() {
+    let mut q = vec![0.0; 19];
+    q[3] = 1.0;
+    let mut u = vec![0.0; 18];
+    u[6] = 1e200;
+    let overflow = serde_json::json!({"q": q, "u": u}).to_string();
+    let input = [neutral_line(), overflow, neutral_line()].join("\n");
+    let (code, out, err) = quadctl(&["dynamics", "default"], &input);
+    assert_ne!(code, 0, "{out}");
+    assert!(!out.contains("null"), "a hole in the answers: {out}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("JSON"))
+        .collect();
+    assert_eq!(lines.len(), 3);
+    assert!(lines[0].get("M").is_some() && lines[2].get("M").is_some());
+    let e = lines[1]["error"].as_str().expect("line 2 is refused");
+    assert!(e.starts_with("line 2: ") && e.contains("not finite"), "{e}");
+    assert!(
+        err.contains("1 line(s)") && err.contains("line 2: "),
+        "{err}"
+    );
+}
+
+/// A run that falls says which rule, the value against its bound and when,
+/// on stderr and in the summary, and ends there; one that stands says nothing.
+#[test]
+fn a_sim_that_falls_says_which_rule_and_when() {
+    let (code, out, err) = quadctl_within(
+        &["sim", "--stand", "0.2", "--duration", "0.5"],
+        Duration::from_secs(60),
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    assert!(
+        v["stop"].is_null() && v["errors"] == serde_json::json!([]),
+        "{v}"
+    );
+    assert_eq!(v["fell"], false);
+    // Each falls within two seconds of walking, each by its own rule.
+    for (args, rule) in [
+        (["--gait", "pronk", "--vx", "3", "--wz", "3"], "tilt"),
+        (
+            ["--gait", "trot", "--vy", "1.5", "--wz", "3"],
+            "base_height",
+        ),
+    ] {
+        let mut all = vec!["sim", "--stand", "0.2", "--duration", "3"];
+        all.extend(args);
+        let (code, out, err) = quadctl_within(&all, Duration::from_secs(120));
+        assert_eq!(code, 1, "{all:?}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+        let stop = &v["stop"];
+        assert_eq!(stop["rule"], rule, "{all:?}: {v}");
+        let (value, bound) = (
+            stop["value"].as_f64().expect("value"),
+            stop["bound"].as_f64().expect("bound"),
+        );
+        match rule {
+            "tilt" => assert!(value > bound && bound == 0.8, "{stop}"),
+            _ => assert!(value < bound && bound > 0.1, "{stop}"),
+        }
+        let time = stop["time"].as_f64().expect("time");
+        assert!((0.2..3.2).contains(&time), "{stop}");
+        let simulated = v["simulated_s"].as_f64().expect("simulated_s");
+        assert!(
+            simulated - time < 0.01,
+            "the run went on after the fall: {v}"
+        );
+        assert_eq!(v["fell"], true);
+        let message = stop["message"].as_str().expect("message");
+        assert_eq!(v["errors"], serde_json::json!([message]));
+        assert!(message.contains(&format!("at {time:.3} s")), "{message}");
+        assert!(message.contains(&format!("{value:.4}")), "{message}");
+        assert!(
+            err.contains(message) && !err.contains("see the summary"),
+            "{err}"
+        );
+        let words = if rule == "tilt" {
+            "base tilt"
+        } else {
+            "base height"
+        };
+        assert!(message.contains(words), "{message}");
+    }
+}
+
+/// The bridge's fall rule too: its summary's `stop` names the rule, the
+/// estimated height against `--min-height`, and when.
+#[test]
+fn a_bridge_stop_says_which_rule_and_when() {
+    let mut emulator = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(["emulate", "--pty"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the emulator starts");
+    let mut first = String::new();
+    std::io::BufReader::new(emulator.stdout.take().expect("stdout"))
+        .read_line(&mut first)
+        .expect("the emulator's first line");
+    let pty = first
+        .trim()
+        .strip_prefix("PTY ")
+        .unwrap_or_else(|| panic!("{first}"))
+        .to_string();
+    let result = quadctl_within(
+        &[
+            "bridge",
+            "--port",
+            &pty,
+            "--stand",
+            "5",
+            "--duration",
+            "0",
+            "--min-height",
+            "0.65",
+        ],
+        Duration::from_secs(30),
+    );
+    // Closing its stdin ends the emulator.
+    drop(emulator.stdin.take());
+    let _ = emulator.wait();
+    let (code, out, err) = result;
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("JSON");
+    let stop = &v["stop"];
+    assert_eq!(stop["rule"], "base_height", "{v}");
+    assert_eq!(stop["bound"], 0.65, "{v}");
+    assert!(stop["value"].as_f64().expect("value") < 0.65, "{v}");
+    let time = stop["time"].as_f64().expect("time");
+    assert!((0.0..5.0).contains(&time), "{v}");
+    assert_eq!(v["exit"], stop["message"]);
+    assert!(
+        err.contains(&format!("at {time:.3} s: the estimated base height")),
+        "{err}"
+    );
 }
