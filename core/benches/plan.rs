@@ -1,6 +1,9 @@
 //! One planned horizon per gait preset (0.5 m/s forward from standing): the
-//! whole planner and its CoM SQP, cold and warm-started from the previous plan.
-//! Prints one JSON line per preset and mode: median and p99 in milliseconds.
+//! point-mass planner and its CoM SQP, cold and warm-started from the
+//! previous plan; then the body plan of that horizon alone (its sparse QP and
+//! the legs' inverse kinematics, docs/ALGORITHMS.md 10), which `plan_motion`
+//! adds where `PlannerSettings::body` is set. Prints one JSON line per preset
+//! and mode: median and p99 in milliseconds.
 
 use std::time::Instant;
 
@@ -9,6 +12,7 @@ use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::QpBackend;
 use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
+use quadcore::plan::srb::plan_srb;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -28,6 +32,7 @@ fn main() {
     for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
         let mut settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
         settings.com.backend = backend;
+        settings.body = None;
         for preset in GaitPreset::ALL {
             let gait = Gait::preset(preset);
             let Ok(first) = plan_motion(&robot, &gait, &start, &cmd, &settings, None) else {
@@ -57,5 +62,28 @@ fn main() {
                 );
             }
         }
+    }
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (model, body) = settings.body.expect("a body model by default");
+    for preset in GaitPreset::ALL {
+        let gait = Gait::preset(preset);
+        let Ok(plan) = plan_motion(&robot, &gait, &start, &cmd, &settings, None) else {
+            continue;
+        };
+        let runs = 30;
+        let mut times = Vec::with_capacity(runs);
+        let mut steps = 0;
+        for _ in 0..runs {
+            let t = Instant::now();
+            let b =
+                plan_srb(&robot, &model, &body, settings.com_height, &plan).expect("a body plan");
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            steps = b.steps();
+        }
+        let (median, p99) = stats(times);
+        println!(
+            "{{\"gait\":\"{}\",\"body_plan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"steps\":{steps}}}",
+            preset.name()
+        );
     }
 }

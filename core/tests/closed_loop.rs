@@ -1064,3 +1064,59 @@ fn gallops() {
 fn gallops_turning() {
     check_walk(GaitPreset::Gallop, 0.5, 0.0, 0.5);
 }
+
+/// Tracking the body plan (`LocomotionSettings::tracking_body_plan`, one
+/// model for every gait: no tilt reference, no entry lean), every preset
+/// walks 20 s within 10 % at 0.5 m/s but the bound and the gallop, which
+/// stay up (the bound pitching to 0.62 rad at 0.56 m/s, the gallop drifting
+/// 0.24 m/s sideways). The walk starts at the gait's entry phase (the
+/// gallop's hind pair: both hind feet stay down, the fore feet lift).
+#[test]
+fn every_preset_walks_tracking_the_body_plan() {
+    let robot = default_robot();
+    for preset in GaitPreset::ALL {
+        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
+        plant.reset(&q, &[0.0; 18]).expect("reset");
+        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS)
+            .tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
+        let control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
+        let mut sim = ClosedLoop::new(plant, control, 0.0025);
+        let mut r = stand_then_walk(&mut sim);
+        let cmd = forward(0.5);
+        let mut first = None;
+        sim.run_until(sim.plant.time() + 0.01, &cmd, |l, _| {
+            first.get_or_insert(l.control.last.contacts);
+        })
+        .expect("the control loop runs");
+        if preset == GaitPreset::Gallop {
+            assert_eq!(
+                first,
+                Some([false, false, true, true]),
+                "the fore feet lift first"
+            );
+        }
+        r.run(&mut sim, 21.0, &cmd);
+        let what = format!("{} tracking the body plan", preset.name());
+        println!(
+            "{what}: max tilt {:.3} rad, min height {:.3} m",
+            r.max_tilt, r.min_height
+        );
+        if matches!(preset, GaitPreset::Bound | GaitPreset::Gallop) {
+            // Not yet within the suite's bounds: the bound pitches to 0.62
+            // rad and makes 0.56 m/s, the gallop makes (0.58, -0.24) m/s.
+            // Held to the fall rule only.
+            let fall = quadcore::control::closed_loop::FALL_TILT;
+            assert!(!sim.fallen() && r.max_tilt < fall, "{what}");
+            continue;
+        }
+        assert_upright(&r, &what);
+        assert_within_limits(&sim, &what);
+        let (v, _) = r.mean_motion(4.0, 21.0);
+        println!(
+            "{what}: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m, max tilt {:.3} rad",
+            v.x, v.y, r.min_height, r.max_tilt
+        );
+        assert!((v - cmd.v).norm() <= 0.05, "{what}: mean velocity {v}");
+    }
+}

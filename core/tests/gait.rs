@@ -1195,3 +1195,42 @@ fn fuzz_random_feet_polygons_are_convex_and_contain_their_feet() {
         assert!(p.overlaps(&p));
     }
 }
+
+/// A walk from four feet starts where the most legs stay down, the longest
+/// such interval, the first of equals: worked out from the presets' timings.
+#[test]
+fn entry_phase_keeps_the_most_feet_down() {
+    let entry = |p| Gait::preset(p).entry_phase();
+    // Trot, bound: two pairs of equal length, the first from phase 0.
+    assert_eq!(entry(GaitPreset::Trot), 0.0);
+    assert_eq!(entry(GaitPreset::Bound), 0.0);
+    // Pace: all four down over [0, 0.1) and [0.5, 0.6).
+    assert_eq!(entry(GaitPreset::Pace), 0.0);
+    // Static walk: four down only over [0.2, 0.25) (LH lands, LF not yet lifted).
+    assert!((entry(GaitPreset::StaticWalk) - 0.2).abs() < 1e-12);
+    // Gallop: the hind pair over [0.1, 0.38) and the fore pair over [0.6, 0.88).
+    assert!((entry(GaitPreset::Gallop) - 0.1).abs() < 1e-12);
+    // Three legs down for 0.5 of the cycle beats two for 0.6.
+    let g = Gait::new(
+        "three then two",
+        1.0,
+        [
+            LegPhases::new(0.0, 0.6),
+            LegPhases::new(0.4, 0.0),
+            LegPhases::new(0.6, 0.1),
+            LegPhases::new(0.9, 0.4),
+        ],
+    )
+    .expect("valid");
+    let (intervals, n) = g.stance_intervals();
+    let best = intervals[..n]
+        .iter()
+        .max_by(|a, b| {
+            let c = |s: &[bool; 4]| s.iter().filter(|&&x| x).count();
+            (c(&a.stance), a.length)
+                .partial_cmp(&(c(&b.stance), b.length))
+                .unwrap()
+        })
+        .unwrap();
+    assert_eq!(g.entry_phase(), best.start);
+}

@@ -367,6 +367,69 @@ fn the_bound_plan_pitches_and_the_others_stay_level() {
     );
 }
 
+/// The body plan's tilt: near level wherever the supports hold the ZMP
+/// (trot, pace, pronk, walk); in the bound the front pair's push pitches
+/// the nose up (negative pitch acceleration) and the hind pair's down, with
+/// no moment in flight and no roll in a straight bound.
+#[test]
+fn the_bound_body_plan_pitches_and_the_others_stay_level() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let cmd = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    for preset in [
+        GaitPreset::Trot,
+        GaitPreset::Pace,
+        GaitPreset::Pronk,
+        GaitPreset::StaticWalk,
+    ] {
+        let plan = plan_motion(&robot, &Gait::preset(preset), &start, &cmd, &settings, None)
+            .expect("plans");
+        let (peak, _) = plan.body.as_ref().expect("a body plan").peak_tilt();
+        assert!(peak < 0.05, "{}: {peak}", preset.name());
+    }
+    let plan = plan_motion(
+        &robot,
+        &Gait::preset(GaitPreset::Bound),
+        &start,
+        &cmd,
+        &settings,
+        None,
+    )
+    .expect("plans");
+    // The point-mass plan's ZMP leaves the front and hind lines; the body pitches for it.
+    println!(
+        "bound: ZMP up to {:.3} m outside the support",
+        plan.zmp_outside_support
+    );
+    assert!(
+        plan.zmp_outside_support > 0.05,
+        "{}",
+        plan.zmp_outside_support
+    );
+    let body = plan.body.as_ref().expect("a body plan");
+    assert!(body.peak_tilt().0 > 0.05, "{:?}", body.peak_tilt());
+    let (mut front, mut hind) = (0.0, 0.0);
+    for k in 0..body.steps() {
+        let t = 0.5 * (body.times[k] + body.times[k + 1]);
+        let p = body.at(t);
+        match body.stance[k] {
+            [true, true, false, false] => front += p.angular_acceleration.y,
+            [false, false, true, true] => hind += p.angular_acceleration.y,
+            [false, false, false, false] => {
+                assert!(p.angular_acceleration.norm() < 1e-9, "no moment in flight")
+            }
+            _ => {}
+        }
+        let roll = p.angular_acceleration.x.abs();
+        assert!(roll < 0.05, "no roll in a straight bound: {roll} rad/s^2");
+    }
+    assert!(front < 0.0 && hind > 0.0, "front {front}, hind {hind}");
+}
+
 /// The largest distance (m) of the plan's ZMP from the one foot down, over the
 /// single-foot segments of its horizon after the first (a standing start put
 /// straight onto one foot is out of reach of any ZMP plan: the slack takes it;

@@ -48,19 +48,26 @@ fn a_trot_and_a_static_walk_are_feasible() {
 }
 
 /// The point-mass plan of a bound puts the ZMP of each end's pair under the
-/// CoM, tens of centimetres from the feet: the verdict says so (the plan
-/// has no angular motion to stand for it).
+/// CoM, tens of centimetres from the feet; the body plan carries that moment
+/// by pitching the body, so the verdict, which judges the body plan, notes
+/// the point-mass plan's excursion and has no support reason.
 #[test]
-fn a_bound_planned_without_angular_motion_leaves_its_support() {
+fn a_bound_is_judged_on_its_body_plan() {
     let robot = common::robot();
     let v = verdict_of(&robot, &Gait::preset(GaitPreset::Bound), 0.5);
-    let support = v
-        .reasons
+    assert!(!kinds(&v).contains(&ReasonKind::Support), "{v:?}");
+    let note = v
+        .notes
         .iter()
-        .find(|r| r.kind == ReasonKind::Support)
-        .expect("a support reason");
-    assert!(support.amount > 0.2, "{support:?}");
-    assert_eq!(support.unit, "m");
+        .find(|n| n.contains("point-mass plan's ZMP leaves the support"))
+        .expect("the excursion is noted");
+    let mm: f64 = note
+        .split("by ")
+        .nth(1)
+        .and_then(|r| r.split(" mm").next())
+        .and_then(|x| x.parse().ok())
+        .expect("in millimetres");
+    assert!(mm > 200.0, "{note}");
 }
 
 /// A 0.5 s pronk standing 0.2 of its cycle: each 0.4 s flight needs a
@@ -157,7 +164,9 @@ fn weak_joints_are_named() {
     for l in 0..4 {
         assert!(legs.contains(&l), "leg {l} not named: {legs:?}");
     }
-    assert!(kinds(&v).iter().all(|k| *k == ReasonKind::Torque), "{v:?}");
+    // The body plan holds its forces to the joints' limits, so the weak legs
+    // let the body fall (support) and the joints holding their limits say why.
+    assert!(kinds(&v).contains(&ReasonKind::Support), "{v:?}");
 }
 
 /// A stance of 1 ms is planned as a leg in the air (a note), a swing of

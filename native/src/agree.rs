@@ -52,10 +52,10 @@ walked once in the plant (the truth). Deterministic: the results do not depend o
 
 USAGE:
     quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR]
-                  [--jsonl FILE]
+                  [--jsonl FILE] [--body-loop]
 
 FLAGS:
-{}{}{}{}{}{}
+{}{}{}{}{}{}{}
 EXIT STATUS:
     0  measured; 1  a flag was refused, a robot could not be read, or a case could not be written
 ",
@@ -77,6 +77,10 @@ EXIT STATUS:
             "the example-robot-data robots folder (default $QUADCORE_ERD_ROBOTS, else .venv's)"
         ),
         line("--jsonl FILE", "every case's result as a JSON line"),
+        line(
+            "--body-loop",
+            "the closed loop tracks the body plan (LocomotionSettings::track_body_plan)"
+        ),
     )
 }
 
@@ -87,6 +91,7 @@ struct Args {
     robots: Vec<String>,
     erd: Option<String>,
     jsonl: Option<String>,
+    body_loop: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -97,6 +102,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         robots: vec!["default".into(), "anymal_c".into(), "go1".into()],
         erd: None,
         jsonl: None,
+        body_loop: false,
     };
     let mut f = crate::flags::Flags::new("agree", args);
     while let Some(flag) = f.next_flag() {
@@ -114,6 +120,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             }
             "--erd" => a.erd = Some(f.value()?),
             "--jsonl" => a.jsonl = Some(f.value()?),
+            "--body-loop" => a.body_loop = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -339,7 +346,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         )),
         None => None,
     };
-    let settings = TrialSettings::default();
+    let settings = TrialSettings {
+        track_body_plan: a.body_loop,
+        ..TrialSettings::default()
+    };
     let threads = a.threads.min(cases.len());
     let wall = Instant::now();
     let next = AtomicUsize::new(0);

@@ -3,9 +3,7 @@
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::plan::motion::{
-    plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
-};
+use quadcore::plan::motion::{plan_motion, MotionPlan, PlanStart, VelocityCommand};
 use quadcore::plan::verdict::{judge, settle, Verdict, VerdictSettings};
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -36,6 +34,7 @@ struct Args {
     json: bool,
     state: Option<String>,
     from_rest: bool,
+    body_plan: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -48,6 +47,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         json: false,
         state: None,
         from_rest: false,
+        body_plan: false,
     };
     let mut f = crate::flags::Flags::new("plan", args);
     while let Some(flag) = f.next_flag() {
@@ -61,6 +61,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
             "--from-rest" => a.from_rest = true,
+            "--body-plan" => a.body_plan = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -79,10 +80,10 @@ two cycles as the control loop does.
 
 USAGE:
     quadctl plan [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
-                 [--state FILE.json] [--from-rest] [--json]
+                 [--state FILE.json] [--from-rest] [--body-plan] [--json]
 
 FLAGS:
-{}{}{}{}
+{}{}{}{}{}
 EXIT STATUS:
     0  planned and feasible; 3  planned, the verdict infeasible (the plan is still printed);
     1  a flag was refused, or the robot, gait or state could not be read or planned
@@ -97,6 +98,10 @@ EXIT STATUS:
             "--from-rest",
             "plan from standing still instead of the walk's own start"
         ),
+        line(
+            "--body-plan",
+            "the plan of a loop that tracks the body plan (quadctl sim --body-plan), judged on it"
+        ),
         line("--json", "the plan and its verdict as JSON instead of text"),
     )
 }
@@ -110,7 +115,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let (robot, is_default) = load_robot(&a.robot)?;
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
-    let settings = PlannerSettings::for_robot(&robot, &joints);
+    // The plan the control loop makes, with or without its body plan.
+    let settings = quadcore::assess::loop_settings(&robot, &joints, a.body_plan).planner;
     let command = VelocityCommand {
         v: Vector2::new(a.vx, a.vy),
         omega_z: a.wz,
@@ -257,6 +263,19 @@ fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
         "sqp_iterations": plan.com.iterations,
         "qp_size": {"variables": plan.com.n_variables, "equalities": plan.com.n_equalities, "inequalities": plan.com.n_inequalities},
         "solve_time_ms": solve_ms,
+        "body": plan.body.as_ref().map(|b| {
+            let (tilt, at) = b.peak_tilt();
+            json!({
+                "steps": b.steps(),
+                "peak_tilt": tilt,
+                "peak_tilt_time": at,
+                "landing_miss": b.landing_miss,
+                "times": b.times,
+                "com": b.states.iter().map(|x| [x.p.x, x.p.y, x.p.z]).collect::<Vec<_>>(),
+                "roll_pitch_yaw": b.states.iter().map(|x| [x.theta.x, x.theta.y, x.theta.z]).collect::<Vec<_>>(),
+                "forces": b.forces.iter().map(|f| f.iter().map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            })
+        }),
     })
 }
 
@@ -291,6 +310,19 @@ fn render_text(r: &Value) -> String {
         r["height_slack"].as_f64().unwrap_or(0.0),
         if r["fully_softened"].as_bool() == Some(true) { " (every ZMP sample had to be softened)" } else { "" }
     );
+    if let Some(b) = r["body"].as_object() {
+        let _ = writeln!(
+            s,
+            "body plan: {} steps, the base tilts at most {:.3} rad (at {:.3} s), landings within their band{}",
+            b["steps"],
+            b["peak_tilt"].as_f64().unwrap_or(0.0),
+            b["peak_tilt_time"].as_f64().unwrap_or(0.0),
+            match b["landing_miss"].as_f64() {
+                Some(m) if m > 1e-3 => format!(" but {m:.3} m out"),
+                _ => String::new(),
+            }
+        );
+    }
     for seg in r["segments"].as_array().into_iter().flatten() {
         let stance: Vec<&str> = seg["stance"]
             .as_array()

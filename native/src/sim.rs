@@ -29,6 +29,7 @@ struct Args {
     push: Option<Push>,
     log: Option<String>,
     rate: f64,
+    body_plan: bool,
 }
 
 /// A push's force on each axis (N): ten times the default robot's weight,
@@ -70,6 +71,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         push: None,
         log: None,
         rate: 400.0,
+        body_plan: false,
     };
     let mut f = crate::flags::Flags::new("sim", args);
     while let Some(flag) = f.next_flag() {
@@ -85,6 +87,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
             "--push" => a.push = Some(parse_push(&f.value()?)?),
             "--log" => a.log = Some(f.value()?),
+            "--body-plan" => a.body_plan = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -110,9 +113,10 @@ ended the run early, its value and time, or null).
 USAGE:
     quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
                 [--duration S] [--stand S] [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
+                [--body-plan]
 
 FLAGS:
-{}{}{}{}{}{}
+{}{}{}{}{}{}{}
 FALL RULES (as the agreement trials and the page judge them):
     base height   below half the planned CoM height
     tilt          the base tilted beyond {FALL_TILT} rad from vertical
@@ -147,6 +151,10 @@ EXIT STATUS:
         line(
             "--rate HZ",
             &format!("control rate, in {} (default 400)", flags::CONTROL_RATE)
+        ),
+        line(
+            "--body-plan",
+            "the loop tracks the body plan (the robot as one rigid body: its CoM, roll and pitch)"
         ),
     )
 }
@@ -204,6 +212,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut sim = ClosedLoop::standing(&robot, &joints, gait, 1.0 / a.rate)?;
+    if a.body_plan {
+        sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, true);
+    }
     let mut log = match &a.log {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,

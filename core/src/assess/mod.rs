@@ -21,6 +21,7 @@ use serde::Serialize;
 pub use cases::{generate_cases, Case, RobotChoice, SplitMix64};
 pub use trial::{closed_loop_trial, untracked_axis, TrialOutcome, TrialSettings};
 
+use crate::control::LocomotionSettings;
 use crate::gait::Gait;
 use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::Quadruped;
@@ -42,7 +43,8 @@ pub fn implied_verdict_today(
     command: [f64; 3],
 ) -> bool {
     let start = PlanStart::standing(robot, joints);
-    let settings = PlannerSettings::for_robot(robot, joints);
+    let mut settings = PlannerSettings::for_robot(robot, joints);
+    settings.body = None;
     let command = VelocityCommand {
         v: Vector2::new(command[0], command[1]),
         omega_z: command[2],
@@ -62,15 +64,19 @@ pub fn standing_joints(choice: &RobotChoice, robot: &Quadruped) -> [f64; 12] {
     }
 }
 
-/// The planner's verdict on a gait at a command ([`judge_gait`]): whether it
-/// is feasible, and the kinds of its reasons (`"error"` where no plan was made).
+/// The planner's verdict on a gait at a command ([`judge_gait`]) on the plan
+/// the control loop makes (its `LocomotionSettings::planner`: the body plan
+/// where it tracks one, `track_body_plan`, else the point-mass plan):
+/// whether it is feasible, and the kinds of its reasons (`"error"` where no
+/// plan was made).
 pub fn plan_verdict(
     robot: &Quadruped,
     joints: &[f64; 12],
     gait: &Gait,
     command: [f64; 3],
+    track_body_plan: bool,
 ) -> (bool, Vec<String>) {
-    let settings = PlannerSettings::for_robot(robot, joints);
+    let settings = loop_settings(robot, joints, track_body_plan).planner;
     let command = VelocityCommand {
         v: Vector2::new(command[0], command[1]),
         omega_z: command[2],
@@ -81,6 +87,21 @@ pub fn plan_verdict(
             v.kinds().iter().map(|k| k.name().to_string()).collect(),
         ),
         Err(_) => (false, vec!["error".into()]),
+    }
+}
+
+/// The control loop's settings for `robot` standing on `joints`, tracking
+/// the body plan or not: what the trials walk and the verdict judges.
+pub fn loop_settings(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    track_body_plan: bool,
+) -> LocomotionSettings {
+    let settings = LocomotionSettings::for_robot(robot, joints);
+    if track_body_plan {
+        settings.tracking_body_plan(robot, joints)
+    } else {
+        settings
     }
 }
 
@@ -114,7 +135,13 @@ pub fn run_case(
     joints: &[f64; 12],
     settings: &TrialSettings,
 ) -> CaseResult {
-    let (said_feasible, reasons) = plan_verdict(robot, joints, &case.gait, case.command);
+    let (said_feasible, reasons) = plan_verdict(
+        robot,
+        joints,
+        &case.gait,
+        case.command,
+        settings.track_body_plan,
+    );
     CaseResult {
         said_feasible,
         reasons,

@@ -34,6 +34,8 @@ pub struct TrialSettings {
     pub relative_tolerance: f64,
     /// m/s on the planar axes, rad/s on the yaw rate.
     pub absolute_tolerance: f64,
+    /// The loop tracks the body plan (`LocomotionSettings::track_body_plan`).
+    pub track_body_plan: bool,
 }
 
 impl Default for TrialSettings {
@@ -42,6 +44,7 @@ impl Default for TrialSettings {
             stand_s: 1.0,
             walk_s: 20.0,
             measured_s: 10.0,
+            track_body_plan: false,
             control_rate: 400.0,
             relative_tolerance: 0.1,
             absolute_tolerance: 0.05,
@@ -141,6 +144,9 @@ pub fn closed_loop_trial(
         Ok(sim) => sim,
         Err(e) => return failed(e),
     };
+    if s.track_body_plan {
+        sim.control.settings = super::loop_settings(robot, joints, true);
+    }
     let velocity = VelocityCommand {
         v: Vector2::new(command[0], command[1]),
         omega_z: command[2],

@@ -59,6 +59,11 @@ pub fn tilt(q: &[f64]) -> f64 {
 /// Tilt beyond which the robot counts as fallen (rad).
 pub const FALL_TILT: f64 = 0.8;
 
+/// The robot has fallen with its base below this share of its standing CoM
+/// height (the rule of [`ClosedLoop::fallen`], which the verdict applies to a
+/// body plan too).
+pub const FALL_HEIGHT_SHARE: f64 = 0.5;
+
 /// How high above the ground a loop made by [`ClosedLoop::standing`] starts
 /// the robot's lowest foot (m): a little lets the plant settle onto its feet.
 pub const START_LIFT: f64 = 0.005;
@@ -67,7 +72,7 @@ impl ClosedLoop {
     /// Base height below which the robot counts as fallen: half the planner's
     /// CoM height, so that it scales with the robot (a Solo-12 stands at 0.27 m).
     pub fn fall_height(&self) -> f64 {
-        0.5 * self.control.settings.planner.com_height
+        FALL_HEIGHT_SHARE * self.control.settings.planner.com_height
     }
 
     /// Whether the robot has fallen now: the base below [`Self::fall_height`]

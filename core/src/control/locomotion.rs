@@ -94,12 +94,26 @@ pub struct LocomotionSettings {
     /// foot 0.6 m ahead of its reference (measured: 0.93 m ahead of the CoM,
     /// the reference 0.5 m), and the pair lands late or not at all.
     pub swing_reach: f64,
+    /// Track the body plan (docs/ALGORITHMS.md 10.4: the CoM and the base's
+    /// roll and pitch as the single-rigid-body plan's forces move them, one
+    /// model for every gait, no tilt reference, no entry lean) instead of the
+    /// point-mass plan with its derived tilt. Off by default: see
+    /// [`LocomotionSettings::tracking_body_plan`] for what it walks.
+    pub track_body_plan: bool,
+    /// With `track_body_plan`, `swing_reach` applies to the plans whose body
+    /// plan tilts the base beyond this (rad): the bound's and gallop's (0.15
+    /// to 0.45), not the trot's, pace's or pronk's (below 0.04; clipped at
+    /// 0.55 m, the 1 m/s trot's swing feet landed 0.1 s late).
+    pub swing_reach_tilt: f64,
 }
 
 impl LocomotionSettings {
     pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        let mut planner = PlannerSettings::for_robot(robot, joints);
+        // The point-mass loop does not read the body plan: not solved per re-plan.
+        planner.body = None;
         Self {
-            planner: PlannerSettings::for_robot(robot, joints),
+            planner,
             wbc: WbcSettings::default(),
             replan_period: 0.05,
             stand_up_duration: 1.5,
@@ -115,9 +129,23 @@ impl LocomotionSettings {
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.3,
             swing_reach: 0.55,
+            track_body_plan: false,
+            swing_reach_tilt: 0.1,
             entry_lean_duration: 0.5,
             entry_lean_scale: 0.8,
         }
+    }
+
+    /// These settings tracking the body plan (`track_body_plan`), its model
+    /// built for `robot` standing on `joints`. Measured in the plant: every
+    /// test of the closed-loop suite walks with it, the bound and the gallop
+    /// without a tilt reference or an entry lean, except that the 1 m/s trot
+    /// on the state estimate with command latency and stalls falls on 2 to 3
+    /// of 20 noise seeds (none with the point-mass loop).
+    pub fn tracking_body_plan(mut self, robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        self.track_body_plan = true;
+        self.planner.body = PlannerSettings::for_robot(robot, joints).body;
+        self
     }
 }
 
@@ -468,7 +496,14 @@ impl Locomotion {
     pub fn walk(&mut self, m: &Measurement) {
         if self.mode != Mode::Walk {
             self.mode = Mode::Walk;
-            self.gait_start = m.time;
+            // Tracking the body plan, from four feet where the fewest legs
+            // lift at once (the point-mass loop enters through its lean).
+            let entry = if self.settings.track_body_plan {
+                self.gait.entry_phase()
+            } else {
+                0.0
+            };
+            self.gait_start = m.time - entry * self.gait.cycle;
             self.plan = None;
             self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
@@ -808,17 +843,34 @@ impl Locomotion {
         let jcom = &self.data.com_jacobian;
         let v: Vector3<f64> =
             Vector3::from_fn(|r, _| (0..m.u.len()).map(|c| jcom[(r, c)] * m.u[c]).sum());
-        let a = self
-            .plan
-            .as_ref()
-            .map(|(p, t0)| p.com_acceleration(m.time - t0))
+        // The CoM's acceleration, and with a body plan the base's roll, pitch
+        // and turn and the feet's forces, where the tracked plan has them now:
+        // the next plan continues the tracked one, and the controller's PD
+        // corrects the measured deviation from it. (Started from the measured
+        // tilt, the body plan followed every disturbance instead of
+        // correcting it: the 1 m/s trot on the estimate with latency and
+        // stalls fell on 5 of 20 noise seeds, 3 without the forces' continuity.)
+        let tracked = self.plan.as_ref().map(|(p, t0)| (p, m.time - t0));
+        let a = tracked
+            .map(|(p, t)| match &p.body {
+                Some(b) => b.at(t).acceleration,
+                None => p.com_acceleration(t),
+            })
             .unwrap_or_else(Vector3::zeros);
+        let body_now = tracked.and_then(|(p, t)| p.body.as_ref().map(|b| (b, t)));
+        let (tilt, turn) = body_now
+            .map(|(b, t)| b.at(t).state)
+            .map(|x| (x.theta.xy(), x.omega))
+            .unwrap_or_default();
         let mut settings = self.settings.planner;
         settings.switch_ahead = self.switch_ahead(m);
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
             base_velocity: self.stepping_velocity(m, command),
+            base_tilt: tilt,
+            base_angular_velocity: turn,
+            contact_forces: body_now.map(|(b, t)| b.forces[b.step_at(t)]),
             com: ComState {
                 p: com,
                 v: Vector3::new(v[0], v[1], v[2]),
@@ -1043,7 +1095,8 @@ impl Locomotion {
         if self.entry == Entry::Pending {
             self.entry = Entry::Done;
             let duration = self.settings.entry_lean_duration;
-            if oscillating_axes(&self.gait)[0] && duration.is_finite() && duration > 0.0 {
+            let lean = !self.settings.track_body_plan && duration.is_finite() && duration > 0.0;
+            if lean && oscillating_axes(&self.gait)[0] {
                 let phase = self.phase(m.time);
                 let job = self.plan_job(m, command);
                 planned = true;
@@ -1231,10 +1284,17 @@ impl Locomotion {
         // Only where the base tilts: a level base keeps its hips at standing
         // height. Applied to every gait, the flying trot, the pronk, the
         // sideways trot and the trot/flying-trot switch fell (not analysed).
-        let reach = if plan.tilt.is_level() {
-            0.0
+        let tilts = if self.settings.track_body_plan {
+            plan.body
+                .as_ref()
+                .is_some_and(|b| b.peak_tilt().0 > self.settings.swing_reach_tilt)
         } else {
+            !plan.tilt.is_level()
+        };
+        let reach = if tilts {
             self.settings.swing_reach
+        } else {
+            0.0
         };
         let robot = &self.robot;
         let feet = std::array::from_fn(|leg| match &self.swings[leg] {
@@ -1266,15 +1326,36 @@ impl Locomotion {
             let alpha = tilt_acceleration(&tilt, &angle, &rate, normal, self.yaw_reference, tm);
             (angle, rate, alpha)
         };
-        let reference = MotionReference {
-            com_position: plan.com_position(t),
-            com_velocity: plan.com_velocity(t),
-            com_acceleration: plan.com_acceleration(t),
-            base_orientation: self.tilted_reference(&angle),
-            base_angular_velocity: Vector3::new(rate.x, rate.y, command.omega_z),
-            base_angular_acceleration: Vector3::new(alpha.x, alpha.y, 0.0),
-            feet,
-            contacts,
+        let body = plan.body.as_ref().filter(|_| self.settings.track_body_plan);
+        let reference = match body {
+            // The body plan's motion (docs/ALGORITHMS.md 10.4): its roll and
+            // pitch are about the yaw frame's axes [10-1].
+            Some(body) => {
+                let b = body.at(t);
+                let tilt =
+                    nalgebra::Rotation3::new(Vector3::new(b.state.theta.x, b.state.theta.y, 0.0));
+                let (w, dw) = (b.state.omega, b.angular_acceleration);
+                MotionReference {
+                    com_position: b.state.p,
+                    com_velocity: b.state.v,
+                    com_acceleration: b.acceleration,
+                    base_orientation: self.orientation_reference() * tilt.matrix(),
+                    base_angular_velocity: Vector3::new(w.x, w.y, command.omega_z),
+                    base_angular_acceleration: Vector3::new(dw.x, dw.y, 0.0),
+                    feet,
+                    contacts,
+                }
+            }
+            None => MotionReference {
+                com_position: plan.com_position(t),
+                com_velocity: plan.com_velocity(t),
+                com_acceleration: plan.com_acceleration(t),
+                base_orientation: self.tilted_reference(&angle),
+                base_angular_velocity: Vector3::new(rate.x, rate.y, command.omega_z),
+                base_angular_acceleration: Vector3::new(alpha.x, alpha.y, 0.0),
+                feet,
+                contacts,
+            },
         };
         self.last.contacts = contacts;
         self.last.com_reference = reference.com_position;

@@ -349,6 +349,23 @@ impl Gait {
         (out, n)
     }
 
+    /// The phase a walk from standing starts at: the start of the stance
+    /// interval with the most legs down (the longest of those, then the
+    /// first). From four feet the legs in swing there lift at once: starting
+    /// where fewest lift leaves the body the most support for its first steps.
+    pub fn entry_phase(&self) -> f64 {
+        let (intervals, n) = self.stance_intervals();
+        let count = |s: &[bool; 4]| s.iter().filter(|&&c| c).count();
+        let mut best = intervals[0];
+        for i in &intervals[1..n] {
+            let better = (count(&i.stance), i.length) > (count(&best.stance), best.length + 1e-9);
+            if better {
+                best = *i;
+            }
+        }
+        wrap01(best.start)
+    }
+
     /// The gait as a version-1 gait file (see the module docs). Non-finite numbers, which only
     /// an invalid gait holds, are written as `null` and rejected when read back.
     pub fn to_json(&self) -> String {

@@ -2,6 +2,8 @@
 pub mod com;
 pub mod foothold;
 pub mod motion;
+pub mod srb;
+pub mod stance;
 pub mod swing;
 pub mod tilt;
 pub mod verdict;

@@ -8,6 +8,7 @@ use super::com::{
     plan_com_warm, ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference,
 };
 use super::foothold::{optimize_footholds, FootholdError, FootholdInput, FootholdParams};
+use super::srb::{plan_srb, SrbModel, SrbPlan, SrbSettings};
 use super::swing::{SwingError, SwingPoint, SwingTrajectory};
 use super::tilt::{TiltModel, TiltPlan};
 use crate::gait::{
@@ -103,6 +104,9 @@ pub struct PlannerSettings {
     /// A gait switch ahead (set by the control loop while one waits, `None`
     /// otherwise): the feet that land before it are placed for it.
     pub switch_ahead: Option<SwitchAhead>,
+    /// The single-rigid-body model and its plan's settings (docs/ALGORITHMS.md
+    /// section 10); `None` plans the point-mass motion only.
+    pub body: Option<(SrbModel, SrbSettings)>,
 }
 
 /// What the footholds of the steps that land before a gait switch must know
@@ -149,6 +153,10 @@ impl PlannerSettings {
             grounded_height_deviation: 0.04,
             static_gait_velocity_weight_scale: 2.0,
             switch_ahead: None,
+            body: Some((
+                SrbModel::for_robot(robot, joints, ComOptions::default().gravity),
+                SrbSettings::for_height(start.com.p.z),
+            )),
             end_support_growth: 0.35,
             single_foot_support_growth: 0.1,
             end_support_length_scale: 0.85,
@@ -172,6 +180,14 @@ pub struct PlanStart {
     pub base_position: Vector3<f64>,
     pub base_yaw: f64,
     pub base_velocity: Vector3<f64>,
+    /// Base roll and pitch (rad, about the yaw frame's x and y axes, as the
+    /// body plan's [docs/ALGORITHMS.md 10.2]).
+    pub base_tilt: Vector2<f64>,
+    /// Base angular velocity (world, rad/s).
+    pub base_angular_velocity: Vector3<f64>,
+    /// The feet's forces the tracked body plan has now (world, N), where
+    /// there is one: the next body plan starts from them (docs/ALGORITHMS.md 10.3).
+    pub contact_forces: Option<[Vector3<f64>; 4]>,
     pub com: ComState,
     /// Foot contact points.
     pub feet: [Vector3<f64>; 4],
@@ -210,6 +226,10 @@ pub struct MotionPlan {
     pub swings: Vec<Swing>,
     /// The base roll and pitch the CoM plan implies where its ZMP leaves the support.
     pub tilt: TiltPlan,
+    /// The body's motion and the feet's forces on the single-rigid-body model
+    /// (docs/ALGORITHMS.md section 10; `None` where [`PlannerSettings::body`]
+    /// is, or where its QP failed).
+    pub body: Option<SrbPlan>,
     /// How far the plan's ZMP leaves the support polygons of its segments (m):
     /// the ZMP slack, and for the gaits whose polygons the plan grows
     /// ([`PlannerSettings::end_support_growth`]) also what the growth lets it
@@ -541,6 +561,7 @@ pub fn plan_motion(
         reach,
         swings,
         tilt,
+        body: None,
         zmp_outside_support: 0.0,
     };
     let grown = settings.end_support_growth > 0.0 || settings.single_foot_support_growth > 0.0;
@@ -553,6 +574,9 @@ pub fn plan_motion(
     } else {
         plan.com.zmp_slack
     };
+    if let Some((model, body)) = &settings.body {
+        plan.body = plan_srb(robot, model, body, settings.com_height, &plan).ok();
+    }
     Ok(plan)
 }
 
@@ -651,6 +675,9 @@ impl PlanStart {
             base_position: Vector3::new(0.0, 0.0, height),
             base_yaw: 0.0,
             base_velocity: Vector3::zeros(),
+            base_tilt: Vector2::zeros(),
+            base_angular_velocity: Vector3::zeros(),
+            contact_forces: None,
             com: ComState {
                 p: com,
                 v: Vector3::zeros(),

@@ -18,8 +18,11 @@ use nalgebra::{DMatrix, DVector, Matrix3, UnitQuaternion, Vector3};
 use super::motion::{
     plan_motion, MotionPlan, PlanError, PlanStart, PlannerSettings, VelocityCommand,
 };
+use super::srb::SrbPlan;
+use super::stance::StanceKinematics;
+use crate::control::closed_loop::{FALL_HEIGHT_SHARE, FALL_TILT};
 use crate::gait::Gait;
-use crate::model::{forward_kinematics, point_jacobian, Data, LegIk, Quadruped};
+use crate::model::Quadruped;
 use crate::qp::active_set::ActiveSetSolver;
 use crate::qp::DenseQp;
 
@@ -36,8 +39,10 @@ pub enum ReasonKind {
     Unilateral,
     /// The horizontal force exceeds what the friction pyramids give.
     Friction,
-    /// The ZMP leaves the support polygon: the forces would have a moment
-    /// about the CoM that the plan's motion does not contain.
+    /// The support cannot carry the motion: judging a point-mass plan, its
+    /// ZMP leaves the support polygon (the forces would have a moment about
+    /// the CoM that the plan's motion does not contain); judging a body plan,
+    /// the planned body falls by the closed loop's rule.
     Support,
     /// A joint would need more torque than its URDF effort limit.
     Torque,
@@ -230,26 +235,10 @@ impl Collector {
 /// Vertical push each leg can hold at the joints' effort limits, standing on
 /// `joints` (N): the largest `f` with every `|J^T (0, 0, f)|` within the limit.
 pub fn max_vertical_push(robot: &Quadruped, joints: &[f64; 12]) -> [f64; 4] {
-    let model = &robot.model;
-    let mut q = crate::model::config::neutral(model);
-    q.as_mut_slice()[7..19].copy_from_slice(joints);
-    let mut data = Data::new(model);
-    forward_kinematics(model, &mut data, q.as_slice());
-    let mut jac = DMatrix::zeros(3, model.nv());
-    std::array::from_fn(|k| {
-        let leg = &robot.legs[k];
-        point_jacobian(model, &data, leg.foot_body, &leg.foot_offset, &mut jac);
-        leg.bodies
+    crate::plan::srb::model::torque_per_force(robot, joints).map(|t| {
+        t.column(2)
             .iter()
-            .map(|&b| {
-                let lever = jac[(2, model.dof_of(b))].abs();
-                let effort = model.bodies[b].limits.effort;
-                if lever < 1e-9 || !effort.is_finite() {
-                    f64::INFINITY
-                } else {
-                    effort / lever
-                }
-            })
+            .map(|per_newton| 1.0 / per_newton.abs())
             .fold(f64::INFINITY, f64::min)
     })
 }
@@ -360,94 +349,6 @@ fn timing_reasons(gait: &Gait, min_segment: f64, out: &mut Vec<Reason>, notes: &
     }
 }
 
-/// Per-leg inverse kinematics at the planned stance: the base placed so that
-/// the robot's CoM is at the plan's (level, at the plan's heading), each foot
-/// solved onto its planned position by damped Gauss-Newton within the joint
-/// limits. Warm-started from the last solution, so dense samples cost a few
-/// iterations each.
-struct StanceKinematics<'a> {
-    robot: &'a Quadruped,
-    data: Data,
-    q: DVector<f64>,
-    jac: DMatrix<f64>,
-    /// CoM in the base frame at the standing joints.
-    com_in_base: Vector3<f64>,
-    seed: [f64; 12],
-}
-
-impl<'a> StanceKinematics<'a> {
-    fn new(robot: &'a Quadruped, joints: &[f64; 12]) -> Self {
-        let model = &robot.model;
-        let mut q = crate::model::config::neutral(model);
-        q.as_mut_slice()[7..19].copy_from_slice(joints);
-        let mut data = Data::new(model);
-        let com = crate::model::center_of_mass(model, &mut data, q.as_slice());
-        Self {
-            robot,
-            data,
-            q,
-            jac: DMatrix::zeros(3, model.nv()),
-            com_in_base: com,
-            seed: *joints,
-        }
-    }
-
-    fn place_base(&mut self, com: &Vector3<f64>, yaw: f64) {
-        let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-        let base = com - rot * self.com_in_base;
-        let qv = self.q.as_mut_slice();
-        qv[0..3].copy_from_slice(base.as_slice());
-        qv[3] = rot.w;
-        qv[4] = rot.i;
-        qv[5] = rot.j;
-        qv[6] = rot.k;
-    }
-
-    /// Solves `leg` onto `target`; returns the distance it misses by and the
-    /// leg's 3 x 3 world-frame foot Jacobian there. From the last solution
-    /// first; where that stalls (a stretched leg, a joint limit on the way),
-    /// again from the standing pose.
-    fn solve_leg(&mut self, leg: usize, target: &Vector3<f64>) -> (f64, Matrix3<f64>) {
-        let warm = self.solve_leg_from_current(leg, target);
-        if warm.0 < 1e-4 {
-            return warm;
-        }
-        let kept: [f64; 3] = std::array::from_fn(|i| self.q[7 + 3 * leg + i]);
-        for i in 0..3 {
-            self.q[7 + 3 * leg + i] = self.seed[3 * leg + i];
-        }
-        let fresh = self.solve_leg_from_current(leg, target);
-        if fresh.0 <= warm.0 {
-            return fresh;
-        }
-        for (i, k) in kept.iter().enumerate() {
-            self.q[7 + 3 * leg + i] = *k;
-        }
-        warm
-    }
-
-    fn solve_leg_from_current(&mut self, leg: usize, target: &Vector3<f64>) -> (f64, Matrix3<f64>) {
-        let ik = LegIk {
-            iterations: 40,
-            tolerance: 1e-6,
-            damping: 1e-4,
-            within_limits: true,
-        };
-        let miss = self.robot.solve_leg(
-            leg,
-            target,
-            &ik,
-            &mut self.data,
-            self.q.as_mut_slice(),
-            &mut self.jac,
-        );
-        let cols = self.robot.legs[leg]
-            .bodies
-            .map(|b| self.robot.model.dof_of(b));
-        (miss, Matrix3::from_fn(|r, c| self.jac[(r, cols[c])]))
-    }
-}
-
 /// Splits the contact force `total` among the feet at `feet` (ground points)
 /// with no moment about `com`, each force in its friction pyramid: the
 /// shortfalls of the force and the moment are made as small as they can be
@@ -534,6 +435,21 @@ impl ForceSplit {
 
 /// Judges `plan` (made with `settings` for `robot` standing on `joints`).
 pub fn judge(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    plan: &MotionPlan,
+    settings: &PlannerSettings,
+    vs: &VerdictSettings,
+) -> Verdict {
+    match &plan.body {
+        Some(body) => judge_body(robot, joints, plan, body, settings, vs),
+        None => judge_point_mass(robot, joints, plan, settings, vs),
+    }
+}
+
+/// The point-mass plan alone (where it has no body plan): its forces must
+/// pass through the CoM, so its ZMP must stay in the support.
+fn judge_point_mass(
     robot: &Quadruped,
     joints: &[f64; 12],
     plan: &MotionPlan,
@@ -730,7 +646,20 @@ pub fn judge(
             }
         }
     }
-    let mut notes = Vec::new();
+    finish(robot, joints, gait, settings, vs, c, Vec::new())
+}
+
+/// The reasons collected, sorted; the brief ones and those of the softened
+/// start as notes; the gait's own launch and timing reasons added.
+fn finish(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    gait: &Gait,
+    settings: &PlannerSettings,
+    vs: &VerdictSettings,
+    c: Collector,
+    mut notes: Vec<String>,
+) -> Verdict {
     let mut reasons: Vec<Reason> = Vec::new();
     for (_, _, _, r) in c.open {
         match r.velocity_shortfall {
@@ -745,8 +674,16 @@ pub fn judge(
             _ => reasons.push(r),
         }
     }
+    let mass = robot.model.total_mass();
     let pushes = max_vertical_push(robot, joints);
-    launch_reasons(gait, &pushes, mass, g0, settings.min_segment, &mut reasons);
+    launch_reasons(
+        gait,
+        &pushes,
+        mass,
+        settings.com.gravity,
+        settings.min_segment,
+        &mut reasons,
+    );
     timing_reasons(gait, settings.min_segment, &mut reasons, &mut notes);
     // Kinds in a fixed order, the worst first within each.
     reasons.sort_by(|a, b| {
@@ -759,6 +696,199 @@ pub fn judge(
         reasons,
         notes,
     }
+}
+
+/// Samples per body-plan step (its steps are at most 30 ms).
+const BODY_SAMPLES_PER_STEP: usize = 4;
+
+/// The body plan (docs/ALGORITHMS.md 10, 8.7): its forces are in their
+/// pyramids and its rotation is what their moments give by construction, so
+/// what is judged is what the model leaves out or only bounds: the torques
+/// through the leg Jacobians at the planned (tilted) pose, the feet's reach
+/// from it, the landings, and whether the planned body falls by the closed
+/// loop's own rule (too low or too tilted): the support then cannot carry it.
+fn judge_body(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    plan: &MotionPlan,
+    body: &SrbPlan,
+    settings: &PlannerSettings,
+    vs: &VerdictSettings,
+) -> Verdict {
+    let model = &robot.model;
+    let mass = model.total_mass();
+    let weight = mass * settings.com.gravity;
+    let gait = &plan.gait;
+    let mut c = Collector {
+        cycle: gait.cycle,
+        start_phase: plan.schedule.start_phase(),
+        open: Vec::new(),
+    };
+    let mut notes = Vec::new();
+    let mut kin = StanceKinematics::new(robot, joints);
+    let band = settings
+        .body
+        .as_ref()
+        .map(|(_, b)| {
+            (
+                settings.com_height - b.landing_below,
+                settings.com_height + b.landing_above,
+            )
+        })
+        .unwrap_or((0.0, f64::INFINITY));
+    let fall_height = FALL_HEIGHT_SHARE * settings.com_height;
+    let share = settings.body.as_ref().map_or(1.0, |(_, b)| b.torque_share);
+    // Per leg and joint: the worst instant where the planned force holds the
+    // joint at the plan's share of its limit (what stops the body holding up).
+    let mut saturated: Vec<(usize, usize, f64, f64)> = Vec::new();
+    for k in 0..body.steps() {
+        let stance = body.stance[k];
+        if stance.iter().all(|&s| !s) {
+            continue;
+        }
+        let lands = k > 0 && body.stance[k - 1].iter().all(|&s| !s);
+        let (t0, t1) = (body.times[k], body.times[k + 1]);
+        let dt_m = (t1 - t0) / BODY_SAMPLES_PER_STEP as f64 / mass;
+        for j in 0..BODY_SAMPLES_PER_STEP {
+            let t = t0 + (t1 - t0) * (j as f64 + 0.5) / BODY_SAMPLES_PER_STEP as f64;
+            let x = body.at(t).state;
+            // The closed loop's fall rule, applied to the planned body.
+            let tilt = x.theta.xy().norm();
+            let low = fall_height - x.p.z;
+            if low > 0.0 || tilt > FALL_TILT {
+                let (amount, unit) = if low > 0.0 {
+                    (low, "m")
+                } else {
+                    (tilt - FALL_TILT, "rad")
+                };
+                c.add(ReasonKind::Support, None, 0, t, amount, unit, None, || {
+                    format!(
+                        "on {} the planned body falls: CoM at {:.3} m (the fall height is {:.3} m), tilted {:.2} rad (the bound is {:.2} rad)",
+                        stance_names(&stance),
+                        x.p.z,
+                        fall_height,
+                        tilt,
+                        FALL_TILT
+                    )
+                });
+            }
+            let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), x.theta.z)
+                * UnitQuaternion::from_scaled_axis(Vector3::new(x.theta.x, x.theta.y, 0.0));
+            kin.place_base_turned(&x.p, &rot);
+            for l in (0..4).filter(|&l| stance[l]) {
+                let target = body.feet[k][l];
+                let f = body.forces[k][l];
+                let over = f.x.abs().max(f.y.abs()) - vs.mu * f.z;
+                if over > vs.force_tolerance * weight {
+                    c.add(ReasonKind::Friction, Some(l), 0, t, over, "N", Some(over * dt_m), || {
+                        format!(
+                            "{}'s planned force needs a friction coefficient of {:.2}, the pyramids allow {:.2}",
+                            LEG_NAMES[l],
+                            f.x.abs().max(f.y.abs()) / f.z.max(1e-9),
+                            vs.mu
+                        )
+                    });
+                }
+                // Joints the plan holds at its share of their limits (its own rows).
+                let held = body.torque_per_force[k][l] * f;
+                for jn in 0..3 {
+                    let b = robot.legs[l].bodies[jn];
+                    let limit = model.bodies[b].limits.effort;
+                    if limit.is_finite()
+                        && held[jn].abs() >= 0.98 * share
+                        && !saturated.iter().any(|s| s.0 == l && s.1 == jn)
+                    {
+                        saturated.push((l, jn, t, limit));
+                    }
+                }
+                let (miss, jac) = kin.solve_leg(l, &target);
+                if miss > vs.reach_tolerance {
+                    let kind = if lands && j == 0 {
+                        ReasonKind::Landing
+                    } else {
+                        ReasonKind::Reach
+                    };
+                    c.add(kind, Some(l), 0, t, miss, "m", None, || {
+                        format!(
+                            "{} cannot reach its foothold from the planned body: {:.0} mm short (CoM at {:.3} m, roll {:.2}, pitch {:.2} rad)",
+                            LEG_NAMES[l],
+                            1e3 * miss,
+                            x.p.z,
+                            x.theta.x,
+                            x.theta.y
+                        )
+                    });
+                    continue;
+                }
+                let tau = jac.transpose() * f;
+                for (jn, &b) in robot.legs[l].bodies.iter().enumerate() {
+                    let limit = model.bodies[b].limits.effort;
+                    let excess = tau[jn].abs() - limit;
+                    if limit.is_finite() && excess > 1e-6 {
+                        c.add(
+                            ReasonKind::Torque,
+                            Some(l),
+                            1 + jn,
+                            t,
+                            excess,
+                            "N m",
+                            Some(f.norm() * excess / tau[jn].abs() * dt_m),
+                            || {
+                                format!(
+                                    "{} {} needs {:.0} N m for its planned {:.0} N push, its limit is {:.0} N m",
+                                    LEG_NAMES[l],
+                                    JOINT_NAMES[jn],
+                                    tau[jn].abs(),
+                                    f.norm(),
+                                    limit
+                                )
+                            },
+                        );
+                    }
+                }
+            }
+        }
+        if lands {
+            let z = body.states[k].p.z;
+            let miss = (band.0 - z).max(z - band.1);
+            if miss > vs.reach_tolerance {
+                c.add(ReasonKind::Landing, None, 0, t0, miss, "m", None, || {
+                    format!(
+                        "the flight lands with the CoM at {:.3} m, outside the {:.3} to {:.3} m the legs reach and can brake from",
+                        z, band.0, band.1
+                    )
+                });
+            }
+        }
+    }
+    // A body that falls falls for want of force: the joints that held the
+    // plan's share of their limits are why.
+    if c.open
+        .iter()
+        .any(|(k, _, s, _)| *k == ReasonKind::Support && *s == 0)
+    {
+        for &(l, jn, t, limit) in &saturated {
+            let held = share * limit;
+            c.add(ReasonKind::Torque, Some(l), 1 + jn, t, held, "N m", None, || {
+                format!(
+                    "{} {} holds {:.0} N m, the plan's {:.0} % of its {:.0} N m limit, and the body still falls: the joint is too weak for this motion",
+                    LEG_NAMES[l],
+                    JOINT_NAMES[jn],
+                    held,
+                    100.0 * share,
+                    limit
+                )
+            });
+        }
+    }
+    if plan.zmp_outside_support > vs.support_tolerance {
+        notes.push(format!(
+            "the point-mass plan's ZMP leaves the support by {:.0} mm; the body plan carries the moment by turning the body (at most {:.2} rad)",
+            1e3 * plan.zmp_outside_support,
+            body.peak_tilt().0
+        ));
+    }
+    finish(robot, joints, gait, settings, vs, c, notes)
 }
 
 fn stance_names(stance: &[bool; 4]) -> String {
@@ -810,13 +940,33 @@ pub fn settle(
     let steps = (SETTLING_CYCLES * gait.cycle / SETTLING_REPLAN_PERIOD).ceil() as usize;
     let dt = (SETTLING_CYCLES * gait.cycle / steps.max(1) as f64).min(plan.horizon());
     let next_start = |plan: &MotionPlan| {
-        let com = plan.com.state(dt);
+        // Where the body plan has the robot then (its tilt and turn
+        // included), else the point-mass plan.
+        let (com, tilt, omega) = match &plan.body {
+            Some(b) => {
+                let x = b.at(dt);
+                let com = crate::plan::com::ComState {
+                    p: x.state.p,
+                    v: x.state.v,
+                    a: x.acceleration,
+                };
+                (com, x.state.theta.xy(), x.state.omega)
+            }
+            None => (
+                plan.com.state(dt),
+                nalgebra::Vector2::zeros(),
+                Vector3::zeros(),
+            ),
+        };
         let yaw = plan.start.base_yaw + command.omega_z * dt;
         let rot = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
         PlanStart {
             base_position: com.p + rot * offset,
             base_yaw: yaw,
             base_velocity: com.v,
+            base_tilt: tilt,
+            base_angular_velocity: omega,
+            contact_forces: plan.body.as_ref().map(|b| b.forces[b.step_at(dt)]),
             com,
             feet: std::array::from_fn(|l| plan.foot(l, dt).p),
             phase: (plan.schedule.start_phase() + dt / gait.cycle).rem_euclid(1.0),

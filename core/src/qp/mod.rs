@@ -201,6 +201,17 @@ pub fn solve(problem: &DenseQp, settings: &QpSettings) -> Result<QpSolution, QpE
     )
     .map_err(|e| QpError::InvalidInput(e.to_string()))?;
     solver.solve();
+    let (x, iterations, reduced_accuracy) = solution_of(&solver)?;
+    Ok(QpSolution {
+        objective: problem.objective(&x),
+        x,
+        iterations,
+        reduced_accuracy,
+    })
+}
+
+/// The solution of a finished clarabel solve, or why there is none.
+fn solution_of(solver: &DefaultSolver<f64>) -> Result<(DVector<f64>, u32, bool), QpError> {
     let sol = &solver.solution;
     let reduced_accuracy = match sol.status {
         SolverStatus::Solved => false,
@@ -217,10 +228,192 @@ pub fn solve(problem: &DenseQp, settings: &QpSettings) -> Result<QpSolution, QpE
     if x.iter().any(|v| !v.is_finite()) {
         return Err(QpError::Failed("non-finite solution".into()));
     }
+    Ok((x, sol.iterations, reduced_accuracy))
+}
+
+/// A sparse convex QP given by its nonzero entries (row, column, value);
+/// repeated entries add up. The Hessian's entries may be given on either
+/// side of the diagonal: only their sum into the upper triangle is used, so
+/// give each off-diagonal pair once, as `(i, j)` or `(j, i)`, with its value.
+#[derive(Clone, Debug, Default)]
+pub struct SparseQp {
+    pub n: usize,
+    pub hessian: Vec<(usize, usize, f64)>,
+    pub gradient: Vec<f64>,
+    pub a_eq: Vec<(usize, usize, f64)>,
+    pub b_eq: Vec<f64>,
+    pub a_in: Vec<(usize, usize, f64)>,
+    pub b_in: Vec<f64>,
+}
+
+impl SparseQp {
+    /// An empty problem in `n` variables.
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            gradient: vec![0.0; n],
+            ..Self::default()
+        }
+    }
+
+    /// Adds an equality row `sum a x = b` from its (column, value) entries; returns its index.
+    pub fn equality(&mut self, entries: &[(usize, f64)], b: f64) -> usize {
+        let r = self.b_eq.len();
+        self.a_eq.extend(entries.iter().map(|&(c, v)| (r, c, v)));
+        self.b_eq.push(b);
+        r
+    }
+
+    /// Adds an inequality row `sum a x <= b`; returns its index.
+    pub fn inequality(&mut self, entries: &[(usize, f64)], b: f64) -> usize {
+        let r = self.b_in.len();
+        self.a_in.extend(entries.iter().map(|&(c, v)| (r, c, v)));
+        self.b_in.push(b);
+        r
+    }
+
+    /// Adds `w/2 (a x - b)^2` to the cost, `a` given by its (column, value) entries.
+    pub fn least_squares(&mut self, entries: &[(usize, f64)], b: f64, w: f64) {
+        for (i, &(ci, vi)) in entries.iter().enumerate() {
+            self.gradient[ci] -= w * vi * b;
+            for (j, &(cj, vj)) in entries.iter().enumerate().skip(i) {
+                // A column named twice is one variable: its cross term lands on the diagonal twice.
+                let twice = if j != i && ci == cj { 2.0 } else { 1.0 };
+                self.hessian.push((ci, cj, twice * w * vi * vj));
+            }
+        }
+    }
+
+    /// Objective value at `x`.
+    pub fn objective(&self, x: &[f64]) -> f64 {
+        let quad: f64 = self
+            .hessian
+            .iter()
+            .map(|&(i, j, v)| {
+                if i == j {
+                    0.5 * v * x[i] * x[i]
+                } else {
+                    v * x[i] * x[j]
+                }
+            })
+            .sum();
+        quad + self.gradient.iter().zip(x).map(|(g, x)| g * x).sum::<f64>()
+    }
+
+    /// Largest violation of any constraint at `x` (0 when feasible).
+    pub fn violation(&self, x: &[f64]) -> f64 {
+        let mut eq = self.b_eq.iter().map(|b| -b).collect::<Vec<_>>();
+        for &(r, c, v) in &self.a_eq {
+            eq[r] += v * x[c];
+        }
+        let mut ineq = self.b_in.iter().map(|b| -b).collect::<Vec<_>>();
+        for &(r, c, v) in &self.a_in {
+            ineq[r] += v * x[c];
+        }
+        eq.iter()
+            .map(|e| e.abs())
+            .chain(ineq.iter().map(|e| e.max(0.0)))
+            .fold(0.0, f64::max)
+    }
+
+    fn check(&self) -> Result<(), QpError> {
+        let n = self.n;
+        let (meq, min) = (self.b_eq.len(), self.b_in.len());
+        let inside = |t: &[(usize, usize, f64)], rows: usize| {
+            t.iter()
+                .all(|&(r, c, v)| r < rows && c < n && v.is_finite())
+        };
+        if self.gradient.len() != n
+            || !inside(&self.hessian, n)
+            || !inside(&self.a_eq, meq)
+            || !inside(&self.a_in, min)
+        {
+            return Err(QpError::InvalidInput(
+                "an entry outside the problem's dimensions, or not finite".into(),
+            ));
+        }
+        let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
+        if !(finite(&self.gradient) && finite(&self.b_eq) && finite(&self.b_in)) {
+            return Err(QpError::InvalidInput(
+                "non-finite number in the problem".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Compressed columns of the entries `(row, column, value)` in a `rows x cols`
+/// matrix, summing repeats; `upper` folds each entry into the upper triangle.
+fn csc_from_triplets(
+    rows: usize,
+    cols: usize,
+    entries: impl Iterator<Item = (usize, usize, f64)>,
+    upper: bool,
+) -> CscMatrix<f64> {
+    let mut t: Vec<(usize, usize, f64)> = entries
+        .map(|(r, c, v)| if upper && r > c { (c, r, v) } else { (r, c, v) })
+        .collect();
+    t.sort_unstable_by_key(|&(r, c, _)| (c, r));
+    let mut colptr = Vec::with_capacity(cols + 1);
+    let mut rowval = Vec::with_capacity(t.len());
+    let mut nzval: Vec<f64> = Vec::with_capacity(t.len());
+    colptr.push(0);
+    let mut k = 0;
+    for c in 0..cols {
+        while k < t.len() && t[k].1 == c {
+            let r = t[k].0;
+            let mut v = 0.0;
+            while k < t.len() && t[k].1 == c && t[k].0 == r {
+                v += t[k].2;
+                k += 1;
+            }
+            rowval.push(r);
+            nzval.push(v);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}
+
+/// Solves a sparse convex QP.
+pub fn solve_sparse(problem: &SparseQp, settings: &QpSettings) -> Result<QpSolution, QpError> {
+    problem.check()?;
+    let n = problem.n;
+    let (meq, min) = (problem.b_eq.len(), problem.b_in.len());
+    let p = csc_from_triplets(n, n, problem.hessian.iter().copied(), true);
+    let a = csc_from_triplets(
+        meq + min,
+        n,
+        problem
+            .a_eq
+            .iter()
+            .copied()
+            .chain(problem.a_in.iter().map(|&(r, c, v)| (r + meq, c, v))),
+        false,
+    );
+    let b: Vec<f64> = problem.b_eq.iter().chain(&problem.b_in).copied().collect();
+    let mut cones = Vec::with_capacity(2);
+    if meq > 0 {
+        cones.push(SupportedConeT::ZeroConeT(meq));
+    }
+    if min > 0 {
+        cones.push(SupportedConeT::NonnegativeConeT(min));
+    }
+    let mut solver = DefaultSolver::new(
+        &p,
+        &problem.gradient,
+        &a,
+        &b,
+        &cones,
+        settings_for(settings),
+    )
+    .map_err(|e| QpError::InvalidInput(e.to_string()))?;
+    solver.solve();
+    let (x, iterations, reduced_accuracy) = solution_of(&solver)?;
     Ok(QpSolution {
-        objective: problem.objective(&x),
+        objective: problem.objective(x.as_slice()),
         x,
-        iterations: sol.iterations,
+        iterations,
         reduced_accuracy,
     })
 }
@@ -271,6 +464,59 @@ mod tests {
         qp.b_in[0] = f64::NAN;
         assert!(matches!(
             solve(&qp, &QpSettings::default()),
+            Err(QpError::InvalidInput(_))
+        ));
+    }
+
+    /// The same QP given sparsely (entries on either side of the diagonal,
+    /// a repeated entry summed) and densely: one solution, which the dense
+    /// active-set solver (another method) finds too.
+    #[test]
+    fn sparse_qp_matches_the_dense_one() {
+        let h = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0]);
+        let g = DVector::from_column_slice(&[-1.0, 2.0, -0.5]);
+        let mut dense = DenseQp::new(3);
+        dense.hessian = h.clone();
+        dense.gradient = g.clone();
+        dense.a_eq = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, 1.0]);
+        dense.b_eq = DVector::from_column_slice(&[0.5]);
+        dense.a_in = DMatrix::from_row_slice(2, 3, &[1.0, -1.0, 0.0, 0.0, 1.0, 2.0]);
+        dense.b_in = DVector::from_column_slice(&[0.1, -0.2]);
+        let mut sparse = SparseQp::new(3);
+        for i in 0..3 {
+            for j in i..3 {
+                // Off-diagonal entries below the diagonal, the (0, 0) entry in two halves.
+                if i == 0 && j == 0 {
+                    sparse.hessian.push((0, 0, 1.5));
+                    sparse.hessian.push((0, 0, 2.5));
+                } else {
+                    sparse.hessian.push((j, i, h[(i, j)]));
+                }
+            }
+        }
+        sparse.gradient = g.iter().copied().collect();
+        sparse.equality(&[(0, 1.0), (1, 1.0), (2, 1.0)], 0.5);
+        sparse.inequality(&[(0, 1.0), (1, -1.0)], 0.1);
+        sparse.inequality(&[(1, 1.0), (2, 2.0)], -0.2);
+        let a = solve(&dense, &QpSettings::default()).expect("dense");
+        let b = solve_sparse(&sparse, &QpSettings::default()).expect("sparse");
+        let c = active_set::solve_dense(&dense).expect("active set");
+        assert!((&a.x - &b.x).amax() < 1e-6, "{} vs {}", a.x, b.x);
+        assert!((&c.x - &b.x).amax() < 1e-6, "{} vs {}", c.x, b.x);
+        assert!((a.objective - b.objective).abs() < 1e-6);
+        assert!(sparse.violation(b.x.as_slice()) < 1e-6);
+        // Least squares: w/2 (x0 + 2 x1 - 1)^2 alone has its minimum on that line.
+        let mut ls = SparseQp::new(2);
+        ls.least_squares(&[(0, 1.0), (1, 2.0)], 1.0, 2.0);
+        ls.least_squares(&[(0, 1.0)], 0.0, 1e-6);
+        ls.least_squares(&[(1, 1.0)], 0.0, 1e-6);
+        let x = solve_sparse(&ls, &QpSettings::default())
+            .expect("least squares")
+            .x;
+        assert!((x[0] + 2.0 * x[1] - 1.0).abs() < 1e-4, "{x}");
+        sparse.b_in[0] = f64::NAN;
+        assert!(matches!(
+            solve_sparse(&sparse, &QpSettings::default()),
             Err(QpError::InvalidInput(_))
         ));
     }
