@@ -297,10 +297,10 @@ fn random_gaits_and_commands_never_panic() {
     );
 }
 
-/// The base tilt a plan implies: level wherever the supports hold the ZMP
-/// (trot, pace, pronk, walk); for the bound from a standstill the front pair's
-/// push pitches the nose up (negative pitch rate change) and the hind pair's
-/// down, about a level mean.
+/// The base tilt a plan implies, and its body plan's: level wherever the
+/// supports hold the ZMP (trot, pace, pronk, walk); for the bound from a
+/// standstill the front pair's push pitches the nose up (negative pitch rate
+/// change) and the hind pair's down, about a level mean.
 #[test]
 fn the_bound_plan_pitches_and_the_others_stay_level() {
     let robot = default_robot();
@@ -319,6 +319,12 @@ fn the_bound_plan_pitches_and_the_others_stay_level() {
         let plan = plan_motion(&robot, &Gait::preset(preset), &start, &cmd, &settings, None)
             .expect("plans");
         assert!(plan.tilt.is_level(), "{}", preset.name());
+        let (peak, _) = plan.body.as_ref().expect("a body plan").peak_tilt();
+        assert!(
+            peak < 0.05,
+            "{}'s body plan tilts {peak} rad",
+            preset.name()
+        );
     }
     let plan = plan_motion(
         &robot,
@@ -365,51 +371,13 @@ fn the_bound_plan_pitches_and_the_others_stay_level() {
         "mean pitch {}",
         mean / n as f64
     );
+    check_bound_body_plan(&plan);
 }
 
-/// The body plan's tilt: near level wherever the supports hold the ZMP
-/// (trot, pace, pronk, walk); in the bound the front pair's push pitches
-/// the nose up (negative pitch acceleration) and the hind pair's down, with
-/// no moment in flight and no roll in a straight bound.
-#[test]
-fn the_bound_body_plan_pitches_and_the_others_stay_level() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
-    for preset in [
-        GaitPreset::Trot,
-        GaitPreset::Pace,
-        GaitPreset::Pronk,
-        GaitPreset::StaticWalk,
-    ] {
-        let plan = plan_motion(&robot, &Gait::preset(preset), &start, &cmd, &settings, None)
-            .expect("plans");
-        let (peak, _) = plan.body.as_ref().expect("a body plan").peak_tilt();
-        assert!(peak < 0.05, "{}: {peak}", preset.name());
-    }
-    let plan = plan_motion(
-        &robot,
-        &Gait::preset(GaitPreset::Bound),
-        &start,
-        &cmd,
-        &settings,
-        None,
-    )
-    .expect("plans");
-    // The point-mass plan's ZMP leaves the front and hind lines; the body pitches for it.
-    println!(
-        "bound: ZMP up to {:.3} m outside the support",
-        plan.zmp_outside_support
-    );
-    assert!(
-        plan.zmp_outside_support > 0.05,
-        "{}",
-        plan.zmp_outside_support
-    );
+/// The bound's body plan: its front pair's push pitches the nose up
+/// (negative pitch acceleration) and its hind pair's down, with no moment in
+/// flight and no roll in a straight bound.
+fn check_bound_body_plan(plan: &MotionPlan) {
     let body = plan.body.as_ref().expect("a body plan");
     assert!(body.peak_tilt().0 > 0.05, "{:?}", body.peak_tilt());
     let (mut front, mut hind) = (0.0, 0.0);

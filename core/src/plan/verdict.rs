@@ -232,6 +232,51 @@ impl Collector {
     }
 }
 
+impl Collector {
+    /// `leg`'s joint torques `J^T f` against their URDF limits at `t`, each
+    /// excess a torque reason with the push it costs (`dt_m`: the sample's
+    /// seconds over the mass).
+    fn torque(
+        &mut self,
+        robot: &Quadruped,
+        leg: usize,
+        t: f64,
+        jac: &Matrix3<f64>,
+        f: &Vector3<f64>,
+        dt_m: f64,
+    ) {
+        let tau = jac.transpose() * f;
+        for (jn, &b) in robot.legs[leg].bodies.iter().enumerate() {
+            let limit = robot.model.bodies[b].limits.effort;
+            let excess = tau[jn].abs() - limit;
+            if limit.is_finite() && excess > 1e-6 {
+                // The push the joint cannot give: the force scaled down
+                // until the torque is at its limit.
+                let short = f.norm() * excess / tau[jn].abs() * dt_m;
+                self.add(
+                    ReasonKind::Torque,
+                    Some(leg),
+                    1 + jn,
+                    t,
+                    excess,
+                    "N m",
+                    Some(short),
+                    || {
+                        format!(
+                            "{} {} needs {:.0} N m for a {:.0} N push, its limit is {:.0} N m",
+                            LEG_NAMES[leg],
+                            JOINT_NAMES[jn],
+                            tau[jn].abs(),
+                            f.norm(),
+                            limit
+                        )
+                    },
+                );
+            }
+        }
+    }
+}
+
 /// Vertical push each leg can hold at the joints' effort limits, standing on
 /// `joints` (N): the largest `f` with every `|J^T (0, 0, f)|` within the limit.
 pub fn max_vertical_push(robot: &Quadruped, joints: &[f64; 12]) -> [f64; 4] {
@@ -559,51 +604,11 @@ fn judge_point_mass(
             let torque_rows: Vec<Matrix3<f64>> = legs
                 .iter()
                 .zip(&jacobians)
-                .map(|(&l, jac)| {
-                    let mut t = jac.transpose();
-                    for (r, &b) in robot.legs[l].bodies.iter().enumerate() {
-                        let limit = model.bodies[b].limits.effort;
-                        let scale = if limit.is_finite() && limit > 0.0 {
-                            1.0 / limit
-                        } else {
-                            0.0
-                        };
-                        t.row_mut(r).scale_mut(scale);
-                    }
-                    t
-                })
+                .map(|(&l, jac)| kin.torque_per_force(l, jac))
                 .collect();
             let forces = split.split(&feet, &torque_rows, &p, &force, vs.mu, lever, weight);
             for (i, &l) in legs.iter().enumerate() {
-                let jac = jacobians[i];
-                let tau = jac.transpose() * forces[i];
-                for (jn, &b) in robot.legs[l].bodies.iter().enumerate() {
-                    let limit = model.bodies[b].limits.effort;
-                    let excess = tau[jn].abs() - limit;
-                    if limit.is_finite() && excess > 1e-6 {
-                        c.add(
-                            ReasonKind::Torque,
-                            Some(l),
-                            1 + jn,
-                            t,
-                            excess,
-                            "N m",
-                            // The push the joint cannot give: the force
-                            // scaled down until the torque is at its limit.
-                            Some(forces[i].norm() * excess / tau[jn].abs() * dt_m),
-                            || {
-                                format!(
-                                "{} {} needs {:.0} N m for a {:.0} N push, its limit is {:.0} N m",
-                                LEG_NAMES[l],
-                                JOINT_NAMES[jn],
-                                tau[jn].abs(),
-                                forces[i].norm(),
-                                limit
-                            )
-                            },
-                        );
-                    }
-                }
+                c.torque(robot, l, t, &jacobians[i], &forces[i], dt_m);
             }
         }
     }
@@ -820,32 +825,7 @@ fn judge_body(
                     });
                     continue;
                 }
-                let tau = jac.transpose() * f;
-                for (jn, &b) in robot.legs[l].bodies.iter().enumerate() {
-                    let limit = model.bodies[b].limits.effort;
-                    let excess = tau[jn].abs() - limit;
-                    if limit.is_finite() && excess > 1e-6 {
-                        c.add(
-                            ReasonKind::Torque,
-                            Some(l),
-                            1 + jn,
-                            t,
-                            excess,
-                            "N m",
-                            Some(f.norm() * excess / tau[jn].abs() * dt_m),
-                            || {
-                                format!(
-                                    "{} {} needs {:.0} N m for its planned {:.0} N push, its limit is {:.0} N m",
-                                    LEG_NAMES[l],
-                                    JOINT_NAMES[jn],
-                                    tau[jn].abs(),
-                                    f.norm(),
-                                    limit
-                                )
-                            },
-                        );
-                    }
-                }
+                c.torque(robot, l, t, &jac, &f, dt_m);
             }
         }
         if lands {

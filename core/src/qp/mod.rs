@@ -181,9 +181,33 @@ pub fn solve(problem: &DenseQp, settings: &QpSettings) -> Result<QpSolution, QpE
     a_all.rows_mut(0, meq).copy_from(&problem.a_eq);
     a_all.rows_mut(meq, min).copy_from(&problem.a_in);
     let a = csc_from_dense(&a_all, false);
-    let mut b = Vec::with_capacity(meq + min);
-    b.extend(problem.b_eq.iter());
-    b.extend(problem.b_in.iter());
+    let b: Vec<f64> = problem
+        .b_eq
+        .iter()
+        .chain(problem.b_in.iter())
+        .copied()
+        .collect();
+    let (x, iterations, reduced_accuracy) =
+        run_clarabel(&p, problem.gradient.as_slice(), &a, &b, meq, settings)?;
+    Ok(QpSolution {
+        objective: problem.objective(&x),
+        x,
+        iterations,
+        reduced_accuracy,
+    })
+}
+
+/// `min 1/2 x^T P x + q^T x` s.t. the first `meq` rows of `A x + s = b` with
+/// `s = 0`, the rest with `s >= 0`: the one place clarabel is called.
+fn run_clarabel(
+    p: &CscMatrix<f64>,
+    q: &[f64],
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    meq: usize,
+    settings: &QpSettings,
+) -> Result<(DVector<f64>, u32, bool), QpError> {
+    let min = b.len() - meq;
     let mut cones = Vec::with_capacity(2);
     if meq > 0 {
         cones.push(SupportedConeT::ZeroConeT(meq));
@@ -191,23 +215,10 @@ pub fn solve(problem: &DenseQp, settings: &QpSettings) -> Result<QpSolution, QpE
     if min > 0 {
         cones.push(SupportedConeT::NonnegativeConeT(min));
     }
-    let mut solver = DefaultSolver::new(
-        &p,
-        problem.gradient.as_slice(),
-        &a,
-        &b,
-        &cones,
-        settings_for(settings),
-    )
-    .map_err(|e| QpError::InvalidInput(e.to_string()))?;
+    let mut solver = DefaultSolver::new(p, q, a, b, &cones, settings_for(settings))
+        .map_err(|e| QpError::InvalidInput(e.to_string()))?;
     solver.solve();
-    let (x, iterations, reduced_accuracy) = solution_of(&solver)?;
-    Ok(QpSolution {
-        objective: problem.objective(&x),
-        x,
-        iterations,
-        reduced_accuracy,
-    })
+    solution_of(&solver)
 }
 
 /// The solution of a finished clarabel solve, or why there is none.
@@ -392,24 +403,8 @@ pub fn solve_sparse(problem: &SparseQp, settings: &QpSettings) -> Result<QpSolut
         false,
     );
     let b: Vec<f64> = problem.b_eq.iter().chain(&problem.b_in).copied().collect();
-    let mut cones = Vec::with_capacity(2);
-    if meq > 0 {
-        cones.push(SupportedConeT::ZeroConeT(meq));
-    }
-    if min > 0 {
-        cones.push(SupportedConeT::NonnegativeConeT(min));
-    }
-    let mut solver = DefaultSolver::new(
-        &p,
-        &problem.gradient,
-        &a,
-        &b,
-        &cones,
-        settings_for(settings),
-    )
-    .map_err(|e| QpError::InvalidInput(e.to_string()))?;
-    solver.solve();
-    let (x, iterations, reduced_accuracy) = solution_of(&solver)?;
+    let (x, iterations, reduced_accuracy) =
+        run_clarabel(&p, &problem.gradient, &a, &b, meq, settings)?;
     Ok(QpSolution {
         objective: problem.objective(x.as_slice()),
         x,
