@@ -194,6 +194,10 @@ async function main() {
   }
   $('undo').addEventListener('click', () => travel(undo.back, undo.forward));
   $('redo').addEventListener('click', () => travel(undo.forward, undo.back));
+  // The plan's verdict (asked below, in a worker): changed gaits, robots and commands ask again.
+  const VERDICT_WAIT_MS = 300;
+  const verdict = { worker: null, job: 0, busy: false, dirtySince: null, command: null, result: null, error: null, asked: null };
+  function verdictWanted() { verdict.dirtySince = performance.now(); }
   const timeline = createTimeline($('timeline'), (leg, phases) => {
     const g = JSON.parse(designer.gait_json());
     Object.assign(g.legs[leg], phases);
@@ -207,6 +211,7 @@ async function main() {
     },
   });
   function showGait() {
+    verdictWanted();
     const text = designer.gait_json();
     const g = JSON.parse(text);
     timeline.show(g);
@@ -497,6 +502,7 @@ async function main() {
       designer.load_urdf(text);
       showError('');
       showRobot(designer);
+      verdictWanted();
       kept.set(KEPT.urdf, text);
     } catch (err) {
       const message = `Could not load ${file.name}: ${errText(err)} (the robot stays as it was)`;
@@ -512,6 +518,7 @@ async function main() {
       designer.load_default_robot();
       showError('');
       showRobot(designer);
+      verdictWanted();
       kept.set(KEPT.urdf, null);
     } catch (err) {
       showError(errText(err));
@@ -525,6 +532,7 @@ async function main() {
     try {
       designer.load_urdf(keptUrdf);
       showRobot(designer);
+      verdictWanted();
     } catch (err) {
       // Not lost: set aside, and the default robot is used.
       kept.set(KEPT.refusedUrdf, keptUrdf);
@@ -553,6 +561,50 @@ async function main() {
   }
   showGait();
   showPaused();
+
+  // --- the plan's verdict on the gait at the command, in a worker, after each change
+  function askVerdict(cmd) {
+    if (verdict.busy && verdict.worker) { verdict.worker.terminate(); verdict.worker = null; }
+    if (!verdict.worker) {
+      verdict.worker = new Worker(new URL('./verdict-worker.js', import.meta.url), { type: 'module' });
+      verdict.worker.onmessage = (e) => {
+        const m = e.data;
+        if (m.id !== verdict.job) return;
+        verdict.busy = false;
+        verdict.result = m.verdict ?? null;
+        verdict.error = m.error ?? null;
+        timeline.markReasons(verdict.result ? verdict.result.reasons : []);
+      };
+      verdict.worker.onerror = (e) => { verdict.busy = false; verdict.error = e.message || 'its worker could not run'; };
+    }
+    verdict.job++;
+    verdict.busy = true;
+    verdict.asked = { gait: designer.gait_json(), command: cmd };
+    verdict.worker.postMessage({ id: verdict.job, urdf: designer.robot_urdf() ?? null, gait: verdict.asked.gait, command: cmd });
+  }
+  /// Each frame: asks again once the gait, the robot or the command has held still for a moment.
+  function verdictTick(now, cmd) {
+    const rounded = cmd.map((v) => Number(v.toFixed(2)));
+    if (!verdict.command || rounded.some((v, i) => v !== verdict.command[i])) {
+      verdict.command = rounded;
+      verdictWanted();
+    }
+    if (verdict.dirtySince !== null && now - verdict.dirtySince >= VERDICT_WAIT_MS) {
+      verdict.dirtySince = null;
+      askVerdict(rounded);
+    }
+  }
+  const kindWords = { unilateral: 'the feet would pull', friction: 'friction', support: 'support', torque: 'joint torque', reach: 'reach', landing: 'landing', timing: 'timing' };
+  function verdictText() {
+    if (verdict.error) return `<span class="warn">Plan verdict: not judged (${escapeHtml(verdict.error)})</span>`;
+    const v = verdict.result;
+    if (!v) return verdict.busy || verdict.dirtySince !== null ? 'Plan verdict: judging…' : '';
+    const stale = verdict.busy || verdict.dirtySince !== null ? ' (judging the change…)' : '';
+    if (v.feasible) return `Plan verdict: feasible — the plan obeys its physics${stale}`;
+    const kinds = [...new Set(v.reasons.map((r) => kindWords[r.kind] || r.kind))].join(', ');
+    const first = v.reasons[0];
+    return `<span class="bad">Plan verdict: infeasible (${escapeHtml(kinds)}): ${escapeHtml(first ? first.message : '')} — marked on the timeline${stale}</span>`;
+  }
 
   // --- status, plots, frame loop
   const plots = createPlots($('plots'), $('plot-xy'));
@@ -595,6 +647,8 @@ async function main() {
     if (s.mode === 'walk' && limited.length) {
       lines.push(`<span class="${limited.length >= 4 ? 'bad' : 'warn'}">At the torque limit: ${limited.map(escapeHtml).join(', ')} — the legs cannot push harder; slower, or a quicker cycle, asks less</span>`);
     }
+    const said = verdictText();
+    if (said) lines.push(said);
     if (s.plan_error) lines.push(`<span class="bad">This gait is infeasible: ${escapeHtml(s.plan_error)}. The robot keeps following its last feasible plan.</span>`);
     if (s.sim_error) lines.push(`<span class="bad">The simulation stopped: ${escapeHtml(s.sim_error)}. Press Reset.</span>`);
     if (s.body_on_ground && !s.fallen && s.mode === 'walk') lines.push('<span class="warn">A knee or the body touches the ground: the legs fold too far, or a landing is too hard</span>');
@@ -617,6 +671,7 @@ async function main() {
       lastT = now;
       const [vx, vy, wz] = command();
       designer.set_command(vx, vy, wz);
+      verdictTick(now, [vx, vy, wz]);
       const a0 = performance.now();
       designer.advance(dt);
       const a1 = performance.now();
@@ -672,6 +727,7 @@ async function main() {
     gaitJson: () => designer.gait_json(),
     presets,
     shareUrl,
+    verdict: () => ({ busy: verdict.busy || verdict.dirtySince !== null, result: verdict.result, error: verdict.error, asked: verdict.asked }),
     speedCheck: () => ({ running: check.running, trials: check.trials, summary: check.summary, text: checkBox.textContent, axis: check.axis.k }),
     encodeGait,
     decodeGait,

@@ -61,9 +61,14 @@ export function createTimeline(root, onEdit, drag = {}) {
     const cursor = document.createElement('div');
     cursor.className = 'cursor';
     track.appendChild(cursor);
+    // Above the bars, so that they show, but letting every pointer through
+    // to the edges and bars under them (www/index.html's .marks, .reason).
+    const marks = document.createElement('div');
+    marks.className = 'marks';
+    track.appendChild(marks);
     row.append(label, track);
     root.appendChild(row);
-    return { leg, track, bars, handles, cursor };
+    return { leg, track, bars, handles, cursor, marks };
   });
 
   let current = null;
@@ -168,5 +173,33 @@ export function createTimeline(root, onEdit, drag = {}) {
     for (const r of rows) r.cursor.style.left = `${100 * phase}%`;
   }
 
-  return { show, setPhase, rows };
+  /// Marks where in the cycle the verdict's `reasons` apply (each
+  /// `{ kind, leg, phase_from, phase_to, message }`, `leg` 0..3 or null for
+  /// the whole body: then on every leg), so that a person sees which edge
+  /// to move; no reasons clears them.
+  function markReasons(reasons) {
+    for (const r of rows) r.marks.replaceChildren();
+    for (const reason of reasons) {
+      const on = reason.leg == null ? rows : [rows[reason.leg]].filter(Boolean);
+      const from = reason.phase_from;
+      const to = reason.phase_to;
+      // From the first to the last failing instant, wrapping past 1; one instant: a sliver.
+      const spans = to >= from ? [[from, Math.max(to, from + STEP)]] : [[from, 1], [0, to]];
+      for (const r of on) {
+        for (const [a, b] of spans) {
+          const m = document.createElement('div');
+          m.className = `reason ${reason.kind}`;
+          m.dataset.kind = reason.kind;
+          m.style.left = `${100 * a}%`;
+          m.style.width = `${100 * Math.min(1 - a, b - a)}%`;
+          m.title = `${reason.kind}: ${reason.message}`;
+          m.setAttribute('role', 'img');
+          m.setAttribute('aria-label', `${r.leg}: ${reason.kind} from ${(100 * from).toFixed(0)} % to ${(100 * to).toFixed(0)} % of the cycle: ${reason.message}`);
+          r.marks.appendChild(m);
+        }
+      }
+    }
+  }
+
+  return { show, setPhase, markReasons, rows };
 }

@@ -71,6 +71,40 @@ mod wasm {
         serde_wasm_bindgen::to_value(&trial).map_err(js_err)
     }
 
+    /// The planner's verdict on `gait_json` at the command (vx, vy, wz) for
+    /// the robot of `urdf` (none: the embedded default robot on its own
+    /// stance): `{ feasible, summary, reasons, notes }`, each reason with its
+    /// kind, leg (0..3: LF RF LH RH, or null), the phases of the cycle where
+    /// it applies and its amount (docs/ALGORITHMS.md 8). The page asks it in
+    /// a Web Worker whenever the gait, the robot or the command changes.
+    #[wasm_bindgen]
+    pub fn plan_verdict(
+        urdf: Option<String>,
+        gait_json: &str,
+        vx: f64,
+        vy: f64,
+        wz: f64,
+    ) -> Result<JsValue, JsValue> {
+        let (robot, stance) = robot_of(urdf.as_deref())?;
+        let gait = Gait::from_json(gait_json).map_err(js_err)?;
+        let joints = robot.standing_joints(stance);
+        let verdict = quadcore::assess::gait_verdict(&robot, &joints, &gait, [vx, vy, wz], false)
+            .map_err(js_err)?;
+        #[derive(serde::Serialize)]
+        struct Said<'a> {
+            summary: String,
+            #[serde(flatten)]
+            verdict: &'a quadcore::plan::verdict::Verdict,
+        }
+        let said = Said {
+            summary: verdict.summary(),
+            verdict: &verdict,
+        };
+        // Flattened, the struct is a map: plain JS objects, not `Map`s.
+        serde::Serialize::serialize(&said, &serde_wasm_bindgen::Serializer::json_compatible())
+            .map_err(js_err)
+    }
+
     /// The robot of a URDF text on the generic stance, or (none) the
     /// embedded default robot on its own.
     fn robot_of(urdf: Option<&str>) -> Result<(Quadruped, Option<[f64; 12]>), JsValue> {

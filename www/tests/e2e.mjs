@@ -568,6 +568,52 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(!s.sim_error && s.base_position[2] > 0.35, `the edited gait fails: ${JSON.stringify(s.sim_error)} z ${s.base_position[2]}`);
   });
 
+  await check(results, `${c.name}: the plan's verdict is in the status, and where its reasons apply is marked on the timeline`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0.3);
+    const settled = async () => {
+      await page.waitForFunction(() => { const v = window.quadcore.verdict(); return !v.busy && (v.result || v.error); }, null, { timeout: 120_000, polling: 250 });
+      return page.evaluate(() => window.quadcore.verdict());
+    };
+    let v = await settled();
+    assert(!v.error, `the verdict failed: ${v.error}`);
+    assert(v.result.feasible && v.result.reasons.length === 0, `the trot at 0.3 m/s: ${JSON.stringify(v.result)}`);
+    assert(JSON.parse(v.asked.gait).name === 'trot' && v.asked.command[0] === 0.3, `judged ${JSON.stringify(v.asked)}`);
+    await page.waitForFunction(() => /Plan verdict: feasible/.test(document.getElementById('status').textContent), null, { timeout: 5_000 });
+    assert(await page.locator('#timeline .reason').count() === 0, 'a feasible plan has marks');
+    // The pronk standing 0.2 of its 0.5 s cycle: no stance can launch its 0.4 s flights.
+    await restart(page, 'pronk');
+    for (const leg of ['LF', 'RF', 'LH', 'RH']) await dragEdge(page, leg, 'liftoff', 0.2, 6);
+    const g = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
+    assert(['LF', 'RF', 'LH', 'RH'].every((l) => Math.abs(g.legs[l].liftoff - 0.2) < 0.021), `liftoffs ${JSON.stringify(g.legs)}`);
+    v = await settled();
+    console.log(`  ${c.name}: verdict on the pronk at duty 0.2: ${v.result && v.result.summary}`);
+    assert(v.result && !v.result.feasible, `said ${JSON.stringify(v.result)}`);
+    const landing = v.result.reasons.find((r) => r.kind === 'landing');
+    assert(landing && landing.unit === 'm/s' && landing.amount > 1, `landing reason ${JSON.stringify(v.result.reasons)}`);
+    await page.waitForFunction(() => /Plan verdict: infeasible \(.*landing/.test(document.getElementById('status').textContent), null, { timeout: 5_000 });
+    // Marked on every leg's track (the flight concerns the whole body), over the phases it names.
+    for (const leg of ['LF', 'RF', 'LH', 'RH']) {
+      const marks = page.locator(`.track[data-leg="${leg}"] .reason[data-kind="landing"]`);
+      assert(await marks.count() >= 1, `no landing mark on ${leg}`);
+      const left = await marks.first().evaluate((m) => parseFloat(m.style.left) / 100);
+      const from = landing.phase_from;
+      assert(Math.abs(left - from) < 0.011 || (landing.phase_to < from && left < 0.011), `${leg}'s mark starts at ${left}, the reason at ${from}`);
+      assert(/landing/.test(await marks.first().getAttribute('aria-label')), 'the mark does not say what it marks');
+    }
+    // The marks let the edges under them be dragged.
+    await dragEdge(page, 'LF', 'liftoff', 0.3, 4);
+    const moved = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
+    assert(Math.abs(moved.legs.LF.liftoff - 0.3) < 0.021, `LF liftoff under the marks: ${moved.legs.LF.liftoff}`);
+    // Back to a feasible gait: the marks go.
+    await restart(page, 'trot');
+    v = await settled();
+    assert(v.result && v.result.feasible, `the trot again: ${JSON.stringify(v.result)}`);
+    await page.waitForFunction(() => document.querySelectorAll('#timeline .reason').length === 0, null, { timeout: 5_000 });
+  }, async () => {
+    await setCommand(page, 0);
+  });
+
   await check(results, `${c.name}: dragging a stance bar shifts the leg's stance and keeps its duty factor; its arrow keys too`, async () => {
     await restart(page, 'trot');
     const gait = async () => JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));

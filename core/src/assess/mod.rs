@@ -25,8 +25,9 @@ use crate::control::LocomotionSettings;
 use crate::gait::Gait;
 use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::Quadruped;
+use crate::plan::motion::PlanError;
 use crate::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
-use crate::plan::verdict::judge_gait;
+use crate::plan::verdict::{judge_gait, Verdict};
 
 /// The most a plan's ZMP may leave its support polygons (m) for today's
 /// implied verdict to call it feasible.
@@ -76,18 +77,32 @@ pub fn plan_verdict(
     command: [f64; 3],
     track_body_plan: bool,
 ) -> (bool, Vec<String>) {
-    let settings = loop_settings(robot, joints, track_body_plan).planner;
-    let command = VelocityCommand {
-        v: Vector2::new(command[0], command[1]),
-        omega_z: command[2],
-    };
-    match judge_gait(robot, joints, gait, &command, &settings) {
-        Ok((_, v)) => (
+    match gait_verdict(robot, joints, gait, command, track_body_plan) {
+        Ok(v) => (
             v.feasible,
             v.kinds().iter().map(|k| k.name().to_string()).collect(),
         ),
         Err(_) => (false, vec!["error".into()]),
     }
+}
+
+/// The verdict on `gait` at `command` (vx, vy, wz) for `robot` standing on
+/// `joints`: the plan the control loop makes ([`loop_settings`]), settled
+/// and judged ([`judge_gait`]). What the agreement measurement and the
+/// page's verdict ask.
+pub fn gait_verdict(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    gait: &Gait,
+    command: [f64; 3],
+    track_body_plan: bool,
+) -> Result<Verdict, PlanError> {
+    let settings = loop_settings(robot, joints, track_body_plan).planner;
+    let command = VelocityCommand {
+        v: Vector2::new(command[0], command[1]),
+        omega_z: command[2],
+    };
+    judge_gait(robot, joints, gait, &command, &settings).map(|(_, v)| v)
 }
 
 /// The control loop's settings for `robot` standing on `joints`, tracking
