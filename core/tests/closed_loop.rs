@@ -510,6 +510,65 @@ fn anymal_c_stands_and_trots() {
     assert!((v - cmd.v).norm() <= 0.1 * 0.5, "mean velocity {v}");
 }
 
+/// The stand-up goes to the loaded robot's own stance, not the default
+/// robot's: ANYmal C from example-robot-data, put down with its hips and knees
+/// folded twice as far as its generic stance (clamped into its limits), stands
+/// up with the loop built for that stance and ends within 0.05 rad of it.
+#[test]
+fn anymal_c_stands_up_to_its_own_stance() {
+    let text = std::fs::read_to_string(erd_robot("anymal_c_simple_description/urdf/anymal.urdf"))
+        .expect("readable");
+    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
+    let joints = robot.nominal_stance(0.85).expect("a standing pose");
+    let folded: [f64; 12] = std::array::from_fn(|j| {
+        let l = robot.model.bodies[j + 1].limits;
+        let q = if j % 3 == 0 {
+            joints[j]
+        } else {
+            2.0 * joints[j]
+        };
+        q.clamp(l.lower + 0.05, l.upper - 0.05)
+    });
+    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
+    let q = robot.standing_configuration(&folded, 0.0);
+    plant.reset(&q, &[0.0; 18]).expect("reset");
+    let start_height = q[2];
+    let settings = LocomotionSettings::for_robot(&robot, &joints);
+    let duration = settings.stand_up_duration;
+    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
+    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let m = sim.measurement();
+    sim.control.stand_up(&m);
+    let mut r = Record::new();
+    r.run(&mut sim, duration + 0.01, &VelocityCommand::default());
+    assert_eq!(sim.control.mode(), Mode::Stand);
+    let error = |q: &[f64], target: &[f64; 12]| {
+        q.iter()
+            .zip(target)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let up = sim.plant.state();
+    let at_end_of_stand_up = error(&up.q[7..], &joints);
+    r.run(&mut sim, duration + 3.0, &VelocityCommand::default());
+    let end = sim.plant.state();
+    let standing = sim.control.robot.standing_height(&joints);
+    let after_standing = error(&end.q[7..], &joints);
+    let from_default = error(&end.q[7..], &DEFAULT_STANDING_JOINTS);
+    println!(
+        "ANYmal C stand-up: from {start_height:.3} m to {:.3} m (stance {standing:.3} m); \
+         joints {at_end_of_stand_up:.3} rad from its stance at the end of the stand-up, \
+         {after_standing:.3} rad after 3 s standing ({from_default:.3} rad from the default robot's)",
+        end.q[2]
+    );
+    assert!(start_height < 0.8 * standing, "starts low: {start_height}");
+    assert!(at_end_of_stand_up < 0.15, "{at_end_of_stand_up} rad off");
+    assert!(after_standing < 0.05, "{after_standing} rad off");
+    assert!((end.q[2] - standing).abs() < 0.03, "stands at {}", end.q[2]);
+    assert!(r.max_tilt < 0.1 && r.finite, "tilt {} rad", r.max_tilt);
+    assert_within_limits(&sim, "ANYmal C stand-up");
+}
+
 /// Gait transitions on the fly: standing -> trot -> flying trot -> trot, 0.5 m/s.
 #[test]
 fn switches_between_trot_and_flying_trot() {

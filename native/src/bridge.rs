@@ -24,7 +24,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, PlanJob};
+use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, Mode, PlanJob};
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::{
@@ -59,6 +59,7 @@ struct Args {
     max_tilt: f32,
     min_height: Option<f64>,
     joint_margin: f64,
+    stand_up_limit: f64,
     estop: bool,
     rt: bool,
 }
@@ -79,6 +80,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         max_tilt: 0.8,
         min_height: None,
         joint_margin: 0.1,
+        stand_up_limit: 5.0,
         estop: false,
         rt: true,
     };
@@ -102,6 +104,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--max-tilt" => a.max_tilt = f.number_in(MAX_TILT)? as f32,
             "--min-height" => a.min_height = Some(f.number_in(MIN_HEIGHT)?),
             "--joint-margin" => a.joint_margin = f.number_in(JOINT_MARGIN)?,
+            "--stand-up-limit" => a.stand_up_limit = f.number_in(STAND_UP_LIMIT)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
             other => return Err(f.unknown(other)),
@@ -129,6 +132,14 @@ const MIN_HEIGHT: Range = Range::closed(0.0, 5.0, "m");
 /// How far past its URDF limits a joint may read (a drive at its stop reads
 /// a little beyond it).
 const JOINT_MARGIN: Range = Range::closed(0.0, 1.0, "rad");
+/// The stand-up from the floor must have the robot up (base above the
+/// height bound and within the tilt bound) within this time from the first tick.
+const STAND_UP_LIMIT: Range = Range::above(0.0, 60.0, "s");
+/// A robot whose joints all read within this of its stance (rad), level
+/// within the tilt bound, is standing already and skips the stand-up.
+const STANDING_JOINT_TOLERANCE: f64 = 0.3;
+/// How often a stand-up in progress says where the base is (s).
+const STAND_UP_REPORT_S: f64 = 0.5;
 
 pub fn usage() -> String {
     use crate::flags::line;
@@ -146,10 +157,14 @@ USAGE:
     quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G | --link URL] [--rate HZ]
                    [--vx V] [--vy V] [--wz W] [--stand S] [--duration S] [--log FILE.jsonl]
                    [--max-missed N] [--max-error-rate R] [--max-tilt RAD] [--min-height M]
-                   [--joint-margin RAD] [--estop] [--no-rt]
+                   [--joint-margin RAD] [--stand-up-limit S] [--estop] [--no-rt]
+
+A robot that does not report its stance (lying on the floor, legs folded or splayed) is stood
+up first: its joints move from where they are to the robot's stance. The height and tilt rules
+apply once it is up; --stand and --duration count from then.
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  the duration ended, Ctrl-C / SIGTERM, or an e-stop asked on stdin; 1  a stop rule stopped
        it (stderr and the summary say which), the robot did not answer, or a flag was refused
@@ -184,6 +199,10 @@ EXIT STATUS:
             "--joint-margin RAD",
             &format!("stop when a joint reads this far past its URDF limits, in {JOINT_MARGIN} (default 0.1)")
         ),
+        line(
+            "--stand-up-limit S",
+            &format!("stop when a stand-up from the floor is not up within S, in {STAND_UP_LIMIT} (default 5)")
+        ),
         line("--estop", "send EStop instead of Disable on exit"),
         line("--no-rt", "keep the normal scheduler (no SCHED_FIFO)"),
     )
@@ -200,6 +219,8 @@ struct Request {
 struct Reply {
     id: u64,
     cmd: Result<JointCommand, String>,
+    /// The loop was still in its stand-up after this tick.
+    standing_up: bool,
     compute_us: f64,
     replanned: bool,
 }
@@ -253,7 +274,12 @@ struct ControllerEnd {
 }
 
 /// The controller thread, with the planner thread it starts.
-fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> ControllerEnd {
+fn controller(
+    mut loco: Locomotion,
+    shared: Arc<Shared>,
+    rt: bool,
+    mut stand_up: bool,
+) -> ControllerEnd {
     if rt {
         crate::link::realtime(59);
     }
@@ -288,6 +314,11 @@ fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> Controller
                 g = shared.request_cv.wait(g).unwrap_or_else(|e| e.into_inner());
             }
         };
+        if stand_up {
+            // From the pose of the first measurement, whatever it is.
+            loco.stand_up(&req.m);
+            stand_up = false;
+        }
         if req.walk && !walking {
             loco.walk(&req.m);
             walking = true;
@@ -304,6 +335,7 @@ fn controller(mut loco: Locomotion, shared: Arc<Shared>, rt: bool) -> Controller
         let reply = Reply {
             id: req.id,
             cmd,
+            standing_up: loco.mode() == Mode::StandUp,
             compute_us: t0.elapsed().as_secs_f64() * 1e6,
             replanned: replanned || loco.last.replanned,
         };
@@ -340,6 +372,14 @@ fn joint_bounds(robot: &quadcore::model::Quadruped, margin: f64) -> [(f32, f32);
         ),
         _ => (f32::NEG_INFINITY, f32::INFINITY),
     })
+}
+
+/// The base tilt from vertical (rad) of an IMU orientation (w, x, y, z), as
+/// the link monitor measures it.
+fn tilt_of(quat: &[f32; 4]) -> f32 {
+    let [w, x, y, z] = *quat;
+    let n = w * w + x * x + y * y + z * z;
+    (1.0 - 2.0 * (x * x + y * y) / n).clamp(-1.0, 1.0).acos()
 }
 
 /// The monitor's stop reason, with its values and the bound it crossed, at
@@ -438,6 +478,7 @@ struct TickLine {
     robot_t: f64,
     fresh_state: bool,
     fresh_command: bool,
+    standing_up: bool,
     walk: bool,
     vcmd: [f64; 3],
     q: [f64; 19],
@@ -458,7 +499,7 @@ fn write_log(file: std::fs::File, lines: Receiver<TickLine>) {
             "robot_t": l.robot_t,
             "fresh_state": l.fresh_state,
             "fresh_command": l.fresh_command,
-            "mode": if l.walk { "walk" } else { "stand" },
+            "mode": if l.standing_up { "stand_up" } else if l.walk { "walk" } else { "stand" },
             "vcmd": l.vcmd,
             "p": [l.q[0], l.q[1], l.q[2]],
             "quat": [l.q[3], l.q[4], l.q[5], l.q[6]],
@@ -585,11 +626,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
     estimator
         .reset_on_ground(&estimator_input(&first, 0.0))
         .map_err(|e| format!("bridge: cannot start the estimator: {e}"))?;
+    // Standing already (a robot put on its feet, a restarted PC): the fall
+    // rules hold from the first tick. Otherwise the robot is stood up first
+    // and the rules wait for it: lying on the floor it is below every bound.
+    let standing = tilt_of(&first.quat) <= a.max_tilt
+        && first
+            .q
+            .iter()
+            .zip(&joints)
+            .all(|(q, s)| (*q as f64 - s).abs() <= STANDING_JOINT_TOLERANCE);
 
     let shared = Arc::new(Shared::default());
     let worker = {
         let shared = shared.clone();
-        std::thread::spawn(move || controller(loco, shared, realtime))
+        std::thread::spawn(move || controller(loco, shared, realtime, !standing))
     };
 
     let mut monitor = LinkMonitor::new(
@@ -597,7 +647,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             tick_us,
             max_missed_ticks: a.max_missed,
             max_error_rate: a.max_error_rate,
-            max_tilt_rad: a.max_tilt,
+            // Tilt is judged here, after the stand-up (the monitor's latch
+            // would stop a robot lying on its side before it is up).
+            max_tilt_rad: f32::INFINITY,
             joint_limits: bounds,
             ..MonitorConfig::default()
         },
@@ -616,20 +668,29 @@ pub fn run(args: &[String]) -> Result<(), String> {
         }
     };
     let mut m = measurement_of(&first, &estimator);
+    // The tick at which the robot counted as up (the stand and the walk
+    // count from it); None while it stands up.
+    let mut up_tick: Option<u64> = standing.then_some(0);
+    let mut loop_standing_up = !standing;
+    let stand_up_from = m.q[2];
+    let mut stood_up_after: Option<f64> = standing.then_some(0.0);
+    let mut next_report = 0.0;
 
     link.send(&Message::Enable);
     // Ticks start one period after the first State arrived: each tick then
     // finds a State just received (the smallest measurement age).
     let start = first_at + tick_us;
     let stand_ticks = (a.stand * a.rate).round() as u64;
-    let total_ticks = a
+    let run_ticks = a
         .duration
         .map(|d| stand_ticks + (d * a.rate).round() as u64);
     let mut current: Option<JointCommand> = None;
     let mut enabled_seen = false;
     // Room for the samples of the whole run up front (none grows in the loop
     // for runs up to ten minutes at 400 Hz).
-    let capacity = total_ticks.unwrap_or(240_000).min(1 << 20) as usize;
+    let capacity = run_ticks
+        .map_or(240_000, |n| n + 4 * a.rate as u64)
+        .min(1 << 20) as usize;
     let sample_buffer = || Vec::<f64>::with_capacity(capacity);
     let (mut lateness, mut periods, mut rtts, mut computes) = (
         sample_buffer(),
@@ -648,7 +709,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut outcome: Result<&str, Stop> = Ok("duration");
     let since_start = |now: u64| now.saturating_sub(start) as f64 * 1e-6;
     loop {
-        if total_ticks.is_some_and(|n| tick >= n) {
+        if up_tick.zip(run_ticks).is_some_and(|(u, n)| tick >= u + n) {
             break;
         }
         if stop.load(Ordering::SeqCst) {
@@ -737,9 +798,58 @@ pub fn run(args: &[String]) -> Result<(), String> {
         }
         if fresh_state {
             m = measurement_of(&last, &estimator);
+            let tilt = tilt_of(&last.quat);
+            let time = since_start(now);
+            if up_tick.is_none() {
+                let is_up = m.q[2] >= min_height && tilt <= a.max_tilt;
+                if enabled_seen && !loop_standing_up && is_up {
+                    up_tick = Some(tick);
+                    stood_up_after = Some(time);
+                    eprintln!(
+                        "bridge: stood up in {time:.2} s: base at {:.2} m, tilt {:.1} deg",
+                        m.q[2],
+                        tilt.to_degrees()
+                    );
+                } else if time > a.stand_up_limit {
+                    let why = if tilt > a.max_tilt {
+                        format!(
+                            "base tilt {:.1} deg beyond the bound {:.1} deg (--max-tilt)",
+                            tilt.to_degrees(),
+                            a.max_tilt.to_degrees()
+                        )
+                    } else {
+                        format!(
+                            "base at {:.3} m, below the bound {min_height:.3} m (--min-height)",
+                            m.q[2]
+                        )
+                    };
+                    outcome = Err(Stop::crossed(
+                        "stand_up_timeout",
+                        time,
+                        a.stand_up_limit,
+                        "s",
+                        time,
+                        format!(
+                            "at {time:.3} s: the robot did not stand up within {:.1} s (--stand-up-limit): {why}",
+                            a.stand_up_limit
+                        ),
+                    ));
+                    break;
+                } else if time >= next_report {
+                    eprintln!(
+                        "bridge: standing up from the floor: base at {:.2} m",
+                        m.q[2]
+                    );
+                    next_report += STAND_UP_REPORT_S;
+                }
+            } else if tilt > a.max_tilt {
+                let reason = StopReason::Tilt { tilt_rad: tilt };
+                outcome = Err(describe(&reason, &a, tick_us, &joint_names, &bounds, time));
+                break;
+            }
             // A fall the tilt bound misses (the legs folding): the estimated base
             // height, once the robot has stood up under command.
-            if enabled_seen && m.q[2] < min_height {
+            if up_tick.is_some() && enabled_seen && m.q[2] < min_height {
                 let time = since_start(now);
                 outcome = Err(Stop::crossed(
                     "base_height",
@@ -755,7 +865,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 break;
             }
         }
-        let walk = tick >= stand_ticks;
+        let walk = up_tick.is_some_and(|u| tick >= u + stand_ticks);
         let v = if walk {
             *velocity.lock().unwrap_or_else(|e| e.into_inner())
         } else {
@@ -799,6 +909,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             computes.push(r.compute_us);
             replans += r.replanned as u64;
             fresh = r.id == tick;
+            loop_standing_up = r.standing_up;
             match r.cmd {
                 Ok(c) => current = Some(c),
                 Err(e) => {
@@ -823,6 +934,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 robot_t: last.t_us as f64 * 1e-6,
                 fresh_state,
                 fresh_command: fresh,
+                standing_up: up_tick.is_none(),
                 walk,
                 vcmd: v,
                 q: m.q,
@@ -864,6 +976,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "ok": outcome.is_ok(),
         "stop": outcome.as_ref().err().map(Stop::json),
         "sent_on_exit": if final_msg == Message::EStop { "EStop" } else { "Disable" },
+        "stand_up": {
+            "ran": !standing,
+            "from_height": stand_up_from,
+            "seconds": stood_up_after,
+        },
         "rate_hz": a.rate,
         "realtime": realtime,
         "ticks": tick,

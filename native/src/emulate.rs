@@ -34,6 +34,7 @@ struct Args {
     duration: Option<f64>,
     corrupt: f64,
     watchdog_ms: f64,
+    lying: bool,
     rt: bool,
 }
 
@@ -47,6 +48,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         duration: None,
         corrupt: 0.0,
         watchdog_ms: 50.0,
+        lying: false,
         rt: true,
     };
     let mut f = crate::flags::Flags::new("emulate", args);
@@ -57,6 +59,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
             "--robot" => a.robot = f.value()?,
             "--noise" => a.noise = true,
+            "--lying" => a.lying = true,
             "--no-rt" => a.rt = false,
             "--duration" => a.duration = Some(f.number_in(flags::DURATION)?),
             "--corrupt" => a.corrupt = f.number_in(CORRUPT)?,
@@ -87,11 +90,11 @@ frames from the PC through the protocol decoder into the robot's safety state ma
 summary goes to stdout on exit (the duration, SIGINT/SIGTERM, or stdin closed).
 
 USAGE:
-    quadctl emulate (--pty | --port PATH) [--baud N] [--robot ROBOT] [--noise] [--duration S]
-                    [--corrupt P] [--watchdog-ms MS] [--no-rt]
+    quadctl emulate (--pty | --port PATH) [--baud N] [--robot ROBOT] [--noise] [--lying]
+                    [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  ended (duration, signal, stdin closed); 1  a flag was refused, or the port or robot could
        not be opened
@@ -115,6 +118,10 @@ EXIT STATUS:
         line(
             "--noise",
             "seeded sensor noise on the encoders, gyro, accelerometer and orientation"
+        ),
+        line(
+            "--lying",
+            "start lying on the floor: the robot collapsed from its stance with the drives off"
         ),
         line(
             "--duration S",
@@ -163,6 +170,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut plant = Plant::new(&robot, settings).map_err(|e| e.to_string())?;
     let q0 = robot.standing_configuration(&joints, 0.005);
     plant.reset(&q0, &[0.0; 18]).map_err(|e| e.to_string())?;
+    if a.lying {
+        lie_down(&mut plant)?;
+        let s = plant.state();
+        event(serde_json::json!({
+            "event": "lying",
+            "base_height": s.q[2],
+            "tilt": tilt(&s.q),
+            "joints": &s.q[7..],
+        }));
+    }
+    // The fall bound of the summary: 0.25 m for the default robot (half its
+    // stance is 0.27 m), half the stance for a smaller one.
+    let standing_height = robot.standing_height(&joints);
+    let fall_height = 0.25f64.min(0.5 * standing_height);
 
     // With --pty the emulator keeps the slave end open too: the pty then
     // survives a bridge that closes it (or is killed) and can be reopened.
@@ -214,6 +235,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut replies: Vec<Message> = Vec::new();
     let mut last_state = rl.state();
     let mut started: Option<u64> = None;
+    // A robot started lying is below the fall bound until it has stood up
+    // (its base at 80 % of its stance's height): falls count from then on.
+    let mut stood_up_at: Option<f64> = (!a.lying).then_some(0.0);
     let reason = loop {
         if stop.load(Ordering::SeqCst) {
             break "signal";
@@ -296,8 +320,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
         // or a watchdog trip the damped robot is meant to sink down.
         if rl.state() == LinkState::Enabled {
             let s = plant.state();
-            min_height = min_height.min(s.q[2]);
-            max_tilt = max_tilt.max(tilt(&s.q));
+            if stood_up_at.is_none() && s.q[2] >= 0.8 * standing_height && tilt(&s.q) <= 0.8 {
+                stood_up_at = Some(s.time);
+            }
+            if stood_up_at.is_some() {
+                min_height = min_height.min(s.q[2]);
+                max_tilt = max_tilt.max(tilt(&s.q));
+            }
         }
         next_step += STEP_US;
         if now >= next_state {
@@ -330,7 +359,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     };
     let s = plant.state();
     let stats = *link.decoder().stats();
-    let fell = diverged || min_height < 0.25 || max_tilt > 0.8;
+    let fell = diverged || min_height < fall_height || max_tilt > 0.8;
     let summary = serde_json::json!({
         "exit": reason,
         "sim_time": s.time,
@@ -343,6 +372,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "min_height_enabled": min_height,
         "max_tilt_enabled": max_tilt,
         "fell": fell,
+        "started_lying": a.lying,
+        "stood_up_at": stood_up_at,
         "link_state": format!("{:?}", rl.state()),
         "started": started.is_some(),
         "watchdog_trips": trips,
@@ -359,4 +390,24 @@ pub fn run(args: &[String]) -> Result<(), String> {
     crate::write_stdout(&format!("{summary}\n"))?;
     let _ = std::io::stdout().flush();
     Ok(())
+}
+
+/// Drives off, lightly damped (a drive that is switched off still brakes a
+/// little), until the robot has collapsed from its stance onto the floor: it
+/// lies as a robot switched on after being switched off does, on its belly
+/// and legs, the legs folded or splayed as its geometry lets them. The plant
+/// then starts from that pose at rest, its clock at zero.
+fn lie_down(plant: &mut Plant) -> Result<(), String> {
+    const DAMPING: f64 = 2.0;
+    const SETTLE_S: f64 = 3.0;
+    let steps = (SETTLE_S / plant.dt()).round() as usize;
+    for _ in 0..steps {
+        let s = plant.state();
+        let tau: [f64; NUM_JOINTS] = std::array::from_fn(|j| -DAMPING * s.u[6 + j]);
+        if !plant.step(&tau).state_finite {
+            return Err("emulate: the plant diverged while lying down".into());
+        }
+    }
+    let q = plant.state().q;
+    plant.reset(&q, &[0.0; 18]).map_err(|e| e.to_string())
 }

@@ -5,6 +5,9 @@
 //!
 //! The control rate is `QUADCTL_TEST_RATE` (default 400 Hz).
 
+#[path = "../../core/tests/support/erd.rs"]
+mod erd;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{channel, Receiver};
@@ -556,6 +559,164 @@ fn a_base_below_the_height_bound_stops_the_bridge() {
     let b = expect_stop(&mut bridge, "is below the bound 0.650 m: the robot fell");
     assert_eq!(b["sent_on_exit"], "Disable");
     assert!(b["ticks"].as_u64().unwrap() < 100, "{b}");
+    std::thread::sleep(Duration::from_millis(1300));
+    let e = finish_emulator(emu);
+    assert_eq!(e["link_state"], "Disabled", "{e}");
+}
+
+/// A robot switched on lying on the floor (the emulator's `--lying`: it
+/// collapsed from its stance with the drives off, body and legs on the
+/// ground): with the default fall rules the bridge stands it up, saying so,
+/// then stands 1 s and trots 4 s at 0.3 m/s without being called fallen.
+/// `robot`: `default` or a URDF path.
+fn stand_up_from_the_floor_once(robot: &str) -> Result<(), String> {
+    // The stand-up is under test here, not the link's timing (a 56 ms stall
+    // of this shared machine once tripped the default 50 ms watchdog).
+    let (emu, path) = emulator(&[
+        "--lying",
+        "--robot",
+        robot,
+        STALL_TOLERANT_WATCHDOG[0],
+        STALL_TOLERANT_WATCHDOG[1],
+    ]);
+    let log = std::env::temp_dir().join(format!("quadctl-standup-{}.jsonl", std::process::id()));
+    let log_s = log.to_string_lossy().to_string();
+    let r = rate();
+    let mut bridge = spawn(&[
+        "bridge",
+        "--port",
+        &path,
+        "--rate",
+        &r,
+        "--robot",
+        robot,
+        "--vx",
+        "0.3",
+        "--stand",
+        "1",
+        "--duration",
+        "4",
+        "--log",
+        &log_s,
+        // As in the trot test: a State gap on the shared machine is not under test.
+        "--max-missed",
+        "40",
+    ]);
+    let code = bridge.wait(Duration::from_secs(60));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge ({robot}): {b}");
+    let errs = emu.stderr.clone();
+    let e = finish_emulator(emu);
+    println!("emulator ({robot}): {e}");
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let _ = std::fs::remove_file(&log);
+    let lying = errs
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|l| l.strip_prefix("EVENT "))
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "lying")
+        .expect("the emulator reports the lying pose");
+    println!("lying ({robot}): {lying}");
+    let err = bridge.stderr().join("\n");
+    if code != 0 {
+        return Err(format!("bridge stopped: {err}"));
+    }
+    // Lying: the base far below the bridge's default bound (half the stance).
+    let from = b["stand_up"]["from_height"].as_f64().unwrap();
+    let lying_height = lying["base_height"].as_f64().unwrap();
+    assert_eq!(b["stand_up"]["ran"], true, "{b}");
+    assert!(err.contains("standing up from the floor: base at"), "{err}");
+    assert!(err.contains("stood up in"), "{err}");
+    let seconds = b["stand_up"]["seconds"].as_f64().expect("stood up");
+    println!(
+        "{robot}: lying at {lying_height:.3} m (estimated {from:.3} m), up after {seconds:.2} s"
+    );
+    assert!(seconds <= 5.0, "{b}");
+    if e["fell"] != false || e["stood_up_at"].is_null() {
+        return Err(format!("fell after standing up: {e}"));
+    }
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        lines.first().map(|l| l["mode"].clone()),
+        Some("stand_up".into())
+    );
+    assert_eq!(lines.last().map(|l| l["mode"].clone()), Some("walk".into()));
+    let x = e["base_position"][0].as_f64().unwrap();
+    if x < 0.5 {
+        return Err(format!("trotted only {x} m: {e}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn the_default_robot_stands_up_from_the_floor_and_trots() {
+    with_attempts("the default robot's stand-up", || {
+        stand_up_from_the_floor_once("default")
+    });
+}
+
+#[test]
+fn anymal_c_and_go1_stand_up_from_the_floor_and_trot() {
+    for (name, urdf) in [
+        ("ANYmal C", "anymal_c_simple_description/urdf/anymal.urdf"),
+        ("Go1", "go1_description/urdf/go1.urdf"),
+    ] {
+        let path = erd::erd_robot(urdf).to_string_lossy().to_string();
+        println!("{name}: {path}");
+        let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        let mut failures = Vec::new();
+        for attempt in 1..=ATTEMPTS {
+            match stand_up_from_the_floor_once(&path) {
+                Ok(()) => break,
+                Err(why) => {
+                    println!("{name}: attempt {attempt} failed: {why}");
+                    failures.push(why);
+                }
+            }
+        }
+        assert!(failures.len() < ATTEMPTS, "{name}: {failures:?}");
+    }
+}
+
+/// A robot that does not get up in time (here the height bound is above its
+/// stance) is stopped with the reason and the bound it missed, and disabled.
+#[test]
+fn a_stand_up_that_does_not_get_up_in_time_stops_the_bridge() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (emu, path) = emulator(&[
+        "--lying",
+        STALL_TOLERANT_WATCHDOG[0],
+        STALL_TOLERANT_WATCHDOG[1],
+    ]);
+    let extra = [
+        "--stand",
+        "5",
+        "--duration",
+        "0",
+        "--min-height",
+        "0.65",
+        "--stand-up-limit",
+        "2.5",
+    ];
+    let mut bridge = bridge_on(&path, &extra);
+    let b = expect_stop(
+        &mut bridge,
+        "the robot did not stand up within 2.5 s (--stand-up-limit): base at",
+    );
+    assert_eq!(b["stop"]["rule"], "stand_up_timeout", "{b}");
+    assert!(b["stand_up"]["seconds"].is_null(), "{b}");
+    let t = b["stop"]["time"].as_f64().unwrap();
+    assert!((2.5..3.0).contains(&t), "{b}");
+    assert!(bridge
+        .stderr()
+        .join("\n")
+        .contains("below the bound 0.650 m (--min-height)"));
+    assert_eq!(b["sent_on_exit"], "Disable");
     std::thread::sleep(Duration::from_millis(1300));
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");

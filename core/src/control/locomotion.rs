@@ -19,7 +19,6 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
 use crate::gait::{transition, Gait};
-use crate::model::default_robot::DEFAULT_STANDING_JOINTS;
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
 use crate::plan::com::ComState;
 use crate::plan::motion::{
@@ -43,7 +42,10 @@ pub struct LocomotionSettings {
     pub late_touchdown_depth: f64,
     /// Swing progress after which a measured contact counts as an early touchdown.
     pub early_touchdown_progress: f64,
-    /// The standing joint angles the stand-up goes to.
+    /// The standing joint angles the stand-up goes to: the robot's own
+    /// stance, the one the planner's heights and footholds were built for
+    /// (another robot's angles would hand the standing controller a pose
+    /// its references do not match).
     pub nominal_joints: [f64; 12],
     /// Along the axes where the gait's own motion swings within a cycle (see
     /// [`oscillating_axes`]), the footholds' inverted-pendulum term sees the
@@ -410,7 +412,7 @@ impl Locomotion {
             feet,
             mode: Mode::Stand,
             mode_start: 0.0,
-            stand_from: DEFAULT_STANDING_JOINTS,
+            stand_from: settings.nominal_joints,
             gait_start: 0.0,
             plan: None,
             swings: [None, None, None, None],
@@ -742,7 +744,7 @@ impl Locomotion {
         // Smooth (quintic) blend from the initial pose to the nominal stance.
         let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
         let q = std::array::from_fn(|j| {
-            self.stand_from[j] + blend * (DEFAULT_STANDING_JOINTS[j] - self.stand_from[j])
+            self.stand_from[j] + blend * (self.settings.nominal_joints[j] - self.stand_from[j])
         });
         if s >= 1.0 {
             self.mode = Mode::Stand;
