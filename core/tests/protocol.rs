@@ -346,19 +346,6 @@ fn example_frames() -> (Vec<u8>, Vec<u8>, Vec<u8>) {
 }
 
 #[test]
-fn print_documented_examples() {
-    let (ping, enable, cmd) = example_frames();
-    println!("Ping raw:    {}", hex(&raw_of(&ping)));
-    println!("Ping wire:   {}", hex(&ping));
-    println!("Enable raw:  {}", hex(&raw_of(&enable)));
-    println!("Enable wire: {}", hex(&enable));
-    println!("Command raw (first 32): {}", hex(&raw_of(&cmd)[..32]));
-    println!("Command wire (first 32): {}", hex(&cmd[..32]));
-    println!("Command wire (last 8): {}", hex(&cmd[cmd.len() - 8..]));
-    println!("Command wire length: {}", cmd.len());
-}
-
-#[test]
 fn documented_examples_known_answers() {
     let (ping, enable, cmd) = example_frames();
     assert_eq!(hex(&raw_of(&ping)), PING_RAW);
