@@ -142,8 +142,9 @@ impl LocomotionSettings {
     /// built for `robot` standing on `joints`. Measured in the plant: every
     /// test of the closed-loop suite walks with it, the bound and the gallop
     /// without a tilt reference or an entry lean, except that the 1 m/s trot
-    /// on the state estimate with command latency and stalls falls on 2 to 3
-    /// of 20 noise seeds (none with the point-mass loop).
+    /// on the state estimate with command latency and stalls falls on 8 of 20
+    /// noise seeds (none with the point-mass loop); and the bound pitches to
+    /// 0.62 rad, the gallop drifts sideways (docs/ALGORITHMS.md 10.4).
     pub fn tracking_body_plan(mut self, robot: &Quadruped, joints: &[f64; 12]) -> Self {
         self.track_body_plan = true;
         self.planner.body = PlannerSettings::for_robot(robot, joints).body;
