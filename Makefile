@@ -133,6 +133,8 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	target/release/quadctl sim --gait trot --vx 0.5 --duration 20 | grep -E '"(real_time_factor|fell)"'
 	@echo "== the planner's verdict against the closed loop: 210 seeded gaits and commands, 20 s each"
 	target/release/quadctl agree --cases 210 --seed 1
+	@echo "== the same, the loop tracking the body plan and the verdict judging it"
+	target/release/quadctl agree --cases 210 --seed 1 --body-loop
 	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
 	tests/bench-bridge.sh target/release/quadctl
 	@echo "== the same core in wasm under node"

@@ -1210,7 +1210,8 @@ fn entry_phase_keeps_the_most_feet_down() {
     assert!((entry(GaitPreset::StaticWalk) - 0.2).abs() < 1e-12);
     // Gallop: the hind pair over [0.1, 0.38) and the fore pair over [0.6, 0.88).
     assert!((entry(GaitPreset::Gallop) - 0.1).abs() < 1e-12);
-    // Three legs down for 0.5 of the cycle beats two for 0.6.
+    // Three legs down over [0.4, 0.6) (LF RF RH) and [0.6, 0.85) (RF LH RH),
+    // fewer elsewhere: the longer of the two three-leg intervals, not the first.
     let g = Gait::new(
         "three then two",
         1.0,
@@ -1218,19 +1219,9 @@ fn entry_phase_keeps_the_most_feet_down() {
             LegPhases::new(0.0, 0.6),
             LegPhases::new(0.4, 0.0),
             LegPhases::new(0.6, 0.1),
-            LegPhases::new(0.9, 0.4),
+            LegPhases::new(0.3, 0.85),
         ],
     )
     .expect("valid");
-    let (intervals, n) = g.stance_intervals();
-    let best = intervals[..n]
-        .iter()
-        .max_by(|a, b| {
-            let c = |s: &[bool; 4]| s.iter().filter(|&&x| x).count();
-            (c(&a.stance), a.length)
-                .partial_cmp(&(c(&b.stance), b.length))
-                .unwrap()
-        })
-        .unwrap();
-    assert_eq!(g.entry_phase(), best.start);
+    assert!((g.entry_phase() - 0.6).abs() < 1e-12, "{}", g.entry_phase());
 }

@@ -233,6 +233,31 @@ impl Collector {
 }
 
 impl Collector {
+    /// `leg` missing its foothold by `miss` (m) from the pose `from` says; at
+    /// the first sample after a flight a landing reason, else a reach reason.
+    fn reach(
+        &mut self,
+        leg: usize,
+        t: f64,
+        miss: f64,
+        landing: bool,
+        from: impl FnOnce() -> String,
+    ) {
+        let kind = if landing {
+            ReasonKind::Landing
+        } else {
+            ReasonKind::Reach
+        };
+        self.add(kind, Some(leg), 0, t, miss, "m", None, || {
+            format!(
+                "{} cannot reach its foothold from {}: {:.0} mm short",
+                LEG_NAMES[leg],
+                from(),
+                1e3 * miss
+            )
+        });
+    }
+
     /// `leg`'s joint torques `J^T f` against their URDF limits at `t`, each
     /// excess a torque reason with the push it costs (`dt_m`: the sample's
     /// seconds over the mass).
@@ -586,18 +611,8 @@ fn judge_point_mass(
                 let (miss, jac) = kin.solve_leg(l, &target);
                 jacobians.push(jac);
                 if miss > vs.reach_tolerance {
-                    let kind = if after_flight && j == 0 {
-                        ReasonKind::Landing
-                    } else {
-                        ReasonKind::Reach
-                    };
-                    c.add(kind, Some(l), 0, t, miss, "m", None, || {
-                        format!(
-                            "{} cannot reach its foothold from the planned base: {:.0} mm short (CoM at {:.3} m)",
-                            LEG_NAMES[l],
-                            1e3 * miss,
-                            p.z
-                        )
+                    c.reach(l, t, miss, after_flight && j == 0, || {
+                        format!("the planned base (CoM at {:.3} m)", p.z)
                     });
                 }
             }
@@ -808,19 +823,10 @@ fn judge_body(
                 }
                 let (miss, jac) = kin.solve_leg(l, &target);
                 if miss > vs.reach_tolerance {
-                    let kind = if lands && j == 0 {
-                        ReasonKind::Landing
-                    } else {
-                        ReasonKind::Reach
-                    };
-                    c.add(kind, Some(l), 0, t, miss, "m", None, || {
+                    c.reach(l, t, miss, lands && j == 0, || {
                         format!(
-                            "{} cannot reach its foothold from the planned body: {:.0} mm short (CoM at {:.3} m, roll {:.2}, pitch {:.2} rad)",
-                            LEG_NAMES[l],
-                            1e3 * miss,
-                            x.p.z,
-                            x.theta.x,
-                            x.theta.y
+                            "the planned body (CoM at {:.3} m, roll {:.2}, pitch {:.2} rad)",
+                            x.p.z, x.theta.x, x.theta.y
                         )
                     });
                     continue;
