@@ -58,9 +58,9 @@ fn main() {
         ("state", Message::State(state)),
     ] {
         bench(&format!("encode_{name}"), |i| {
-            black_box(encode(black_box(&msg), i as u16, &mut buf).unwrap());
+            black_box(encode(black_box(&msg), i as u16, 1, &mut buf).unwrap());
         });
-        let n = encode(&msg, 0, &mut buf).unwrap();
+        let n = encode(&msg, 0, 1, &mut buf).unwrap();
         let wire = buf[..n].to_vec();
         let mut d = Decoder::new();
         bench(&format!("decode_{name}"), |_| {
@@ -70,8 +70,16 @@ fn main() {
         });
     }
     let mut link = RobotLink::new(RobotLinkConfig::default());
+    let hello = Frame {
+        seq: 0,
+        session: 0,
+        message: Message::Hello { nonce: 7 },
+    };
+    link.on_frame(0, &hello);
+    let session = link.session();
     let enable = Frame {
         seq: 0,
+        session,
         message: Message::Enable,
     };
     link.on_frame(0, &enable);
@@ -79,6 +87,7 @@ fn main() {
         let t = i as u64 * 2500;
         let f = Frame {
             seq: (i + 1) as u16,
+            session,
             message: Message::Command(cmd),
         };
         black_box(link.on_frame(t, &f));

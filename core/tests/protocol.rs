@@ -45,9 +45,16 @@ fn hex(b: &[u8]) -> String {
         .join(" ")
 }
 
+/// The session of the frames of the tests that are not about sessions.
+const SESSION: u32 = 0x1122_3344;
+
 fn enc(msg: &Message, seq: u16) -> Vec<u8> {
+    enc_in(msg, seq, SESSION)
+}
+
+fn enc_in(msg: &Message, seq: u16, session: u32) -> Vec<u8> {
     let mut out = [0u8; MAX_ENCODED_LEN];
-    let n = encode(msg, seq, &mut out).expect("encode");
+    let n = encode(msg, seq, session, &mut out).expect("encode");
     out[..n].to_vec()
 }
 
@@ -73,11 +80,8 @@ fn decode_one(bytes: &[u8]) -> Result<Frame, ProtocolError> {
     v[0]
 }
 
-fn command(t_us: u32, f: impl Fn(usize, usize) -> f32) -> CommandMsg {
-    let mut c = CommandMsg {
-        t_us,
-        ..Default::default()
-    };
+fn command(f: impl Fn(usize, usize) -> f32) -> CommandMsg {
+    let mut c = CommandMsg::default();
     for (j, jc) in c.joints.iter_mut().enumerate() {
         *jc = JointCommand {
             q: f(j, 0),
@@ -91,7 +95,7 @@ fn command(t_us: u32, f: impl Fn(usize, usize) -> f32) -> CommandMsg {
 }
 
 fn sample_command() -> CommandMsg {
-    command(1_000_000, |j, k| match k {
+    command(|j, k| match k {
         0 => 0.1 * j as f32 - 0.5,
         1 => -0.25,
         2 => 1.5,
@@ -102,7 +106,7 @@ fn sample_command() -> CommandMsg {
 
 fn random_command_buf(r: &mut Rng) -> CommandMsg {
     let vals: Vec<f32> = (0..60).map(|_| r.finite_f32()).collect();
-    command(r.u64() as u32, |j, k| {
+    command(|j, k| {
         let v = vals[j * 5 + k];
         if k >= 3 {
             v.abs()
@@ -121,7 +125,7 @@ fn random_state(r: &mut Rng) -> StateMsg {
         rx_bad_frames: r.u64() as u32,
         last_cmd_seq: r.u64() as u16,
         fault_code: r.u64() as u16,
-        last_cmd_t_us: r.u64() as u32,
+        rx_foreign: r.u64() as u32,
         ..Default::default()
     };
     for v in
@@ -156,6 +160,8 @@ fn all_messages() -> Vec<Message> {
         Message::Disable,
         Message::EStop,
         Message::Ping { nonce: 0xDEAD_BEEF },
+        Message::Hello { nonce: 0x0BAD_F00D },
+        Message::Welcome { nonce: 0x0BAD_F00D },
         Message::State(level_state()),
         Message::Pong {
             nonce: 0xDEAD_BEEF,
@@ -173,7 +179,7 @@ fn assert_round_trip(msg: &Message, seq: u16) {
     assert_eq!(wire.len(), msg.msg_type().encoded_len());
     assert!(wire[..wire.len() - 1].iter().all(|b| *b != 0));
     let f = decode_one(&wire).unwrap_or_else(|e| panic!("{msg:?}: {e}"));
-    assert_eq!(f.seq, seq);
+    assert_eq!((f.seq, f.session), (seq, SESSION));
     assert_eq!(enc(&f.message, seq), wire, "bits differ for {msg:?}");
     assert_eq!(f.message.msg_type(), msg.msg_type());
 }
@@ -188,16 +194,19 @@ fn crc_is_crc32_iso_hdlc_with_its_check_value() {
 
 #[test]
 fn frame_sizes() {
+    assert_eq!(HEADER_LEN, 8);
     assert_eq!(MAX_FRAME_LEN, 252);
     assert_eq!(MAX_ENCODED_LEN, 254);
-    assert_eq!(COMMAND_PAYLOAD_LEN, 244);
+    assert_eq!(COMMAND_PAYLOAD_LEN, 240);
     assert_eq!(STATE_PAYLOAD_LEN, 212);
     assert_eq!(MessageType::Command.encoded_len(), 254);
-    assert_eq!(MessageType::State.encoded_len(), 222);
-    assert_eq!(MessageType::Enable.encoded_len(), 10);
-    assert_eq!(MessageType::Ping.encoded_len(), 14);
-    assert_eq!(MessageType::Pong.encoded_len(), 22);
-    assert_eq!(MessageType::Error.encoded_len(), 16);
+    assert_eq!(MessageType::State.encoded_len(), 226);
+    assert_eq!(MessageType::Enable.encoded_len(), 14);
+    assert_eq!(MessageType::Ping.encoded_len(), 18);
+    assert_eq!(MessageType::Hello.encoded_len(), 18);
+    assert_eq!(MessageType::Welcome.encoded_len(), 18);
+    assert_eq!(MessageType::Pong.encoded_len(), 26);
+    assert_eq!(MessageType::Error.encoded_len(), 20);
     for t in MessageType::ALL {
         assert_eq!(MessageType::from_u8(t as u8), Some(t));
         assert!(t.encoded_len() <= MAX_ENCODED_LEN);
@@ -210,9 +219,9 @@ fn frame_sizes() {
     let cmd_bps = 400 * 10 * MessageType::Command.encoded_len();
     let state_bps = 400 * 10 * MessageType::State.encoded_len();
     println!("PC->robot {cmd_bps} bit/s, robot->PC {state_bps} bit/s");
-    assert_eq!((cmd_bps, state_bps), (1_016_000, 888_000));
+    assert_eq!((cmd_bps, state_bps), (1_016_000, 904_000));
     assert!(cmd_bps > 921_600);
-    assert!(cmd_bps * 100 / 2_000_000 == 50 && state_bps * 100 / 2_000_000 == 44);
+    assert!(cmd_bps * 100 / 2_000_000 == 50 && state_bps * 100 / 2_000_000 == 45);
 }
 
 #[test]
@@ -221,14 +230,14 @@ fn small_buffers_are_refused() {
     let mut out = [0u8; MAX_ENCODED_LEN];
     for n in 0..MAX_ENCODED_LEN {
         assert!(matches!(
-            encode(&msg, 1, &mut out[..n]),
+            encode(&msg, 1, SESSION, &mut out[..n]),
             Err(ProtocolError::BufferTooSmall { needed: 254 })
         ));
     }
-    assert_eq!(encode(&msg, 1, &mut out), Ok(254));
+    assert_eq!(encode(&msg, 1, SESSION, &mut out), Ok(254));
     assert_eq!(
-        encode_frame(1, 1, 0, &[0u8; MAX_PAYLOAD_LEN + 1], &mut out),
-        Err(ProtocolError::PayloadTooLong { len: 245 })
+        encode_frame(2, 1, 0, SESSION, &[0u8; MAX_PAYLOAD_LEN + 1], &mut out),
+        Err(ProtocolError::PayloadTooLong { len: 241 })
     );
 }
 
@@ -241,7 +250,7 @@ fn every_message_round_trips() {
             assert_round_trip(m, seq.wrapping_add(i as u16));
         }
         let f = decode_one(&enc(m, 42)).unwrap();
-        if !matches!(m, Message::State(_)) || i == 5 {
+        if !matches!(m, Message::State(_)) || i == 7 {
             assert_eq!(&f.message, m);
         }
     }
@@ -265,7 +274,7 @@ fn extreme_values_round_trip_bit_exactly() {
     ];
     for (i, &v) in specials.iter().enumerate() {
         let gain = if v.is_sign_negative() { -v } else { v };
-        let c = command(u32::MAX - i as u32, |j, k| match k {
+        let c = command(|j, k| match k {
             3 | 4 => gain,
             _ => specials[(i + j + k) % specials.len()],
         });
@@ -327,65 +336,224 @@ fn random_messages_round_trip() {
 
 // ---------------------------------------------------------------- known answers
 
-const PING_RAW: &str = "01 05 01 00 78 56 34 12 3B 7B C5 BE";
-const PING_WIRE: &str = "04 01 05 01 09 78 56 34 12 3B 7B C5 BE 00";
-const ENABLE_RAW: &str = "01 02 02 00 95 0E 4A A8";
-const ENABLE_WIRE: &str = "04 01 02 02 05 95 0E 4A A8 00";
-const COMMAND_RAW_HEAD: &str = "01 01 03 00 40 42 0F 00 00 00 00 BF 00 00 80 BE \
-                                00 00 C0 3F 00 00 20 42 00 00 80 3F CD CC CC BE";
-const COMMAND_WIRE_HEAD: &str = "04 01 01 03 04 40 42 0F 01 01 01 02 BF 01 03 80 \
-                                 BE 01 03 C0 3F 01 03 20 42 01 07 80 3F CD CC CC";
-const COMMAND_WIRE_TAIL: &str = "07 80 3F F3 C4 68 83 00";
+/// The session of the worked examples: the first one of a robot whose boot
+/// id is 0x5A17_0000.
+const DOC_SESSION: u32 = 0x5A17_0001;
+const DOC_NONCE: u32 = 0x9E37_79B9;
 
-fn example_frames() -> (Vec<u8>, Vec<u8>, Vec<u8>) {
-    (
-        enc(&Message::Ping { nonce: 0x1234_5678 }, 1),
-        enc(&Message::Enable, 2),
-        enc(&Message::Command(sample_command()), 3),
-    )
+/// The documented Command: joint i has q = -0.5 + 0.125 i (exact in
+/// binary, so f32 and f64 arithmetic agree), dq = -0.25, tau_ff = 1.5,
+/// kp = 40, kd = 1.
+fn doc_command() -> CommandMsg {
+    command(|j, k| match k {
+        0 => -0.5 + 0.125 * j as f32,
+        1 => -0.25,
+        2 => 1.5,
+        3 => 40.0,
+        _ => 1.0,
+    })
 }
+
+/// (name, frame on the wire) of every worked example of section 8, in the
+/// order of the restart it walks through.
+fn doc_examples() -> Vec<(&'static str, Vec<u8>)> {
+    let busy = Message::error(ErrorCode::SessionBusy, 0x0C0F_FEE0);
+    let wrong = Message::error(ErrorCode::WrongSession, 0x5A17_0001);
+    vec![
+        ("ping", enc_in(&Message::Ping { nonce: 0x1234_5678 }, 1, 0)),
+        ("hello", enc_in(&Message::Hello { nonce: DOC_NONCE }, 2, 0)),
+        (
+            "welcome",
+            enc_in(&Message::Welcome { nonce: DOC_NONCE }, 0x0230, DOC_SESSION),
+        ),
+        ("enable", enc_in(&Message::Enable, 3, DOC_SESSION)),
+        (
+            "command",
+            enc_in(&Message::Command(doc_command()), 4, DOC_SESSION),
+        ),
+        ("busy", enc_in(&busy, 0x0231, DOC_SESSION)),
+        ("wrong", enc_in(&wrong, 0x0232, 0x5A17_0002)),
+    ]
+}
+
+/// 16 bytes a line, as the document shows frames.
+fn block(b: &[u8]) -> String {
+    b.chunks(16).map(hex).collect::<Vec<_>>().join("\n")
+}
+
+const DOC: &str = include_str!("../../docs/PROTOCOL.md");
 
 #[test]
 fn documented_examples_known_answers() {
-    let (ping, enable, cmd) = example_frames();
-    assert_eq!(hex(&raw_of(&ping)), PING_RAW);
-    assert_eq!(hex(&ping), PING_WIRE);
-    assert_eq!(hex(&raw_of(&enable)), ENABLE_RAW);
-    assert_eq!(hex(&enable), ENABLE_WIRE);
-    assert_eq!(hex(&raw_of(&cmd)[..32]), COMMAND_RAW_HEAD);
-    assert_eq!(hex(&cmd[..32]), COMMAND_WIRE_HEAD);
-    assert_eq!(hex(&cmd[cmd.len() - 8..]), COMMAND_WIRE_TAIL);
+    let ex = doc_examples();
+    let wire = |name: &str| ex.iter().find(|(n, _)| *n == name).unwrap().1.clone();
+    // A few known answers written out here too, so that a change of the
+    // encoder cannot move the document and this test along with it.
+    assert_eq!(
+        hex(&raw_of(&wire("enable"))),
+        "02 02 03 00 01 00 17 5A 8A E0 8D 00"
+    );
+    assert_eq!(
+        hex(&wire("enable")),
+        "04 02 02 03 02 01 06 17 5A 8A E0 8D 01 00"
+    );
+    assert_eq!(
+        hex(&wire("hello")),
+        "04 02 06 02 01 01 01 01 09 B9 79 37 9E 36 0E 44 C7 00"
+    );
+    let cmd = wire("command");
     assert_eq!(cmd.len(), 254);
-    // And the document shows exactly these bytes (16 per line there).
-    let doc = include_str!("../../docs/PROTOCOL.md");
-    let lines = |s: &str| -> Vec<String> {
-        let b: Vec<&str> = s.split(' ').collect();
-        b.chunks(16).map(|c| c.join(" ")).collect()
-    };
-    for s in [
-        PING_RAW,
-        PING_WIRE,
-        ENABLE_RAW,
-        ENABLE_WIRE,
-        COMMAND_RAW_HEAD,
-        COMMAND_WIRE_HEAD,
-        COMMAND_WIRE_TAIL,
-    ]
-    .iter()
-    .flat_map(|s| lines(s))
-    {
-        assert!(doc.contains(&s), "docs/PROTOCOL.md lacks `{s}`");
+    assert_eq!(hex(&cmd[cmd.len() - 8..]), "07 80 3F 50 C9 AE C9 00");
+    // The document shows every example in full, frame and wire, as blocks of
+    // 16 bytes a line.
+    for (name, w) in &ex {
+        for b in [block(&raw_of(w)), block(w)] {
+            assert!(
+                DOC.contains(&b),
+                "docs/PROTOCOL.md lacks the {name} example:\n{b}"
+            );
+        }
+    }
+    // Its joint targets as bytes (q = -0.5 + 0.125 i).
+    for (j, jc) in doc_command().joints.iter().enumerate() {
+        let row = format!("| {j} | {} | `{}` |", jc.q, hex(&jc.q.to_le_bytes()));
+        assert!(DOC.contains(&row), "docs/PROTOCOL.md lacks `{row}`");
     }
     // The documented bytes decode back to the documented messages.
-    let f = decode_one(&ping).unwrap();
+    let f = decode_one(&wire("welcome")).unwrap();
     assert_eq!(
         f,
         Frame {
-            seq: 1,
-            message: Message::Ping { nonce: 0x1234_5678 }
+            seq: 0x0230,
+            session: DOC_SESSION,
+            message: Message::Welcome { nonce: DOC_NONCE }
         }
     );
-    assert_eq!(decode_one(&enable).unwrap().message, Message::Enable);
+    let f = decode_one(&wire("command")).unwrap();
+    assert_eq!(f.message, Message::Command(doc_command()));
+    assert_eq!((f.seq, f.session), (4, DOC_SESSION));
+    let f = decode_one(&wire("wrong")).unwrap();
+    assert_eq!(
+        f.message,
+        Message::error(ErrorCode::WrongSession, DOC_SESSION)
+    );
+}
+
+/// The version 1 frames of the version 1 document (Ping seq 1, Enable seq
+/// 2) are refused as version 1, with a message that says why, and the robot
+/// answers them with Error Version (detail 1); nothing in them is acted on.
+#[test]
+fn version_1_frames_are_refused_with_a_clear_error() {
+    let v1_ping = "04 01 05 01 09 78 56 34 12 3B 7B C5 BE 00";
+    let v1_enable = "04 01 02 02 05 95 0E 4A A8 00";
+    let mut l = granted(RobotLinkConfig::default());
+    for (k, w) in [v1_ping, v1_enable].iter().enumerate() {
+        assert!(
+            DOC.contains(w),
+            "docs/PROTOCOL.md lacks the version 1 frame `{w}`"
+        );
+        let bytes: Vec<u8> = w
+            .split(' ')
+            .map(|b| u8::from_str_radix(b, 16).unwrap())
+            .collect();
+        let (v, stats) = decode_all(&bytes);
+        assert_eq!(v, [Err(ProtocolError::Version { got: 1 })]);
+        assert_eq!((stats.version_errors, stats.frames_ok), (1, 0));
+        let e = ProtocolError::Version { got: 1 };
+        assert!(e.to_string().contains("predates sessions"), "{e}");
+        let t = 100 * MS * (k as u64 + 1);
+        assert_eq!(
+            l.on_decode_error(t, &e),
+            Some(Message::error(ErrorCode::Version, 1))
+        );
+    }
+    assert_eq!(l.state(), LinkState::Disabled);
+    let mut s = StateMsg::default();
+    l.fill_state(&mut s);
+    assert_eq!(s.rx_bad_frames, 2);
+}
+
+/// Every timing and stop number of the document's tables is the protocol
+/// module's (the bridge, the monitor and the robot link read them there).
+#[test]
+fn the_documented_timings_are_the_protocol_modules() {
+    use quadcore::protocol::timing::*;
+    let ms = |us: u64| us as f64 / 1000.0;
+    let rows = [
+        format!(
+            "| State from the robot | **{} Hz**, every {} ms",
+            1_000_000 / STATE_PERIOD_US,
+            ms(STATE_PERIOD_US)
+        ),
+        format!(
+            "| Command from the PC | {} Hz",
+            1_000_000 / COMMAND_PERIOD_US
+        ),
+        format!(
+            "| watchdog timeout | **{} ms** ({} Command periods)",
+            ms(WATCHDOG_TIMEOUT_US),
+            WATCHDOG_TIMEOUT_US / COMMAND_PERIOD_US
+        ),
+        format!(
+            "| damping after Disable | {} s, then Disabled |",
+            DISABLE_DAMPING_US as f64 / 1e6
+        ),
+        format!("| Error rate limit | one per {} ms", ms(MIN_ERROR_INTERVAL_US)),
+        format!(
+            "| first State (Connecting) | {} s |",
+            FIRST_STATE_TIMEOUT_US as f64 / 1e6
+        ),
+        format!(
+            "| Hello and Enable repeat | every {} ms until answered |",
+            ms(HANDSHAKE_REPEAT_US)
+        ),
+        format!(
+            "| handshake limit | {} s from the first Hello |",
+            HANDSHAKE_LIMIT_US as f64 / 1e6
+        ),
+        format!(
+            "| StateTimeout | no new State for N = {MAX_MISSED_STATES} control periods at {} Hz: `now - last State >= {} ms`",
+            1_000_000 / COMMAND_PERIOD_US,
+            ms(MAX_MISSED_STATES as u64 * COMMAND_PERIOD_US)
+        ),
+        format!(
+            "more than {} % of the last {ERROR_WINDOW} frames from the robot rejected",
+            MAX_ERROR_RATE * 100.0
+        ),
+        format!("| Tilt | base tilt (angle between base z and world z, `acos(1 - 2 (x^2 + y^2))` for the unit quaternion) above {MAX_TILT_RAD} rad |"),
+        format!(
+            "| BaseHeight | the estimated base height below {MIN_HEIGHT_FRACTION} of the standing height"
+        ),
+        format!("sends Disable {STOP_REPEATS} times (EStop {STOP_REPEATS} times"),
+        format!("| damping gain | firmware setting, {DAMPING_KD:.1} N m s/rad by default |"),
+    ];
+    for row in rows {
+        assert!(DOC.contains(&row), "docs/PROTOCOL.md lacks `{row}`");
+    }
+    // The defaults of the state machines are these numbers.
+    let r = RobotLinkConfig::default();
+    assert_eq!(
+        (
+            r.watchdog_timeout_us,
+            r.disable_damping_us,
+            r.min_error_interval_us
+        ),
+        (
+            WATCHDOG_TIMEOUT_US,
+            DISABLE_DAMPING_US,
+            MIN_ERROR_INTERVAL_US
+        )
+    );
+    assert_eq!(r.damping_kd, DAMPING_KD);
+    let m = MonitorConfig::default();
+    assert_eq!(
+        (m.tick_us, m.max_missed_ticks, m.error_window),
+        (COMMAND_PERIOD_US, MAX_MISSED_STATES, ERROR_WINDOW)
+    );
+    assert_eq!(
+        (m.max_error_rate, m.max_tilt_rad),
+        (MAX_ERROR_RATE, MAX_TILT_RAD)
+    );
 }
 
 // ---------------------------------------------------------------- rejections
@@ -399,14 +567,14 @@ fn each_kind_of_bad_frame_is_rejected_and_counted() {
         d.feed(bytes, |r| v.push(r));
         v
     };
-    // Wrong version.
-    let n = encode_frame(2, MessageType::Enable as u8, 0, &[], &mut out).unwrap();
+    // Wrong version (3; version 1 has a test of its own).
+    let n = encode_frame(3, MessageType::Enable as u8, 0, SESSION, &[], &mut out).unwrap();
     assert_eq!(
         push(&out[..n], &mut d),
-        [Err(ProtocolError::Version { got: 2 })]
+        [Err(ProtocolError::Version { got: 3 })]
     );
     // Unknown type.
-    let n = encode_frame(1, 0x42, 0, &[], &mut out).unwrap();
+    let n = encode_frame(PROTOCOL_VERSION, 0x42, 0, SESSION, &[], &mut out).unwrap();
     assert_eq!(
         push(&out[..n], &mut d),
         [Err(ProtocolError::UnknownType { got: 0x42 })]
@@ -416,10 +584,20 @@ fn each_kind_of_bad_frame_is_rejected_and_counted() {
         (MessageType::Ping, 3),
         (MessageType::Ping, 5),
         (MessageType::Enable, 1),
-        (MessageType::Command, 243),
+        (MessageType::Command, 239),
         (MessageType::State, 0),
+        (MessageType::Hello, 0),
+        (MessageType::Welcome, 8),
     ] {
-        let n = encode_frame(1, t as u8, 0, &vec![1u8; len], &mut out).unwrap();
+        let n = encode_frame(
+            PROTOCOL_VERSION,
+            t as u8,
+            0,
+            SESSION,
+            &vec![1u8; len],
+            &mut out,
+        )
+        .unwrap();
         assert_eq!(
             push(&out[..n], &mut d),
             [Err(ProtocolError::Length {
@@ -440,9 +618,20 @@ fn each_kind_of_bad_frame_is_rejected_and_counted() {
         push(&w, &mut d)[..],
         [Err(ProtocolError::Crc { .. })]
     ));
-    // Too short: 1..=7 decoded bytes.
+    // Too short: 1..=7 decoded bytes (before the CRC check), and 8..=11
+    // bytes of this version with a valid CRC (shorter than a header and CRC).
     for k in 1..8 {
         let raw = vec![0x11u8; k];
+        let mut w = vec![0u8; k + 2];
+        let m = cobs::encode(&raw, &mut w);
+        w.truncate(m);
+        w.push(0);
+        assert_eq!(push(&w, &mut d), [Err(ProtocolError::TooShort { len: k })]);
+    }
+    for k in 8..12 {
+        let mut raw = vec![0x11u8; k - 4];
+        raw[0] = PROTOCOL_VERSION;
+        raw.extend(crc32(&raw).to_le_bytes());
         let mut w = vec![0u8; k + 2];
         let m = cobs::encode(&raw, &mut w);
         w.truncate(m);
@@ -471,15 +660,15 @@ fn each_kind_of_bad_frame_is_rejected_and_counted() {
         DecoderStats {
             frames_ok: 1,
             crc_errors: 1,
-            framing_errors: 7 + 1 + 1,
+            framing_errors: 7 + 4 + 1 + 1,
             version_errors: 1,
-            length_errors: 5,
+            length_errors: 7,
             unknown_type: 1,
             value_errors: 0,
         }
     );
-    assert_eq!(s.errors(), 17);
-    assert_eq!(s.bad_frames(), 16);
+    assert_eq!(s.errors(), 23);
+    assert_eq!(s.bad_frames(), 22);
 }
 
 #[test]
@@ -496,7 +685,7 @@ fn non_finite_and_negative_gain_commands_are_rejected() {
                 -1.0,
                 -f32::MIN_POSITIVE,
             ] {
-                let c = command(7, |j, k| if j == joint && k == field { bad } else { 0.5 });
+                let c = command(|j, k| if j == joint && k == field { bad } else { 0.5 });
                 let negative = bad.is_finite();
                 if negative && field < 3 {
                     // Negative targets and torques are fine.
@@ -515,10 +704,12 @@ fn non_finite_and_negative_gain_commands_are_rejected() {
                     }
                 };
                 // encode refuses it ...
-                assert_eq!(encode(&Message::Command(c), 0, &mut out), Err(want));
+                assert_eq!(
+                    encode(&Message::Command(c), 0, SESSION, &mut out),
+                    Err(want)
+                );
                 // ... and a hand-made frame with it is rejected on decode.
                 let mut payload = [0u8; COMMAND_PAYLOAD_LEN];
-                payload[..4].copy_from_slice(&7u32.to_le_bytes());
                 for j in 0..12 {
                     let f = [
                         c.joints[j].q,
@@ -528,11 +719,12 @@ fn non_finite_and_negative_gain_commands_are_rejected() {
                         c.joints[j].kd,
                     ];
                     for (k, v) in f.iter().enumerate() {
-                        let o = 4 + 20 * j + 4 * k;
+                        let o = 20 * j + 4 * k;
                         payload[o..o + 4].copy_from_slice(&v.to_le_bytes());
                     }
                 }
-                let n = encode_frame(1, 0x01, 3, &payload, &mut out).unwrap();
+                let n =
+                    encode_frame(PROTOCOL_VERSION, 0x01, 3, SESSION, &payload, &mut out).unwrap();
                 let mut got = None;
                 d.feed(&out[..n], |r| got = Some(r));
                 assert_eq!(got, Some(Err(want)));
@@ -635,8 +827,9 @@ fn frames_embedded_in_garbage_are_all_recovered() {
                 nonce: r.u64() as u32,
             },
         };
-        stream.extend(enc(&m, i));
-        sent.push((i, enc(&m, i)));
+        let session = r.u64() as u32;
+        stream.extend(enc_in(&m, i, session));
+        sent.push((i, session, enc_in(&m, i, session)));
     }
     let mut d = Decoder::new();
     let mut got = Vec::new();
@@ -652,9 +845,9 @@ fn frames_embedded_in_garbage_are_all_recovered() {
         at += n;
     }
     assert_eq!(got.len(), sent.len());
-    for (f, (seq, wire)) in got.iter().zip(&sent) {
-        assert_eq!(f.seq, *seq);
-        assert_eq!(&enc(&f.message, f.seq), wire);
+    for (f, (seq, session, wire)) in got.iter().zip(&sent) {
+        assert_eq!((f.seq, f.session), (*seq, *session));
+        assert_eq!(&enc_in(&f.message, f.seq, f.session), wire);
     }
     assert_eq!(d.stats().frames_ok, 2000);
     assert!(d.stats().errors() > 0);
@@ -733,15 +926,33 @@ fn sequence_tracker_gaps_duplicates_reordering_and_wrap() {
 
 // ---------------------------------------------------------------- robot link
 
+/// A frame of the first session of a `RobotLink::new` (1).
 fn frame(seq: u16, message: Message) -> Frame {
-    Frame { seq, message }
+    frame_in(1, seq, message)
+}
+
+fn frame_in(session: u32, seq: u16, message: Message) -> Frame {
+    Frame {
+        seq,
+        session,
+        message,
+    }
+}
+
+/// A robot link in its first session (1), granted to a Hello at time 0.
+fn granted(config: RobotLinkConfig) -> RobotLink {
+    let mut l = RobotLink::new(config);
+    let hello = frame_in(0, 0, Message::Hello { nonce: 5 });
+    assert_eq!(l.on_frame(0, &hello), Some(Message::Welcome { nonce: 5 }));
+    assert_eq!(l.session(), 1);
+    l
 }
 
 const MS: u64 = 1000;
 
 #[test]
 fn robot_link_enable_command_and_watchdog_trips_at_exactly_the_timeout() {
-    let mut l = RobotLink::new(RobotLinkConfig::default());
+    let mut l = granted(RobotLinkConfig::default());
     assert_eq!(l.state(), LinkState::Disabled);
     assert_eq!(l.tick(0).actuation, Actuation::Off);
     // Commands before Enable are ignored and reported.
@@ -765,7 +976,7 @@ fn robot_link_enable_command_and_watchdog_trips_at_exactly_the_timeout() {
     assert_eq!(l.status_flags(), status::ENABLED | status::COMMAND_ACTIVE);
     let mut s = StateMsg::default();
     l.fill_state(&mut s);
-    assert_eq!((s.last_cmd_seq, s.last_cmd_t_us), (99, c.t_us));
+    assert_eq!(s.last_cmd_seq, 99);
     // Silence: still applying at timeout - 1 us, damping at the timeout.
     let last = t;
     let tk = l.tick(last + 50 * MS - 1);
@@ -803,7 +1014,7 @@ fn robot_link_enable_command_and_watchdog_trips_at_exactly_the_timeout() {
 
 #[test]
 fn robot_link_a_command_after_the_timeout_is_not_applied() {
-    let mut l = RobotLink::new(RobotLinkConfig::default());
+    let mut l = granted(RobotLinkConfig::default());
     l.on_frame(0, &frame(1, Message::Enable));
     let c = sample_command();
     l.on_frame(MS, &frame(2, Message::Command(c)));
@@ -819,7 +1030,7 @@ fn robot_link_stale_and_duplicate_commands_are_ignored() {
         min_error_interval_us: 0,
         ..Default::default()
     };
-    let mut l = RobotLink::new(cfg);
+    let mut l = granted(cfg);
     l.on_frame(0, &frame(10, Message::Enable));
     let a = sample_command();
     let mut b = a;
@@ -827,11 +1038,11 @@ fn robot_link_stale_and_duplicate_commands_are_ignored() {
     assert_eq!(l.on_frame(1, &frame(12, Message::Command(a))), None);
     assert_eq!(
         l.on_frame(2, &frame(11, Message::Command(b))),
-        Some(Message::error(ErrorCode::StaleCommand, 11))
+        Some(Message::error(ErrorCode::StaleFrame, 11))
     );
     assert_eq!(
         l.on_frame(3, &frame(12, Message::Command(b))),
-        Some(Message::error(ErrorCode::StaleCommand, 12))
+        Some(Message::error(ErrorCode::StaleFrame, 12))
     );
     assert_eq!(l.tick(4).actuation, Actuation::Command(a));
     // A stale command does not feed the watchdog.
@@ -840,7 +1051,7 @@ fn robot_link_stale_and_duplicate_commands_are_ignored() {
 
 #[test]
 fn robot_link_disable_damps_then_disables() {
-    let mut l = RobotLink::new(RobotLinkConfig::default());
+    let mut l = granted(RobotLinkConfig::default());
     l.on_frame(0, &frame(1, Message::Enable));
     l.on_frame(MS, &frame(2, Message::Command(sample_command())));
     l.on_frame(2 * MS, &frame(3, Message::Disable));
@@ -864,7 +1075,7 @@ fn robot_link_disable_damps_then_disables() {
 #[test]
 fn robot_link_estop_latches() {
     for before in [LinkState::Disabled, LinkState::Enabled, LinkState::Damping] {
-        let mut l = RobotLink::new(RobotLinkConfig::default());
+        let mut l = granted(RobotLinkConfig::default());
         match before {
             LinkState::Enabled => {
                 l.on_frame(0, &frame(1, Message::Enable));
@@ -900,7 +1111,7 @@ fn robot_link_estop_latches() {
 
 #[test]
 fn robot_link_ping_errors_faults_and_rate_limit() {
-    let mut l = RobotLink::new(RobotLinkConfig::default());
+    let mut l = granted(RobotLinkConfig::default());
     assert_eq!(
         l.on_frame(5, &frame(1, Message::Ping { nonce: 99 })),
         Some(Message::Pong { nonce: 99, t_us: 5 })
@@ -935,6 +1146,213 @@ fn robot_link_ping_errors_faults_and_rate_limit() {
     l.clear_fault();
     assert_eq!(l.on_frame(33 * MS, &frame(4, Message::Enable)), None);
     assert_eq!(l.state(), LinkState::Enabled);
+}
+
+// ---------------------------------------------------------------- sessions
+
+fn hello(l: &mut RobotLink, t: u64, nonce: u32) -> Option<Message> {
+    l.on_frame(t, &frame_in(0, 0, Message::Hello { nonce }))
+}
+
+/// A PC restart: the first PC's session (1) trots, the PC dies, the
+/// watchdog damps; a second PC's Hello opens session 2 without a power
+/// cycle, its seqs start anew (at 0, far behind the first PC's), it enables
+/// and commands. Every frame of session 1 that arrives after that (a
+/// replayed or delayed Command, with a seq newer than any seen, an Enable,
+/// a Disable) is dropped and counted, before and after session 2 enabled.
+#[test]
+fn robot_link_a_restarted_pc_opens_a_new_session_and_old_frames_are_never_applied() {
+    let cfg = RobotLinkConfig {
+        min_error_interval_us: 0,
+        ..Default::default()
+    };
+    let mut l = granted(cfg);
+    let old = sample_command();
+    l.on_frame(MS, &frame_in(1, 100, Message::Enable));
+    let mut t = MS;
+    for seq in 101..2000u16 {
+        t += 2500;
+        assert_eq!(
+            l.on_frame(t, &frame_in(1, seq, Message::Command(old))),
+            None
+        );
+    }
+    // The PC dies: the watchdog damps, the session is no longer live.
+    assert!(l.session_live());
+    l.tick(t + 50 * MS);
+    assert_eq!(l.state(), LinkState::Damping);
+    assert!(!l.session_live());
+    // The new PC: Hello, Welcome with its nonce, session 2.
+    let t = t + 400 * MS;
+    assert_eq!(
+        hello(&mut l, t, 0xAB),
+        Some(Message::Welcome { nonce: 0xAB })
+    );
+    assert_eq!((l.session(), l.sessions_granted()), (2, 2));
+    // The robot still damps: a session alone moves nothing.
+    assert_eq!(l.tick(t).actuation, Actuation::Damp { kd: 1.0 });
+    // Session 1's frames are foreign now, whatever their seq.
+    let replay = |l: &mut RobotLink, t: u64, seq: u16, m: Message| {
+        assert_eq!(
+            l.on_frame(t, &frame_in(1, seq, m)),
+            Some(Message::error(ErrorCode::WrongSession, 1))
+        );
+    };
+    replay(&mut l, t + 1, 2000, Message::Enable);
+    assert_eq!(l.state(), LinkState::Damping);
+    replay(&mut l, t + 2, 2001, Message::Command(old));
+    assert_eq!(l.tick(t + 2).actuation, Actuation::Damp { kd: 1.0 });
+    // Session 2 enables from seq 0 and commands.
+    let mut new = sample_command();
+    new.joints[3].q = 0.75;
+    assert_eq!(l.on_frame(t + 3, &frame_in(2, 0, Message::Enable)), None);
+    assert_eq!(l.state(), LinkState::Enabled);
+    assert!(!l.watchdog_tripped());
+    assert_eq!(
+        l.on_frame(t + 4, &frame_in(2, 1, Message::Command(new))),
+        None
+    );
+    assert_eq!(l.tick(t + 4).actuation, Actuation::Command(new));
+    // A replay while session 2 is live: not applied, and does not feed the
+    // watchdog; session 1's Disable does not stop session 2 either.
+    replay(&mut l, t + 5, 2002, Message::Command(old));
+    replay(&mut l, t + 6, 2003, Message::Disable);
+    assert_eq!(l.tick(t + 6).actuation, Actuation::Command(new));
+    assert_eq!(l.state(), LinkState::Enabled);
+    assert_eq!(
+        l.tick(t + 4 + 50 * MS).actuation,
+        Actuation::Damp { kd: 1.0 }
+    );
+    let mut s = StateMsg::default();
+    l.fill_state(&mut s);
+    assert_eq!((s.rx_foreign, s.last_cmd_seq), (4, 1));
+    assert_eq!(l.rx_foreign(), 4);
+    // Frames of no session (0) are foreign too: Enable needs a Hello first.
+    assert_eq!(
+        l.on_frame(t + 100 * MS, &frame_in(0, 9, Message::Enable)),
+        Some(Message::error(ErrorCode::WrongSession, 0))
+    );
+}
+
+/// Within a session, an Enable or Disable that is not newer is not applied
+/// either: a delayed Enable cannot re-enable a robot its watchdog damped.
+#[test]
+fn robot_link_stale_enable_and_disable_of_the_session_are_ignored() {
+    let cfg = RobotLinkConfig {
+        min_error_interval_us: 0,
+        ..Default::default()
+    };
+    let mut l = granted(cfg);
+    l.on_frame(0, &frame(10, Message::Enable));
+    l.on_frame(MS, &frame(11, Message::Command(sample_command())));
+    l.tick(60 * MS);
+    assert_eq!(l.state(), LinkState::Damping);
+    assert_eq!(
+        l.on_frame(61 * MS, &frame(10, Message::Enable)),
+        Some(Message::error(ErrorCode::StaleFrame, 10))
+    );
+    assert_eq!(l.state(), LinkState::Damping);
+    l.on_frame(62 * MS, &frame(12, Message::Enable));
+    assert_eq!(l.state(), LinkState::Enabled);
+    assert_eq!(
+        l.on_frame(63 * MS, &frame(11, Message::Disable)),
+        Some(Message::error(ErrorCode::StaleFrame, 11))
+    );
+    assert_eq!(l.state(), LinkState::Enabled);
+}
+
+/// Two PCs: while the first one's session is live (Enabled and fed), every
+/// Hello of the second is refused with SessionBusy and its nonce (each one
+/// answered, not rate-limited), its frames are dropped, and the first PC
+/// goes on; once the first one disables, the second gets a session.
+#[test]
+fn robot_link_a_second_pc_is_refused_while_the_first_is_live() {
+    let mut l = granted(RobotLinkConfig::default());
+    let c = sample_command();
+    l.on_frame(0, &frame(1, Message::Enable));
+    let mut t = 0;
+    for seq in 2..400u16 {
+        t += 2500;
+        assert_eq!(l.on_frame(t, &frame(seq, Message::Command(c))), None);
+        if seq % 40 == 0 {
+            // The second PC asks, and tries its luck with an Enable and a Command.
+            let busy = Some(Message::error(ErrorCode::SessionBusy, 0xB0B));
+            assert_eq!(hello(&mut l, t, 0xB0B), busy);
+            assert_eq!(hello(&mut l, t, 0xB0B), busy);
+            l.on_frame(t, &frame_in(0, seq, Message::Enable));
+            l.on_frame(t, &frame_in(2, seq, Message::Command(sample_command())));
+        }
+        assert_eq!(l.tick(t).actuation, Actuation::Command(c));
+    }
+    assert_eq!((l.session(), l.sessions_granted()), (1, 1));
+    assert_eq!(l.rx_foreign(), 2 * 9);
+    assert!(l.session_live());
+    // The first PC disables: not live, even while damping; the second PC is
+    // granted session 2 and the first PC's frames are foreign from then on.
+    l.on_frame(t + 1, &frame(400, Message::Disable));
+    assert!(!l.session_live());
+    assert_eq!(
+        hello(&mut l, t + 2, 0xB0B),
+        Some(Message::Welcome { nonce: 0xB0B })
+    );
+    assert_eq!(l.session(), 2);
+    l.on_frame(t + 3, &frame(401, Message::Enable));
+    assert_eq!(l.state(), LinkState::Damping);
+}
+
+/// The e-stop is latched across sessions: a new session is granted (the
+/// PC can talk to the robot) but its Enable is refused with EStopLatched,
+/// its Commands are not applied, until a power cycle. And an EStop is
+/// obeyed from any session, or none: any PC on the link can stop the robot.
+#[test]
+fn robot_link_the_estop_survives_a_new_session() {
+    let mut l = granted(RobotLinkConfig::default());
+    l.on_frame(0, &frame(1, Message::Enable));
+    l.on_frame(MS, &frame(2, Message::Command(sample_command())));
+    // A stranger's EStop (no session) stops the live session.
+    l.on_frame(2 * MS, &frame_in(0, 77, Message::EStop));
+    assert_eq!(l.state(), LinkState::EStopped);
+    assert!(!l.session_live());
+    assert_eq!(
+        hello(&mut l, 3 * MS, 9),
+        Some(Message::Welcome { nonce: 9 })
+    );
+    assert_eq!(l.session(), 2);
+    for (k, t) in [4 * MS, 500 * MS, 100_000 * MS].into_iter().enumerate() {
+        assert_eq!(
+            l.on_frame(t, &frame_in(2, 2 * k as u16, Message::Enable)),
+            Some(Message::error(ErrorCode::EStopLatched, 0))
+        );
+        l.on_frame(
+            t,
+            &frame_in(2, 2 * k as u16 + 1, Message::Command(sample_command())),
+        );
+        assert_eq!(l.tick(t).actuation, Actuation::Damp { kd: 1.0 });
+        assert_eq!(l.state(), LinkState::EStopped);
+    }
+    // A power cycle (a new RobotLink, a new boot id) clears it.
+    let mut fresh = RobotLink::with_boot_id(*l.config(), 0x0003_0000);
+    assert_eq!(fresh.state(), LinkState::Disabled);
+    assert_eq!(hello(&mut fresh, 0, 1), Some(Message::Welcome { nonce: 1 }));
+    assert_eq!(fresh.session(), 0x0003_0001);
+    assert_eq!(
+        fresh.on_frame(1, &frame_in(0x0003_0001, 0, Message::Enable)),
+        None
+    );
+    assert_eq!(fresh.state(), LinkState::Enabled);
+}
+
+/// Session ids: one after the other from the boot id, never 0.
+#[test]
+fn robot_link_session_ids_follow_the_boot_id_and_skip_zero() {
+    let mut l = RobotLink::with_boot_id(RobotLinkConfig::default(), u32::MAX - 1);
+    assert_eq!(l.session(), 0);
+    let mut got = Vec::new();
+    for k in 0..3 {
+        hello(&mut l, k, 1);
+        got.push(l.session());
+    }
+    assert_eq!(got, [u32::MAX, 1, 2]);
 }
 
 // ---------------------------------------------------------------- PC monitor
@@ -1085,6 +1503,26 @@ fn monitor_stops_on_limits_tilt_and_robot_status() {
     assert!(!m.armed());
 }
 
+/// Once the PC has its session, a State of another session (another PC
+/// took over) stops it; before, States of any session are fine.
+#[test]
+fn monitor_stops_when_the_robot_is_in_another_session() {
+    let s = level_state();
+    let mut m = LinkMonitor::new(MonitorConfig::default(), 0);
+    m.on_frame(0, &frame_in(7, 0, Message::State(s)));
+    assert_eq!(m.poll(0), None);
+    m.set_session(8);
+    for seq in 1..100u16 {
+        m.on_frame(seq as u64 * 2500, &frame_in(8, seq, Message::State(s)));
+        assert_eq!(m.poll(seq as u64 * 2500), None);
+    }
+    m.on_frame(250 * MS, &frame_in(9, 100, Message::State(s)));
+    assert_eq!(
+        m.poll(250 * MS),
+        Some(StopReason::SessionLost { session: 9 })
+    );
+}
+
 // ---------------------------------------------------------------- end to end
 
 #[test]
@@ -1092,6 +1530,7 @@ fn robot_link_and_monitor_over_the_wire() {
     // PC sends Enable then Commands at 400 Hz; the robot answers with State
     // per tick; one of every 50 robot frames is corrupted (2 %).
     let mut robot = RobotLink::new(RobotLinkConfig::default());
+    let mut session = 0;
     let mut rdec = Decoder::new();
     let mut pdec = Decoder::new();
     let mut mon = LinkMonitor::new(MonitorConfig::default(), 0);
@@ -1100,24 +1539,29 @@ fn robot_link_and_monitor_over_the_wire() {
     let mut robot_seq = 0u16;
     for k in 0..4000u64 {
         let t = k * 2500;
-        let msg = if k == 0 {
-            Message::Enable
-        } else {
-            Message::Command(sample_command())
+        let msg = match k {
+            0 => Message::Hello { nonce: 77 },
+            1 => Message::Enable,
+            _ => Message::Command(sample_command()),
         };
-        let n = encode(&msg, pc_seq, &mut buf).unwrap();
+        let n = encode(&msg, pc_seq, session, &mut buf).unwrap();
         pc_seq = pc_seq.wrapping_add(1);
         let mut replies = Vec::new();
         rdec.feed(&buf[..n], |r| match r {
             Ok(f) => replies.extend(robot.on_frame(t, &f)),
             Err(e) => replies.extend(robot.on_decode_error(t, &e)),
         });
-        assert!(replies.is_empty());
+        if k == 0 {
+            assert_eq!(replies, [Message::Welcome { nonce: 77 }]);
+            session = robot.session();
+        } else {
+            assert!(replies.is_empty());
+        }
         let tick = robot.tick(t);
-        assert!(k == 0 || matches!(tick.actuation, Actuation::Command(_)));
+        assert!(k <= 1 || matches!(tick.actuation, Actuation::Command(_)));
         let mut s = level_state();
         robot.fill_state(&mut s);
-        let n = encode(&Message::State(s), robot_seq, &mut buf).unwrap();
+        let n = encode(&Message::State(s), robot_seq, robot.session(), &mut buf).unwrap();
         robot_seq = robot_seq.wrapping_add(1);
         if k % 50 == 7 {
             buf[n / 2] ^= 0x04;
@@ -1166,7 +1610,7 @@ fn encode_decode_and_state_machines_do_not_allocate() {
         for round in 0..20u16 {
             for (i, m) in msgs.iter().enumerate() {
                 let seq = round * 16 + i as u16;
-                let len = encode(m, seq, &mut buf).unwrap();
+                let len = encode(m, seq, SESSION, &mut buf).unwrap();
                 let t = seq as u64 * 2500;
                 d.feed(&buf[..len], |res| match res {
                     Ok(f) => {

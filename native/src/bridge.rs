@@ -28,7 +28,8 @@ use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measuremen
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::{
-    status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
+    status, timing, CommandMsg, ErrorCode, LinkMonitor, Message, MonitorConfig, ProtocolError,
+    StateMsg, StopReason, NUM_JOINTS,
 };
 
 use crate::flags::{self, Range};
@@ -75,9 +76,9 @@ fn parse(args: &[String]) -> Result<Args, String> {
         stand: 2.0,
         duration: None,
         log: None,
-        max_missed: 10,
-        max_error_rate: 0.05,
-        max_tilt: 0.8,
+        max_missed: timing::MAX_MISSED_STATES,
+        max_error_rate: timing::MAX_ERROR_RATE,
+        max_tilt: timing::MAX_TILT_RAD,
         min_height: None,
         joint_margin: 0.1,
         stand_up_limit: 5.0,
@@ -184,16 +185,16 @@ EXIT STATUS:
         line("--log FILE.jsonl", "every tick as a JSON line"),
         line(
             "--max-missed N",
-            &format!("stop after N ticks without a State, a whole number in {MAX_MISSED} (default 10)")
+            &format!("stop after N ticks without a State, a whole number in {MAX_MISSED} (default {})", timing::MAX_MISSED_STATES)
         ),
         line(
             "--max-error-rate R",
-            &format!("stop when this share of the robot's frames is rejected, in {MAX_ERROR_RATE} (default 0.05)")
+            &format!("stop when this share of the robot's frames is rejected, in {MAX_ERROR_RATE} (default {})", timing::MAX_ERROR_RATE)
         ),
-        line("--max-tilt RAD", &format!("stop beyond this base tilt, in {MAX_TILT} (default 0.8)")),
+        line("--max-tilt RAD", &format!("stop beyond this base tilt, in {MAX_TILT} (default {})", timing::MAX_TILT_RAD)),
         line(
             "--min-height M",
-            &format!("stop below this estimated base height, in {MIN_HEIGHT} (default: half the standing height)")
+            &format!("stop below this estimated base height, in {MIN_HEIGHT} (default: {} of the standing height)", timing::MIN_HEIGHT_FRACTION)
         ),
         line(
             "--joint-margin RAD",
@@ -455,6 +456,13 @@ fn describe(
             time,
             format!("{at}: the robot sent a non-finite State"),
         ),
+        StopReason::SessionLost { session } => Stop::plain(
+            "session_lost",
+            time,
+            format!(
+                "{at}: the robot's session is now {session:#010x}, not this bridge's: another PC took the robot over"
+            ),
+        ),
         StopReason::RobotStatus { status } => Stop::plain(
             "robot_status",
             time,
@@ -516,10 +524,9 @@ fn write_log(file: std::fs::File, lines: Receiver<TickLine>) {
     }
 }
 
-fn to_msg(c: &JointCommand, t_us: u32) -> CommandMsg {
+fn to_msg(c: &JointCommand) -> CommandMsg {
     let f = |x: f64| x as f32;
     CommandMsg {
-        t_us,
         joints: std::array::from_fn(|j| quadcore::protocol::JointCommand {
             q: f(c.q[j]),
             dq: f(c.qd[j]),
@@ -527,6 +534,145 @@ fn to_msg(c: &JointCommand, t_us: u32) -> CommandMsg {
             kp: f(c.kp[j]).max(0.0),
             kd: f(c.kd[j]).max(0.0),
         }),
+    }
+}
+
+/// The end of a successful handshake: the session the robot granted, the
+/// newest State (Enabled in it) and when it arrived (the phase of the
+/// robot's States).
+struct Session {
+    id: u32,
+    last: StateMsg,
+    last_at: u64,
+}
+
+/// Connecting, the session handshake and Enabling (docs/PROTOCOL.md section
+/// 6): waits for the robot's first State, sends Hello until a Welcome with
+/// its nonce comes, then Enable until a State of the session shows ENABLED;
+/// both repeated every `HANDSHAKE_REPEAT_US`, given up `HANDSHAKE_LIMIT_US`
+/// after the first Hello. No Command goes out before. Err: why, and
+/// whether a session had been granted.
+fn open_session(
+    link: &mut Link,
+    clock: &Clock,
+    stop: &AtomicBool,
+    port: &str,
+) -> Result<Session, (Stop, bool)> {
+    let t0 = clock.now_us();
+    let secs = |now: u64| now.saturating_sub(t0) as f64 * 1e-6;
+    let nonce = crate::link::random_u32();
+    let limit_s = timing::HANDSHAKE_LIMIT_US as f64 * 1e-6;
+    let mut last: Option<(StateMsg, u64)> = None;
+    let mut version: Option<u8> = None;
+    let mut session: Option<u32> = None;
+    let mut hello_at: Option<u64> = None;
+    let mut next_send = 0u64;
+    let (mut busy, mut estop, mut enabled) = (false, false, false);
+    let mut fault: Option<u32> = None;
+    loop {
+        let now = clock.now_us();
+        let mut welcomed: Option<u32> = None;
+        link.poll(|r| match r {
+            Ok(f) => match f.message {
+                Message::State(s) => {
+                    last = Some((s, now));
+                    enabled |= session == Some(f.session) && s.status & status::ENABLED != 0;
+                }
+                Message::Welcome { nonce: n } if n == nonce && session.is_none() => {
+                    welcomed = Some(f.session);
+                }
+                Message::Error { code, detail } => {
+                    let ours = session.is_some();
+                    match ErrorCode::from_u16(code) {
+                        Some(ErrorCode::SessionBusy) if detail == nonce => busy = true,
+                        Some(ErrorCode::EStopLatched) if ours => estop = true,
+                        Some(ErrorCode::FaultActive) if ours => fault = Some(detail),
+                        _ => {}
+                    }
+                }
+                _ => {}
+            },
+            Err(ProtocolError::Version { got }) => version = Some(got),
+            Err(_) => {}
+        });
+        if let Some(id) = welcomed {
+            session = Some(id);
+            link.set_session(id);
+            eprintln!("bridge: session {id:#010x} opened; enabling");
+            link.send(&Message::Enable);
+            next_send = now + timing::HANDSHAKE_REPEAT_US;
+        }
+        let granted = session.is_some();
+        let at = format!("at {:.3} s", secs(now));
+        if estop {
+            let message = format!(
+                "{at}: the robot refused the Enable: its e-stop is latched (an EStop since it was powered up); it stays stopped until it is power-cycled"
+            );
+            return Err((Stop::plain("estop_latched", secs(now), message), granted));
+        }
+        if let Some(code) = fault {
+            let message =
+                format!("{at}: the robot refused the Enable: fault {code:#06x} is active");
+            return Err((Stop::plain("fault_active", secs(now), message), granted));
+        }
+        if let (true, Some(id), Some((s, at))) = (enabled, session, last) {
+            return Ok(Session {
+                id,
+                last: s,
+                last_at: at,
+            });
+        }
+        if last.is_none() && now.saturating_sub(t0) >= timing::FIRST_STATE_TIMEOUT_US {
+            let message = match version {
+                Some(v) => format!(
+                    "the robot on '{port}' speaks protocol version {v}; this bridge speaks version {} (update the robot's firmware)",
+                    quadcore::protocol::PROTOCOL_VERSION
+                ),
+                None => format!(
+                    "no State from the robot on '{port}' within {} s",
+                    timing::FIRST_STATE_TIMEOUT_US / 1_000_000
+                ),
+            };
+            let rule = if version.is_some() {
+                "version"
+            } else {
+                "no_state"
+            };
+            return Err((Stop::plain(rule, secs(now), message), false));
+        }
+        if hello_at.is_some_and(|h| now.saturating_sub(h) >= timing::HANDSHAKE_LIMIT_US) {
+            let (rule, message) = match session {
+                Some(id) => (
+                    "not_enabled",
+                    format!("{at}: the robot did not become Enabled in session {id:#010x} within {limit_s:.1} s"),
+                ),
+                None if busy => (
+                    "session_refused",
+                    format!(
+                        "{at}: the robot refused a session for {limit_s:.1} s (SessionBusy): another PC's session is live (the robot is Enabled and fed); stop that PC, or wait until its watchdog trips"
+                    ),
+                ),
+                None => (
+                    "no_welcome",
+                    format!("{at}: the robot did not answer the Hello within {limit_s:.1} s"),
+                ),
+            };
+            return Err((Stop::plain(rule, secs(now), message), granted));
+        }
+        if stop.load(Ordering::SeqCst) {
+            let message = "interrupted before the robot was Enabled".to_string();
+            return Err((Stop::plain("interrupted", secs(now), message), granted));
+        }
+        if last.is_some() && now >= next_send {
+            if granted {
+                link.send(&Message::Enable);
+            } else {
+                link.send(&Message::Hello { nonce });
+                hello_at.get_or_insert(now);
+            }
+            next_send = now + timing::HANDSHAKE_REPEAT_US;
+        }
+        std::thread::sleep(Duration::from_micros(100));
     }
 }
 
@@ -541,7 +687,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     // Half the nominal standing height unless given.
     let min_height = a
         .min_height
-        .unwrap_or_else(|| 0.5 * robot.standing_height(&joints));
+        .unwrap_or_else(|| timing::MIN_HEIGHT_FRACTION * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
@@ -587,41 +733,33 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .and_then(|v| v.parse::<f64>().ok())
         .unwrap_or(BUDGET);
 
-    // Wait for the robot's first State (2 s), start the estimator on it.
-    // The States queued before the port was opened come all at once: read on
-    // for 20 ms after the first and take the last arrival as the phase of the
-    // robot's States.
-    let mut first: Option<StateMsg> = None;
-    let mut first_at = 0;
-    let mut seen_at: Option<u64> = None;
-    loop {
-        let now = clock.now_us();
-        if now >= 2_000_000 || seen_at.is_some_and(|t| now >= t + 20_000) {
-            break;
-        }
-        let mut got = false;
-        link.poll(|r| {
-            if let Ok(f) = r {
-                if let Message::State(s) = f.message {
-                    first = Some(s);
-                    got = true;
+    // Connecting, the session handshake, Enabling (sections 6 of the
+    // protocol): the loop starts once the robot is Enabled in our session.
+    let Session {
+        id: session,
+        last: first,
+        last_at: first_at,
+    } = match open_session(&mut link, &clock, &stop, &a.port) {
+        Ok(s) => s,
+        Err((stop, granted)) => {
+            // A session granted but not enabled: disable it (nothing moves, the
+            // robot ends in Disabled). Without one there is nothing to disable.
+            if granted {
+                for _ in 0..timing::STOP_REPEATS {
+                    link.send(&Message::Disable);
                 }
             }
-        });
-        if stop.load(Ordering::SeqCst) {
-            return Err("bridge: interrupted before the robot answered".into());
+            let summary = serde_json::json!({
+                "exit": stop.message,
+                "ok": false,
+                "stop": stop.json(),
+                "session": null,
+                "sent_on_exit": if granted { "Disable" } else { "nothing" },
+                "ticks": 0,
+            });
+            crate::write_stdout(&format!("{summary}\n"))?;
+            return Err(format!("bridge: stopped: {}", stop.message));
         }
-        if got {
-            first_at = clock.now_us();
-            seen_at.get_or_insert(first_at);
-        }
-        std::thread::sleep(Duration::from_micros(100));
-    }
-    let Some(first) = first else {
-        return Err(format!(
-            "bridge: no State from the robot on '{}' within 2 s",
-            a.port
-        ));
     };
     estimator
         .reset_on_ground(&estimator_input(&first, 0.0))
@@ -655,6 +793,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         },
         clock.now_us(),
     );
+    monitor.set_session(session);
     let mut last = first;
     let mut last_t_us = first.t_us;
     let measurement_of = |s: &StateMsg, est: &Estimator| {
@@ -676,8 +815,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut stood_up_after: Option<f64> = standing.then_some(0.0);
     let mut next_report = 0.0;
 
-    link.send(&Message::Enable);
-    // Ticks start one period after the first State arrived: each tick then
+    // Ticks start one period after the newest State arrived: each tick then
     // finds a State just received (the smallest measurement age).
     let start = first_at + tick_us;
     let stand_ticks = (a.stand * a.rate).round() as u64;
@@ -685,7 +823,6 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .duration
         .map(|d| stand_ticks + (d * a.rate).round() as u64);
     let mut current: Option<JointCommand> = None;
-    let mut enabled_seen = false;
     // Room for the samples of the whole run up front (none grows in the loop
     // for runs up to ten minutes at 400 Hz).
     let capacity = run_ticks
@@ -703,7 +840,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         crate::link::cpu_seconds(true),
     );
     let (mut stale, mut states, mut late_ticks, mut replans) = (0u64, 0u64, 0u64, 0u64);
-    let mut last_echo: u32 = 0;
+    // When each Command went out, by seq: the robot echoes the seq of the
+    // last one it applied, which gives the round trip.
+    let mut sent_at = [(0u16, u64::MAX); 256];
+    let mut last_echo: Option<u16> = None;
     let mut prev_wake: Option<u64> = None;
     let mut tick: u64 = 0;
     let mut outcome: Result<&str, Stop> = Ok("duration");
@@ -748,13 +888,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
                             last = s;
                             states += 1;
                             fresh_state = true;
-                            if s.status & status::ENABLED != 0 {
-                                enabled_seen = true;
-                            }
-                            if s.last_cmd_t_us != last_echo && s.last_cmd_t_us != 0 {
-                                last_echo = s.last_cmd_t_us;
-                                let d = (t as u32).wrapping_sub(s.last_cmd_t_us);
-                                rtt = Some(d as f64);
+                            if s.status & status::COMMAND_ACTIVE != 0
+                                && last_echo != Some(s.last_cmd_seq)
+                            {
+                                last_echo = Some(s.last_cmd_seq);
+                                let (seq, at) = sent_at[s.last_cmd_seq as usize % 256];
+                                if seq == s.last_cmd_seq && at <= t {
+                                    rtt = Some((t - at) as f64);
+                                }
                             }
                         }
                         Message::Error { code, detail } => {
@@ -778,31 +919,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
             outcome = Err(describe(&reason, &a, tick_us, &joint_names, &bounds, time));
             break;
         }
-        if !enabled_seen {
-            // Until the robot says Enabled: repeat the Enable (every 10 ms).
-            if tick % 4 == 3 {
-                link.send(&Message::Enable);
-            }
-            if now - start > 1_000_000 {
-                let time = since_start(now);
-                outcome = Err(Stop::crossed(
-                    "not_enabled",
-                    time,
-                    1.0,
-                    "s",
-                    time,
-                    format!("at {time:.3} s: the robot did not become Enabled within 1 s"),
-                ));
-                break;
-            }
-        }
         if fresh_state {
             m = measurement_of(&last, &estimator);
             let tilt = tilt_of(&last.quat);
             let time = since_start(now);
             if up_tick.is_none() {
                 let is_up = m.q[2] >= min_height && tilt <= a.max_tilt;
-                if enabled_seen && !loop_standing_up && is_up {
+                if !loop_standing_up && is_up {
                     up_tick = Some(tick);
                     stood_up_after = Some(time);
                     eprintln!(
@@ -849,7 +972,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             }
             // A fall the tilt bound misses (the legs folding): the estimated base
             // height, once the robot has stood up under command.
-            if up_tick.is_some() && enabled_seen && m.q[2] < min_height {
+            if up_tick.is_some() && m.q[2] < min_height {
                 let time = since_start(now);
                 outcome = Err(Stop::crossed(
                     "base_height",
@@ -924,7 +1047,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             stale += 1;
         }
         if let Some(c) = &current {
-            link.send(&Message::Command(to_msg(c, clock.now_us() as u32)));
+            let seq = link.next_seq();
+            sent_at[seq as usize % 256] = (seq, clock.now_us());
+            link.send(&Message::Command(to_msg(c)));
         }
         if let Some(w) = &log {
             let _ = w.send(TickLine {
@@ -952,7 +1077,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     } else {
         Message::Disable
     };
-    for _ in 0..3 {
+    for _ in 0..timing::STOP_REPEATS {
         link.send(&final_msg);
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -976,6 +1101,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "ok": outcome.is_ok(),
         "stop": outcome.as_ref().err().map(Stop::json),
         "sent_on_exit": if final_msg == Message::EStop { "EStop" } else { "Disable" },
+        "session": session,
         "stand_up": {
             "ran": !standing,
             "from_height": stand_up_from,

@@ -1,7 +1,10 @@
 //! `quadctl emulate`: the robot behind the serial protocol. The rapier3d
 //! plant runs in real time at 1 kHz; frames from the PC go through the
-//! protocol `Decoder` into the `RobotLink` safety state machine (watchdog),
-//! whose actuation drives the joints; a State frame goes out every 2.5 ms.
+//! protocol `Decoder` into the `RobotLink` safety state machine (sessions,
+//! watchdog), whose actuation drives the joints; a State frame goes out
+//! every 2.5 ms. With `--ptys N` the robot has N ports (a robot with two
+//! serial links, or two PCs on one bus): every port feeds the one state
+//! machine, States go out on every port, an answer on the port that asked.
 
 use std::io::{BufRead, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -9,7 +12,8 @@ use std::sync::Arc;
 
 use quadcore::control::closed_loop::tilt;
 use quadcore::protocol::{
-    Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg, NUM_JOINTS,
+    timing, Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg,
+    NUM_JOINTS,
 };
 use quadcore::sim::{NoiseSettings, Plant, PlantSettings};
 use serialport::TTYPort;
@@ -21,12 +25,13 @@ use crate::robot_arg::load_robot;
 /// Physics period, µs.
 const STEP_US: u64 = 1000;
 /// State period, µs (400 Hz).
-const STATE_US: u64 = 2500;
+const STATE_US: u64 = timing::STATE_PERIOD_US;
 /// Behind real time by more than this: give the lost time up (counted).
 const MAX_BEHIND_US: u64 = 50_000;
 
 struct Args {
     pty: bool,
+    ptys: usize,
     port: Option<String>,
     baud: u32,
     robot: String,
@@ -41,13 +46,14 @@ struct Args {
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         pty: false,
+        ptys: 1,
         port: None,
         baud: 2_000_000,
         robot: "default".into(),
         noise: false,
         duration: None,
         corrupt: 0.0,
-        watchdog_ms: 50.0,
+        watchdog_ms: timing::WATCHDOG_TIMEOUT_US as f64 / 1000.0,
         lying: false,
         rt: true,
     };
@@ -55,6 +61,10 @@ fn parse(args: &[String]) -> Result<Args, String> {
     while let Some(flag) = f.next_flag() {
         match flag {
             "--pty" => a.pty = true,
+            "--ptys" => {
+                a.pty = true;
+                a.ptys = f.whole_in(PTYS)? as usize;
+            }
             "--port" => a.port = Some(f.value()?),
             "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
             "--robot" => a.robot = f.value()?,
@@ -69,12 +79,15 @@ fn parse(args: &[String]) -> Result<Args, String> {
     }
     if a.pty == a.port.is_some() {
         return Err(
-            "emulate: give exactly one of --pty or --port PATH (quadctl emulate --help)".into(),
+            "emulate: give exactly one of --pty, --ptys N or --port PATH (quadctl emulate --help)"
+                .into(),
         );
     }
     Ok(a)
 }
 
+/// Pseudo-terminals of `--ptys`.
+const PTYS: Range = Range::closed(1.0, 4.0, "ports");
 /// The probability per frame that one bit of it is flipped.
 const CORRUPT: Range = Range::closed(0.0, 1.0, "");
 /// The robot's watchdog: no Command for this long and it damps.
@@ -90,11 +103,11 @@ frames from the PC through the protocol decoder into the robot's safety state ma
 summary goes to stdout on exit (the duration, SIGINT/SIGTERM, or stdin closed).
 
 USAGE:
-    quadctl emulate (--pty | --port PATH) [--baud N] [--robot ROBOT] [--noise] [--lying]
-                    [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
+    quadctl emulate (--pty | --ptys N | --port PATH) [--baud N] [--robot ROBOT] [--noise]
+                    [--lying] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  ended (duration, signal, stdin closed); 1  a flag was refused, or the port or robot could
        not be opened
@@ -102,6 +115,10 @@ EXIT STATUS:
         line(
             "--pty",
             "open a pseudo-terminal and print `PTY <device>` on stdout first"
+        ),
+        line(
+            "--ptys N",
+            &format!("open N pseudo-terminals, in {PTYS}, printing `PTY <device>` for each: one robot, N ports")
         ),
         line("--port PATH", "or use this serial device"),
         line(
@@ -138,7 +155,10 @@ EXIT STATUS:
         ),
         line(
             "--watchdog-ms MS",
-            &format!("the watchdog's timeout, in {WATCHDOG_MS} (default 50)")
+            &format!(
+                "the watchdog's timeout, in {WATCHDOG_MS} (default {})",
+                timing::WATCHDOG_TIMEOUT_US / 1000
+            )
         ),
         line("--no-rt", "keep the normal scheduler (no SCHED_FIFO)"),
     )
@@ -187,21 +207,30 @@ pub fn run(args: &[String]) -> Result<(), String> {
 
     // With --pty the emulator keeps the slave end open too: the pty then
     // survives a bridge that closes it (or is killed) and can be reopened.
-    let (port, _slave): (TTYPort, Option<TTYPort>) = if a.pty {
-        let (master, slave) =
-            TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
-        let name = slave
-            .name()
-            .ok_or("the pseudo-terminal has no device path")?;
-        crate::write_stdout(&format!("PTY {name}\n"))?;
+    let mut links = Vec::new();
+    let mut _slaves: Vec<TTYPort> = Vec::new();
+    if a.pty {
+        for _ in 0..a.ptys {
+            let (master, slave) =
+                TTYPort::pair().map_err(|e| format!("cannot open a pseudo-terminal: {e}"))?;
+            let name = slave
+                .name()
+                .ok_or("the pseudo-terminal has no device path")?;
+            crate::write_stdout(&format!("PTY {name}\n"))?;
+            links.push(Link::new(master));
+            _slaves.push(slave);
+        }
         let _ = std::io::stdout().flush();
-        (master, Some(slave))
     } else {
-        (open_port(a.port.as_deref().unwrap_or(""), a.baud)?, None)
-    };
+        links.push(Link::new(open_port(
+            a.port.as_deref().unwrap_or(""),
+            a.baud,
+        )?));
+    }
     use serialport::SerialPort;
-    let mut link = Link::new(port);
-    link.set_corruption(a.corrupt, 0xC0FFEE);
+    for (k, link) in links.iter_mut().enumerate() {
+        link.set_corruption(a.corrupt, 0xC0FFEE + k as u64);
+    }
 
     let stop = stop_flag();
     let eof = Arc::new(AtomicBool::new(false));
@@ -218,10 +247,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
         });
     }
 
-    let mut rl = RobotLink::new(RobotLinkConfig {
-        watchdog_timeout_us: (a.watchdog_ms * 1000.0).round() as u64,
-        ..RobotLinkConfig::default()
-    });
+    // A new process is a power cycle: a new boot id, so no session of an
+    // earlier run is current again.
+    let mut rl = RobotLink::with_boot_id(
+        RobotLinkConfig {
+            watchdog_timeout_us: (a.watchdog_ms * 1000.0).round() as u64,
+            ..RobotLinkConfig::default()
+        },
+        crate::link::random_u32(),
+    );
     // The emulated firmware loop on SCHED_FIFO (priority 70) when allowed.
     let realtime = a.rt && crate::link::realtime(70);
     let clock = Clock::new();
@@ -232,7 +266,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut last_cmd_wall: Option<u64> = None;
     let (mut min_height, mut max_tilt) = (f64::INFINITY, 0.0f64);
     let mut diverged = false;
-    let mut replies: Vec<Message> = Vec::new();
+    // (port, answer); port None: to every port.
+    let mut replies: Vec<(Option<usize>, Message)> = Vec::new();
+    let (mut hellos_refused, mut enables_refused_estop) = (0u64, 0u64);
+    let mut session = rl.session();
     let mut last_state = rl.state();
     let mut started: Option<u64> = None;
     // A robot started lying is below the fall bound until it has stood up
@@ -256,21 +293,51 @@ pub fn run(args: &[String]) -> Result<(), String> {
             overruns += 1;
             next_step = now;
         }
-        link.poll(|r| match r {
-            Ok(frame) => {
-                let is_cmd = matches!(frame.message, Message::Command(_));
-                let reply = rl.on_frame(now, &frame);
-                if is_cmd && reply.is_none() {
-                    last_cmd_wall = Some(now);
+        for (k, link) in links.iter_mut().enumerate() {
+            link.poll(|r| match r {
+                Ok(frame) => {
+                    let is_cmd = matches!(frame.message, Message::Command(_));
+                    let is_enable = frame.message == Message::Enable;
+                    let reply = rl.on_frame(now, &frame);
+                    if is_cmd && reply.is_none() {
+                        last_cmd_wall = Some(now);
+                    }
+                    if is_enable && reply == Some(Message::error(ErrorCode::EStopLatched, 0)) {
+                        enables_refused_estop += 1;
+                    }
+                    replies.extend(reply.map(|m| (Some(k), m)));
                 }
-                replies.extend(reply);
+                Err(e) => replies.extend(rl.on_decode_error(now, &e).map(|m| (Some(k), m))),
+            });
+            // Every frame carries the robot's current session, a Welcome the
+            // one it grants.
+            if rl.session() != session {
+                session = rl.session();
+                event(serde_json::json!({
+                    "event": "session",
+                    "session": session,
+                    "port": k,
+                    "state": format!("{:?}", rl.state()),
+                    "wall_ms": now as f64 / 1000.0,
+                }));
             }
-            Err(e) => replies.extend(rl.on_decode_error(now, &e)),
-        });
+        }
         let tick = rl.tick(now);
-        replies.extend(tick.report);
-        for m in replies.drain(..) {
+        replies.extend(tick.report.map(|m| (None, m)));
+        for link in links.iter_mut() {
+            link.set_session(rl.session());
+        }
+        for (port, m) in replies.drain(..) {
             if let Message::Error { code, detail } = m {
+                if code == ErrorCode::SessionBusy as u16 {
+                    hellos_refused += 1;
+                    event(serde_json::json!({
+                        "event": "hello_refused",
+                        "port": port,
+                        "session": rl.session(),
+                        "wall_ms": now as f64 / 1000.0,
+                    }));
+                }
                 if code == ErrorCode::WatchdogTripped as u16 {
                     trips += 1;
                     event(serde_json::json!({
@@ -283,9 +350,24 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     }));
                 }
             }
-            link.send(&m);
+            match port {
+                Some(k) => {
+                    links[k].send(&m);
+                }
+                None => links.iter_mut().for_each(|l| {
+                    l.send(&m);
+                }),
+            }
         }
         if rl.state() != last_state {
+            // A robot enabled again lying down (a new session after a fall or
+            // a damped sink) has to stand up before a fall counts again.
+            if rl.state() == LinkState::Enabled {
+                let s = plant.state();
+                if s.q[2] < 0.8 * standing_height || tilt(&s.q) > 0.8 {
+                    stood_up_at = None;
+                }
+            }
             event(serde_json::json!({
                 "event": "state",
                 "from": format!("{last_state:?}"),
@@ -354,11 +436,27 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 ..StateMsg::default()
             };
             rl.fill_state(&mut st);
-            link.send(&Message::State(st));
+            for link in links.iter_mut() {
+                link.send(&Message::State(st));
+            }
         }
     };
     let s = plant.state();
-    let stats = *link.decoder().stats();
+    let mut stats = quadcore::protocol::DecoderStats::default();
+    let (mut tx_frames, mut tx_dropped, mut tx_corrupted) = (0, 0, 0);
+    for l in &links {
+        let d = l.decoder().stats();
+        stats.frames_ok += d.frames_ok;
+        stats.crc_errors += d.crc_errors;
+        stats.framing_errors += d.framing_errors;
+        stats.version_errors += d.version_errors;
+        stats.length_errors += d.length_errors;
+        stats.unknown_type += d.unknown_type;
+        stats.value_errors += d.value_errors;
+        tx_frames += l.tx_frames;
+        tx_dropped += l.tx_dropped;
+        tx_corrupted += l.tx_corrupted;
+    }
     let fell = diverged || min_height < fall_height || max_tilt > 0.8;
     let summary = serde_json::json!({
         "exit": reason,
@@ -377,12 +475,18 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "link_state": format!("{:?}", rl.state()),
         "started": started.is_some(),
         "watchdog_trips": trips,
+        "session": rl.session(),
+        "sessions_granted": rl.sessions_granted(),
+        "hellos_refused": hellos_refused,
+        "enables_refused_estop": enables_refused_estop,
+        "rx_foreign": rl.rx_foreign(),
         "frames_ok": stats.frames_ok,
         "frames_bad": stats.errors(),
         "crc_errors": stats.crc_errors,
-        "tx_frames": link.tx_frames,
-        "tx_dropped": link.tx_dropped,
-        "tx_corrupted": link.tx_corrupted,
+        "version_errors": stats.version_errors,
+        "tx_frames": tx_frames,
+        "tx_dropped": tx_dropped,
+        "tx_corrupted": tx_corrupted,
         "overruns": overruns,
         "realtime": realtime,
         "max_behind_ms": behind_us_max as f64 / 1000.0,

@@ -28,6 +28,7 @@ pub struct Link {
     port: TTYPort,
     decoder: Decoder,
     seq: u16,
+    session: u32,
     rx: Vec<u8>,
     /// Frames written completely.
     pub tx_frames: u64,
@@ -45,6 +46,7 @@ impl Link {
             port,
             decoder: Decoder::new(),
             seq: 0,
+            session: 0,
             rx: vec![0; 8192],
             tx_frames: 0,
             tx_dropped: 0,
@@ -62,6 +64,17 @@ impl Link {
 
     pub fn decoder(&self) -> &Decoder {
         &self.decoder
+    }
+
+    /// The session every frame from now on carries in its header (the PC's
+    /// once granted; the robot's current one).
+    pub fn set_session(&mut self, session: u32) {
+        self.session = session;
+    }
+
+    /// The seq the next frame sent gets.
+    pub fn next_seq(&self) -> u16 {
+        self.seq
     }
 
     /// Reads every byte available now and passes each decoded frame (or
@@ -88,7 +101,7 @@ impl Link {
     /// Encodes and writes one frame; false when it could not be written whole.
     pub fn send(&mut self, msg: &Message) -> bool {
         let mut buf = [0u8; MAX_ENCODED_LEN];
-        let Ok(n) = encode(msg, self.seq, &mut buf) else {
+        let Ok(n) = encode(msg, self.seq, self.session, &mut buf) else {
             return false;
         };
         self.seq = self.seq.wrapping_add(1);
@@ -189,4 +202,16 @@ pub fn cpu_seconds(thread: bool) -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(r.ru_utime) + t(r.ru_stime)
+}
+
+/// A random non-zero u32, different in every process (std's per-process
+/// hash keys, mixed with the clock): a PC's Hello nonce, an emulated
+/// robot's boot id.
+pub fn random_u32() -> u32 {
+    use std::hash::BuildHasher;
+    let t = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    let h = std::collections::hash_map::RandomState::new().hash_one(t);
+    ((h >> 32) as u32 ^ h as u32).max(1)
 }

@@ -721,3 +721,384 @@ fn a_stand_up_that_does_not_get_up_in_time_stops_the_bridge() {
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");
 }
+
+// ---------------------------------------------------------------- sessions
+
+/// An emulator with `n` ports (`--ptys n`: one robot, n serial links, as
+/// two PCs on one robot); its device paths.
+fn emulator_ports(n: usize, extra: &[&str]) -> (Proc, Vec<String>) {
+    let n_s = n.to_string();
+    let mut args = vec!["emulate", "--ptys", &n_s];
+    args.extend_from_slice(extra);
+    let p = spawn(&args);
+    let paths = (0..n)
+        .map(|_| {
+            let line = p.line(Duration::from_secs(20));
+            line.strip_prefix("PTY ")
+                .unwrap_or_else(|| panic!("not 'PTY <path>': {line}"))
+                .to_string()
+        })
+        .collect();
+    (p, paths)
+}
+
+/// The `EVENT {json}` lines a process wrote to stderr so far.
+fn events(lines: &Arc<Mutex<Vec<String>>>) -> Vec<serde_json::Value> {
+    lines
+        .lock()
+        .unwrap()
+        .iter()
+        .filter_map(|l| l.strip_prefix("EVENT "))
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// The sessions the emulated robot granted, in order.
+fn sessions_granted(lines: &Arc<Mutex<Vec<String>>>) -> Vec<serde_json::Value> {
+    events(lines)
+        .into_iter()
+        .filter(|e| e["event"] == "session")
+        .collect()
+}
+
+/// A trotting bridge (the first PC) on `path`; Err when it stopped by itself
+/// within `after`.
+fn trotting_bridge(path: &str, after: Duration, extra: &[&str]) -> Result<Proc, String> {
+    let mut args = vec![
+        "--vx",
+        "0.3",
+        "--stand",
+        "1",
+        "--duration",
+        "30",
+        // A State gap of the shared machine is not what these tests are about.
+        "--max-missed",
+        "40",
+    ];
+    args.extend_from_slice(extra);
+    let mut b = bridge_on(path, &args);
+    std::thread::sleep(after);
+    if b.child.try_wait().unwrap().is_some() {
+        let _ = b.child.wait();
+        return Err(format!("the first bridge stopped early: {:?}", b.stderr()));
+    }
+    Ok(b)
+}
+
+/// PC restart mid-trot: the first bridge is killed (by its own PID) while
+/// it trots; the robot's watchdog damps it and it sinks; a second bridge on
+/// the same port, same robot boot, opens a new session (the robot grants it
+/// though the first PC never said goodbye), enables, stands the robot up
+/// again from wherever it lies and trots.
+fn restart_once() -> Result<(), String> {
+    let (emu, path) = emulator(&[]);
+    let first = trotting_bridge(&path, Duration::from_secs(3), &[])?;
+    let mut first = first;
+    first.child.kill().expect("kill the first bridge");
+    let _ = first.child.wait();
+    // A PC program restarts in seconds; by then the damped robot lies still
+    // (a stand-up started while it still falls is another test's matter).
+    std::thread::sleep(Duration::from_secs(2));
+    let trips: Vec<_> = events(&emu.stderr)
+        .into_iter()
+        .filter(|e| e["event"] == "watchdog")
+        .collect();
+    assert_eq!(trips.len(), 1, "{trips:?}");
+    let log = std::env::temp_dir().join(format!("quadctl-restart-{}.jsonl", std::process::id()));
+    let log_s = log.to_string_lossy().to_string();
+    let mut second = bridge_on(
+        &path,
+        &[
+            "--vx",
+            "0.3",
+            "--stand",
+            "1",
+            "--duration",
+            "3",
+            "--max-missed",
+            "40",
+            "--log",
+            &log_s,
+        ],
+    );
+    let code = second.wait(Duration::from_secs(60));
+    let b = second.summary(Duration::from_secs(5));
+    println!("second bridge: {b}");
+    let granted = sessions_granted(&emu.stderr);
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    let text = std::fs::read_to_string(&log).unwrap_or_default();
+    let _ = std::fs::remove_file(&log);
+    if code != 0 {
+        return Err(format!("second bridge stopped: {:?}", second.stderr()));
+    }
+    // Two sessions on one boot: the second granted while the robot damped
+    // after the watchdog trip, and it is the one the second bridge used.
+    assert_eq!(e["sessions_granted"], 2, "{e}");
+    assert_eq!(granted.len(), 2, "{granted:?}");
+    assert_ne!(granted[0]["session"], granted[1]["session"]);
+    assert_eq!(granted[1]["state"], "Damping", "{granted:?}");
+    assert_eq!(b["session"], granted[1]["session"], "{b}");
+    assert!(
+        granted[1]["wall_ms"].as_f64() > trips[0]["wall_ms"].as_f64(),
+        "{granted:?} {trips:?}"
+    );
+    assert!(second.stderr().join("\n").contains(&format!(
+        "session {:#010x} opened",
+        b["session"].as_u64().unwrap()
+    )));
+    assert_eq!(e["watchdog_trips"], 1, "{e}");
+    if e["fell"] != false {
+        return Err(format!("fell after the restart: {e}"));
+    }
+    // It stood and walked again under the second PC.
+    let last: serde_json::Value =
+        serde_json::from_str(text.lines().last().ok_or("empty log")?).unwrap();
+    assert_eq!(last["mode"], "walk");
+    let x = b["estimated_position"][0].as_f64().unwrap();
+    if x < 0.4 {
+        return Err(format!("the second bridge trotted only {x} m: {b}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn a_restarted_pc_opens_a_new_session_and_trots_again() {
+    with_attempts("the PC restart", restart_once);
+}
+
+/// Frames of the old session sent again after the restart (on the robot's
+/// second port, while the second bridge trots on the first): Commands that
+/// would fold every leg at full gain, a Disable and an Enable, all with
+/// seqs newer than any the robot saw. None is applied: the robot counts
+/// them as foreign and the second bridge trots on, never losing ENABLED.
+fn replay_once() -> Result<(), String> {
+    use quadcore::protocol::{encode, CommandMsg, JointCommand, Message, MAX_ENCODED_LEN};
+    use std::io::Write;
+    // The default watchdog: a longer one holds the last trot Command while
+    // the robot falls out of its gait and leaves it in poses no stand-up undoes.
+    let (emu, paths) = emulator_ports(2, &[]);
+    let mut first = trotting_bridge(&paths[0], Duration::from_secs(3), &[])?;
+    first.child.kill().expect("kill the first bridge");
+    let _ = first.child.wait();
+    let old = sessions_granted(&emu.stderr)[0]["session"]
+        .as_u64()
+        .expect("the first session") as u32;
+    // The watchdog trips, the robot settles, the second PC starts.
+    std::thread::sleep(Duration::from_secs(2));
+    let mut second = bridge_on(
+        &paths[0],
+        &[
+            "--vx",
+            "0.3",
+            "--stand",
+            "1",
+            "--duration",
+            "4",
+            "--max-missed",
+            "40",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(2500));
+    let mut port = serialport::new(&paths[1], 2_000_000)
+        .open_native()
+        .expect("the robot's second port");
+    let fold = CommandMsg {
+        joints: [JointCommand {
+            q: 2.5,
+            dq: 0.0,
+            tau_ff: 0.0,
+            kp: 500.0,
+            kd: 1.0,
+        }; 12],
+    };
+    let mut buf = [0u8; MAX_ENCODED_LEN];
+    let mut replayed = 0u64;
+    for k in 0..300u16 {
+        let msg = match k % 50 {
+            10 => Message::Disable,
+            20 => Message::Enable,
+            _ => Message::Command(fold),
+        };
+        // Newer than both PCs' seqs (about 1 200 and 1 000 frames so far):
+        // only the session keeps these from being applied.
+        let n = encode(&msg, 5_000 + k, old, &mut buf).unwrap();
+        port.write_all(&buf[..n]).expect("write the replay");
+        replayed += 1;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop(port);
+    let code = second.wait(Duration::from_secs(60));
+    let b = second.summary(Duration::from_secs(5));
+    println!("second bridge: {b}");
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    if code != 0 {
+        return Err(format!("second bridge stopped: {:?}", second.stderr()));
+    }
+    assert_ne!(b["session"].as_u64(), Some(old as u64), "{b}");
+    assert!(e["rx_foreign"].as_u64().unwrap() >= replayed, "{e}");
+    assert_eq!(e["sessions_granted"], 2, "{e}");
+    if e["fell"] != false {
+        return Err(format!("fell: {e}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn an_old_sessions_frames_replayed_after_a_restart_are_not_applied() {
+    with_attempts("the replay", replay_once);
+}
+
+/// Two PCs fighting: while the first bridge's session is live and fed, the
+/// second (on the robot's second port) is refused every Hello, gives up
+/// after the handshake limit with the reason, and sends nothing that could
+/// disturb the first; the first trots on to the end of its run.
+fn two_pcs_once() -> Result<(), String> {
+    let (emu, paths) = emulator_ports(2, &STALL_TOLERANT_WATCHDOG);
+    let mut first = bridge_on(
+        &paths[0],
+        &[
+            "--vx",
+            "0.3",
+            "--stand",
+            "1",
+            "--duration",
+            "5",
+            "--max-missed",
+            "40",
+        ],
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    if first.child.try_wait().unwrap().is_some() {
+        let _ = finish_emulator(emu);
+        return Err(format!(
+            "the first bridge stopped early: {:?}",
+            first.stderr()
+        ));
+    }
+    let mut second = bridge_on(&paths[1], &["--stand", "1", "--duration", "1"]);
+    let b2 = expect_stop(&mut second, "another PC's session is live");
+    assert_eq!(b2["stop"]["rule"], "session_refused", "{b2}");
+    assert_eq!(b2["sent_on_exit"], "nothing", "{b2}");
+    assert!(b2["session"].is_null(), "{b2}");
+    let code = first.wait(Duration::from_secs(60));
+    let b1 = first.summary(Duration::from_secs(5));
+    println!("first bridge: {b1}");
+    std::thread::sleep(Duration::from_millis(1300));
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    if code != 0 {
+        return Err(format!("the first bridge stopped: {:?}", first.stderr()));
+    }
+    assert_eq!(e["sessions_granted"], 1, "{e}");
+    assert_eq!(b1["session"], e["session"], "{b1} {e}");
+    // Hello every 100 ms for 1 s, each refused.
+    let refused = e["hellos_refused"].as_u64().unwrap();
+    assert!((8..=12).contains(&refused), "{e}");
+    assert_eq!(e["rx_foreign"], 0, "{e}");
+    assert_eq!(e["watchdog_trips"], 0, "{e}");
+    assert_eq!(e["link_state"], "Disabled", "{e}");
+    if e["fell"] != false {
+        return Err(format!("fell: {e}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn a_second_pc_is_refused_while_the_first_ones_session_is_live() {
+    with_attempts("two PCs", two_pcs_once);
+}
+
+/// The e-stop survives a PC restart: the first bridge e-stops the robot on
+/// exit; the second gets a session but its Enable is refused (the e-stop is
+/// latched) and it stops saying so; only a power cycle (a new emulator
+/// process) lets a bridge enable the robot again.
+#[test]
+fn the_estop_survives_a_pc_restart_until_a_power_cycle() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (emu, path) = emulator(&STALL_TOLERANT_WATCHDOG);
+    let mut first = bridge_on(
+        &path,
+        &[
+            "--stand",
+            "30",
+            "--duration",
+            "0",
+            "--estop",
+            "--max-missed",
+            "40",
+        ],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: a signal to the child this test started (its own PID).
+    assert_eq!(
+        unsafe { libc::kill(first.child.id() as i32, libc::SIGTERM) },
+        0
+    );
+    assert_eq!(
+        first.wait(Duration::from_secs(5)),
+        0,
+        "{:?}",
+        first.stderr()
+    );
+    let b1 = first.summary(Duration::from_secs(5));
+    assert_eq!(b1["sent_on_exit"], "EStop", "{b1}");
+    let mut second = bridge_on(&path, &["--stand", "1", "--duration", "1"]);
+    let b2 = expect_stop(&mut second, "its e-stop is latched");
+    assert_eq!(b2["stop"]["rule"], "estop_latched", "{b2}");
+    assert!(second
+        .stderr()
+        .join("\n")
+        .contains("until it is power-cycled"));
+    let e = finish_emulator(emu);
+    println!("emulator: {e}");
+    assert_eq!(e["link_state"], "EStopped", "{e}");
+    assert_eq!(e["sessions_granted"], 2, "{e}");
+    assert!(e["enables_refused_estop"].as_u64().unwrap() >= 1, "{e}");
+    // Power cycle: a new robot process; a bridge enables and stands it.
+    let (emu, path) = emulator(&STALL_TOLERANT_WATCHDOG);
+    let mut third = bridge_on(
+        &path,
+        &["--stand", "1", "--duration", "0", "--max-missed", "40"],
+    );
+    assert_eq!(
+        third.wait(Duration::from_secs(30)),
+        0,
+        "{:?}",
+        third.stderr()
+    );
+    let e = finish_emulator(emu);
+    assert_eq!(e["sessions_granted"], 1, "{e}");
+    assert_eq!(e["enables_refused_estop"], 0, "{e}");
+    assert_ne!(e["link_state"], "EStopped", "{e}");
+}
+
+/// A robot that speaks version 1 (here the test itself, on a pseudo-terminal
+/// it owns, sending the version 1 Ping of the version 1 document every
+/// 10 ms): the bridge does not hang or guess; it stops after the first-State
+/// time saying which version the robot speaks.
+#[test]
+fn a_version_1_robot_is_named_as_such() {
+    use serialport::{SerialPort, TTYPort};
+    use std::io::Write;
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (mut master, slave) = TTYPort::pair().expect("a pseudo-terminal");
+    let path = slave.name().expect("its path");
+    let v1_ping = [
+        0x04u8, 0x01, 0x05, 0x01, 0x09, 0x78, 0x56, 0x34, 0x12, 0x3B, 0x7B, 0xC5, 0xBE, 0x00,
+    ];
+    let mut bridge = bridge_on(&path, &["--stand", "1", "--duration", "0"]);
+    let t0 = Instant::now();
+    while bridge.child.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(10) {
+        let _ = master.write_all(&v1_ping);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let b = expect_stop(
+        &mut bridge,
+        "speaks protocol version 1; this bridge speaks version 2",
+    );
+    assert_eq!(b["stop"]["rule"], "version", "{b}");
+    assert_eq!(b["sent_on_exit"], "nothing", "{b}");
+    drop(slave);
+}

@@ -7,14 +7,18 @@
 //! decode or the state machines, so a firmware port can mirror it one to one.
 //!
 //! A frame before COBS is
-//! `[version u8][type u8][seq u16 LE][payload ...][crc u32 LE]`, the CRC being
-//! CRC-32/ISO-HDLC over every byte before it. On the wire it is COBS-encoded
-//! and followed by one `0x00` delimiter.
+//! `[version u8][type u8][seq u16 LE][session u32 LE][payload ...][crc u32 LE]`,
+//! the CRC being CRC-32/ISO-HDLC over every byte before it. On the wire it is
+//! COBS-encoded and followed by one `0x00` delimiter. Version 2: a PC opens a
+//! session (Hello, Welcome) and its Enable, Disable and Commands count only
+//! in the robot's current session; [`timing`] holds every timing and stop
+//! number of the link.
 
 mod decoder;
 mod monitor;
 mod robot;
 mod seq;
+pub mod timing;
 mod wire;
 
 pub use decoder::{Decoder, DecoderStats};
@@ -24,8 +28,8 @@ pub use seq::{SeqEvent, SequenceTracker};
 pub use wire::{
     crc32, decode_frame, encode, encode_frame, CommandMsg, ErrorCode, Frame, JointCommand, Message,
     MessageType, ProtocolError, StateMsg, COMMAND_PAYLOAD_LEN, CRC_LEN, ERROR_PAYLOAD_LEN,
-    HEADER_LEN, MAX_ENCODED_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN, NUM_JOINTS, PING_PAYLOAD_LEN,
-    PONG_PAYLOAD_LEN, PROTOCOL_VERSION, STATE_PAYLOAD_LEN,
+    HEADER_LEN, HELLO_PAYLOAD_LEN, MAX_ENCODED_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN, NUM_JOINTS,
+    PING_PAYLOAD_LEN, PONG_PAYLOAD_LEN, PROTOCOL_VERSION, STATE_PAYLOAD_LEN, WELCOME_PAYLOAD_LEN,
 };
 
 /// Status flag bits of [`StateMsg::status`].

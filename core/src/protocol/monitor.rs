@@ -3,6 +3,7 @@
 
 use super::seq::SequenceTracker;
 use super::status;
+use super::timing;
 use super::wire::{Frame, Message, ProtocolError, StateMsg, NUM_JOINTS};
 
 /// The largest supported bad-frame window.
@@ -30,12 +31,12 @@ pub struct MonitorConfig {
 impl Default for MonitorConfig {
     fn default() -> Self {
         Self {
-            tick_us: 2500,
-            max_missed_ticks: 10,
-            error_window: 200,
-            max_error_rate: 0.05,
+            tick_us: timing::COMMAND_PERIOD_US,
+            max_missed_ticks: timing::MAX_MISSED_STATES,
+            error_window: timing::ERROR_WINDOW,
+            max_error_rate: timing::MAX_ERROR_RATE,
             joint_limits: [(f32::NEG_INFINITY, f32::INFINITY); NUM_JOINTS],
-            max_tilt_rad: 0.8,
+            max_tilt_rad: timing::MAX_TILT_RAD,
         }
     }
 }
@@ -56,6 +57,9 @@ pub enum StopReason {
     /// The robot reports ESTOP or FAULT, or left ENABLED after having been
     /// seen Enabled.
     RobotStatus { status: u16 },
+    /// A State of another session than the PC's (`session`, the robot's
+    /// current one): another PC took the robot over.
+    SessionLost { session: u32 },
 }
 
 /// PC side of the link: feed it every decoded frame and decode error, and
@@ -71,6 +75,7 @@ pub struct LinkMonitor {
     filled: u16,
     bad: u16,
     armed: bool,
+    session: Option<u32>,
     seq: SequenceTracker,
     stop: Option<StopReason>,
 }
@@ -87,6 +92,7 @@ impl LinkMonitor {
             filled: 0,
             bad: 0,
             armed: false,
+            session: None,
             seq: SequenceTracker::new(),
             stop: None,
         }
@@ -96,7 +102,18 @@ impl LinkMonitor {
         &self.config
     }
 
-    /// Clears the latch, the window and the armed flag; restarts the clock.
+    /// The PC's session (from the robot's Welcome): from now on every State
+    /// must carry it, or the monitor stops with [`StopReason::SessionLost`].
+    pub fn set_session(&mut self, session: u32) {
+        self.session = Some(session);
+    }
+
+    pub fn session(&self) -> Option<u32> {
+        self.session
+    }
+
+    /// Clears the latch, the window, the armed flag and the session;
+    /// restarts the clock.
     pub fn reset(&mut self, now_us: u64) {
         *self = Self::new(self.config, now_us);
     }
@@ -164,6 +181,11 @@ impl LinkMonitor {
         if let Message::State(s) = &frame.message {
             if ev.is_new() {
                 self.last_state_us = now_us;
+                if self.session.is_some_and(|own| own != frame.session) {
+                    return self.latch(StopReason::SessionLost {
+                        session: frame.session,
+                    });
+                }
                 self.check_state(s);
             }
         }

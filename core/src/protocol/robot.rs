@@ -1,8 +1,17 @@
 //! The robot-side safety state machine, shared by the emulator and any
 //! firmware port. Pure: time is passed in (microseconds, monotonic).
+//!
+//! Sessions: a Hello opens a new session unless the current one is live
+//! (the robot is Enabled: its watchdog has not tripped, so its PC fed it
+//! within the timeout). Session ids are handed out by the robot, one after
+//! the other from a per-boot start, so a session that was replaced never
+//! matches the current one again: its Enable, Disable and Commands are
+//! dropped and counted, however new their seq. EStop and Ping are obeyed
+//! from any session; the e-stop stays latched across sessions.
 
 use super::seq::SequenceTracker;
 use super::status;
+use super::timing;
 use super::wire::{CommandMsg, ErrorCode, Frame, Message, ProtocolError, StateMsg};
 
 /// Robot link states (the code is the `detail` of a NotEnabled error).
@@ -49,10 +58,10 @@ pub struct RobotLinkConfig {
 impl Default for RobotLinkConfig {
     fn default() -> Self {
         Self {
-            watchdog_timeout_us: 50_000,
-            disable_damping_us: 1_000_000,
-            damping_kd: 1.0,
-            min_error_interval_us: 20_000,
+            watchdog_timeout_us: timing::WATCHDOG_TIMEOUT_US,
+            disable_damping_us: timing::DISABLE_DAMPING_US,
+            damping_kd: timing::DAMPING_KD,
+            min_error_interval_us: timing::MIN_ERROR_INTERVAL_US,
         }
     }
 }
@@ -85,15 +94,32 @@ pub struct RobotLink {
     last_valid_us: u64,
     command: Option<CommandMsg>,
     last_cmd_seq: u16,
-    last_cmd_t_us: u32,
+    /// The current session (0: none granted since boot).
+    session: u32,
+    /// The id the next Hello gets.
+    next_session: u32,
+    sessions_granted: u32,
+    /// seq of the frames of the current session.
     seq: SequenceTracker,
     last_error_us: Option<u64>,
     rx_crc_errors: u32,
     rx_bad_frames: u32,
+    rx_foreign: u32,
 }
 
 impl RobotLink {
+    /// A robot link whose sessions are numbered 1, 2, 3, ...: for tests.
+    /// A firmware uses [`RobotLink::with_boot_id`], so that a session of an
+    /// earlier boot does not come back as a current one.
     pub fn new(config: RobotLinkConfig) -> Self {
+        Self::with_boot_id(config, 0)
+    }
+
+    /// A robot link whose first session is `boot_id + 1` (then + 2, ...;
+    /// 0 is skipped, it means "no session"). `boot_id` differs from boot to
+    /// boot: a hardware random number, or a boot counter kept in flash
+    /// shifted left by 16 (65 536 sessions a boot before ranges overlap).
+    pub fn with_boot_id(config: RobotLinkConfig, boot_id: u32) -> Self {
         Self {
             config,
             state: LinkState::Disabled,
@@ -104,12 +130,39 @@ impl RobotLink {
             last_valid_us: 0,
             command: None,
             last_cmd_seq: 0,
-            last_cmd_t_us: 0,
+            session: 0,
+            next_session: boot_id.wrapping_add(1).max(1),
+            sessions_granted: 0,
             seq: SequenceTracker::new(),
             last_error_us: None,
             rx_crc_errors: 0,
             rx_bad_frames: 0,
+            rx_foreign: 0,
         }
+    }
+
+    /// The current session (0: none granted since boot); every frame the
+    /// robot sends carries it in its header.
+    pub fn session(&self) -> u32 {
+        self.session
+    }
+
+    /// Sessions granted since boot.
+    pub fn sessions_granted(&self) -> u32 {
+        self.sessions_granted
+    }
+
+    /// Enable, Disable and Command frames of another session dropped since
+    /// boot (wrapping).
+    pub fn rx_foreign(&self) -> u32 {
+        self.rx_foreign
+    }
+
+    /// Whether the current session is live: the robot is Enabled, so the
+    /// session's PC has fed the watchdog within its timeout. A Hello is
+    /// refused while it is.
+    pub fn session_live(&self) -> bool {
+        self.state == LinkState::Enabled
     }
 
     pub fn config(&self) -> &RobotLinkConfig {
@@ -124,7 +177,7 @@ impl RobotLink {
         self.watchdog_tripped
     }
 
-    /// The seq tracker of the frames received from the PC.
+    /// The seq tracker of the frames of the current session.
     pub fn sequence(&self) -> &SequenceTracker {
         &self.seq
     }
@@ -158,9 +211,9 @@ impl RobotLink {
         s.status = self.status_flags();
         s.fault_code = self.fault_code;
         s.last_cmd_seq = self.last_cmd_seq;
-        s.last_cmd_t_us = self.last_cmd_t_us;
         s.rx_crc_errors = self.rx_crc_errors;
         s.rx_bad_frames = self.rx_bad_frames;
+        s.rx_foreign = self.rx_foreign;
     }
 
     /// Applies the timers up to `now_us`: the watchdog (trips when
@@ -201,11 +254,40 @@ impl RobotLink {
     }
 
     /// Handles a frame from the PC; returns the reply to send, if any (a
-    /// Pong, or an Error for a refused request). Robot -> PC messages are
-    /// ignored.
+    /// Pong, a Welcome, or an Error for a refused request). Send it, as
+    /// every frame, with [`RobotLink::session`] in its header (after this
+    /// call: a Welcome carries the session it grants). Robot -> PC messages
+    /// are ignored.
     pub fn on_frame(&mut self, now_us: u64, frame: &Frame) -> Option<Message> {
         self.advance(now_us);
-        let ev = self.seq.observe(frame.seq);
+        match &frame.message {
+            Message::Ping { nonce } => {
+                return Some(Message::Pong {
+                    nonce: *nonce,
+                    t_us: now_us,
+                })
+            }
+            Message::EStop => {
+                // From anyone: a stop is never refused.
+                self.state = LinkState::EStopped;
+                self.command = None;
+                self.damping_until = None;
+                return None;
+            }
+            Message::Hello { nonce } => return Some(self.hello(*nonce)),
+            Message::State(_)
+            | Message::Pong { .. }
+            | Message::Error { .. }
+            | Message::Welcome { .. } => return None,
+            Message::Command(_) | Message::Enable | Message::Disable => {}
+        }
+        // Enable, Disable, Command: only the current session's, and only
+        // newer than every frame of the session seen so far.
+        if frame.session == 0 || frame.session != self.session {
+            self.rx_foreign = self.rx_foreign.wrapping_add(1);
+            return self.rate_limited(now_us, ErrorCode::WrongSession, frame.session);
+        }
+        let is_new = self.seq.observe(frame.seq).is_new();
         match &frame.message {
             Message::Command(c) => {
                 if self.state == LinkState::EStopped {
@@ -214,8 +296,8 @@ impl RobotLink {
                 if self.state != LinkState::Enabled {
                     return self.rate_limited(now_us, ErrorCode::NotEnabled, self.state as u32);
                 }
-                if !ev.is_new() {
-                    return self.rate_limited(now_us, ErrorCode::StaleCommand, frame.seq as u32);
+                if !is_new {
+                    return self.rate_limited(now_us, ErrorCode::StaleFrame, frame.seq as u32);
                 }
                 if let Err(e) = c.validate() {
                     self.rx_bad_frames = self.rx_bad_frames.wrapping_add(1);
@@ -224,10 +306,12 @@ impl RobotLink {
                 self.command = Some(*c);
                 self.last_valid_us = now_us;
                 self.last_cmd_seq = frame.seq;
-                self.last_cmd_t_us = c.t_us;
                 None
             }
             Message::Enable => {
+                if !is_new {
+                    return self.rate_limited(now_us, ErrorCode::StaleFrame, frame.seq as u32);
+                }
                 if self.state == LinkState::EStopped {
                     return Some(Message::error(ErrorCode::EStopLatched, 0));
                 }
@@ -246,7 +330,11 @@ impl RobotLink {
                 }
                 None
             }
-            Message::Disable => {
+            _ => {
+                // Disable.
+                if !is_new {
+                    return self.rate_limited(now_us, ErrorCode::StaleFrame, frame.seq as u32);
+                }
                 match self.state {
                     LinkState::Enabled => {
                         self.state = LinkState::Damping;
@@ -260,18 +348,23 @@ impl RobotLink {
                 }
                 None
             }
-            Message::EStop => {
-                self.state = LinkState::EStopped;
-                self.command = None;
-                self.damping_until = None;
-                None
-            }
-            Message::Ping { nonce } => Some(Message::Pong {
-                nonce: *nonce,
-                t_us: now_us,
-            }),
-            Message::State(_) | Message::Pong { .. } | Message::Error { .. } => None,
         }
+    }
+
+    /// A Hello: a new session, unless the current one is live. The drives
+    /// keep doing what they do (a new session starts in the state the old
+    /// one left, Disabled, Damping or EStopped); only its Enable moves them.
+    fn hello(&mut self, nonce: u32) -> Message {
+        if self.session_live() {
+            return Message::error(ErrorCode::SessionBusy, nonce);
+        }
+        self.session = self.next_session;
+        self.next_session = self.next_session.wrapping_add(1).max(1);
+        self.sessions_granted = self.sessions_granted.wrapping_add(1);
+        // Sequence numbers are per session: the new PC starts where it likes.
+        self.seq = SequenceTracker::new();
+        self.last_cmd_seq = 0;
+        Message::Welcome { nonce }
     }
 
     /// Counts a rejected frame; returns a (rate-limited) Error report.

@@ -2,21 +2,28 @@
 
 use core::fmt;
 
-/// Protocol version carried in byte 0 of every frame.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Protocol version carried in byte 0 of every frame. Version 2 added
+/// sessions (the session field of the header, Hello and Welcome); a frame of
+/// any other version, version 1 included, is rejected with
+/// [`ProtocolError::Version`].
+pub const PROTOCOL_VERSION: u8 = 2;
 /// Actuated joints, in the model's canonical order: LF_HAA, LF_HFE, LF_KFE,
 /// RF_*, LH_*, RH_* (index = 3 * leg + joint).
 pub const NUM_JOINTS: usize = 12;
-/// `[version u8][type u8][seq u16 LE]`.
-pub const HEADER_LEN: usize = 4;
+/// `[version u8][type u8][seq u16 LE][session u32 LE]`.
+pub const HEADER_LEN: usize = 8;
 /// CRC-32/ISO-HDLC, little-endian, after the payload.
 pub const CRC_LEN: usize = 4;
-/// Command: `t_us u32` then 12 x (q, dq, tau_ff, kp, kd) f32.
-pub const COMMAND_PAYLOAD_LEN: usize = 4 + NUM_JOINTS * 5 * 4;
+/// Command: 12 x (q, dq, tau_ff, kp, kd) f32.
+pub const COMMAND_PAYLOAD_LEN: usize = NUM_JOINTS * 5 * 4;
 /// State: see [`StateMsg`].
 pub const STATE_PAYLOAD_LEN: usize = 212;
 /// Ping: `nonce u32`.
 pub const PING_PAYLOAD_LEN: usize = 4;
+/// Hello: `nonce u32`.
+pub const HELLO_PAYLOAD_LEN: usize = 4;
+/// Welcome: `nonce u32` (the Hello's).
+pub const WELCOME_PAYLOAD_LEN: usize = 4;
 /// Pong: `nonce u32`, `t_us u64`.
 pub const PONG_PAYLOAD_LEN: usize = 12;
 /// Error: `code u16`, `detail u32`.
@@ -47,21 +54,25 @@ pub enum MessageType {
     Disable = 0x03,
     EStop = 0x04,
     Ping = 0x05,
+    Hello = 0x06,
     State = 0x81,
     Pong = 0x82,
     Error = 0x83,
+    Welcome = 0x84,
 }
 
 impl MessageType {
-    pub const ALL: [MessageType; 8] = [
+    pub const ALL: [MessageType; 10] = [
         MessageType::Command,
         MessageType::Enable,
         MessageType::Disable,
         MessageType::EStop,
         MessageType::Ping,
+        MessageType::Hello,
         MessageType::State,
         MessageType::Pong,
         MessageType::Error,
+        MessageType::Welcome,
     ];
 
     pub fn from_u8(b: u8) -> Option<Self> {
@@ -74,6 +85,8 @@ impl MessageType {
             MessageType::Command => COMMAND_PAYLOAD_LEN,
             MessageType::Enable | MessageType::Disable | MessageType::EStop => 0,
             MessageType::Ping => PING_PAYLOAD_LEN,
+            MessageType::Hello => HELLO_PAYLOAD_LEN,
+            MessageType::Welcome => WELCOME_PAYLOAD_LEN,
             MessageType::State => STATE_PAYLOAD_LEN,
             MessageType::Pong => PONG_PAYLOAD_LEN,
             MessageType::Error => ERROR_PAYLOAD_LEN,
@@ -119,15 +132,22 @@ pub enum ErrorCode {
     WatchdogTripped = 0x0009,
     /// Enable refused: a fault is active. detail: the fault code.
     FaultActive = 0x000A,
-    /// Command with a duplicate or older seq, ignored. detail: its seq.
-    StaleCommand = 0x000B,
+    /// Enable, Disable or Command of the current session with a duplicate
+    /// or older seq, ignored. detail: its seq.
+    StaleFrame = 0x000B,
+    /// Hello refused: the current session is live (the robot is Enabled).
+    /// detail: the Hello's nonce.
+    SessionBusy = 0x000C,
+    /// Enable, Disable or Command of another session (or of none, session
+    /// 0), dropped. detail: the frame's session.
+    WrongSession = 0x000D,
     /// Firmware-specific fault (drive, temperature, voltage); detail is
     /// firmware-defined. Codes 0x0100..=0xFFFF are reserved for faults.
     Fault = 0x0100,
 }
 
 impl ErrorCode {
-    pub const ALL: [ErrorCode; 12] = [
+    pub const ALL: [ErrorCode; 14] = [
         ErrorCode::Crc,
         ErrorCode::Framing,
         ErrorCode::Version,
@@ -138,7 +158,9 @@ impl ErrorCode {
         ErrorCode::EStopLatched,
         ErrorCode::WatchdogTripped,
         ErrorCode::FaultActive,
-        ErrorCode::StaleCommand,
+        ErrorCode::StaleFrame,
+        ErrorCode::SessionBusy,
+        ErrorCode::WrongSession,
         ErrorCode::Fault,
     ];
 
@@ -173,7 +195,8 @@ pub enum ProtocolError {
     Overlong,
     /// The bytes between two delimiters are not valid COBS.
     Cobs,
-    /// The decoded frame is shorter than header + CRC (8 bytes).
+    /// The decoded frame is shorter than 8 bytes, or shorter than header +
+    /// CRC (12 bytes) with the version byte of this version.
     TooShort { len: usize },
     /// CRC mismatch.
     Crc { computed: u32, received: u32 },
@@ -230,6 +253,10 @@ impl fmt::Display for ProtocolError {
                 f,
                 "CRC mismatch: computed {computed:#010x}, received {received:#010x}"
             ),
+            ProtocolError::Version { got: 1 } => write!(
+                f,
+                "protocol version 1, expected {PROTOCOL_VERSION}: the other end predates sessions (update it to version {PROTOCOL_VERSION})"
+            ),
             ProtocolError::Version { got } => {
                 write!(f, "protocol version {got}, expected {PROTOCOL_VERSION}")
             }
@@ -282,12 +309,11 @@ impl JointCommand {
     }
 }
 
-/// PC -> robot joint command (type 0x01).
+/// PC -> robot joint command (type 0x01). Its session is the frame's
+/// (header); the robot echoes the seq of the last one it applied in
+/// [`StateMsg::last_cmd_seq`], from which the PC measures the round trip.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CommandMsg {
-    /// PC timestamp of the command, microseconds, wrapping; echoed back in
-    /// [`StateMsg::last_cmd_t_us`] (round-trip latency).
-    pub t_us: u32,
     /// Per joint, in canonical joint order.
     pub joints: [JointCommand; NUM_JOINTS],
 }
@@ -342,12 +368,13 @@ pub struct StateMsg {
     /// Other frames the robot rejected since boot (framing, version, type,
     /// length, invalid values; wrapping).
     pub rx_bad_frames: u32,
-    /// seq of the last Command the robot applied.
+    /// seq of the last Command the robot applied (in the current session).
     pub last_cmd_seq: u16,
     /// Active fault code (0: none); an [`ErrorCode`] value.
     pub fault_code: u16,
-    /// `t_us` of the last Command the robot applied.
-    pub last_cmd_t_us: u32,
+    /// Enable, Disable and Command frames of another session (or of none)
+    /// the robot dropped since boot (wrapping).
+    pub rx_foreign: u32,
 }
 
 /// Every message of the protocol.
@@ -355,14 +382,23 @@ pub struct StateMsg {
 pub enum Message {
     /// PC -> robot: joint targets and gains, applied only while Enabled.
     Command(CommandMsg),
-    /// PC -> robot: go to Enabled (from Disabled or Damping).
+    /// PC -> robot: go to Enabled (from Disabled or Damping), in the
+    /// frame's session, which must be the robot's current one.
     Enable,
-    /// PC -> robot: damp, then disable.
+    /// PC -> robot: damp, then disable (current session only).
     Disable,
-    /// PC -> robot: latch the e-stop (damping until power cycle).
+    /// PC -> robot: latch the e-stop (damping until power cycle); obeyed
+    /// from any session, or none.
     EStop,
     /// PC -> robot: the robot answers with a Pong with the same nonce.
     Ping { nonce: u32 },
+    /// PC -> robot: asks for a new session; the robot answers with a
+    /// Welcome (same nonce, the new session in its header) unless the
+    /// current session is live (Error SessionBusy).
+    Hello { nonce: u32 },
+    /// Robot -> PC: the answer to a Hello; the session granted is the
+    /// frame's header session.
+    Welcome { nonce: u32 },
     /// Robot -> PC: sensors and link status.
     State(StateMsg),
     /// Robot -> PC: answer to a Ping; `t_us` is the robot time.
@@ -380,6 +416,8 @@ impl Message {
             Message::Disable => MessageType::Disable,
             Message::EStop => MessageType::EStop,
             Message::Ping { .. } => MessageType::Ping,
+            Message::Hello { .. } => MessageType::Hello,
+            Message::Welcome { .. } => MessageType::Welcome,
             Message::State(_) => MessageType::State,
             Message::Pong { .. } => MessageType::Pong,
             Message::Error { .. } => MessageType::Error,
@@ -399,6 +437,10 @@ impl Message {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame {
     pub seq: u16,
+    /// The session the frame belongs to: the PC's for PC -> robot frames
+    /// (0 before it has one), the robot's current one for robot -> PC
+    /// frames (0 when none was granted since boot).
+    pub session: u32,
     pub message: Message,
 }
 
@@ -471,13 +513,14 @@ fn write_payload(msg: &Message, buf: &mut [u8]) -> usize {
     let mut w = Writer { buf, pos: 0 };
     match msg {
         Message::Command(c) => {
-            w.u32(c.t_us);
             for j in &c.joints {
                 w.f32s(&j.fields());
             }
         }
         Message::Enable | Message::Disable | Message::EStop => {}
-        Message::Ping { nonce } => w.u32(*nonce),
+        Message::Ping { nonce } | Message::Hello { nonce } | Message::Welcome { nonce } => {
+            w.u32(*nonce)
+        }
         Message::State(s) => {
             w.u64(s.t_us);
             w.f32s(&s.q);
@@ -493,7 +536,7 @@ fn write_payload(msg: &Message, buf: &mut [u8]) -> usize {
             w.u32(s.rx_bad_frames);
             w.u16(s.last_cmd_seq);
             w.u16(s.fault_code);
-            w.u32(s.last_cmd_t_us);
+            w.u32(s.rx_foreign);
         }
         Message::Pong { nonce, t_us } => {
             w.u32(*nonce);
@@ -511,10 +554,7 @@ fn read_payload(t: MessageType, p: &[u8]) -> Result<Message, ProtocolError> {
     let mut r = Reader { buf: p, pos: 0 };
     let msg = match t {
         MessageType::Command => {
-            let mut c = CommandMsg {
-                t_us: r.u32(),
-                ..CommandMsg::default()
-            };
+            let mut c = CommandMsg::default();
             for j in c.joints.iter_mut() {
                 let [q, dq, tau_ff, kp, kd] = r.f32s::<5>();
                 *j = JointCommand {
@@ -532,6 +572,8 @@ fn read_payload(t: MessageType, p: &[u8]) -> Result<Message, ProtocolError> {
         MessageType::Disable => Message::Disable,
         MessageType::EStop => Message::EStop,
         MessageType::Ping => Message::Ping { nonce: r.u32() },
+        MessageType::Hello => Message::Hello { nonce: r.u32() },
+        MessageType::Welcome => Message::Welcome { nonce: r.u32() },
         MessageType::State => {
             let t_us = r.u64();
             let q = r.f32s();
@@ -556,7 +598,7 @@ fn read_payload(t: MessageType, p: &[u8]) -> Result<Message, ProtocolError> {
                 rx_bad_frames: r.u32(),
                 last_cmd_seq: r.u16(),
                 fault_code: r.u16(),
-                last_cmd_t_us: r.u32(),
+                rx_foreign: r.u32(),
             })
         }
         MessageType::Pong => Message::Pong {
@@ -586,18 +628,34 @@ fn finish(raw: &mut [u8; MAX_FRAME_LEN], n: usize, out: &mut [u8]) -> Result<usi
     Ok(k + 1)
 }
 
-/// Encodes `msg` with sequence number `seq` as one complete wire frame
-/// (COBS, trailing `0x00` included) into `out`; returns its length.
-/// `out` of [`MAX_ENCODED_LEN`] bytes always suffices. A Command that
-/// fails [`CommandMsg::validate`] is refused. No allocation.
-pub fn encode(msg: &Message, seq: u16, out: &mut [u8]) -> Result<usize, ProtocolError> {
+fn header(raw: &mut [u8; MAX_FRAME_LEN], version: u8, msg_type: u8, seq: u16, session: u32) {
+    raw[0] = version;
+    raw[1] = msg_type;
+    raw[2..4].copy_from_slice(&seq.to_le_bytes());
+    raw[4..8].copy_from_slice(&session.to_le_bytes());
+}
+
+/// Encodes `msg` with sequence number `seq` in `session` as one complete
+/// wire frame (COBS, trailing `0x00` included) into `out`; returns its
+/// length. `out` of [`MAX_ENCODED_LEN`] bytes always suffices. A Command
+/// that fails [`CommandMsg::validate`] is refused. No allocation.
+pub fn encode(
+    msg: &Message,
+    seq: u16,
+    session: u32,
+    out: &mut [u8],
+) -> Result<usize, ProtocolError> {
     if let Message::Command(c) = msg {
         c.validate()?;
     }
     let mut raw = [0u8; MAX_FRAME_LEN];
-    raw[0] = PROTOCOL_VERSION;
-    raw[1] = msg.msg_type() as u8;
-    raw[2..4].copy_from_slice(&seq.to_le_bytes());
+    header(
+        &mut raw,
+        PROTOCOL_VERSION,
+        msg.msg_type() as u8,
+        seq,
+        session,
+    );
     let n = write_payload(msg, &mut raw[HEADER_LEN..]);
     finish(&mut raw, HEADER_LEN + n, out)
 }
@@ -609,6 +667,7 @@ pub fn encode_frame(
     version: u8,
     msg_type: u8,
     seq: u16,
+    session: u32,
     payload: &[u8],
     out: &mut [u8],
 ) -> Result<usize, ProtocolError> {
@@ -616,18 +675,22 @@ pub fn encode_frame(
         return Err(ProtocolError::PayloadTooLong { len: payload.len() });
     }
     let mut raw = [0u8; MAX_FRAME_LEN];
-    raw[0] = version;
-    raw[1] = msg_type;
-    raw[2..4].copy_from_slice(&seq.to_le_bytes());
+    header(&mut raw, version, msg_type, seq, session);
     raw[HEADER_LEN..HEADER_LEN + payload.len()].copy_from_slice(payload);
     finish(&mut raw, HEADER_LEN + payload.len(), out)
 }
 
+/// The shortest frame of version 1 (whose header had no session): frames
+/// this long reach the version check, so a version 1 frame is refused as
+/// one ([`ProtocolError::Version`]), not as too short.
+const MIN_CHECKED_LEN: usize = 4 + CRC_LEN;
+
 /// Decodes one frame that is already COBS-decoded (no delimiter): checks,
-/// in this order, the length (>= 8), the CRC, the version, the type, the
-/// payload length and (Command) the values.
+/// in this order, the length (>= 8), the CRC, the version, the length
+/// again (>= 12, a version 2 header and CRC), the type, the payload length
+/// and (Command) the values.
 pub fn decode_frame(raw: &[u8]) -> Result<Frame, ProtocolError> {
-    if raw.len() < HEADER_LEN + CRC_LEN {
+    if raw.len() < MIN_CHECKED_LEN {
         return Err(ProtocolError::TooShort { len: raw.len() });
     }
     let body = raw.len() - CRC_LEN;
@@ -639,6 +702,9 @@ pub fn decode_frame(raw: &[u8]) -> Result<Frame, ProtocolError> {
     if raw[0] != PROTOCOL_VERSION {
         return Err(ProtocolError::Version { got: raw[0] });
     }
+    if raw.len() < HEADER_LEN + CRC_LEN {
+        return Err(ProtocolError::TooShort { len: raw.len() });
+    }
     let t = MessageType::from_u8(raw[1]).ok_or(ProtocolError::UnknownType { got: raw[1] })?;
     let payload = &raw[HEADER_LEN..body];
     if payload.len() != t.payload_len() {
@@ -649,8 +715,10 @@ pub fn decode_frame(raw: &[u8]) -> Result<Frame, ProtocolError> {
         });
     }
     let seq = u16::from_le_bytes([raw[2], raw[3]]);
+    let session = u32::from_le_bytes([raw[4], raw[5], raw[6], raw[7]]);
     Ok(Frame {
         seq,
+        session,
         message: read_payload(t, payload)?,
     })
 }
