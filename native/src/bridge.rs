@@ -146,7 +146,8 @@ pub fn usage() -> String {
     use crate::flags::line;
     format!(
         "\
-quadctl bridge: the PC side of the robot link: Enable, stand, walk over a serial port, the
+quadctl bridge: the PC side of the robot link: open a session (protocol version 2: Hello,
+Welcome; refused while another PC's session is live), Enable, stand, walk over a serial port, the
 controller at --rate (planner and whole-body controller on threads of their own). It walks at
 the command of --vx, --vy, --wz; then stdin changes it: keys on a terminal (w/s a/d q/e, space
 stop, x e-stop) or JSON lines ({{\"vx\":0.3}}, {{\"estop\":true}}), each clamped to +-{} m/s
@@ -555,7 +556,7 @@ struct Session {
 fn open_session(
     link: &mut Link,
     clock: &Clock,
-    stop: &AtomicBool,
+    [stop, estop_request]: [&AtomicBool; 2],
     port: &str,
 ) -> Result<Session, (Stop, bool)> {
     let t0 = clock.now_us();
@@ -659,6 +660,15 @@ fn open_session(
             };
             return Err((Stop::plain(rule, secs(now), message), granted));
         }
+        if estop_request.load(Ordering::SeqCst) {
+            // Obeyed from any session or none: sent whether or not we hold one.
+            for _ in 0..timing::STOP_REPEATS {
+                link.send(&Message::EStop);
+            }
+            let message =
+                format!("{at}: e-stop requested before the robot was Enabled; sent EStop");
+            return Err((Stop::plain("estop_requested", secs(now), message), granted));
+        }
         if stop.load(Ordering::SeqCst) {
             let message = "interrupted before the robot was Enabled".to_string();
             return Err((Stop::plain("interrupted", secs(now), message), granted));
@@ -739,22 +749,29 @@ pub fn run(args: &[String]) -> Result<(), String> {
         id: session,
         last: first,
         last_at: first_at,
-    } = match open_session(&mut link, &clock, &stop, &a.port) {
+    } = match open_session(&mut link, &clock, [&stop, &estop_request], &a.port) {
         Ok(s) => s,
         Err((stop, granted)) => {
             // A session granted but not enabled: disable it (nothing moves, the
-            // robot ends in Disabled). Without one there is nothing to disable.
-            if granted {
+            // robot ends in Disabled). Without one there is nothing to disable;
+            // an e-stop went out already.
+            let estop = stop.rule == "estop_requested";
+            let sent = if estop {
+                "EStop"
+            } else if granted {
                 for _ in 0..timing::STOP_REPEATS {
                     link.send(&Message::Disable);
                 }
-            }
+                "Disable"
+            } else {
+                "nothing"
+            };
             let summary = serde_json::json!({
                 "exit": stop.message,
                 "ok": false,
                 "stop": stop.json(),
                 "session": null,
-                "sent_on_exit": if granted { "Disable" } else { "nothing" },
+                "sent_on_exit": sent,
                 "ticks": 0,
             });
             crate::write_stdout(&format!("{summary}\n"))?;
