@@ -525,10 +525,39 @@ fn the_documented_timings_are_the_protocol_modules() {
             "| BaseHeight | the estimated base height below {MIN_HEIGHT_FRACTION} of the standing height"
         ),
         format!("sends Disable {STOP_REPEATS} times (EStop {STOP_REPEATS} times"),
-        format!("| damping gain | firmware setting, {DAMPING_KD:.1} N m s/rad by default |"),
+        "| damping gain | set for the robot by the landing rule (section 5.5) |".to_string(),
+        format!(
+            "first touches the ground at no more than\n{MAX_LANDING_SPEED} m/s** downward"
+        ),
+        format!("`kp_hold = {ABDUCTION_HOLD_RATE} /s * kd_damp`"),
+        format!("kd_damp = {LANDING_MARGIN} m g l^2 / (4 v_max)"),
+        format!(
+            "Disabled after {} s instead of waiting",
+            DISABLE_DAMPING_US as f64 / 1e6
+        ),
     ];
     for row in rows {
         assert!(DOC.contains(&row), "docs/PROTOCOL.md lacks `{row}`");
+    }
+    // The landing rule's gains as the document lists them (the emulator's
+    // masses and segment lengths), and its refusals.
+    for (m, l, kd) in [
+        (49.4f32, 0.35f32, 59.4f32),
+        (52.1348, 0.3278, 55.0),
+        (13.1, 0.213, 5.83),
+    ] {
+        let got = landing_damping(m, l, MAX_LANDING_SPEED).unwrap();
+        assert!((got - kd).abs() < 0.05 * kd / 10.0, "{m} kg, {l} m: {got}");
+        assert!(DOC.contains(&format!(" {kd:.1}")) || DOC.contains(&format!(" {kd}")));
+    }
+    for (m, l, v) in [
+        (0.0, 0.3, 0.5),
+        (10.0, -0.3, 0.5),
+        (10.0, 0.3, 0.0),
+        (f32::NAN, 0.3, 0.5),
+        (f32::MAX, 1e30, 1e-30),
+    ] {
+        assert_eq!(landing_damping(m, l, v), None, "{m} {l} {v}");
     }
     // The defaults of the state machines are these numbers.
     let r = RobotLinkConfig::default();
@@ -1051,23 +1080,31 @@ fn robot_link_stale_and_duplicate_commands_are_ignored() {
 
 #[test]
 fn robot_link_disable_damps_then_disables() {
+    // The damping after a Disable: 8 s (a robot in the safe state takes
+    // seconds to sink onto its body; the drives go off only then).
+    const DAMPING: u64 = 8_000 * MS;
+    assert_eq!(timing::DISABLE_DAMPING_US, DAMPING);
     let mut l = granted(RobotLinkConfig::default());
     l.on_frame(0, &frame(1, Message::Enable));
     l.on_frame(MS, &frame(2, Message::Command(sample_command())));
     l.on_frame(2 * MS, &frame(3, Message::Disable));
     assert_eq!(l.state(), LinkState::Damping);
     assert_eq!(l.tick(2 * MS).actuation, Actuation::Damp { kd: 1.0 });
-    assert_eq!(l.tick(1002 * MS - 1).actuation, Actuation::Damp { kd: 1.0 });
-    assert_eq!(l.tick(1002 * MS).actuation, Actuation::Off);
+    assert_eq!(
+        l.tick(2 * MS + DAMPING - 1).actuation,
+        Actuation::Damp { kd: 1.0 }
+    );
+    assert_eq!(l.tick(2 * MS + DAMPING).actuation, Actuation::Off);
     assert_eq!(l.state(), LinkState::Disabled);
     assert!(!l.watchdog_tripped());
     assert_eq!(l.status_flags(), 0);
     // Disable after a watchdog trip also ends in Disabled.
-    l.on_frame(2000 * MS, &frame(4, Message::Enable));
-    l.tick(2050 * MS);
+    let t = 20_000 * MS;
+    l.on_frame(t, &frame(4, Message::Enable));
+    l.tick(t + 50 * MS);
     assert_eq!(l.state(), LinkState::Damping);
-    l.on_frame(2060 * MS, &frame(5, Message::Disable));
-    l.tick(3060 * MS);
+    l.on_frame(t + 60 * MS, &frame(5, Message::Disable));
+    l.tick(t + 60 * MS + DAMPING);
     assert_eq!(l.state(), LinkState::Disabled);
     assert!(l.watchdog_tripped()); // kept until the next Enable
 }

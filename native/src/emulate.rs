@@ -39,6 +39,7 @@ struct Args {
     duration: Option<f64>,
     corrupt: f64,
     watchdog_ms: f64,
+    damping_kd: Option<f64>,
     lying: bool,
     rt: bool,
 }
@@ -54,6 +55,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         duration: None,
         corrupt: 0.0,
         watchdog_ms: timing::WATCHDOG_TIMEOUT_US as f64 / 1000.0,
+        damping_kd: None,
         lying: false,
         rt: true,
     };
@@ -74,6 +76,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--duration" => a.duration = Some(f.number_in(flags::DURATION)?),
             "--corrupt" => a.corrupt = f.number_in(CORRUPT)?,
             "--watchdog-ms" => a.watchdog_ms = f.number_in(WATCHDOG_MS)?,
+            "--damping-kd" => a.damping_kd = Some(f.number_in(DAMPING_KD)?),
             other => return Err(f.unknown(other)),
         }
     }
@@ -90,6 +93,8 @@ fn parse(args: &[String]) -> Result<Args, String> {
 const PTYS: Range = Range::closed(1.0, 4.0, "ports");
 /// The probability per frame that one bit of it is flipped.
 const CORRUPT: Range = Range::closed(0.0, 1.0, "");
+/// The safe state's damping gain, when given instead of the landing rule's.
+const DAMPING_KD: Range = Range::closed(0.0, 1000.0, "N m s/rad");
 /// The robot's watchdog: no Command for this long and it damps.
 const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
 
@@ -104,10 +109,15 @@ summary goes to stdout on exit (the duration, SIGINT/SIGTERM, or stdin closed).
 
 USAGE:
     quadctl emulate (--pty | --ptys N | --port PATH) [--baud N] [--robot ROBOT] [--noise]
-                    [--lying] [--duration S] [--corrupt P] [--watchdog-ms MS] [--no-rt]
+                    [--lying] [--duration S] [--corrupt P] [--watchdog-ms MS] [--damping-kd KD]
+                    [--no-rt]
+
+The safe state (Damping, EStopped) damps every joint with the gain of the landing rule (the
+robot's mass and longest leg segment, docs/PROTOCOL.md section 5.5) unless --damping-kd gives one;
+the summary's `landings` report how fast the body touched the ground each time it sank.
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  ended (duration, signal, stdin closed); 1  a flag was refused, or the port or robot could
        not be opened
@@ -160,8 +170,70 @@ EXIT STATUS:
                 timing::WATCHDOG_TIMEOUT_US / 1000
             )
         ),
+        line(
+            "--damping-kd KD",
+            &format!("the safe state's damping gain, in {DAMPING_KD} (default: the landing rule's)")
+        ),
         line("--no-rt", "keep the normal scheduler (no SCHED_FIFO)"),
     )
+}
+
+/// The longest thigh or shank of the robot's legs (m): the HFE-to-KFE
+/// distance and the KFE-to-foot distance.
+fn longest_segment(robot: &quadcore::model::Quadruped) -> f64 {
+    robot
+        .legs
+        .iter()
+        .flat_map(|leg| {
+            let knee = &robot.model.bodies[leg.bodies[2]];
+            let thigh = knee.placement.trans.norm();
+            // The foot body is the KFE body with what is fixed to it.
+            let shank = if leg.foot_body == leg.bodies[2] {
+                leg.foot_offset.norm()
+            } else {
+                0.0
+            };
+            [thigh, shank]
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The safe state's sinking: from the moment the drives fell back to
+/// damping (a watchdog trip, a Disable, an EStop) until the body (base or a
+/// leg's bone) first touches the ground.
+struct Sinking {
+    since: f64,
+    cause: &'static str,
+    max_down: f64,
+    /// The base's downward speed before each of the last steps.
+    recent: [f64; IMPACT_WINDOW],
+}
+
+/// Steps over which the impact speed is taken (the largest downward speed
+/// in them): the step in which the body hits resolves the contact, and the
+/// contact shows in the plant's contact list one step later, so the speed
+/// just before the touch is reported is already the speed after the impact.
+const IMPACT_WINDOW: usize = 5;
+
+/// The safe state's torques (docs/PROTOCOL.md section 5.5): every joint
+/// damped with `kd`; the abduction (HAA) joints also held at `hold`, the
+/// angles of the moment the safe state began, with a stiffness of
+/// `ABDUCTION_HOLD_RATE * kd`, so that the legs do not splay sideways as the
+/// body sinks (the default robot's feet slid out from under it without).
+fn safe_state_torques(
+    s: &quadcore::sim::PlantState,
+    kd: f64,
+    hold: &[f64; NUM_JOINTS],
+) -> [f64; NUM_JOINTS] {
+    let kp = timing::ABDUCTION_HOLD_RATE as f64 * kd;
+    std::array::from_fn(|j| {
+        let damp = -kd * s.u[6 + j];
+        if j % 3 == 0 {
+            damp + kp * (hold[j] - s.q[7 + j])
+        } else {
+            damp
+        }
+    })
 }
 
 fn now_wall(c: &Clock) -> f64 {
@@ -249,13 +321,39 @@ pub fn run(args: &[String]) -> Result<(), String> {
 
     // A new process is a power cycle: a new boot id, so no session of an
     // earlier run is current again.
+    // The safe state's gain: the landing rule for this robot, as its
+    // firmware would set it.
+    let mass = robot.model.total_mass();
+    let segment = longest_segment(&robot);
+    let damping_kd = match a.damping_kd {
+        Some(kd) => kd as f32,
+        None => timing::landing_damping(mass as f32, segment as f32, timing::MAX_LANDING_SPEED)
+            .ok_or_else(|| {
+                format!(
+                    "emulate: no landing damping for a robot of {mass} kg with legs of {segment} m (give --damping-kd)"
+                )
+            })?,
+    };
+    event(serde_json::json!({
+        "event": "safe_state",
+        "mass_kg": mass,
+        "longest_segment_m": segment,
+        "damping_kd": damping_kd,
+        "rule": a.damping_kd.is_none(),
+    }));
     let mut rl = RobotLink::with_boot_id(
         RobotLinkConfig {
             watchdog_timeout_us: (a.watchdog_ms * 1000.0).round() as u64,
+            damping_kd,
             ..RobotLinkConfig::default()
         },
         crate::link::random_u32(),
     );
+    let mut sinking: Option<Sinking> = None;
+    // The joint angles when the drives last fell back to the safe state: the
+    // abduction joints are held there.
+    let mut abduction_hold: Option<[f64; NUM_JOINTS]> = None;
+    let mut landings: Vec<serde_json::Value> = Vec::new();
     // The emulated firmware loop on SCHED_FIFO (priority 70) when allowed.
     let realtime = a.rt && crate::link::realtime(70);
     let clock = Clock::new();
@@ -360,6 +458,24 @@ pub fn run(args: &[String]) -> Result<(), String> {
             }
         }
         if rl.state() != last_state {
+            // Leaving Enabled: the drives fall back to damping; the robot sinks
+            // (unless its body is down already) until its body touches.
+            if last_state == LinkState::Enabled && started.is_some() && !plant.body_on_ground() {
+                sinking = Some(Sinking {
+                    since: plant.time(),
+                    cause: match (rl.state(), rl.watchdog_tripped()) {
+                        (LinkState::EStopped, _) => "estop",
+                        (_, true) => "watchdog",
+                        _ => "disable",
+                    },
+                    max_down: 0.0,
+                    recent: [0.0; IMPACT_WINDOW],
+                });
+            }
+            if rl.state() == LinkState::Enabled {
+                sinking = None;
+            }
+            abduction_hold = None;
             // A robot enabled again lying down (a new session after a fall or
             // a damped sink) has to stand up before a fall counts again.
             if rl.state() == LinkState::Enabled {
@@ -383,7 +499,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let s = plant.state();
         let tau: [f64; NUM_JOINTS] = match tick.actuation {
             Actuation::Off => [0.0; NUM_JOINTS],
-            Actuation::Damp { kd } => std::array::from_fn(|j| -(kd as f64) * s.u[6 + j]),
+            Actuation::Damp { kd } => {
+                let hold =
+                    *abduction_hold.get_or_insert_with(|| std::array::from_fn(|j| s.q[7 + j]));
+                safe_state_torques(&s, kd as f64, &hold)
+            }
             Actuation::Command(c) => std::array::from_fn(|j| {
                 let jc = &c.joints[j];
                 jc.tau_ff as f64
@@ -391,11 +511,30 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     + jc.kd as f64 * (jc.dq as f64 - s.u[6 + j])
             }),
         };
+        let down_before = -plant.state().u[2];
         if started.is_some() {
             let report = plant.step(&tau);
             if !report.state_finite {
                 diverged = true;
                 break "the plant diverged";
+            }
+            if let Some(sk) = sinking.as_mut() {
+                sk.max_down = sk.max_down.max(down_before);
+                sk.recent.rotate_left(1);
+                sk.recent[IMPACT_WINDOW - 1] = down_before;
+                if plant.body_on_ground() {
+                    let impact = sk.recent.iter().copied().fold(0.0, f64::max);
+                    let landing = serde_json::json!({
+                        "cause": sk.cause,
+                        "impact_speed": impact,
+                        "max_sink_speed": sk.max_down,
+                        "seconds": plant.time() - sk.since,
+                        "link_state": format!("{:?}", rl.state()),
+                    });
+                    event(serde_json::json!({"event": "landing", "landing": landing}));
+                    landings.push(landing);
+                    sinking = None;
+                }
             }
         }
         // A fall counts while the PC is in charge (Enabled); after a Disable
@@ -475,6 +614,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "link_state": format!("{:?}", rl.state()),
         "started": started.is_some(),
         "watchdog_trips": trips,
+        "damping_kd": damping_kd,
+        "landings": landings,
+        "impact_speed": landings
+            .iter()
+            .filter_map(|l| l["impact_speed"].as_f64())
+            .reduce(f64::max),
         "session": rl.session(),
         "sessions_granted": rl.sessions_granted(),
         "hellos_refused": hellos_refused,

@@ -19,6 +19,13 @@ static SERIAL: Mutex<()> = Mutex::new(());
 /// Emulator arguments for the tests that are not about the link's timing.
 const STALL_TOLERANT_WATCHDOG: [&str; 2] = ["--watchdog-ms", "500"];
 
+/// How long a Disabled robot takes to get there: the damping after a
+/// Disable, and a little for the emulator to report it.
+fn disable_damping() -> Duration {
+    Duration::from_micros(quadcore::protocol::timing::DISABLE_DAMPING_US)
+        + Duration::from_millis(300)
+}
+
 fn rate() -> String {
     std::env::var("QUADCTL_TEST_RATE").unwrap_or_else(|_| "400".into())
 }
@@ -247,7 +254,14 @@ fn kill_once() -> Result<(), String> {
     }
     bridge.child.kill().expect("kill the bridge");
     let _ = bridge.child.wait();
-    std::thread::sleep(Duration::from_millis(500));
+    // Killed mid-trot: the safe state sets the robot down on its body softly.
+    let l = landing(&emu, Duration::from_secs(15));
+    println!("landing: {l}");
+    let v = l["impact_speed"].as_f64().unwrap();
+    if v > 0.5 {
+        let _ = finish_emulator(emu);
+        return Err(format!("the body hit the ground at {v:.2} m/s: {l}"));
+    }
     let errs = emu.stderr.clone();
     let e = finish_emulator(emu);
     println!("emulator: {e}");
@@ -395,8 +409,8 @@ fn a_signal_makes_the_bridge_disable_or_estop_the_robot() {
         assert_eq!(code, 0, "{:?}", bridge.stderr());
         assert!(b["exit"].as_str().unwrap().contains("interrupted"), "{b}");
         assert_eq!(b["sent_on_exit"], sent);
-        // Disable: 1 s of damping, then off.
-        std::thread::sleep(Duration::from_millis(1300));
+        // Disable: the damping (the safe state), then off.
+        std::thread::sleep(disable_damping());
         let e = finish_emulator(emu);
         println!("emulator: {e}");
         assert_eq!(e["watchdog_trips"], 0, "{e}");
@@ -436,7 +450,7 @@ fn a_joint_outside_its_limits_stops_the_bridge() {
     assert_eq!(b["sent_on_exit"], "Disable");
     // Stopped within a few ticks of the first State, not after the stand.
     assert!(b["ticks"].as_u64().unwrap() < 20, "{b}");
-    std::thread::sleep(Duration::from_millis(1300));
+    std::thread::sleep(disable_damping());
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");
     assert_eq!(e["watchdog_trips"], 0, "{e}");
@@ -559,7 +573,7 @@ fn a_base_below_the_height_bound_stops_the_bridge() {
     let b = expect_stop(&mut bridge, "is below the bound 0.650 m: the robot fell");
     assert_eq!(b["sent_on_exit"], "Disable");
     assert!(b["ticks"].as_u64().unwrap() < 100, "{b}");
-    std::thread::sleep(Duration::from_millis(1300));
+    std::thread::sleep(disable_damping());
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");
 }
@@ -717,7 +731,7 @@ fn a_stand_up_that_does_not_get_up_in_time_stops_the_bridge() {
         .join("\n")
         .contains("below the bound 0.650 m (--min-height)"));
     assert_eq!(b["sent_on_exit"], "Disable");
-    std::thread::sleep(Duration::from_millis(1300));
+    std::thread::sleep(disable_damping());
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");
 }
@@ -985,7 +999,7 @@ fn two_pcs_once() -> Result<(), String> {
     let code = first.wait(Duration::from_secs(60));
     let b1 = first.summary(Duration::from_secs(5));
     println!("first bridge: {b1}");
-    std::thread::sleep(Duration::from_millis(1300));
+    std::thread::sleep(disable_damping());
     let e = finish_emulator(emu);
     println!("emulator: {e}");
     if code != 0 {
@@ -1101,4 +1115,139 @@ fn a_version_1_robot_is_named_as_such() {
     assert_eq!(b["stop"]["rule"], "version", "{b}");
     assert_eq!(b["sent_on_exit"], "nothing", "{b}");
     drop(slave);
+}
+
+// ---------------------------------------------------------------- safe state
+
+/// The first `name` event of the emulator, waited for (bounded).
+fn wait_event(emu: &Proc, name: &str, within: Duration) -> serde_json::Value {
+    let t0 = Instant::now();
+    loop {
+        if let Some(e) = events(&emu.stderr).into_iter().find(|e| e["event"] == name) {
+            return e;
+        }
+        assert!(
+            t0.elapsed() < within,
+            "no {name} event within {within:?}: {:?}",
+            emu.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The first landing the emulator reports, waited for (bounded).
+fn landing(emu: &Proc, within: Duration) -> serde_json::Value {
+    wait_event(emu, "landing", within)["landing"].clone()
+}
+
+/// The bridge stands the robot (`robot`: default or a URDF) and is then
+/// stopped by `how`: killed (the watchdog trips), SIGTERM (Disable) or
+/// SIGTERM with --estop (EStop). In each the drives fall back to the safe
+/// state, and the robot sinks onto its body: its base's vertical speed when
+/// the body first touches the ground is at most 0.5 m/s (with the old
+/// 1.0 N m s/rad it is 2.0 m/s for the default robot). The emulator's gain
+/// is the landing rule's for the robot's mass and legs.
+fn soft_landing(robot: &str, how: &str) -> serde_json::Value {
+    let (emu, path) = emulator(&["--robot", robot]);
+    let safe = wait_event(&emu, "safe_state", Duration::from_secs(5));
+    let kd = quadcore::protocol::timing::landing_damping(
+        safe["mass_kg"].as_f64().unwrap() as f32,
+        safe["longest_segment_m"].as_f64().unwrap() as f32,
+        quadcore::protocol::timing::MAX_LANDING_SPEED,
+    )
+    .unwrap();
+    assert_eq!(safe["damping_kd"].as_f64().unwrap() as f32, kd, "{safe}");
+    let mut args = vec![
+        "--robot",
+        robot,
+        "--stand",
+        "30",
+        "--duration",
+        "0",
+        "--max-missed",
+        "40",
+    ];
+    if how == "estop" {
+        args.push("--estop");
+    }
+    let mut bridge = bridge_on(&path, &args);
+    std::thread::sleep(Duration::from_secs(3));
+    assert!(
+        bridge.child.try_wait().unwrap().is_none(),
+        "{:?}",
+        bridge.stderr()
+    );
+    if how == "kill" {
+        bridge.child.kill().expect("kill the bridge");
+        let _ = bridge.child.wait();
+    } else {
+        // SAFETY: a signal to the child this test started (its own PID).
+        assert_eq!(
+            unsafe { libc::kill(bridge.child.id() as i32, libc::SIGTERM) },
+            0
+        );
+        assert_eq!(
+            bridge.wait(Duration::from_secs(5)),
+            0,
+            "{:?}",
+            bridge.stderr()
+        );
+    }
+    let l = landing(&emu, Duration::from_secs(15));
+    let e = finish_emulator(emu);
+    println!("{robot} ({how}, kd {kd:.2}): landing {l}");
+    let cause = match how {
+        "kill" => "watchdog",
+        "term" => "disable",
+        _ => "estop",
+    };
+    assert_eq!(l["cause"], cause, "{l}");
+    let v = l["impact_speed"].as_f64().unwrap();
+    assert!(
+        v <= 0.5,
+        "{robot} ({how}): the body hit the ground at {v:.2} m/s: {l}"
+    );
+    // Still in the safe state when it touched (not switched off mid-air).
+    assert_ne!(l["link_state"], "Disabled", "{l}");
+    assert_eq!(e["fell"], false, "{e}");
+    l
+}
+
+#[test]
+fn the_safe_state_lowers_the_default_robot_softly_after_a_trip_a_disable_and_an_estop() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for how in ["kill", "term", "estop"] {
+        soft_landing("default", how);
+    }
+}
+
+#[test]
+fn the_safe_state_lowers_anymal_c_and_go1_softly_after_a_watchdog_trip() {
+    for urdf in [
+        "anymal_c_simple_description/urdf/anymal.urdf",
+        "go1_description/urdf/go1.urdf",
+    ] {
+        let path = erd::erd_robot(urdf).to_string_lossy().to_string();
+        let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        soft_landing(&path, "kill");
+    }
+}
+
+/// The old gain, given on purpose: the same trip drops the default robot
+/// (the emulator's measurement sees a drop when there is one).
+#[test]
+fn the_old_damping_gain_drops_the_default_robot() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (emu, path) = emulator(&["--damping-kd", "1"]);
+    let mut bridge = bridge_on(
+        &path,
+        &["--stand", "30", "--duration", "0", "--max-missed", "40"],
+    );
+    std::thread::sleep(Duration::from_secs(3));
+    bridge.child.kill().expect("kill the bridge");
+    let _ = bridge.child.wait();
+    let l = landing(&emu, Duration::from_secs(10));
+    let _ = finish_emulator(emu);
+    println!("kd 1: landing {l}");
+    assert!(l["impact_speed"].as_f64().unwrap() > 1.0, "{l}");
 }
