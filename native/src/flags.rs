@@ -206,6 +206,16 @@ impl<'a> Flags<'a> {
             .ok_or_else(|| format!("{}: {} needs a value", self.command, self.flag))
     }
 
+    /// The current flag's value when it has one (the next word is not a
+    /// flag): for a flag whose value may be left out.
+    pub fn optional_value(&mut self) -> Option<String> {
+        let next = self.it.as_slice().first()?;
+        if next.starts_with("--") {
+            return None;
+        }
+        self.it.next().cloned()
+    }
+
     /// The current flag's value as a number in `range`.
     pub fn number_in(&mut self, range: Range) -> Result<f64, String> {
         let v = self.value()?;

@@ -9,10 +9,13 @@ mod gait_arg;
 mod inspect;
 mod keyboard;
 mod link;
+#[cfg(feature = "live")]
+mod live;
 mod plan;
 mod robot_arg;
 mod sim;
 mod stop;
+mod telemetry;
 
 use std::process::ExitCode;
 

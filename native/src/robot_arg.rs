@@ -24,3 +24,12 @@ pub fn standing_joints(robot: &Quadruped, is_default: bool) -> [f64; 12] {
         is_default.then_some(quadcore::model::default_robot::DEFAULT_STANDING_JOINTS),
     )
 }
+
+/// The URDF text of the robot named on the command line (for logs, whose
+/// viewers draw the robot from it).
+pub fn robot_urdf(arg: &str) -> Result<String, String> {
+    if arg == "default" {
+        return Ok(DEFAULT_ROBOT_URDF.to_string());
+    }
+    std::fs::read_to_string(arg).map_err(|e| format!("cannot read robot file '{arg}': {e}"))
+}

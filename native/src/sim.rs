@@ -6,13 +6,14 @@ use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::{tilt, TickLog, FALL_TILT};
-use quadcore::control::ClosedLoop;
+use quadcore::control::{ClosedLoop, Mode};
 use quadcore::plan::motion::VelocityCommand;
 
 use crate::flags::{self, Range};
 use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
 use crate::stop::Stop;
+use crate::telemetry::{Full, Options, Recorder, Tick};
 
 struct Push {
     time: f64,
@@ -30,7 +31,12 @@ struct Args {
     log: Option<String>,
     rate: f64,
     body_plan: bool,
+    foxglove: Option<String>,
+    speed: Option<f64>,
 }
+
+/// `--speed`: how many times real time the run is paced to.
+const SPEED: Range = Range::above(0.0, 100.0, "x real time");
 
 /// A push's force on each axis (N): ten times the default robot's weight,
 /// far past any push a gait survives; more only makes the plant diverge.
@@ -72,6 +78,8 @@ fn parse(args: &[String]) -> Result<Args, String> {
         log: None,
         rate: 400.0,
         body_plan: false,
+        foxglove: None,
+        speed: None,
     };
     let mut f = crate::flags::Flags::new("sim", args);
     while let Some(flag) = f.next_flag() {
@@ -88,11 +96,23 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--push" => a.push = Some(parse_push(&f.value()?)?),
             "--log" => a.log = Some(f.value()?),
             "--body-plan" => a.body_plan = true,
+            "--foxglove" => {
+                a.foxglove = Some(
+                    f.optional_value()
+                        .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into()),
+                )
+            }
+            "--speed" => a.speed = Some(f.number_in(SPEED)?),
             other => return Err(f.unknown(other)),
         }
     }
     flags::check_command("sim", a.v)?;
     flags::check_run_length("sim", a.stand, a.duration)?;
+    // A live view of a run that ends before the viewer connects shows
+    // nothing: with --foxglove the run keeps to real time unless told otherwise.
+    if a.foxglove.is_some() && a.speed.is_none() {
+        a.speed = Some(1.0);
+    }
     if let Some(p) = &a.push {
         // From the start of the run to the end of the walk, in the walk's time.
         Range::closed(-a.stand, a.duration, "s").check("sim", "--push's T", p.time)?;
@@ -112,11 +132,11 @@ ended the run early, its value and time, or null).
 
 USAGE:
     quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
-                [--duration S] [--stand S] [--push T:FX,FY,FZ:DT] [--log FILE.jsonl] [--rate HZ]
-                [--body-plan]
+                [--duration S] [--stand S] [--push T:FX,FY,FZ:DT] [--log FILE.jsonl|FILE.mcap]
+                [--rate HZ] [--body-plan] [--speed X] [--foxglove [ADDR]]
 
 FLAGS:
-{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}
 FALL RULES (as the agreement trials and the page judge them):
     base height   below half the planned CoM height
     tilt          the base tilted beyond {FALL_TILT} rad from vertical
@@ -145,8 +165,10 @@ EXIT STATUS:
             )
         ),
         line(
-            "--log FILE.jsonl",
-            "every control tick as a JSON line (state, torques, contacts, forces)"
+            "--log FILE",
+            "FILE.jsonl: every control tick as a JSON line (state, torques, contacts, forces); \
+             FILE.mcap: an MCAP file for Foxglove and the mcap readers (joint states, transforms, \
+             contact forces, command, base state, the plan as 3D markers, the URDF; README)"
         ),
         line(
             "--rate HZ",
@@ -155,6 +177,21 @@ EXIT STATUS:
         line(
             "--body-plan",
             "the loop tracks the body plan (the robot as one rigid body: its CoM, roll and pitch)"
+        ),
+        line(
+            "--speed X",
+            &format!(
+                "pace the run to X times real time, in {SPEED} (default: as fast as it computes; \
+                 1 with --foxglove)"
+            )
+        ),
+        line(
+            "--foxglove [ADDR]",
+            &format!(
+                "serve the MCAP log's channels live over the Foxglove WebSocket protocol on ADDR \
+                 (HOST:PORT or PORT; default {})",
+                crate::telemetry::DEFAULT_LIVE_ADDR
+            )
         ),
     )
 }
@@ -197,6 +234,62 @@ fn fall(tick: &TickLog, fall_height: f64, stand: f64) -> Option<Stop> {
     }
 }
 
+/// Whether `--log` names an MCAP file (anything else is JSON lines).
+pub fn is_mcap(path: &str) -> bool {
+    path.to_ascii_lowercase().ends_with(".mcap")
+}
+
+/// Simulation seconds as the log's nanoseconds.
+fn nanos(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+/// The tick as the recorder takes it: the measurement the controller saw,
+/// the plant's joint rates and foot forces, the controller's references.
+fn log_tick(loop_: &ClosedLoop, tick: &TickLog, cmd: &VelocityCommand, walking: bool) -> Tick {
+    let plant = loop_.plant.state();
+    let last = &loop_.control.last;
+    let p = tick.base_position;
+    let o = tick.base_orientation;
+    let v = tick.base_linear_velocity;
+    let w = tick.base_angular_velocity;
+    let j = tick.joint_positions;
+    let ns = nanos(tick.time);
+    let xyz = |f: &Vector3<f64>| [f.x, f.y, f.z];
+    Tick {
+        time_ns: ns,
+        publish_ns: ns,
+        q: std::array::from_fn(|i| match i {
+            0..=2 => p[i],
+            3..=6 => o[i - 3],
+            _ => j[i - 7],
+        }),
+        u: std::array::from_fn(|i| match i {
+            0..=2 => v[i],
+            3..=5 => w[i - 3],
+            _ => plant.u[i],
+        }),
+        tau: tick.joint_torques,
+        contacts: tick.contacts,
+        measured_forces: Some(loop_.plant.foot_forces().each_ref().map(xyz)),
+        planned_forces: last.forces.each_ref().map(xyz),
+        command: [cmd.v.x, cmd.v.y, cmd.omega_z],
+        mode: match (loop_.control.mode(), walking) {
+            (Mode::StandUp, _) => "stand_up",
+            (Mode::Walk, _) | (_, true) => "walk",
+            _ => "stand",
+        },
+        com_reference: xyz(&last.com_reference),
+        zmp_reference: last.zmp_reference.map(|z| [z.x, z.y]),
+        state_source: if loop_.estimator.is_some() {
+            "estimator"
+        } else {
+            "plant"
+        },
+        link: None,
+    }
+}
+
 /// "at 3.210 s (2.210 s into the walk)".
 fn when(time: f64, stand: f64) -> String {
     if time < stand {
@@ -215,12 +308,44 @@ pub fn run(args: &[String]) -> Result<(), String> {
     if a.body_plan {
         sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, true);
     }
-    let mut log = match &a.log {
+    let mcap = a.log.as_ref().filter(|p| is_mcap(p)).cloned();
+    let mut log = match a.log.as_ref().filter(|p| !is_mcap(p)) {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,
         )),
         None => None,
     };
+    let mut recorder = if mcap.is_some() || a.foxglove.is_some() {
+        let metadata = [
+            (
+                "command".to_string(),
+                format!("quadctl sim {}", args.join(" ")),
+            ),
+            ("clock".to_string(), "simulation".to_string()),
+        ];
+        let r = Recorder::start(Options {
+            mcap,
+            live: a.foxglove.clone(),
+            // Paced, the loop keeps a deadline; flat out, the file keeps every tick.
+            full: if a.speed.is_some() {
+                Full::Drop
+            } else {
+                Full::Wait
+            },
+            robot: robot.clone(),
+            urdf: crate::robot_arg::robot_urdf(&a.robot)?,
+            link: false,
+            metadata: metadata.into_iter().collect(),
+        })
+        .map_err(|e| format!("sim: {e}"))?;
+        if let Some(addr) = &r.live_addr {
+            eprintln!("sim: Foxglove live view on {addr}");
+        }
+        Some(r)
+    } else {
+        None
+    };
+    let mut plan_logged = false;
     let command = VelocityCommand {
         v: Vector2::new(a.v[0], a.v[1]),
         omega_z: a.v[2],
@@ -282,6 +407,16 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 sum_err += (v - want).norm();
                 n_err += 1;
             }
+            if let Some(r) = recorder.as_mut() {
+                r.tick(&log_tick(loop_, tick, &cmd, walking));
+                let control = &loop_.control;
+                if control.last.replanned || !plan_logged {
+                    if let Some(plan) = control.shared_plan() {
+                        r.plan(nanos(tick.time), plan);
+                        plan_logged = true;
+                    }
+                }
+            }
             if let Some(w) = log.as_mut() {
                 let mut line = serde_json::to_value(tick).unwrap_or_default();
                 line["forces"] =
@@ -295,7 +430,17 @@ pub fn run(args: &[String]) -> Result<(), String> {
             let message = format!("the loop stopped {}: {e}", when(time, a.stand));
             stop = Some(Stop::plain("loop_error", time, message));
         }
+        if let Some(speed) = a.speed {
+            let due = std::time::Duration::from_secs_f64(sim.plant.time() / speed);
+            if let Some(ahead) = due.checked_sub(wall.elapsed()) {
+                std::thread::sleep(ahead);
+            }
+        }
     }
+    let log_summary = match recorder.take() {
+        Some(r) => Some(r.finish().map_err(|e| format!("sim: {e}"))?),
+        None => None,
+    };
     if let Some(w) = log.as_mut() {
         w.flush().map_err(|e| e.to_string())?;
     }
@@ -306,7 +451,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let dt = (end.time - t0).max(1e-9);
         ((end.q[0] - p0[0]) / dt, (end.q[1] - p0[1]) / dt)
     });
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "simulated_s": end.time,
         "control_ticks": ticks,
         "mean_velocity": walked.map(|(x, y)| [x, y]),
@@ -321,6 +466,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "real_time_factor": end.time / wall_s.max(1e-9),
         "errors": stop.iter().map(|s| s.message.as_str()).collect::<Vec<_>>(),
     });
+    if let Some(l) = log_summary {
+        summary["log"] = l;
+    }
     crate::write_stdout(
         &(serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n"),
     )?;

@@ -487,6 +487,12 @@ impl Locomotion {
         self.plan.as_ref().map(|(p, _)| &**p)
     }
 
+    /// The tracked plan, shared: a logger takes it from the tick without
+    /// copying it (cloning the `Arc` allocates nothing).
+    pub fn shared_plan(&self) -> Option<Arc<MotionPlan>> {
+        self.plan.as_ref().map(|(p, _)| p.clone())
+    }
+
     /// Start with the joint-space stand-up from the measured pose.
     pub fn stand_up(&mut self, m: &Measurement) {
         self.take_pending_gait_now(m);

@@ -1,0 +1,1038 @@
+//! Logs and live data in the shapes robotics tools read: an MCAP file
+//! (`--log FILE.mcap`) and, with the `live` feature, the Foxglove WebSocket
+//! protocol (`--foxglove`). Both carry the same channels, each a JSON
+//! message with a JSON schema: Foxglove's well-known `foxglove.FrameTransforms`
+//! and `foxglove.SceneUpdate` for what the 3D panel draws, schemas of our own
+//! (`quadctl.*`) for the numbers the plots read; see [`TOPICS`].
+//!
+//! The tick only copies a fixed-size [`Tick`] into a bounded queue (no
+//! allocation, no lock held across a write); a writer thread of its own
+//! encodes and writes. When the queue is full a real-time loop drops the
+//! sample and counts it ([`Full::Drop`]); an offline simulation waits for
+//! the writer instead ([`Full::Wait`]), since there no deadline is missed and
+//! the file should hold every tick.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::Instant;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use quadcore::model::{forward_kinematics, point_position, Data, Quadruped};
+use quadcore::plan::motion::MotionPlan;
+use serde_json::{json, Value};
+
+/// Samples the queue holds: 20 s of ticks at 400 Hz, so that a writer held
+/// up by a slow disk for seconds loses nothing.
+pub const QUEUE: usize = 8192;
+
+/// The address `--foxglove` binds without one: loopback only, the port
+/// Foxglove's app proposes for a WebSocket connection.
+pub const DEFAULT_LIVE_ADDR: &str = "127.0.0.1:8765";
+
+/// The world frame every pose and marker is given in.
+pub const WORLD: &str = "world";
+
+/// One control tick, as the loop hands it over: plain numbers, copied.
+#[derive(Clone, Copy, Debug)]
+pub struct Tick {
+    /// When the tick's state was measured, on the simulation's or the
+    /// robot's clock (ns): the messages' log time and their `timestamp`.
+    pub time_ns: u64,
+    /// When it was logged on the host's clock (ns; the simulation's clock in
+    /// `sim`): the messages' publish time.
+    pub publish_ns: u64,
+    /// Base position, quaternion w x y z, 12 joints (the model's `q`).
+    pub q: [f64; 19],
+    /// Base linear velocity (world), angular velocity (base), 12 joint rates.
+    pub u: [f64; 18],
+    /// Joint torques (N m): applied in the plant, measured on the robot.
+    pub tau: [f64; 12],
+    pub contacts: [bool; 4],
+    /// Ground forces on the feet as measured (world frame, N), where the
+    /// source measures them (the plant does; the robot's link does not).
+    pub measured_forces: Option<[[f64; 3]; 4]>,
+    /// Contact forces the whole-body controller asked for (world frame, N).
+    pub planned_forces: [[f64; 3]; 4],
+    /// The velocity command: forward, lateral (m/s), yaw rate (rad/s).
+    pub command: [f64; 3],
+    pub mode: &'static str,
+    /// The controller's CoM and ZMP references this tick.
+    pub com_reference: [f64; 3],
+    pub zmp_reference: Option<[f64; 2]>,
+    /// Where the base state comes from: "plant" (ground truth) or "estimator".
+    pub state_source: &'static str,
+    /// The serial link's health (the bridge only).
+    pub link: Option<LinkHealth>,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LinkHealth {
+    pub tick: u64,
+    pub late_us: u64,
+    pub round_trip_us: Option<f64>,
+    pub fresh_state: bool,
+    pub fresh_command: bool,
+    pub stale_commands: u64,
+    pub frames_ok: u64,
+    pub frames_bad: u64,
+    pub crc_errors: u64,
+    pub status: u16,
+}
+
+enum Sample {
+    Tick(Tick),
+    Plan { time_ns: u64, plan: Arc<MotionPlan> },
+}
+
+/// What the tick does when the writer is behind and the queue is full.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Full {
+    /// Drop the sample and count it (a loop with deadlines).
+    Drop,
+    /// Wait for room (an offline run: nothing misses a deadline).
+    Wait,
+}
+
+/// The channels: topic, schema name, what it carries.
+pub const TOPICS: [(&str, &str, &str); 9] = [
+    (
+        "/robot_description",
+        "std_msgs/String",
+        "the URDF text in `data` (also attached as robot.urdf)",
+    ),
+    (
+        "/joint_states",
+        "quadctl.JointStates",
+        "joint names, positions (rad), velocities (rad/s), torques (`effort`, N m)",
+    ),
+    (
+        "/tf",
+        "foxglove.FrameTransforms",
+        "world -> base link (the base pose), every URDF joint parent -> child, world -> each foot's contact point",
+    ),
+    (
+        "/contact_forces",
+        "quadctl.ContactForces",
+        "per foot: contact, measured force (the plant's; null on the robot) and the controller's force (N, world)",
+    ),
+    (
+        "/command",
+        "quadctl.Command",
+        "the mode and the velocity command (m/s, rad/s)",
+    ),
+    (
+        "/estimator",
+        "quadctl.BaseState",
+        "the base state the controller used: position, orientation, velocities, contacts, its source",
+    ),
+    (
+        "/link",
+        "quadctl.LinkHealth",
+        "the bridge's tick lateness, round trip, fresh and stale ticks, frames ok and bad, log drops",
+    ),
+    (
+        "/plan",
+        "foxglove.SceneUpdate",
+        "each new plan: CoM path, planned ZMP, support polygons, footholds, swing paths",
+    ),
+    (
+        "/markers",
+        "foxglove.SceneUpdate",
+        "each tick: measured and reference ZMP, contact force arrows",
+    ),
+];
+
+const LINK: usize = 6;
+
+/// Where the records go and what they describe.
+pub struct Options {
+    /// The MCAP file to write.
+    pub mcap: Option<String>,
+    /// The live server's address (`host:port`).
+    pub live: Option<String>,
+    pub full: Full,
+    pub robot: Quadruped,
+    pub urdf: String,
+    /// Whether the link's channel exists (the bridge).
+    pub link: bool,
+    /// Written into the file's metadata (`quadctl` record).
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// The producer's end: cheap calls from the loop, a report at the end.
+pub struct Recorder {
+    tx: Option<SyncSender<Sample>>,
+    full: Full,
+    sent: u64,
+    dropped: u64,
+    /// Time spent handing samples over (ns), the tick's share of logging.
+    handover_ns: u64,
+    writer: Option<std::thread::JoinHandle<Result<WriterEnd, String>>>,
+    /// The live server's bound address.
+    pub live_addr: Option<String>,
+    mcap_path: Option<String>,
+}
+
+struct WriterEnd {
+    samples: u64,
+    messages: u64,
+    cpu_s: f64,
+}
+
+impl Recorder {
+    /// Opens the file and starts the server here (their errors come back at
+    /// once, before any tick), then starts the writer thread. Call it before
+    /// the caller takes a real-time priority: the writer and the server's
+    /// threads inherit the scheduling of the thread that starts them.
+    pub fn start(o: Options) -> Result<Self, String> {
+        let mcap = match &o.mcap {
+            Some(path) => Some(McapOut::create(path, &o)?),
+            None => None,
+        };
+        #[cfg(feature = "live")]
+        let live = match &o.live {
+            Some(addr) => Some(crate::live::LiveOut::start(addr, &o)?),
+            None => None,
+        };
+        #[cfg(not(feature = "live"))]
+        if o.live.is_some() {
+            return Err("--foxglove: this quadctl was built without the live view \
+                        (the cargo feature `live`)"
+                .into());
+        }
+        #[cfg(feature = "live")]
+        let live_addr = live.as_ref().map(|l| l.addr.clone());
+        #[cfg(not(feature = "live"))]
+        let live_addr = None;
+        let mut enc = Encoder::new(&o)?;
+        let (tx, rx) = sync_channel::<Sample>(QUEUE);
+        let mcap_path = o.mcap.clone();
+        let writer = std::thread::Builder::new()
+            .name("log-writer".into())
+            .spawn(move || {
+                let mut outs = Outs {
+                    mcap,
+                    #[cfg(feature = "live")]
+                    live,
+                };
+                write_loop(&mut enc, &mut outs, rx)
+            })
+            .map_err(|e| format!("cannot start the log writer: {e}"))?;
+        Ok(Self {
+            tx: Some(tx),
+            full: o.full,
+            sent: 0,
+            dropped: 0,
+            handover_ns: 0,
+            writer: Some(writer),
+            live_addr,
+            mcap_path,
+        })
+    }
+
+    fn hand_over(&mut self, s: Sample) {
+        let Some(tx) = &self.tx else { return };
+        let t0 = Instant::now();
+        let ok = match self.full {
+            Full::Drop => match tx.try_send(s) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) => false,
+                Err(TrySendError::Disconnected(_)) => {
+                    // The writer stopped (it said why on stderr): stop feeding it.
+                    self.tx = None;
+                    false
+                }
+            },
+            Full::Wait => {
+                let ok = tx.send(s).is_ok();
+                if !ok {
+                    self.tx = None;
+                }
+                ok
+            }
+        };
+        self.handover_ns += t0.elapsed().as_nanos() as u64;
+        if ok {
+            self.sent += 1;
+        } else {
+            self.dropped += 1;
+        }
+    }
+
+    /// Logs a tick.
+    pub fn tick(&mut self, t: &Tick) {
+        self.hand_over(Sample::Tick(*t));
+    }
+
+    /// Logs a new plan (drawn on `/plan`).
+    pub fn plan(&mut self, time_ns: u64, plan: Arc<MotionPlan>) {
+        self.hand_over(Sample::Plan { time_ns, plan });
+    }
+
+    /// Samples dropped so far because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Closes the queue, waits for the writer to finish the file and stop
+    /// the server; the summary's `log` entry.
+    pub fn finish(mut self) -> Result<Value, String> {
+        drop(self.tx.take());
+        let end = match self.writer.take().map(|w| w.join()) {
+            Some(Ok(r)) => r?,
+            _ => return Err("the log writer panicked".into()),
+        };
+        let n = (self.sent + self.dropped).max(1) as f64;
+        Ok(json!({
+            "mcap": self.mcap_path,
+            "foxglove": self.live_addr,
+            "samples": self.sent,
+            "dropped": self.dropped,
+            "messages": end.messages,
+            "handover_us_per_sample": self.handover_ns as f64 * 1e-3 / n,
+            "writer_us_per_sample": end.cpu_s * 1e6 / (end.samples.max(1) as f64),
+        }))
+    }
+}
+
+struct Outs {
+    mcap: Option<McapOut>,
+    #[cfg(feature = "live")]
+    live: Option<crate::live::LiveOut>,
+}
+
+impl Outs {
+    fn write(
+        &mut self,
+        topic: usize,
+        log_ns: u64,
+        publish_ns: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
+        if let Some(m) = &mut self.mcap {
+            m.write(topic, log_ns, publish_ns, data)?;
+        }
+        #[cfg(feature = "live")]
+        if let Some(l) = &mut self.live {
+            l.write(topic, log_ns, data);
+        }
+        Ok(())
+    }
+}
+
+fn write_loop(
+    enc: &mut Encoder,
+    outs: &mut Outs,
+    rx: Receiver<Sample>,
+) -> Result<WriterEnd, String> {
+    let mut end = WriterEnd {
+        samples: 0,
+        messages: 0,
+        cpu_s: 0.0,
+    };
+    let cpu0 = crate::link::cpu_seconds(true);
+    let mut failed: Option<String> = None;
+    let description = enc.robot_description();
+    let mut described = false;
+    for s in rx {
+        if failed.is_some() {
+            // Drain the queue so the loop is never held by a broken file.
+            continue;
+        }
+        let (time_ns, publish_ns) = match &s {
+            Sample::Tick(t) => (t.time_ns, t.publish_ns),
+            Sample::Plan { time_ns, .. } => (*time_ns, *time_ns),
+        };
+        let mut messages = Vec::new();
+        if !described {
+            messages.push((0, description.clone()));
+            described = true;
+        }
+        match &s {
+            Sample::Tick(t) => enc.tick(t, &mut messages),
+            Sample::Plan { time_ns, plan } => messages.push((7, enc.plan(*time_ns, plan))),
+        }
+        for (topic, data) in &messages {
+            if let Err(e) = outs.write(*topic, time_ns, publish_ns, data) {
+                eprintln!("quadctl: the log cannot be written ({e}); logging stops");
+                failed = Some(e);
+                break;
+            }
+            end.messages += 1;
+        }
+        #[cfg(feature = "live")]
+        if let Some(l) = &mut outs.live {
+            // A viewer that connects later still gets the robot to draw.
+            l.keep_described(time_ns, &description);
+        }
+        end.samples += 1;
+    }
+    end.cpu_s = crate::link::cpu_seconds(true) - cpu0;
+    if let Some(m) = outs.mcap.take() {
+        let r = m.finish();
+        if failed.is_none() {
+            r?;
+        }
+    }
+    #[cfg(feature = "live")]
+    if let Some(l) = outs.live.take() {
+        l.stop();
+    }
+    match failed {
+        Some(e) => Err(format!("the log cannot be written: {e}")),
+        None => Ok(end),
+    }
+}
+
+/// The MCAP file: one schema and one channel per topic, the URDF attached,
+/// the command line as metadata.
+struct McapOut {
+    w: mcap::Writer<BufWriter<File>>,
+    channels: Vec<Option<u16>>,
+    sequence: u32,
+}
+
+impl McapOut {
+    fn create(path: &str, o: &Options) -> Result<Self, String> {
+        let file = File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?;
+        let err = |e: mcap::McapError| format!("cannot write log '{path}': {e}");
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Lz4))
+            .profile("")
+            .library(format!("quadctl {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(err)?;
+        let mut channels = Vec::new();
+        for (i, (topic, name, _)) in TOPICS.iter().enumerate() {
+            if i == LINK && !o.link {
+                channels.push(None);
+                continue;
+            }
+            let schema = serde_json::to_vec(&schema(i)).map_err(|e| e.to_string())?;
+            let sid = w.add_schema(name, "jsonschema", &schema).map_err(err)?;
+            let cid = w
+                .add_channel(sid, topic, "json", &BTreeMap::new())
+                .map_err(err)?;
+            channels.push(Some(cid));
+        }
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "robot.urdf".into(),
+            media_type: "application/xml".into(),
+            data: std::borrow::Cow::Borrowed(o.urdf.as_bytes()),
+        })
+        .map_err(err)?;
+        w.write_metadata(&mcap::records::Metadata {
+            name: "quadctl".into(),
+            metadata: o.metadata.clone(),
+        })
+        .map_err(err)?;
+        Ok(Self {
+            w,
+            channels,
+            sequence: 0,
+        })
+    }
+
+    fn write(
+        &mut self,
+        topic: usize,
+        log_ns: u64,
+        publish_ns: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
+        let Some(channel_id) = self.channels[topic] else {
+            return Ok(());
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.w
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: self.sequence,
+                    log_time: log_ns,
+                    publish_time: publish_ns,
+                },
+                data,
+            )
+            .map_err(|e| e.to_string())
+    }
+
+    fn finish(mut self) -> Result<(), String> {
+        self.w.finish().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}
+
+/// A joint of the URDF as the transform tree needs it.
+struct TfJoint {
+    parent: String,
+    child: String,
+    origin: UnitQuaternion<f64>,
+    translation: Vector3<f64>,
+    axis: Vector3<f64>,
+    kind: TfKind,
+    /// Index into the 12 joints, for the moving ones.
+    index: Option<usize>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum TfKind {
+    Fixed,
+    Revolute,
+    Prismatic,
+}
+
+/// Turns samples into the channels' JSON messages (on the writer thread).
+struct Encoder {
+    robot: Quadruped,
+    data: Data,
+    root: String,
+    joints: Vec<TfJoint>,
+    names: Vec<String>,
+    urdf: String,
+    link: bool,
+}
+
+const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
+
+impl Encoder {
+    fn new(o: &Options) -> Result<Self, String> {
+        let urdf = urdf_rs::read_from_string(&o.urdf)
+            .map_err(|e| format!("the robot's URDF cannot be read for the log: {e}"))?;
+        let names = o.robot.joint_names();
+        let children: std::collections::HashSet<&str> =
+            urdf.joints.iter().map(|j| j.child.link.as_str()).collect();
+        let root = urdf
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .find(|l| !children.contains(l))
+            .unwrap_or("base")
+            .to_string();
+        let joints = urdf
+            .joints
+            .iter()
+            .map(|j| {
+                use urdf_rs::JointType as J;
+                let kind = match j.joint_type {
+                    J::Revolute | J::Continuous => TfKind::Revolute,
+                    J::Prismatic => TfKind::Prismatic,
+                    _ => TfKind::Fixed,
+                };
+                let [r, p, y] = *j.origin.rpy;
+                let axis = Vector3::from(*j.axis.xyz);
+                TfJoint {
+                    parent: j.parent.link.clone(),
+                    child: j.child.link.clone(),
+                    origin: UnitQuaternion::from_euler_angles(r, p, y),
+                    translation: Vector3::from(*j.origin.xyz),
+                    axis: axis.try_normalize(1e-12).unwrap_or_else(Vector3::x),
+                    kind,
+                    index: names.iter().position(|n| *n == j.name),
+                }
+            })
+            .collect();
+        Ok(Self {
+            data: Data::new(&o.robot.model),
+            robot: o.robot.clone(),
+            root,
+            joints,
+            names,
+            urdf: o.urdf.clone(),
+            link: o.link,
+        })
+    }
+
+    fn robot_description(&self) -> Vec<u8> {
+        to_bytes(&json!({ "data": self.urdf }))
+    }
+
+    fn tick(&mut self, t: &Tick, out: &mut Vec<(usize, Vec<u8>)>) {
+        let stamp = stamp(t.time_ns);
+        let q = &t.q;
+        out.push((
+            1,
+            to_bytes(&json!({
+                "timestamp": stamp,
+                "name": self.names,
+                "position": rounded(&q[7..19]),
+                "velocity": rounded(&t.u[6..18]),
+                "effort": rounded(&t.tau),
+            })),
+        ));
+
+        forward_kinematics(&self.robot.model, &mut self.data, q);
+        let feet: [Vector3<f64>; 4] = std::array::from_fn(|k| {
+            let leg = &self.robot.legs[k];
+            point_position(&self.data, leg.foot_body, &leg.foot_offset)
+        });
+        let mut transforms = Vec::with_capacity(self.joints.len() + 5);
+        transforms.push(transform(
+            &stamp,
+            WORLD,
+            &self.root,
+            &[q[0], q[1], q[2]],
+            &[q[3], q[4], q[5], q[6]],
+        ));
+        for j in &self.joints {
+            let x = j.index.map_or(0.0, |i| q[7 + i]);
+            let (rot, trans) = match j.kind {
+                TfKind::Fixed => (j.origin, j.translation),
+                TfKind::Revolute => (
+                    j.origin * UnitQuaternion::from_scaled_axis(j.axis * x),
+                    j.translation,
+                ),
+                TfKind::Prismatic => (j.origin, j.translation + j.origin * (j.axis * x)),
+            };
+            transforms.push(transform(
+                &stamp,
+                &j.parent,
+                &j.child,
+                &[trans.x, trans.y, trans.z],
+                &[rot.w, rot.i, rot.j, rot.k],
+            ));
+        }
+        for (k, p) in feet.iter().enumerate() {
+            transforms.push(transform(
+                &stamp,
+                WORLD,
+                &format!("{}_contact", LEGS[k]),
+                &[p.x, p.y, p.z],
+                &[1.0, 0.0, 0.0, 0.0],
+            ));
+        }
+        out.push((2, to_bytes(&json!({ "transforms": transforms }))));
+
+        let legs: Vec<Value> = (0..4)
+            .map(|k| {
+                json!({
+                    "leg": LEGS[k],
+                    "contact": t.contacts[k],
+                    "measured": t.measured_forces.map(|f| v3(&f[k])),
+                    "planned": v3(&t.planned_forces[k]),
+                })
+            })
+            .collect();
+        out.push((3, to_bytes(&json!({ "timestamp": stamp, "feet": legs }))));
+        out.push((
+            4,
+            to_bytes(&json!({
+                "timestamp": stamp,
+                "mode": t.mode,
+                "vx": r(t.command[0]),
+                "vy": r(t.command[1]),
+                "wz": r(t.command[2]),
+            })),
+        ));
+        out.push((
+            5,
+            to_bytes(&json!({
+                "timestamp": stamp,
+                "source": t.state_source,
+                "position": v3(&[q[0], q[1], q[2]]),
+                "orientation": quat(&[q[3], q[4], q[5], q[6]]),
+                "linear_velocity": v3(&[t.u[0], t.u[1], t.u[2]]),
+                "angular_velocity": v3(&[t.u[3], t.u[4], t.u[5]]),
+                "contacts": t.contacts,
+            })),
+        ));
+        if let (true, Some(l)) = (self.link, t.link) {
+            out.push((
+                LINK,
+                to_bytes(&json!({
+                    "timestamp": stamp,
+                    "tick": l.tick,
+                    "late_us": l.late_us,
+                    "round_trip_us": l.round_trip_us.map(r),
+                    "fresh_state": l.fresh_state,
+                    "fresh_command": l.fresh_command,
+                    "stale_commands": l.stale_commands,
+                    "frames_ok": l.frames_ok,
+                    "frames_bad": l.frames_bad,
+                    "crc_errors": l.crc_errors,
+                    "status": l.status,
+                })),
+            ));
+        }
+
+        // The measured ZMP: the centre of pressure of the measured forces
+        // (the controller's where nothing measures them) at the feet.
+        let forces = t.measured_forces.unwrap_or(t.planned_forces);
+        let fz: f64 = forces.iter().map(|f| f[2].max(0.0)).sum();
+        let zmp = (fz > 1.0).then(|| {
+            let s = (0..4).fold([0.0; 2], |a, k| {
+                let w = forces[k][2].max(0.0);
+                [a[0] + w * feet[k].x, a[1] + w * feet[k].y]
+            });
+            [s[0] / fz, s[1] / fz]
+        });
+        let mut spheres = Vec::new();
+        if let Some(z) = zmp {
+            spheres.push(sphere(&[z[0], z[1], 0.0], 0.03, RED));
+        }
+        if let Some(z) = t.zmp_reference {
+            spheres.push(sphere(&[z[0], z[1], 0.0], 0.03, GREEN));
+        }
+        spheres.push(sphere(&t.com_reference, 0.04, BLUE));
+        let arrows: Vec<Value> = (0..4)
+            .filter(|&k| t.contacts[k])
+            .filter_map(|k| arrow(&feet[k], &forces[k]))
+            .collect();
+        out.push((
+            8,
+            to_bytes(&json!({
+                "deletions": [],
+                "entities": [
+                    entity(&stamp, "zmp_and_com_reference", spheres, vec![], vec![]),
+                    entity(&stamp, "contact_forces", vec![], vec![], arrows),
+                ],
+            })),
+        ));
+    }
+
+    fn plan(&self, time_ns: u64, plan: &MotionPlan) -> Vec<u8> {
+        let stamp = stamp(time_ns);
+        let horizon = plan.horizon();
+        let n = ((horizon / 0.02).ceil() as usize).clamp(2, 2000);
+        let ts = (0..=n).map(|i| horizon * i as f64 / n as f64);
+        let com: Vec<Value> = ts
+            .clone()
+            .map(|t| {
+                let p = plan.com_position(t);
+                point(&[p.x, p.y, p.z])
+            })
+            .collect();
+        let zmp: Vec<Value> = ts
+            .filter_map(|t| plan.zmp(t).map(|z| point(&[z.x, z.y, 0.0])))
+            .collect();
+        let polygons: Vec<Value> = plan
+            .support
+            .segments()
+            .iter()
+            .filter(|s| s.polygon.vertices.len() >= 2)
+            .map(|s| {
+                let pts: Vec<Value> = s
+                    .polygon
+                    .vertices
+                    .iter()
+                    .map(|v| point(&[v.x, v.y, 0.0]))
+                    .collect();
+                line(1, pts, 0.005, GREY)
+            })
+            .collect();
+        let footholds: Vec<Value> = plan
+            .footholds
+            .iter()
+            .flatten()
+            .map(|p| sphere(&[p.x, p.y, p.z], 0.03, ORANGE))
+            .collect();
+        let swings: Vec<Value> = plan
+            .swings
+            .iter()
+            .map(|s| {
+                let (t0, t1) = (s.trajectory.liftoff_time(), s.trajectory.touchdown_time());
+                let pts = (0..=20)
+                    .map(|i| {
+                        let p = s.trajectory.eval(t0 + (t1 - t0) * i as f64 / 20.0).p;
+                        point(&[p.x, p.y, p.z])
+                    })
+                    .collect();
+                line(0, pts, 0.006, ORANGE)
+            })
+            .collect();
+        to_bytes(&json!({
+            "deletions": [],
+            "entities": [
+                entity(&stamp, "com_path", vec![], vec![line(0, com, 0.01, BLUE)], vec![]),
+                entity(&stamp, "zmp_planned", vec![], vec![line(0, zmp, 0.008, GREEN)], vec![]),
+                entity(&stamp, "support_polygons", vec![], polygons, vec![]),
+                entity(&stamp, "footholds", footholds, vec![], vec![]),
+                entity(&stamp, "swing_paths", vec![], swings, vec![]),
+            ],
+        }))
+    }
+}
+
+fn to_bytes(v: &Value) -> Vec<u8> {
+    serde_json::to_vec(v).unwrap_or_default()
+}
+
+fn stamp(ns: u64) -> Value {
+    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+}
+
+/// Six decimals (a micrometre, a microradian, a micronewton): more digits
+/// only grow the file, the shortest exact form of an f64 runs to 17.
+fn r(x: f64) -> f64 {
+    if x.abs() < 1e9 {
+        (x * 1e6).round() / 1e6
+    } else {
+        x
+    }
+}
+
+fn rounded(xs: &[f64]) -> Vec<f64> {
+    xs.iter().map(|x| r(*x)).collect()
+}
+
+fn v3(p: &[f64; 3]) -> Value {
+    json!({ "x": r(p[0]), "y": r(p[1]), "z": r(p[2]) })
+}
+
+fn point(p: &[f64; 3]) -> Value {
+    v3(p)
+}
+
+/// A quaternion given w x y z, in Foxglove's x y z w fields.
+fn quat(q: &[f64; 4]) -> Value {
+    json!({ "x": r(q[1]), "y": r(q[2]), "z": r(q[3]), "w": r(q[0]) })
+}
+
+fn transform(stamp: &Value, parent: &str, child: &str, t: &[f64; 3], q: &[f64; 4]) -> Value {
+    json!({
+        "timestamp": stamp,
+        "parent_frame_id": parent,
+        "child_frame_id": child,
+        "translation": v3(t),
+        "rotation": quat(q),
+    })
+}
+
+type Rgba = [f64; 4];
+const RED: Rgba = [0.9, 0.1, 0.1, 1.0];
+const GREEN: Rgba = [0.1, 0.8, 0.2, 1.0];
+const BLUE: Rgba = [0.2, 0.4, 1.0, 1.0];
+const ORANGE: Rgba = [1.0, 0.6, 0.1, 1.0];
+const GREY: Rgba = [0.6, 0.6, 0.6, 1.0];
+
+fn color(c: Rgba) -> Value {
+    json!({ "r": c[0], "g": c[1], "b": c[2], "a": c[3] })
+}
+
+fn pose(p: &[f64; 3], q: &[f64; 4]) -> Value {
+    json!({ "position": v3(p), "orientation": quat(q) })
+}
+
+fn sphere(p: &[f64; 3], d: f64, c: Rgba) -> Value {
+    json!({
+        "pose": pose(p, &[1.0, 0.0, 0.0, 0.0]),
+        "size": v3(&[d, d, d]),
+        "color": color(c),
+    })
+}
+
+/// A line: kind 0 a strip, 1 a loop.
+fn line(kind: u8, points: Vec<Value>, thickness: f64, c: Rgba) -> Value {
+    json!({
+        "type": kind,
+        "pose": pose(&[0.0; 3], &[1.0, 0.0, 0.0, 0.0]),
+        "thickness": thickness,
+        "scale_invariant": false,
+        "points": points,
+        "color": color(c),
+        "colors": [],
+        "indices": [],
+    })
+}
+
+/// Metres of arrow per newton of contact force.
+const ARROW_SCALE: f64 = 1e-3;
+
+/// An arrow from `at` along the force `f` (an arrow points along its +x).
+fn arrow(at: &Vector3<f64>, f: &[f64; 3]) -> Option<Value> {
+    let f = Vector3::from(*f);
+    let n = f.norm();
+    let d = f.try_normalize(1e-9)?;
+    let rot = UnitQuaternion::rotation_between(&Vector3::x(), &d).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+    });
+    let len = n * ARROW_SCALE;
+    Some(json!({
+        "pose": pose(&[at.x, at.y, at.z], &[rot.w, rot.i, rot.j, rot.k]),
+        "shaft_length": r(0.8 * len),
+        "shaft_diameter": 0.015,
+        "head_length": r(0.2 * len),
+        "head_diameter": 0.035,
+        "color": color(RED),
+    }))
+}
+
+fn entity(
+    stamp: &Value,
+    id: &str,
+    spheres: Vec<Value>,
+    lines: Vec<Value>,
+    arrows: Vec<Value>,
+) -> Value {
+    json!({
+        "timestamp": stamp,
+        "frame_id": WORLD,
+        "id": id,
+        "lifetime": { "sec": 0, "nsec": 0 },
+        "frame_locked": false,
+        "metadata": [],
+        "arrows": arrows,
+        "cubes": [],
+        "spheres": spheres,
+        "cylinders": [],
+        "lines": lines,
+        "triangles": [],
+        "texts": [],
+        "models": [],
+    })
+}
+
+/// The JSON schema of topic `i` in [`TOPICS`]: written for the fields these
+/// messages carry (for Foxglove's types, the subset of theirs we fill).
+pub fn schema(i: usize) -> Value {
+    let num = || json!({ "type": "number" });
+    let int = || json!({ "type": "integer" });
+    let boolean = || json!({ "type": "boolean" });
+    let string = || json!({ "type": "string" });
+    let array = |items: Value| json!({ "type": "array", "items": items });
+    let obj = |title: &str, props: Value| json!({ "title": title, "type": "object", "properties": props });
+    let time = obj("time", json!({ "sec": int(), "nsec": int() }));
+    let vec3 = obj("Vector3", json!({ "x": num(), "y": num(), "z": num() }));
+    let nullable_vec3 = json!({ "anyOf": [vec3.clone(), { "type": "null" }] });
+    let quaternion = obj(
+        "Quaternion",
+        json!({ "x": num(), "y": num(), "z": num(), "w": num() }),
+    );
+    let pose = obj(
+        "Pose",
+        json!({ "position": vec3.clone(), "orientation": quaternion.clone() }),
+    );
+    let rgba = obj(
+        "Color",
+        json!({ "r": num(), "g": num(), "b": num(), "a": num() }),
+    );
+    let mut s = match i {
+        0 => obj("std_msgs/String", json!({ "data": string() })),
+        1 => obj(
+            "quadctl.JointStates",
+            json!({
+                "timestamp": time,
+                "name": array(string()),
+                "position": array(num()),
+                "velocity": array(num()),
+                "effort": array(num()),
+            }),
+        ),
+        2 => obj(
+            "foxglove.FrameTransforms",
+            json!({
+                "transforms": array(obj("foxglove.FrameTransform", json!({
+                    "timestamp": time,
+                    "parent_frame_id": string(),
+                    "child_frame_id": string(),
+                    "translation": vec3,
+                    "rotation": quaternion,
+                }))),
+            }),
+        ),
+        3 => obj(
+            "quadctl.ContactForces",
+            json!({
+                "timestamp": time,
+                "feet": array(obj("foot", json!({
+                    "leg": string(),
+                    "contact": boolean(),
+                    "measured": nullable_vec3,
+                    "planned": vec3,
+                }))),
+            }),
+        ),
+        4 => obj(
+            "quadctl.Command",
+            json!({ "timestamp": time, "mode": string(), "vx": num(), "vy": num(), "wz": num() }),
+        ),
+        5 => obj(
+            "quadctl.BaseState",
+            json!({
+                "timestamp": time,
+                "source": string(),
+                "position": vec3,
+                "orientation": quaternion,
+                "linear_velocity": vec3,
+                "angular_velocity": vec3,
+                "contacts": array(boolean()),
+            }),
+        ),
+        LINK => obj(
+            "quadctl.LinkHealth",
+            json!({
+                "timestamp": time,
+                "tick": int(),
+                "late_us": int(),
+                "round_trip_us": { "type": ["number", "null"] },
+                "fresh_state": boolean(),
+                "fresh_command": boolean(),
+                "stale_commands": int(),
+                "frames_ok": int(),
+                "frames_bad": int(),
+                "crc_errors": int(),
+                "status": int(),
+            }),
+        ),
+        _ => {
+            let sphere = obj(
+                "foxglove.SpherePrimitive",
+                json!({ "pose": pose, "size": vec3, "color": rgba }),
+            );
+            let line = obj(
+                "foxglove.LinePrimitive",
+                json!({
+                    "type": int(),
+                    "pose": pose,
+                    "thickness": num(),
+                    "scale_invariant": boolean(),
+                    "points": array(vec3.clone()),
+                    "color": rgba,
+                    "colors": array(rgba.clone()),
+                    "indices": array(int()),
+                }),
+            );
+            let arrow = obj(
+                "foxglove.ArrowPrimitive",
+                json!({
+                    "pose": pose,
+                    "shaft_length": num(),
+                    "shaft_diameter": num(),
+                    "head_length": num(),
+                    "head_diameter": num(),
+                    "color": rgba,
+                }),
+            );
+            let entity = obj(
+                "foxglove.SceneEntity",
+                json!({
+                    "timestamp": time,
+                    "frame_id": string(),
+                    "id": string(),
+                    "lifetime": time,
+                    "frame_locked": boolean(),
+                    "metadata": array(json!({})),
+                    "arrows": array(arrow),
+                    "cubes": array(json!({})),
+                    "spheres": array(sphere),
+                    "cylinders": array(json!({})),
+                    "lines": array(line),
+                    "triangles": array(json!({})),
+                    "texts": array(json!({})),
+                    "models": array(json!({})),
+                }),
+            );
+            obj(
+                "foxglove.SceneUpdate",
+                json!({ "deletions": array(json!({})), "entities": array(entity) }),
+            )
+        }
+    };
+    s["description"] = json!(TOPICS[i].2);
+    s
+}
