@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, Mode, PlanJob};
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
-use quadcore::plan::motion::VelocityCommand;
+use quadcore::plan::motion::{MotionPlan, VelocityCommand};
 use quadcore::protocol::{
     status, CommandMsg, LinkMonitor, Message, MonitorConfig, StateMsg, StopReason, NUM_JOINTS,
 };
@@ -36,6 +36,7 @@ use crate::gait_arg::GaitArg;
 use crate::link::{open_port, stats, stop_flag, Clock, Link};
 use crate::robot_arg::load_robot;
 use crate::stop::Stop;
+use crate::telemetry::{Full, LinkHealth, Options, Recorder, Tick};
 
 /// Share of the period a tick waits for the controller's answer.
 const BUDGET: f64 = 0.8;
@@ -62,6 +63,7 @@ struct Args {
     stand_up_limit: f64,
     estop: bool,
     rt: bool,
+    foxglove: Option<String>,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -83,6 +85,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         stand_up_limit: 5.0,
         estop: false,
         rt: true,
+        foxglove: None,
     };
     let mut f = crate::flags::Flags::new("bridge", args);
     while let Some(flag) = f.next_flag() {
@@ -107,6 +110,12 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--stand-up-limit" => a.stand_up_limit = f.number_in(STAND_UP_LIMIT)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
+            "--foxglove" => {
+                a.foxglove = Some(
+                    f.optional_value()
+                        .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into()),
+                )
+            }
             other => return Err(f.unknown(other)),
         }
     }
@@ -155,7 +164,8 @@ say why (the rule, the value, the time).
 
 USAGE:
     quadctl bridge --port PATH [--baud N] [--robot ROBOT] [--gait G | --link URL] [--rate HZ]
-                   [--vx V] [--vy V] [--wz W] [--stand S] [--duration S] [--log FILE.jsonl]
+                   [--vx V] [--vy V] [--wz W] [--stand S] [--duration S]
+                   [--log FILE.jsonl|FILE.mcap] [--foxglove [ADDR]]
                    [--max-missed N] [--max-error-rate R] [--max-tilt RAD] [--min-height M]
                    [--joint-margin RAD] [--stand-up-limit S] [--estop] [--no-rt]
 
@@ -164,7 +174,7 @@ up first: its joints move from where they are to the robot's stance. The height 
 apply once it is up; --stand and --duration count from then.
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  the duration ended, Ctrl-C / SIGTERM, or an e-stop asked on stdin; 1  a stop rule stopped
        it (stderr and the summary say which), the robot did not answer, or a flag was refused
@@ -181,7 +191,19 @@ EXIT STATUS:
             "--duration S",
             &format!("walking time after the stand, in {} (default: until stopped)", flags::DURATION)
         ),
-        line("--log FILE.jsonl", "every tick as a JSON line"),
+        line(
+            "--log FILE",
+            "FILE.jsonl: every tick as a JSON line; FILE.mcap: an MCAP file for Foxglove and the \
+             mcap readers (the sim's channels on the robot's clock, and the link's health; README)"
+        ),
+        line(
+            "--foxglove [ADDR]",
+            &format!(
+                "serve the MCAP log's channels live over the Foxglove WebSocket protocol on ADDR \
+                 (HOST:PORT or PORT; default {})",
+                crate::telemetry::DEFAULT_LIVE_ADDR
+            )
+        ),
         line(
             "--max-missed N",
             &format!("stop after N ticks without a State, a whole number in {MAX_MISSED} (default 10)")
@@ -223,6 +245,12 @@ struct Reply {
     standing_up: bool,
     compute_us: f64,
     replanned: bool,
+    /// For the log: the controller's contact forces and references, and
+    /// the plan when a new one is tracked (shared, not copied).
+    forces: [[f64; 3]; 4],
+    com_reference: [f64; 3],
+    zmp_reference: Option<[f64; 2]>,
+    plan: Option<Arc<MotionPlan>>,
 }
 
 #[derive(Default)]
@@ -332,12 +360,18 @@ fn controller(
             }
         }
         let cmd = loco.step(&req.m, &req.v).map_err(|e| e.to_string());
+        let replanned = replanned || loco.last.replanned;
+        let xyz = |f: &Vector3<f64>| [f.x, f.y, f.z];
         let reply = Reply {
             id: req.id,
             cmd,
             standing_up: loco.mode() == Mode::StandUp,
             compute_us: t0.elapsed().as_secs_f64() * 1e6,
-            replanned: replanned || loco.last.replanned,
+            replanned,
+            forces: loco.last.forces.each_ref().map(xyz),
+            com_reference: xyz(&loco.last.com_reference),
+            zmp_reference: loco.last.zmp_reference.map(|z| [z.x, z.y]),
+            plan: if replanned { loco.shared_plan() } else { None },
         };
         *shared.reply.lock().unwrap_or_else(|e| e.into_inner()) = Some(reply);
         shared.reply_cv.notify_all();
@@ -543,12 +577,40 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .min_height
         .unwrap_or_else(|| 0.5 * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
+    let mcap = a.log.as_ref().filter(|p| crate::sim::is_mcap(p)).cloned();
+    // Started before this thread takes its real-time priority, which the
+    // writer's and the server's threads would inherit.
+    let mut recorder = if mcap.is_some() || a.foxglove.is_some() {
+        let metadata = [
+            (
+                "command".to_string(),
+                format!("quadctl bridge {}", args.join(" ")),
+            ),
+            ("clock".to_string(), "robot".to_string()),
+        ];
+        let r = Recorder::start(Options {
+            mcap,
+            live: a.foxglove.clone(),
+            full: Full::Drop,
+            robot: robot.clone(),
+            urdf: crate::robot_arg::robot_urdf(&a.robot)?,
+            link: true,
+            metadata: metadata.into_iter().collect(),
+        })
+        .map_err(|e| format!("bridge: {e}"))?;
+        if let Some(addr) = &r.live_addr {
+            eprintln!("bridge: Foxglove live view on {addr}");
+        }
+        Some(r)
+    } else {
+        None
+    };
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
     let mut link = Link::new(port);
     // The log is written by a thread of its own: a write that blocks (a busy
     // disk) never delays a tick; every line is flushed as it is written.
-    let (log, log_writer) = match &a.log {
+    let (log, log_writer) = match a.log.as_ref().filter(|p| !crate::sim::is_mcap(p)) {
         Some(path) => {
             let file = std::fs::File::create(path)
                 .map_err(|e| format!("cannot create log '{path}': {e}"))?;
@@ -685,6 +747,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .duration
         .map(|d| stand_ticks + (d * a.rate).round() as u64);
     let mut current: Option<JointCommand> = None;
+    // The controller's last forces and references, for the log.
+    let mut control_forces = [[0.0; 3]; 4];
+    let mut com_reference = [0.0; 3];
+    let mut zmp_reference: Option<[f64; 2]> = None;
     let mut enabled_seen = false;
     // Room for the samples of the whole run up front (none grows in the loop
     // for runs up to ten minutes at 400 Hz).
@@ -907,6 +973,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let mut fresh = false;
         if let Some(r) = reply {
             computes.push(r.compute_us);
+            control_forces = r.forces;
+            com_reference = r.com_reference;
+            zmp_reference = r.zmp_reference;
+            if let (Some(rec), Some(plan)) = (recorder.as_mut(), r.plan) {
+                rec.plan(last.t_us.saturating_mul(1000), plan);
+            }
             replans += r.replanned as u64;
             fresh = r.id == tick;
             loop_standing_up = r.standing_up;
@@ -925,6 +997,44 @@ pub fn run(args: &[String]) -> Result<(), String> {
         }
         if let Some(c) = &current {
             link.send(&Message::Command(to_msg(c, clock.now_us() as u32)));
+        }
+        if let Some(rec) = recorder.as_mut() {
+            let d = link.decoder().stats();
+            let f = |x: f32| x as f64;
+            rec.tick(&Tick {
+                time_ns: last.t_us.saturating_mul(1000),
+                publish_ns: clock.now_us().saturating_mul(1000),
+                q: m.q,
+                u: m.u,
+                tau: last.tau.map(f),
+                contacts: m.contacts,
+                measured_forces: None,
+                planned_forces: control_forces,
+                command: v,
+                mode: if up_tick.is_none() {
+                    "stand_up"
+                } else if walk {
+                    "walk"
+                } else {
+                    "stand"
+                },
+                com_reference,
+                zmp_reference,
+                state_source: "estimator",
+                link: Some(LinkHealth {
+                    tick,
+                    late_us: late,
+                    round_trip_us: rtt,
+                    fresh_state,
+                    fresh_command: fresh,
+                    stale_commands: stale,
+                    frames_ok: d.frames_ok as u64,
+                    frames_bad: d.errors() as u64,
+                    crc_errors: d.crc_errors as u64,
+                    status: last.status,
+                    log_dropped: rec.dropped(),
+                }),
+            });
         }
         if let Some(w) = &log {
             let _ = w.send(TickLine {
@@ -962,6 +1072,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     if let Some(w) = log_writer {
         let _ = w.join();
     }
+    let log_summary = recorder.take().map(Recorder::finish);
     let wall = (clock.now_us() - start) as f64 * 1e-6;
     let tick_cpu = crate::link::cpu_seconds(true) - cpu_start.1;
     let ended = worker.join().ok();
@@ -971,7 +1082,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let process_cpu = crate::link::cpu_seconds(false) - cpu_start.0;
     let percent = |s: f64| (100.0 * s / wall.max(1e-9) * 10.0).round() / 10.0;
     let dstats = *link.decoder().stats();
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "exit": match &outcome { Ok(r) => r.to_string(), Err(s) => s.message.clone() },
         "ok": outcome.is_ok(),
         "stop": outcome.as_ref().err().map(Stop::json),
@@ -1008,9 +1119,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "tx_frames": link.tx_frames,
         "tx_dropped": link.tx_dropped,
     });
+    let log_error = match log_summary {
+        Some(Ok(l)) => {
+            summary["log"] = l;
+            None
+        }
+        Some(Err(e)) => Some(e),
+        None => None,
+    };
     crate::write_stdout(&format!("{summary}\n"))?;
     let _ = std::io::stdout().flush();
     drop(terminal);
+    if let Some(e) = log_error {
+        return Err(format!("bridge: {e}"));
+    }
     match outcome {
         Ok(_) => Ok(()),
         Err(stop) => Err(format!(

@@ -80,6 +80,8 @@ pub struct LinkHealth {
     pub frames_bad: u64,
     pub crc_errors: u64,
     pub status: u16,
+    /// Samples the recorder dropped so far (its queue full).
+    pub log_dropped: u64,
 }
 
 enum Sample {
@@ -295,6 +297,16 @@ impl Recorder {
             "handover_us_per_sample": self.handover_ns as f64 * 1e-3 / n,
             "writer_us_per_sample": end.cpu_s * 1e6 / (end.samples.max(1) as f64),
         }))
+    }
+}
+
+impl Drop for Recorder {
+    /// A run that ends early (an error return) still closes its file.
+    fn drop(&mut self) {
+        drop(self.tx.take());
+        if let Some(w) = self.writer.take() {
+            let _ = w.join();
+        }
     }
 }
 
@@ -656,6 +668,7 @@ impl Encoder {
                     "frames_bad": l.frames_bad,
                     "crc_errors": l.crc_errors,
                     "status": l.status,
+                    "log_dropped": l.log_dropped,
                 })),
             ));
         }
@@ -977,6 +990,7 @@ pub fn schema(i: usize) -> Value {
                 "frames_bad": int(),
                 "crc_errors": int(),
                 "status": int(),
+                "log_dropped": int(),
             }),
         ),
         _ => {

@@ -7,6 +7,8 @@
 
 #[path = "../../core/tests/support/erd.rs"]
 mod erd;
+#[path = "support/mcap_read.rs"]
+mod mcap_read;
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, ChildStdin, Command, Stdio};
@@ -720,4 +722,89 @@ fn a_stand_up_that_does_not_get_up_in_time_stops_the_bridge() {
     std::thread::sleep(Duration::from_millis(1300));
     let e = finish_emulator(emu);
     assert_eq!(e["link_state"], "Disabled", "{e}");
+}
+
+/// A bridge run's MCAP log holds every channel, the link's among them, on
+/// the robot's clock: a tick's messages carry the time of the State it used,
+/// so the time moves on exactly at the ticks that got a fresh State. Whatever
+/// the run's outcome, the file is complete (the writer finishes it).
+#[test]
+fn a_bridge_mcap_log_reads_back_on_the_robots_clock() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = mcap_read::scratch("bridge");
+    let path = dir.join("bridge.mcap");
+    let p = path.to_str().expect("utf-8 path");
+    let (emu, pty) = emulator(&STALL_TOLERANT_WATCHDOG);
+    let mut extra = vec![
+        "--vx",
+        "0.3",
+        "--stand",
+        "1.5",
+        "--duration",
+        "1",
+        "--log",
+        p,
+    ];
+    extra.extend(["--max-missed", "40"]);
+    if cfg!(feature = "live") {
+        // The live view on the side: the bridge starts it before its loop.
+        extra.extend(["--foxglove", "127.0.0.1:0"]);
+    }
+    let mut bridge = bridge_on(&pty, &extra);
+    let _code = bridge.wait(Duration::from_secs(60));
+    let b = bridge.summary(Duration::from_secs(5));
+    println!("bridge: {b}");
+    let _ = finish_emulator(emu);
+    if cfg!(feature = "live") {
+        let err = bridge.stderr().join("\n");
+        assert!(
+            err.contains("bridge: Foxglove live view on ws://127.0.0.1:"),
+            "{err}"
+        );
+    }
+    let ticks = b["ticks"].as_u64().expect("ticks");
+    assert!(ticks > 200, "{b}");
+    let dropped = b["log"]["dropped"].as_u64().expect("log.dropped");
+    let bytes = std::fs::read(&path).expect("the log");
+    let topics = mcap_read::read_mcap(&bytes);
+    let mut want: Vec<&str> = mcap_read::CHANNELS.to_vec();
+    want.push("/link");
+    want.sort();
+    assert_eq!(topics.keys().map(String::as_str).collect::<Vec<_>>(), want);
+    let link = &topics["/link"];
+    let logged = link.len() as u64;
+    assert!(
+        logged <= ticks && logged + dropped >= ticks,
+        "{logged} of {ticks}, {dropped} dropped"
+    );
+    let times = mcap_read::check_common(&topics, logged as usize);
+    let mut fresh = 0;
+    for k in 1..link.len() {
+        let (t0, t1) = (times[k - 1], times[k]);
+        let l = &link[k].2;
+        assert!(l["tick"].as_u64() > link[k - 1].2["tick"].as_u64());
+        if l["tick"].as_u64() == link[k - 1].2["tick"].as_u64().map(|t| t + 1) {
+            if l["fresh_state"] == true {
+                assert!(
+                    t1 > t0,
+                    "tick {}: a fresh State moves the robot's clock on",
+                    l["tick"]
+                );
+                fresh += 1;
+            } else {
+                assert_eq!(t1, t0, "tick {}: no fresh State, the same time", l["tick"]);
+            }
+        }
+        // Published on the host's clock, which never stops.
+        assert!(link[k].1 > link[k - 1].1);
+        assert!(l["late_us"].as_u64().is_some() && l["frames_ok"].as_u64().is_some());
+    }
+    assert!(fresh > logged / 2, "{fresh} fresh States in {logged} ticks");
+    // The estimator is the bridge's source of the base state.
+    assert_eq!(topics["/estimator"][0].2["source"], "estimator");
+    assert_eq!(
+        topics["/contact_forces"][0].2["feet"][0]["measured"],
+        serde_json::Value::Null
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
