@@ -16,6 +16,8 @@ WASM_BINDGEN_VERSION := 0.2.130
 WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
 WASM_TEST_RUNNER := $(TOOLS)/bin/wasm-bindgen-test-runner
 WASM_TARGET := wasm32-unknown-unknown
+# The release CLI, wherever cargo builds (CARGO_TARGET_DIR when set).
+QUADCTL := $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release/quadctl
 CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
 
@@ -99,9 +101,11 @@ test-wasm-chromium: setup-wasm setup-chromium
 	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee ../target/wasm-chromium-web.log
 	tests/check-wasm-count.sh target/wasm-chromium-web.log 5
 
+# The MCAP logs of a sim and a bridge run are read back by the PyPI reader too.
 test-reference: setup-python
 	$(CARGO) build --release -p quadctl
-	$(PY) tests/reference/check_dynamics.py --quadctl target/release/quadctl --states 100
+	$(PY) tests/reference/check_dynamics.py --quadctl $(QUADCTL) --states 100
+	$(PY) tests/reference/check_mcap.py --quadctl $(QUADCTL)
 
 test-e2e: wasm setup-chromium setup-node setup-python
 	$(CARGO) build --release -p quadctl
@@ -136,7 +140,11 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	@echo "== the same, the loop tracking the body plan and the verdict judging it"
 	target/release/quadctl agree --cases 210 --seed 1 --body-loop
 	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
-	tests/bench-bridge.sh target/release/quadctl
+	tests/bench-bridge.sh $(QUADCTL)
+	@echo "== the same with an MCAP log (--log FILE.mcap): the lateness beside the run above"
+	BENCH_LOG=mcap tests/bench-bridge.sh $(QUADCTL)
+	@echo "== the cost of an MCAP log in quadctl sim: trot 0.5 m/s, 20 s, without and with --log FILE.mcap"
+	tests/bench-log.sh $(QUADCTL)
 	@echo "== the same core in wasm under node"
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench

@@ -3,8 +3,11 @@
 # driving it at 400 Hz for 30 s (2 s standing, 28 s trotting at 0.3 m/s). Prints
 # the tick period and lateness percentiles, the command -> state round trip, the
 # controller time per tick and the CPU use of both processes, then both summaries.
+# Further arguments go to the bridge; BENCH_LOG=mcap adds an MCAP log (in the
+# run's scratch folder), to see what logging does to the lateness.
 set -euo pipefail
 quadctl=${1:-target/release/quadctl}
+shift || true
 out=$(mktemp -d)
 # The emulator stops at stdin EOF: its stdin is a fifo held open by fd 3 for the run.
 mkfifo "$out/emulator.in"
@@ -17,8 +20,10 @@ for _ in $(seq 50); do
   sleep 0.1
 done
 pty=$(awk '/^PTY /{print $2; exit}' "$out/emulator.out")
+log=()
+[ "${BENCH_LOG:-}" = mcap ] && log=(--log "$out/bridge.mcap")
 [ -n "$pty" ] || { echo "bench-bridge: the emulator printed no PTY line" >&2; exit 1; }
-"$quadctl" bridge --port "$pty" --gait trot --vx 0.3 --stand 2 --duration 28 < /dev/null > "$out/bridge.json" || true
+"$quadctl" bridge --port "$pty" --gait trot --vx 0.3 --stand 2 --duration 28 "${log[@]}" "$@" < /dev/null > "$out/bridge.json" || true
 # Closing its stdin ends the emulator; its summary is its last line.
 exec 3>&-
 wait "$emulator" || true
@@ -37,5 +42,8 @@ print(f"bridge-bench: controller per tick p50 {ctl['p50']:.0f} us, p99 {ctl['p99
 c = b.get("cpu_percent", {})
 print(f"bridge-bench: CPU (% of one core) bridge {c.get('process')} (tick thread {c.get('tick_thread')}, controller {c.get('controller_thread')}), emulator {e.get('cpu_percent')}")
 print(f"bridge-bench: robot fell: {e.get('fell')}, watchdog trips: {e.get('watchdog_trips')}")
+if "log" in b:
+    l = b["log"]
+    print(f"bridge-bench: logging to MCAP: writer thread {l['writer_us_per_sample']:.0f} us a tick (off the loop), hand-over on the tick {l['handover_us_per_sample']:.2f} us, {l['dropped']} of {l['samples'] + l['dropped']} samples dropped")
 PY
 echo "bridge summary: $(cat "$out/bridge.json")"

@@ -577,7 +577,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .min_height
         .unwrap_or_else(|| 0.5 * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
-    let mcap = a.log.as_ref().filter(|p| crate::sim::is_mcap(p)).cloned();
+    let mcap = a
+        .log
+        .as_ref()
+        .filter(|p| crate::telemetry::is_mcap(p))
+        .cloned();
     // Started before this thread takes its real-time priority, which the
     // writer's and the server's threads would inherit.
     let mut recorder = if mcap.is_some() || a.foxglove.is_some() {
@@ -610,7 +614,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut link = Link::new(port);
     // The log is written by a thread of its own: a write that blocks (a busy
     // disk) never delays a tick; every line is flushed as it is written.
-    let (log, log_writer) = match a.log.as_ref().filter(|p| !crate::sim::is_mcap(p)) {
+    let (log, log_writer) = match a.log.as_ref().filter(|p| !crate::telemetry::is_mcap(p)) {
         Some(path) => {
             let file = std::fs::File::create(path)
                 .map_err(|e| format!("cannot create log '{path}': {e}"))?;

@@ -234,11 +234,6 @@ fn fall(tick: &TickLog, fall_height: f64, stand: f64) -> Option<Stop> {
     }
 }
 
-/// Whether `--log` names an MCAP file (anything else is JSON lines).
-pub fn is_mcap(path: &str) -> bool {
-    path.to_ascii_lowercase().ends_with(".mcap")
-}
-
 /// Simulation seconds as the log's nanoseconds.
 fn nanos(t: f64) -> u64 {
     (t.max(0.0) * 1e9).round() as u64
@@ -308,8 +303,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
     if a.body_plan {
         sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, true);
     }
-    let mcap = a.log.as_ref().filter(|p| is_mcap(p)).cloned();
-    let mut log = match a.log.as_ref().filter(|p| !is_mcap(p)) {
+    let mcap = a
+        .log
+        .as_ref()
+        .filter(|p| crate::telemetry::is_mcap(p))
+        .cloned();
+    let mut log = match a.log.as_ref().filter(|p| !crate::telemetry::is_mcap(p)) {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,
         )),

@@ -15,22 +15,32 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use quadcore::model::{forward_kinematics, point_position, Data, Quadruped};
 use quadcore::plan::motion::MotionPlan;
+use serde::Serialize;
 use serde_json::{json, Value};
 
 /// Samples the queue holds: 20 s of ticks at 400 Hz, so that a writer held
 /// up by a slow disk for seconds loses nothing.
 pub const QUEUE: usize = 8192;
 
+/// How long the writer sleeps when the queue is empty: a live viewer sees a
+/// sample at most this much later.
+const POLL: std::time::Duration = std::time::Duration::from_millis(2);
+
 /// The address `--foxglove` binds without one: loopback only, the port
 /// Foxglove's app proposes for a WebSocket connection.
 pub const DEFAULT_LIVE_ADDR: &str = "127.0.0.1:8765";
+
+/// Whether `--log` names an MCAP file (any other name is JSON lines).
+pub fn is_mcap(path: &str) -> bool {
+    path.to_ascii_lowercase().ends_with(".mcap")
+}
 
 /// The world frame every pose and marker is given in.
 pub const WORLD: &str = "world";
@@ -84,6 +94,9 @@ pub struct LinkHealth {
     pub log_dropped: u64,
 }
 
+// Not boxed: a boxed tick would allocate on the loop; the queue's slots are
+// allocated once, at their largest.
+#[allow(clippy::large_enum_variant)]
 enum Sample {
     Tick(Tick),
     Plan { time_ns: u64, plan: Arc<MotionPlan> },
@@ -349,7 +362,17 @@ fn write_loop(
     let mut failed: Option<String> = None;
     let description = enc.robot_description();
     let mut described = false;
-    for s in rx {
+    loop {
+        // Polled, never blocked on: a sender that finds the writer asleep
+        // in the channel would have to wake it (a system call on the tick).
+        let s = match rx.try_recv() {
+            Ok(s) => s,
+            Err(TryRecvError::Empty) => {
+                std::thread::sleep(POLL);
+                continue;
+            }
+            Err(TryRecvError::Disconnected) => break,
+        };
         if failed.is_some() {
             // Drain the queue so the loop is never held by a broken file.
             continue;
@@ -564,18 +587,20 @@ impl Encoder {
         to_bytes(&json!({ "data": self.urdf }))
     }
 
+    /// One tick's messages. Typed (serialised straight from these structs,
+    /// no JSON tree built): this runs 400 times a second beside the loop.
     fn tick(&mut self, t: &Tick, out: &mut Vec<(usize, Vec<u8>)>) {
-        let stamp = stamp(t.time_ns);
+        let timestamp = Time::of(t.time_ns);
         let q = &t.q;
         out.push((
             1,
-            to_bytes(&json!({
-                "timestamp": stamp,
-                "name": self.names,
-                "position": rounded(&q[7..19]),
-                "velocity": rounded(&t.u[6..18]),
-                "effort": rounded(&t.tau),
-            })),
+            to_bytes(&JointStates {
+                timestamp,
+                name: &self.names,
+                position: r12(std::array::from_fn(|j| q[7 + j])),
+                velocity: r12(std::array::from_fn(|j| t.u[6 + j])),
+                effort: r12(t.tau),
+            }),
         ));
 
         forward_kinematics(&self.robot.model, &mut self.data, q);
@@ -584,13 +609,13 @@ impl Encoder {
             point_position(&self.data, leg.foot_body, &leg.foot_offset)
         });
         let mut transforms = Vec::with_capacity(self.joints.len() + 5);
-        transforms.push(transform(
-            &stamp,
-            WORLD,
-            &self.root,
-            &[q[0], q[1], q[2]],
-            &[q[3], q[4], q[5], q[6]],
-        ));
+        transforms.push(Transform {
+            timestamp,
+            parent_frame_id: WORLD,
+            child_frame_id: &self.root,
+            translation: V3::of(&[q[0], q[1], q[2]]),
+            rotation: Quat::wxyz(&[q[3], q[4], q[5], q[6]]),
+        });
         for j in &self.joints {
             let x = j.index.map_or(0.0, |i| q[7 + i]);
             let (rot, trans) = match j.kind {
@@ -601,75 +626,76 @@ impl Encoder {
                 ),
                 TfKind::Prismatic => (j.origin, j.translation + j.origin * (j.axis * x)),
             };
-            transforms.push(transform(
-                &stamp,
-                &j.parent,
-                &j.child,
-                &[trans.x, trans.y, trans.z],
-                &[rot.w, rot.i, rot.j, rot.k],
-            ));
+            transforms.push(Transform {
+                timestamp,
+                parent_frame_id: &j.parent,
+                child_frame_id: &j.child,
+                translation: V3::of(&[trans.x, trans.y, trans.z]),
+                rotation: Quat::wxyz(&[rot.w, rot.i, rot.j, rot.k]),
+            });
         }
         for (k, p) in feet.iter().enumerate() {
-            transforms.push(transform(
-                &stamp,
-                WORLD,
-                &format!("{}_contact", LEGS[k]),
-                &[p.x, p.y, p.z],
-                &[1.0, 0.0, 0.0, 0.0],
-            ));
+            transforms.push(Transform {
+                timestamp,
+                parent_frame_id: WORLD,
+                child_frame_id: CONTACT_FRAMES[k],
+                translation: V3::of(&[p.x, p.y, p.z]),
+                rotation: Quat::wxyz(&[1.0, 0.0, 0.0, 0.0]),
+            });
         }
-        out.push((2, to_bytes(&json!({ "transforms": transforms }))));
+        out.push((2, to_bytes(&FrameTransforms { transforms })));
 
-        let legs: Vec<Value> = (0..4)
-            .map(|k| {
-                json!({
-                    "leg": LEGS[k],
-                    "contact": t.contacts[k],
-                    "measured": t.measured_forces.map(|f| v3(&f[k])),
-                    "planned": v3(&t.planned_forces[k]),
-                })
-            })
-            .collect();
-        out.push((3, to_bytes(&json!({ "timestamp": stamp, "feet": legs }))));
+        out.push((
+            3,
+            to_bytes(&ContactForces {
+                timestamp,
+                feet: std::array::from_fn(|k| Foot {
+                    leg: LEGS[k],
+                    contact: t.contacts[k],
+                    measured: t.measured_forces.map(|f| V3::of(&f[k])),
+                    planned: V3::of(&t.planned_forces[k]),
+                }),
+            }),
+        ));
         out.push((
             4,
-            to_bytes(&json!({
-                "timestamp": stamp,
-                "mode": t.mode,
-                "vx": r(t.command[0]),
-                "vy": r(t.command[1]),
-                "wz": r(t.command[2]),
-            })),
+            to_bytes(&CommandMsg {
+                timestamp,
+                mode: t.mode,
+                vx: r(t.command[0]),
+                vy: r(t.command[1]),
+                wz: r(t.command[2]),
+            }),
         ));
         out.push((
             5,
-            to_bytes(&json!({
-                "timestamp": stamp,
-                "source": t.state_source,
-                "position": v3(&[q[0], q[1], q[2]]),
-                "orientation": quat(&[q[3], q[4], q[5], q[6]]),
-                "linear_velocity": v3(&[t.u[0], t.u[1], t.u[2]]),
-                "angular_velocity": v3(&[t.u[3], t.u[4], t.u[5]]),
-                "contacts": t.contacts,
-            })),
+            to_bytes(&BaseState {
+                timestamp,
+                source: t.state_source,
+                position: V3::of(&[q[0], q[1], q[2]]),
+                orientation: Quat::wxyz(&[q[3], q[4], q[5], q[6]]),
+                linear_velocity: V3::of(&[t.u[0], t.u[1], t.u[2]]),
+                angular_velocity: V3::of(&[t.u[3], t.u[4], t.u[5]]),
+                contacts: t.contacts,
+            }),
         ));
         if let (true, Some(l)) = (self.link, t.link) {
             out.push((
                 LINK,
-                to_bytes(&json!({
-                    "timestamp": stamp,
-                    "tick": l.tick,
-                    "late_us": l.late_us,
-                    "round_trip_us": l.round_trip_us.map(r),
-                    "fresh_state": l.fresh_state,
-                    "fresh_command": l.fresh_command,
-                    "stale_commands": l.stale_commands,
-                    "frames_ok": l.frames_ok,
-                    "frames_bad": l.frames_bad,
-                    "crc_errors": l.crc_errors,
-                    "status": l.status,
-                    "log_dropped": l.log_dropped,
-                })),
+                to_bytes(&LinkMsg {
+                    timestamp,
+                    tick: l.tick,
+                    late_us: l.late_us,
+                    round_trip_us: l.round_trip_us.map(r),
+                    fresh_state: l.fresh_state,
+                    fresh_command: l.fresh_command,
+                    stale_commands: l.stale_commands,
+                    frames_ok: l.frames_ok,
+                    frames_bad: l.frames_bad,
+                    crc_errors: l.crc_errors,
+                    status: l.status,
+                    log_dropped: l.log_dropped,
+                }),
             ));
         }
 
@@ -684,7 +710,7 @@ impl Encoder {
             });
             [s[0] / fz, s[1] / fz]
         });
-        let mut spheres = Vec::new();
+        let mut spheres = Vec::with_capacity(3);
         if let Some(z) = zmp {
             spheres.push(sphere(&[z[0], z[1], 0.0], 0.03, RED));
         }
@@ -692,59 +718,59 @@ impl Encoder {
             spheres.push(sphere(&[z[0], z[1], 0.0], 0.03, GREEN));
         }
         spheres.push(sphere(&t.com_reference, 0.04, BLUE));
-        let arrows: Vec<Value> = (0..4)
+        let arrows: Vec<Arrow> = (0..4)
             .filter(|&k| t.contacts[k])
             .filter_map(|k| arrow(&feet[k], &forces[k]))
             .collect();
         out.push((
             8,
-            to_bytes(&json!({
-                "deletions": [],
-                "entities": [
-                    entity(&stamp, "zmp_and_com_reference", spheres, vec![], vec![]),
-                    entity(&stamp, "contact_forces", vec![], vec![], arrows),
+            to_bytes(&SceneUpdate {
+                deletions: [],
+                entities: vec![
+                    Entity::new(timestamp, "zmp_and_com_reference").spheres(spheres),
+                    Entity::new(timestamp, "contact_forces").arrows(arrows),
                 ],
-            })),
+            }),
         ));
     }
 
     fn plan(&self, time_ns: u64, plan: &MotionPlan) -> Vec<u8> {
-        let stamp = stamp(time_ns);
+        let timestamp = Time::of(time_ns);
         let horizon = plan.horizon();
         let n = ((horizon / 0.02).ceil() as usize).clamp(2, 2000);
         let ts = (0..=n).map(|i| horizon * i as f64 / n as f64);
-        let com: Vec<Value> = ts
+        let com: Vec<V3> = ts
             .clone()
             .map(|t| {
                 let p = plan.com_position(t);
-                point(&[p.x, p.y, p.z])
+                V3::of(&[p.x, p.y, p.z])
             })
             .collect();
-        let zmp: Vec<Value> = ts
-            .filter_map(|t| plan.zmp(t).map(|z| point(&[z.x, z.y, 0.0])))
+        let zmp: Vec<V3> = ts
+            .filter_map(|t| plan.zmp(t).map(|z| V3::of(&[z.x, z.y, 0.0])))
             .collect();
-        let polygons: Vec<Value> = plan
+        let polygons: Vec<Line> = plan
             .support
             .segments()
             .iter()
             .filter(|s| s.polygon.vertices.len() >= 2)
             .map(|s| {
-                let pts: Vec<Value> = s
+                let pts = s
                     .polygon
                     .vertices
                     .iter()
-                    .map(|v| point(&[v.x, v.y, 0.0]))
+                    .map(|v| V3::of(&[v.x, v.y, 0.0]))
                     .collect();
-                line(1, pts, 0.005, GREY)
+                line(LINE_LOOP, pts, 0.005, GREY)
             })
             .collect();
-        let footholds: Vec<Value> = plan
+        let footholds: Vec<Sphere> = plan
             .footholds
             .iter()
             .flatten()
             .map(|p| sphere(&[p.x, p.y, p.z], 0.03, ORANGE))
             .collect();
-        let swings: Vec<Value> = plan
+        let swings: Vec<Line> = plan
             .swings
             .iter()
             .map(|s| {
@@ -752,31 +778,30 @@ impl Encoder {
                 let pts = (0..=20)
                     .map(|i| {
                         let p = s.trajectory.eval(t0 + (t1 - t0) * i as f64 / 20.0).p;
-                        point(&[p.x, p.y, p.z])
+                        V3::of(&[p.x, p.y, p.z])
                     })
                     .collect();
-                line(0, pts, 0.006, ORANGE)
+                line(LINE_STRIP, pts, 0.006, ORANGE)
             })
             .collect();
-        to_bytes(&json!({
-            "deletions": [],
-            "entities": [
-                entity(&stamp, "com_path", vec![], vec![line(0, com, 0.01, BLUE)], vec![]),
-                entity(&stamp, "zmp_planned", vec![], vec![line(0, zmp, 0.008, GREEN)], vec![]),
-                entity(&stamp, "support_polygons", vec![], polygons, vec![]),
-                entity(&stamp, "footholds", footholds, vec![], vec![]),
-                entity(&stamp, "swing_paths", vec![], swings, vec![]),
+        to_bytes(&SceneUpdate {
+            deletions: [],
+            entities: vec![
+                Entity::new(timestamp, "com_path").lines(vec![line(LINE_STRIP, com, 0.01, BLUE)]),
+                Entity::new(timestamp, "zmp_planned")
+                    .lines(vec![line(LINE_STRIP, zmp, 0.008, GREEN)]),
+                Entity::new(timestamp, "support_polygons").lines(polygons),
+                Entity::new(timestamp, "footholds").spheres(footholds),
+                Entity::new(timestamp, "swing_paths").lines(swings),
             ],
-        }))
+        })
     }
 }
 
-fn to_bytes(v: &Value) -> Vec<u8> {
-    serde_json::to_vec(v).unwrap_or_default()
-}
+const CONTACT_FRAMES: [&str; 4] = ["LF_contact", "RF_contact", "LH_contact", "RH_contact"];
 
-fn stamp(ns: u64) -> Value {
-    json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 })
+fn to_bytes<T: Serialize>(v: &T) -> Vec<u8> {
+    serde_json::to_vec(v).unwrap_or_default()
 }
 
 /// Six decimals (a micrometre, a microradian, a micronewton): more digits
@@ -789,31 +814,136 @@ fn r(x: f64) -> f64 {
     }
 }
 
-fn rounded(xs: &[f64]) -> Vec<f64> {
-    xs.iter().map(|x| r(*x)).collect()
+fn r12(x: [f64; 12]) -> [f64; 12] {
+    x.map(r)
 }
 
-fn v3(p: &[f64; 3]) -> Value {
-    json!({ "x": r(p[0]), "y": r(p[1]), "z": r(p[2]) })
+// The messages' shapes, in the field names of their schemas below.
+
+#[derive(Serialize, Clone, Copy)]
+struct Time {
+    sec: u64,
+    nsec: u64,
 }
 
-fn point(p: &[f64; 3]) -> Value {
-    v3(p)
+impl Time {
+    fn of(ns: u64) -> Self {
+        Self {
+            sec: ns / 1_000_000_000,
+            nsec: ns % 1_000_000_000,
+        }
+    }
 }
 
-/// A quaternion given w x y z, in Foxglove's x y z w fields.
-fn quat(q: &[f64; 4]) -> Value {
-    json!({ "x": r(q[1]), "y": r(q[2]), "z": r(q[3]), "w": r(q[0]) })
+#[derive(Serialize, Clone, Copy)]
+struct V3 {
+    x: f64,
+    y: f64,
+    z: f64,
 }
 
-fn transform(stamp: &Value, parent: &str, child: &str, t: &[f64; 3], q: &[f64; 4]) -> Value {
-    json!({
-        "timestamp": stamp,
-        "parent_frame_id": parent,
-        "child_frame_id": child,
-        "translation": v3(t),
-        "rotation": quat(q),
-    })
+impl V3 {
+    fn of(p: &[f64; 3]) -> Self {
+        Self {
+            x: r(p[0]),
+            y: r(p[1]),
+            z: r(p[2]),
+        }
+    }
+}
+
+/// Foxglove's quaternion fields, x y z w.
+#[derive(Serialize, Clone, Copy)]
+struct Quat {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+impl Quat {
+    /// From w x y z, the model's order.
+    fn wxyz(q: &[f64; 4]) -> Self {
+        Self {
+            x: r(q[1]),
+            y: r(q[2]),
+            z: r(q[3]),
+            w: r(q[0]),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct JointStates<'a> {
+    timestamp: Time,
+    name: &'a [String],
+    position: [f64; 12],
+    velocity: [f64; 12],
+    effort: [f64; 12],
+}
+
+#[derive(Serialize)]
+struct Transform<'a> {
+    timestamp: Time,
+    parent_frame_id: &'a str,
+    child_frame_id: &'a str,
+    translation: V3,
+    rotation: Quat,
+}
+
+#[derive(Serialize)]
+struct FrameTransforms<'a> {
+    transforms: Vec<Transform<'a>>,
+}
+
+#[derive(Serialize)]
+struct Foot {
+    leg: &'static str,
+    contact: bool,
+    measured: Option<V3>,
+    planned: V3,
+}
+
+#[derive(Serialize)]
+struct ContactForces {
+    timestamp: Time,
+    feet: [Foot; 4],
+}
+
+#[derive(Serialize)]
+struct CommandMsg {
+    timestamp: Time,
+    mode: &'static str,
+    vx: f64,
+    vy: f64,
+    wz: f64,
+}
+
+#[derive(Serialize)]
+struct BaseState {
+    timestamp: Time,
+    source: &'static str,
+    position: V3,
+    orientation: Quat,
+    linear_velocity: V3,
+    angular_velocity: V3,
+    contacts: [bool; 4],
+}
+
+#[derive(Serialize)]
+struct LinkMsg {
+    timestamp: Time,
+    tick: u64,
+    late_us: u64,
+    round_trip_us: Option<f64>,
+    fresh_state: bool,
+    fresh_command: bool,
+    stale_commands: u64,
+    frames_ok: u64,
+    frames_bad: u64,
+    crc_errors: u64,
+    status: u16,
+    log_dropped: u64,
 }
 
 type Rgba = [f64; 4];
@@ -823,81 +953,178 @@ const BLUE: Rgba = [0.2, 0.4, 1.0, 1.0];
 const ORANGE: Rgba = [1.0, 0.6, 0.1, 1.0];
 const GREY: Rgba = [0.6, 0.6, 0.6, 1.0];
 
-fn color(c: Rgba) -> Value {
-    json!({ "r": c[0], "g": c[1], "b": c[2], "a": c[3] })
+#[derive(Serialize, Clone, Copy)]
+struct Color {
+    r: f64,
+    g: f64,
+    b: f64,
+    a: f64,
 }
 
-fn pose(p: &[f64; 3], q: &[f64; 4]) -> Value {
-    json!({ "position": v3(p), "orientation": quat(q) })
+impl Color {
+    fn of(c: Rgba) -> Self {
+        Self {
+            r: c[0],
+            g: c[1],
+            b: c[2],
+            a: c[3],
+        }
+    }
 }
 
-fn sphere(p: &[f64; 3], d: f64, c: Rgba) -> Value {
-    json!({
-        "pose": pose(p, &[1.0, 0.0, 0.0, 0.0]),
-        "size": v3(&[d, d, d]),
-        "color": color(c),
-    })
+#[derive(Serialize, Clone, Copy)]
+struct PoseMsg {
+    position: V3,
+    orientation: Quat,
 }
 
-/// A line: kind 0 a strip, 1 a loop.
-fn line(kind: u8, points: Vec<Value>, thickness: f64, c: Rgba) -> Value {
-    json!({
-        "type": kind,
-        "pose": pose(&[0.0; 3], &[1.0, 0.0, 0.0, 0.0]),
-        "thickness": thickness,
-        "scale_invariant": false,
-        "points": points,
-        "color": color(c),
-        "colors": [],
-        "indices": [],
-    })
+const IDENTITY: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+
+#[derive(Serialize)]
+struct Sphere {
+    pose: PoseMsg,
+    size: V3,
+    color: Color,
+}
+
+fn sphere(p: &[f64; 3], d: f64, c: Rgba) -> Sphere {
+    Sphere {
+        pose: PoseMsg {
+            position: V3::of(p),
+            orientation: Quat::wxyz(&IDENTITY),
+        },
+        size: V3::of(&[d, d, d]),
+        color: Color::of(c),
+    }
+}
+
+/// Foxglove's line types.
+const LINE_STRIP: u8 = 0;
+const LINE_LOOP: u8 = 1;
+
+#[derive(Serialize)]
+struct Line {
+    #[serde(rename = "type")]
+    kind: u8,
+    pose: PoseMsg,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<V3>,
+    color: Color,
+    colors: [Color; 0],
+    indices: [u32; 0],
+}
+
+fn line(kind: u8, points: Vec<V3>, thickness: f64, c: Rgba) -> Line {
+    Line {
+        kind,
+        pose: PoseMsg {
+            position: V3::of(&[0.0; 3]),
+            orientation: Quat::wxyz(&IDENTITY),
+        },
+        thickness,
+        scale_invariant: false,
+        points,
+        color: Color::of(c),
+        colors: [],
+        indices: [],
+    }
+}
+
+#[derive(Serialize)]
+struct Arrow {
+    pose: PoseMsg,
+    shaft_length: f64,
+    shaft_diameter: f64,
+    head_length: f64,
+    head_diameter: f64,
+    color: Color,
 }
 
 /// Metres of arrow per newton of contact force.
 const ARROW_SCALE: f64 = 1e-3;
 
 /// An arrow from `at` along the force `f` (an arrow points along its +x).
-fn arrow(at: &Vector3<f64>, f: &[f64; 3]) -> Option<Value> {
+fn arrow(at: &Vector3<f64>, f: &[f64; 3]) -> Option<Arrow> {
     let f = Vector3::from(*f);
-    let n = f.norm();
     let d = f.try_normalize(1e-9)?;
+    // Straight back along -x: any half turn about an axis across x.
     let rot = UnitQuaternion::rotation_between(&Vector3::x(), &d).unwrap_or_else(|| {
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
     });
-    let len = n * ARROW_SCALE;
-    Some(json!({
-        "pose": pose(&[at.x, at.y, at.z], &[rot.w, rot.i, rot.j, rot.k]),
-        "shaft_length": r(0.8 * len),
-        "shaft_diameter": 0.015,
-        "head_length": r(0.2 * len),
-        "head_diameter": 0.035,
-        "color": color(RED),
-    }))
+    let len = f.norm() * ARROW_SCALE;
+    Some(Arrow {
+        pose: PoseMsg {
+            position: V3::of(&[at.x, at.y, at.z]),
+            orientation: Quat::wxyz(&[rot.w, rot.i, rot.j, rot.k]),
+        },
+        shaft_length: r(0.8 * len),
+        shaft_diameter: 0.015,
+        head_length: r(0.2 * len),
+        head_diameter: 0.035,
+        color: Color::of(RED),
+    })
 }
 
-fn entity(
-    stamp: &Value,
-    id: &str,
-    spheres: Vec<Value>,
-    lines: Vec<Value>,
-    arrows: Vec<Value>,
-) -> Value {
-    json!({
-        "timestamp": stamp,
-        "frame_id": WORLD,
-        "id": id,
-        "lifetime": { "sec": 0, "nsec": 0 },
-        "frame_locked": false,
-        "metadata": [],
-        "arrows": arrows,
-        "cubes": [],
-        "spheres": spheres,
-        "cylinders": [],
-        "lines": lines,
-        "triangles": [],
-        "texts": [],
-        "models": [],
-    })
+/// A scene entity in the world frame that stays until replaced (same id).
+#[derive(Serialize)]
+struct Entity {
+    timestamp: Time,
+    frame_id: &'static str,
+    id: &'static str,
+    lifetime: Time,
+    frame_locked: bool,
+    metadata: [u8; 0],
+    arrows: Vec<Arrow>,
+    cubes: [u8; 0],
+    spheres: Vec<Sphere>,
+    cylinders: [u8; 0],
+    lines: Vec<Line>,
+    triangles: [u8; 0],
+    texts: [u8; 0],
+    models: [u8; 0],
+}
+
+impl Entity {
+    fn new(timestamp: Time, id: &'static str) -> Self {
+        Self {
+            timestamp,
+            frame_id: WORLD,
+            id,
+            lifetime: Time::of(0),
+            frame_locked: false,
+            metadata: [],
+            arrows: Vec::new(),
+            cubes: [],
+            spheres: Vec::new(),
+            cylinders: [],
+            lines: Vec::new(),
+            triangles: [],
+            texts: [],
+            models: [],
+        }
+    }
+
+    fn spheres(mut self, s: Vec<Sphere>) -> Self {
+        self.spheres = s;
+        self
+    }
+
+    fn lines(mut self, l: Vec<Line>) -> Self {
+        self.lines = l;
+        self
+    }
+
+    fn arrows(mut self, a: Vec<Arrow>) -> Self {
+        self.arrows = a;
+        self
+    }
+}
+
+#[derive(Serialize)]
+struct SceneUpdate {
+    deletions: [u8; 0],
+    entities: Vec<Entity>,
 }
 
 /// The JSON schema of topic `i` in [`TOPICS`]: written for the fields these
@@ -1049,4 +1276,180 @@ pub fn schema(i: usize) -> Value {
     };
     s["description"] = json!(TOPICS[i].2);
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Quaternion};
+    use quadcore::model::default_robot::{
+        default_robot, DEFAULT_ROBOT_URDF, DEFAULT_STANDING_JOINTS,
+    };
+
+    fn encoder() -> (Encoder, Quadruped) {
+        let robot = default_robot();
+        let o = Options {
+            mcap: None,
+            live: None,
+            full: Full::Drop,
+            robot: robot.clone(),
+            urdf: DEFAULT_ROBOT_URDF.into(),
+            link: false,
+            metadata: BTreeMap::new(),
+        };
+        (Encoder::new(&o).expect("the default robot"), robot)
+    }
+
+    fn tick_at(q: [f64; 19]) -> Tick {
+        Tick {
+            time_ns: 1_234_567_891,
+            publish_ns: 1_234_567_891,
+            q,
+            u: [0.0; 18],
+            tau: [0.0; 12],
+            contacts: [true; 4],
+            measured_forces: None,
+            planned_forces: [[0.0, 0.0, 100.0]; 4],
+            command: [0.0; 3],
+            mode: "stand",
+            com_reference: [0.0; 3],
+            zmp_reference: None,
+            state_source: "plant",
+            link: None,
+        }
+    }
+
+    fn rotation(v: &Value) -> UnitQuaternion<f64> {
+        let f = |k: &str| v[k].as_f64().expect(k);
+        UnitQuaternion::from_quaternion(Quaternion::new(f("w"), f("x"), f("y"), f("z")))
+    }
+
+    fn vector(v: &Value) -> Vector3<f64> {
+        let f = |k: &str| v[k].as_f64().expect(k);
+        Vector3::new(f("x"), f("y"), f("z"))
+    }
+
+    /// Chained from `world`, the transforms put every URDF link where the
+    /// model's forward kinematics puts it: the URDF's origins (rpy), axes
+    /// and the joint angles are read the way the model reads them.
+    #[test]
+    fn the_transform_tree_agrees_with_forward_kinematics() {
+        let (mut enc, robot) = encoder();
+        let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+        for j in 0..12 {
+            q[7 + j] += 0.3 * (j as f64 - 5.5) / 5.5;
+        }
+        let base = UnitQuaternion::from_euler_angles(0.1, -0.2, 0.7);
+        q[3..7].copy_from_slice(&[base.w, base.i, base.j, base.k]);
+        let mut out = Vec::new();
+        enc.tick(&tick_at(q), &mut out);
+        let tf: Value = serde_json::from_slice(&out[1].1).expect("JSON");
+        assert_eq!(out[1].0, 2);
+        let mut parent = std::collections::HashMap::new();
+        for t in tf["transforms"].as_array().expect("transforms") {
+            assert_eq!(t["timestamp"], json!({ "sec": 1, "nsec": 234_567_891 }));
+            let child = t["child_frame_id"].as_str().expect("child").to_string();
+            let p = t["parent_frame_id"].as_str().expect("parent").to_string();
+            let pose = (vector(&t["translation"]), rotation(&t["rotation"]));
+            assert!(
+                parent.insert(child, (p, pose)).is_none(),
+                "one parent a frame"
+            );
+        }
+        let world_pose = |name: &str| {
+            let (mut p, mut r) = (Vector3::zeros(), UnitQuaternion::identity());
+            let mut at = name.to_string();
+            while at != WORLD {
+                let (up, (t, rot)) = &parent[&at];
+                p = rot * p + t;
+                r = rot * r;
+                at = up.clone();
+            }
+            (p, r)
+        };
+        forward_kinematics(&robot.model, &mut enc.data, &q);
+        // Every link of the URDF: the base, three moving and a foot per leg, more fixed ones.
+        assert!(
+            robot.model.frames.len() > 16,
+            "{}",
+            robot.model.frames.len()
+        );
+        for frame in &robot.model.frames {
+            let x = &enc.data.x_world[frame.body];
+            let want_p = x.transform_point(&frame.placement.trans);
+            let want_r: Matrix3<f64> = x.rot * frame.placement.rot;
+            let (p, r) = world_pose(&frame.name);
+            assert!(
+                (p - want_p).norm() < 1e-5,
+                "{}: {p} vs {want_p}",
+                frame.name
+            );
+            assert!(
+                (r.to_rotation_matrix().matrix() - want_r).norm() < 1e-5,
+                "{}",
+                frame.name
+            );
+        }
+        for (k, leg) in robot.legs.iter().enumerate() {
+            let want = point_position(&enc.data, leg.foot_body, &leg.foot_offset);
+            let (p, _) = world_pose(&format!("{}_contact", LEGS[k]));
+            assert!((p - want).norm() < 1e-5, "{}", LEGS[k]);
+        }
+    }
+
+    /// A force arrow starts at the foot and points along the force, its
+    /// length the force's at the arrow scale; no force, no arrow.
+    #[test]
+    fn arrows_point_along_the_force() {
+        let at = Vector3::new(0.3, -0.2, 0.0);
+        for f in [[0.0, 0.0, 400.0], [-50.0, 20.0, 300.0], [-200.0, 0.0, 0.0]] {
+            let a = serde_json::to_value(arrow(&at, &f).expect("an arrow")).unwrap();
+            assert_eq!(vector(&a["pose"]["position"]), Vector3::new(0.3, -0.2, 0.0));
+            let d = rotation(&a["pose"]["orientation"]) * Vector3::x();
+            let want = Vector3::from(f).normalize();
+            assert!((d - want).norm() < 1e-5, "{f:?}: {d}");
+            let len = a["shaft_length"].as_f64().unwrap() + a["head_length"].as_f64().unwrap();
+            assert!((len - Vector3::from(f).norm() * ARROW_SCALE).abs() < 1e-5);
+        }
+        assert!(arrow(&at, &[0.0; 3]).is_none());
+    }
+
+    /// The measured ZMP is the centre of pressure of the feet's vertical
+    /// forces: with all the weight on two feet, midway between them.
+    #[test]
+    fn the_measured_zmp_is_the_centre_of_pressure() {
+        let (mut enc, robot) = encoder();
+        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+        let mut t = tick_at(q);
+        t.measured_forces = Some([[0.0, 0.0, 250.0], [0.0; 3], [0.0; 3], [0.0, 0.0, 250.0]]);
+        let mut out = Vec::new();
+        enc.tick(&t, &mut out);
+        let markers: Value = serde_json::from_slice(&out.last().expect("markers").1).unwrap();
+        let zmp = vector(&markers["entities"][0]["spheres"][0]["pose"]["position"]);
+        forward_kinematics(&robot.model, &mut enc.data, &q);
+        let foot = |k: usize| {
+            let leg = &robot.legs[k];
+            point_position(&enc.data, leg.foot_body, &leg.foot_offset)
+        };
+        let mid = (foot(0) + foot(3)) / 2.0;
+        assert!((zmp.xy() - mid.xy()).norm() < 1e-5, "{zmp} vs {mid}");
+        // Only the feet in contact carry an arrow, each from its own foot.
+        t.contacts = [true, false, false, true];
+        out.clear();
+        enc.tick(&t, &mut out);
+        let markers: Value = serde_json::from_slice(&out.last().unwrap().1).unwrap();
+        let arrows = markers["entities"][1]["arrows"].as_array().unwrap();
+        assert_eq!(arrows.len(), 2);
+    }
+
+    /// Every schema is a JSON object schema naming the fields its messages carry.
+    #[test]
+    fn every_topic_has_an_object_schema() {
+        for (i, (topic, name, _)) in TOPICS.iter().enumerate() {
+            let s = schema(i);
+            assert_eq!(s["type"], "object", "{topic}");
+            assert_eq!(s["title"], *name, "{topic}");
+            assert!(s["properties"].as_object().is_some_and(|p| !p.is_empty()));
+        }
+    }
 }

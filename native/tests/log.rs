@@ -2,16 +2,14 @@
 //! refusals, and `--foxglove` served to a WebSocket client on 127.0.0.1.
 //! Children are ended by their own handles only.
 
-use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 use quadcore::model::default_robot::DEFAULT_ROBOT_URDF;
 use serde_json::Value;
 
 #[path = "support/mcap_read.rs"]
 mod mcap_read;
-use mcap_read::{check_common, read_mcap, scratch, stamp_ns, CHANNELS};
+use mcap_read::{check_common, read_mcap, scratch, CHANNELS};
 
 fn quadctl(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_quadctl"))
@@ -130,6 +128,14 @@ fn log_and_live_flags_refuse_bad_input_clearly() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[cfg(not(feature = "live"))]
+#[test]
+fn without_the_live_feature_foxglove_says_so() {
+    let (code, _, err) = quadctl(&["sim", "--duration", "0.1", "--foxglove"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("built without the live view"), "{err}");
+}
+
 #[cfg(feature = "live")]
 #[test]
 fn a_busy_port_is_refused_clearly() {
@@ -144,6 +150,9 @@ fn a_busy_port_is_refused_clearly() {
 #[cfg(feature = "live")]
 #[test]
 fn the_live_view_streams_joint_states_to_a_client_on_loopback() {
+    use mcap_read::stamp_ns;
+    use std::io::{BufRead, BufReader};
+    use std::time::{Duration, Instant};
     use tungstenite::client::IntoClientRequest;
     use tungstenite::Message;
 
