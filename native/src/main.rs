@@ -17,6 +17,12 @@ mod sim;
 mod stop;
 mod telemetry;
 
+// The unit tests count allocations on the threads that ask (the recorder's
+// hand-over must not allocate on a control tick).
+#[cfg(test)]
+#[path = "../../core/tests/support/alloc_count.rs"]
+mod alloc_count;
+
 use std::process::ExitCode;
 
 /// A subcommand: its name, its line in the overview, its own `--help` text

@@ -1442,6 +1442,49 @@ mod tests {
         assert_eq!(arrows.len(), 2);
     }
 
+    /// Handing ticks over allocates nothing, also when the queue is full and
+    /// they are dropped; every tick is either sent or counted as dropped, and
+    /// the file closes with what was sent.
+    #[test]
+    fn the_hand_over_allocates_nothing_and_counts_what_it_drops() {
+        let robot = default_robot();
+        let path = std::env::temp_dir().join(format!("quadctl-unit-{}.mcap", std::process::id()));
+        let mut rec = Recorder::start(Options {
+            mcap: Some(path.to_string_lossy().into_owned()),
+            live: None,
+            full: Full::Drop,
+            robot: robot.clone(),
+            urdf: DEFAULT_ROBOT_URDF.into(),
+            link: false,
+            metadata: BTreeMap::new(),
+        })
+        .expect("starts");
+        let t = tick_at(robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0));
+        rec.tick(&t);
+        // The counter does see this binary's allocations.
+        assert!(crate::alloc_count::count(|| drop(std::hint::black_box(vec![1u8; 16]))) >= 1);
+        // Faster than any writer: the queue fills and the rest is dropped.
+        let n = 3 * QUEUE as u64;
+        let allocations = crate::alloc_count::count(|| {
+            for _ in 0..n {
+                rec.tick(&t);
+            }
+        });
+        assert_eq!(allocations, 0);
+        assert!(rec.dropped() > 0, "the queue never filled");
+        let summary = rec.finish().expect("the file closes");
+        let (sent, dropped) = (summary["samples"].as_u64(), summary["dropped"].as_u64());
+        assert_eq!(sent.zip(dropped).map(|(s, d)| s + d), Some(n + 1));
+        let bytes = std::fs::read(&path).expect("the file");
+        let _ = std::fs::remove_file(&path);
+        let joint_states = mcap::MessageStream::new(&bytes)
+            .expect("MCAP")
+            .filter_map(Result::ok)
+            .filter(|m| m.channel.topic == "/joint_states")
+            .count() as u64;
+        assert_eq!(Some(joint_states), sent);
+    }
+
     /// Every schema is a JSON object schema naming the fields its messages carry.
     #[test]
     fn every_topic_has_an_object_schema() {
