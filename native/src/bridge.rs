@@ -111,10 +111,11 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
             "--foxglove" => {
-                a.foxglove = Some(
-                    f.optional_value()
-                        .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into()),
-                )
+                let addr = f
+                    .optional_value()
+                    .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into());
+                crate::telemetry::parse_live_addr(&addr).map_err(|e| format!("bridge: {e}"))?;
+                a.foxglove = Some(addr);
             }
             other => return Err(f.unknown(other)),
         }

@@ -9,7 +9,7 @@ use foxglove::{
     Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle,
 };
 
-use crate::telemetry::{schema, Options, TOPICS};
+use crate::telemetry::{parse_live_addr, schema, Options, TOPICS};
 
 /// How often (log time) the robot description is sent again, for viewers
 /// that connect after the start.
@@ -24,24 +24,9 @@ pub struct LiveOut {
     pub addr: String,
 }
 
-/// `HOST:PORT`, or a port alone (on 127.0.0.1).
-pub fn parse_addr(s: &str) -> Result<(String, u16), String> {
-    let (host, port) = match s.rsplit_once(':') {
-        Some((h, p)) => (h.trim_start_matches('[').trim_end_matches(']'), p),
-        None => ("127.0.0.1", s),
-    };
-    let port = port
-        .parse::<u16>()
-        .map_err(|_| format!("--foxglove takes HOST:PORT or PORT, not '{s}'"))?;
-    if host.is_empty() {
-        return Err(format!("--foxglove takes HOST:PORT or PORT, not '{s}'"));
-    }
-    Ok((host.to_string(), port))
-}
-
 impl LiveOut {
     pub fn start(addr: &str, o: &Options) -> Result<Self, String> {
-        let (host, port) = parse_addr(addr)?;
+        let (host, port) = parse_live_addr(addr)?;
         let context = Context::new();
         let mut channels = Vec::new();
         for (i, (topic, name, _)) in TOPICS.iter().enumerate() {
@@ -103,23 +88,5 @@ impl LiveOut {
 
     pub fn stop(self) {
         self.server.stop().wait_blocking();
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::parse_addr;
-
-    #[test]
-    fn addresses_take_a_host_and_a_port_or_a_port() {
-        assert_eq!(parse_addr("8766").unwrap(), ("127.0.0.1".into(), 8766));
-        assert_eq!(
-            parse_addr("0.0.0.0:9000").unwrap(),
-            ("0.0.0.0".into(), 9000)
-        );
-        assert_eq!(parse_addr("[::1]:9000").unwrap(), ("::1".into(), 9000));
-        for bad in ["", "host:", ":80", "127.0.0.1:70000", "x"] {
-            assert!(parse_addr(bad).is_err(), "{bad}");
-        }
     }
 }

@@ -97,10 +97,11 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--log" => a.log = Some(f.value()?),
             "--body-plan" => a.body_plan = true,
             "--foxglove" => {
-                a.foxglove = Some(
-                    f.optional_value()
-                        .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into()),
-                )
+                let addr = f
+                    .optional_value()
+                    .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into());
+                crate::telemetry::parse_live_addr(&addr).map_err(|e| format!("sim: {e}"))?;
+                a.foxglove = Some(addr);
             }
             "--speed" => a.speed = Some(f.number_in(SPEED)?),
             other => return Err(f.unknown(other)),

@@ -37,6 +37,20 @@ const POLL: std::time::Duration = std::time::Duration::from_millis(2);
 /// Foxglove's app proposes for a WebSocket connection.
 pub const DEFAULT_LIVE_ADDR: &str = "127.0.0.1:8765";
 
+/// `--foxglove`'s `HOST:PORT`, or a port alone (on 127.0.0.1).
+pub fn parse_live_addr(s: &str) -> Result<(String, u16), String> {
+    let bad = || format!("--foxglove takes HOST:PORT or PORT, not '{s}'");
+    let (host, port) = match s.rsplit_once(':') {
+        Some((h, p)) => (h.trim_start_matches('[').trim_end_matches(']'), p),
+        None => ("127.0.0.1", s),
+    };
+    let port = port.parse::<u16>().map_err(|_| bad())?;
+    if host.is_empty() {
+        return Err(bad());
+    }
+    Ok((host.to_string(), port))
+}
+
 /// Whether `--log` names an MCAP file (any other name is JSON lines).
 pub fn is_mcap(path: &str) -> bool {
     path.to_ascii_lowercase().ends_with(".mcap")
@@ -1483,6 +1497,19 @@ mod tests {
             .filter(|m| m.channel.topic == "/joint_states")
             .count() as u64;
         assert_eq!(Some(joint_states), sent);
+    }
+
+    #[test]
+    fn live_addresses_take_a_host_and_a_port_or_a_port() {
+        assert_eq!(parse_live_addr("8766").unwrap(), ("127.0.0.1".into(), 8766));
+        assert_eq!(
+            parse_live_addr("0.0.0.0:9000").unwrap(),
+            ("0.0.0.0".into(), 9000)
+        );
+        assert_eq!(parse_live_addr("[::1]:9000").unwrap(), ("::1".into(), 9000));
+        for bad in ["", "host:", ":80", "127.0.0.1:70000", "x"] {
+            assert!(parse_live_addr(bad).is_err(), "{bad}");
+        }
     }
 
     /// Every schema is a JSON object schema naming the fields its messages carry.
