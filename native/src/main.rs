@@ -9,10 +9,19 @@ mod gait_arg;
 mod inspect;
 mod keyboard;
 mod link;
+#[cfg(feature = "live")]
+mod live;
 mod plan;
 mod robot_arg;
 mod sim;
 mod stop;
+mod telemetry;
+
+// The unit tests count allocations on the threads that ask (the recorder's
+// hand-over must not allocate on a control tick).
+#[cfg(test)]
+#[path = "../../core/tests/support/alloc_count.rs"]
+mod alloc_count;
 
 use std::process::ExitCode;
 
