@@ -75,8 +75,8 @@ fn main() {
         let mut steps = 0;
         for _ in 0..runs {
             let t = Instant::now();
-            let b =
-                plan_srb(&robot, &model, &body, settings.com_height, &plan).expect("a body plan");
+            let b = plan_srb(&robot, &model, &body, settings.com_height, &plan, None)
+                .expect("a body plan");
             times.push(t.elapsed().as_secs_f64() * 1e3);
             steps = b.steps();
         }

@@ -751,7 +751,9 @@ fn trot_landings(cycle: f64, vx: f64) -> Landings {
     let m = sim.measurement();
     sim.control.set_gait(gait.clone(), &m);
     sim.control.walk(&m);
-    let start = m.time;
+    // The gait clock's phase 0 (a walk tracking the body plan starts at its
+    // entry phase).
+    let start = m.time - sim.control.phase(m.time) * cycle;
     let cmd = VelocityCommand {
         v: Vector2::new(vx, 0.0),
         omega_z: 0.0,
@@ -896,6 +898,7 @@ fn trot_with_latency(
     delay: usize,
     stall_every: u64,
     stall: usize,
+    track_body_plan: bool,
 ) -> LatencyRun {
     use quadcore::control::JointCommand;
     use quadcore::estimate::{Estimator, EstimatorParams};
@@ -904,11 +907,11 @@ fn trot_with_latency(
     let mut plant = Plant::new(&robot, settings).expect("plant");
     let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
     plant.reset(&q, &[0.0; 18]).expect("reset");
-    let control = Locomotion::new(
-        robot.clone(),
-        Gait::preset(GaitPreset::Trot),
-        LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS),
-    );
+    let mut loop_settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    if track_body_plan {
+        loop_settings = loop_settings.tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
+    }
+    let control = Locomotion::new(robot.clone(), Gait::preset(GaitPreset::Trot), loop_settings);
     let mut sim = ClosedLoop::new(plant, control, 0.0025);
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
@@ -1001,7 +1004,7 @@ fn trot_with_latency(
 /// delay and stall rate fell within 10 s in a scratch harness of this loop.)
 #[test]
 fn trots_on_the_estimate_with_command_latency_and_stalls() {
-    check_latency_runs(0.5, &[3, 7, 12]);
+    check_latency_runs(0.5, &[3, 7, 12], false);
 }
 
 /// The same at 1.0 m/s, on seeds that fell before the controller's
@@ -1011,12 +1014,23 @@ fn trots_on_the_estimate_with_command_latency_and_stalls() {
 /// over. With the rows 16 of 16 walk, with and without the latency.
 #[test]
 fn trots_fast_on_the_estimate_with_command_latency_and_stalls() {
-    check_latency_runs(1.0, &[6, 7, 12]);
+    check_latency_runs(1.0, &[6, 7, 12], false);
 }
 
-fn check_latency_runs(vx: f64, seeds: &[u64]) {
+/// The same tracking the body plan, on three of the seven noise seeds (of
+/// 0-19) that fell at about 5 s when each re-plan started from the measured
+/// CoM velocity: the plan's first forces answered a noisy, late velocity
+/// error and the base bounced off its stance feet. Started from the tracked
+/// plan's velocity and the measured deviation's slow offset, 2 of the 20
+/// fall (seeds 10 and 16), against none with the point-mass loop.
+#[test]
+fn trots_fast_with_latency_tracking_the_body_plan() {
+    check_latency_runs(1.0, &[4, 7, 12], true);
+}
+
+fn check_latency_runs(vx: f64, seeds: &[u64], track_body_plan: bool) {
     for &seed in seeds {
-        let r = trot_with_latency(seed, vx, 4, 100, 5);
+        let r = trot_with_latency(seed, vx, 4, 100, 5, track_body_plan);
         println!(
             "seed {seed}: mean velocity ({:.3}, {:.3}) m/s, min height {:.3} m, max tilt {:.3} rad, {} stalls",
             r.velocity.x, r.velocity.y, r.min_height, r.max_tilt, r.stalls
@@ -1126,10 +1140,13 @@ fn gallops_turning() {
 
 /// Tracking the body plan (`LocomotionSettings::tracking_body_plan`, one
 /// model for every gait: no tilt reference, no entry lean), every preset
-/// walks 20 s within 10 % at 0.5 m/s but the bound and the gallop, which
-/// stay up (the bound pitching to 0.62 rad at 0.56 m/s, the gallop drifting
-/// 0.24 m/s sideways). The walk starts at the gait's entry phase (the
-/// gallop's hind pair: both hind feet stay down, the fore feet lift).
+/// walks 20 s within 10 % at 0.5 m/s. The walk starts at the gait's entry
+/// phase (the gallop's hind pair: both hind feet stay down, the fore feet
+/// lift). Before the plan started from the measured velocity's slow offset
+/// and the velocity correction was bounded by the speed, the bound ran at
+/// 0.61 m/s and the gallop drifted 0.16 m/s sideways; before the entry phase
+/// moved to the middle of its stance, the bound pitched to 0.56 rad in its
+/// first stride (now 0.28).
 #[test]
 fn every_preset_walks_tracking_the_body_plan() {
     let robot = default_robot();
@@ -1161,14 +1178,6 @@ fn every_preset_walks_tracking_the_body_plan() {
             "{what}: max tilt {:.3} rad, min height {:.3} m",
             r.max_tilt, r.min_height
         );
-        if matches!(preset, GaitPreset::Bound | GaitPreset::Gallop) {
-            // Not yet within the suite's bounds: the bound pitches to 0.62
-            // rad and makes 0.56 m/s, the gallop makes (0.58, -0.24) m/s.
-            // Held to the fall rule only.
-            let fall = quadcore::control::closed_loop::FALL_TILT;
-            assert!(!sim.fallen() && r.max_tilt < fall, "{what}");
-            continue;
-        }
         assert_upright(&r, &what);
         assert_within_limits(&sim, &what);
         let (v, _) = r.mean_motion(4.0, 21.0);

@@ -1196,20 +1196,23 @@ fn fuzz_random_feet_polygons_are_convex_and_contain_their_feet() {
     }
 }
 
-/// A walk from four feet starts where the most legs stay down, the longest
-/// such interval, the first of equals: worked out from the presets' timings.
+/// A walk from four feet starts in the middle of the interval where the most
+/// legs stay down, the longest such interval, the first of equals: worked out
+/// from the presets' timings.
 #[test]
 fn entry_phase_keeps_the_most_feet_down() {
     let entry = |p| Gait::preset(p).entry_phase();
-    // Trot, bound: two pairs of equal length, the first from phase 0.
-    assert_eq!(entry(GaitPreset::Trot), 0.0);
-    assert_eq!(entry(GaitPreset::Bound), 0.0);
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    // Trot: two pairs of equal length, the first over [0, 0.5).
+    assert!(near(entry(GaitPreset::Trot), 0.25));
+    // Bound: the fore pair over [0, 0.4), the hind pair over [0.5, 0.9).
+    assert!(near(entry(GaitPreset::Bound), 0.2));
     // Pace: all four down over [0, 0.1) and [0.5, 0.6).
-    assert_eq!(entry(GaitPreset::Pace), 0.0);
+    assert!(near(entry(GaitPreset::Pace), 0.05));
     // Static walk: four down only over [0.2, 0.25) (LH lands, LF not yet lifted).
-    assert!((entry(GaitPreset::StaticWalk) - 0.2).abs() < 1e-12);
+    assert!(near(entry(GaitPreset::StaticWalk), 0.225));
     // Gallop: the hind pair over [0.1, 0.38) and the fore pair over [0.6, 0.88).
-    assert!((entry(GaitPreset::Gallop) - 0.1).abs() < 1e-12);
+    assert!(near(entry(GaitPreset::Gallop), 0.24));
     // Three legs down over [0.4, 0.6) (LF RF RH) and [0.6, 0.85) (RF LH RH),
     // fewer elsewhere: the longer of the two three-leg intervals, not the first.
     let g = Gait::new(
@@ -1223,5 +1226,5 @@ fn entry_phase_keeps_the_most_feet_down() {
         ],
     )
     .expect("valid");
-    assert!((g.entry_phase() - 0.6).abs() < 1e-12, "{}", g.entry_phase());
+    assert!(near(g.entry_phase(), 0.725), "{}", g.entry_phase());
 }

@@ -72,10 +72,17 @@ pub struct LocomotionSettings {
     /// velocity error (see [`Locomotion::planner_command`]).
     pub velocity_correction_rate: f64,
     /// Along each axis of the yaw frame the correction stays within this share
-    /// of the command along it (so a robot is never driven along an axis it
-    /// is not commanded along, and a push, a stumble or a gait transition's
-    /// sideways sway cannot wind it up without bound).
+    /// of the commanded planar speed (so a standing robot is never driven, and
+    /// a push, a stumble or a gait transition's sideways sway cannot wind it
+    /// up without bound). Of the speed, not of the command along the axis:
+    /// held to the lateral command, zero, the gallop tracking the body plan
+    /// drifted 0.16 m/s sideways at 0.5 m/s forward (0.02 with the speed's).
     pub velocity_correction_limit: f64,
+    /// Time constant (s) of the low-pass filter on the measured base
+    /// velocity's planar deviation from the tracked CoM reference, which a
+    /// body plan starts from beyond the tracked plan's velocity (see
+    /// `Locomotion::plan_job`).
+    pub velocity_offset_time: f64,
     /// For gaits whose base pitches or rolls through the cycle (the plan's
     /// tilt, [`crate::plan::tilt::TiltPlan`]), the walk starts with the base
     /// leaning on four feet for this long (s) to `entry_lean_scale` times the
@@ -130,6 +137,7 @@ impl LocomotionSettings {
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.3,
+            velocity_offset_time: 3.0,
             swing_reach: 0.55,
             track_body_plan: false,
             swing_reach_tilt: 0.1,
@@ -140,11 +148,13 @@ impl LocomotionSettings {
 
     /// These settings tracking the body plan (`track_body_plan`), its model
     /// built for `robot` standing on `joints`. Measured in the plant: every
-    /// test of the closed-loop suite walks with it, the bound and the gallop
-    /// without a tilt reference or an entry lean, except that the 1 m/s trot
-    /// on the state estimate with command latency and stalls falls on 8 of 20
-    /// noise seeds (none with the point-mass loop); and the bound pitches to
-    /// 0.62 rad, the gallop drifts sideways (docs/ALGORITHMS.md 10.4).
+    /// preset walks with it at 0.5 m/s within 10 %, the bound and the gallop
+    /// without a tilt reference or an entry lean; of the closed-loop suite
+    /// run on it, the gallop at 0.3 m/s drifts 0.04 m/s sideways, the trot
+    /// falls after the suite's 25 N s lateral push (at other push times as
+    /// often as the point-mass loop: 2 and 1 of 16), and the 1 m/s trot on
+    /// the state estimate with command latency and stalls falls on 2 of 20
+    /// noise seeds (none with the point-mass loop) (docs/ALGORITHMS.md 10.4).
     pub fn tracking_body_plan(mut self, robot: &Quadruped, joints: &[f64; 12]) -> Self {
         self.track_body_plan = true;
         self.planner.body = PlannerSettings::for_robot(robot, joints).body;
@@ -324,6 +334,10 @@ pub struct Locomotion {
     /// Integral of the (rate-limited) command's planar velocity since walking
     /// began (yaw frame, m): what the cycle averages are compared with.
     commanded_distance: nalgebra::Vector2<f64>,
+    /// The measured base velocity's planar deviation from the tracked CoM
+    /// reference, low-passed (world, m/s): what a body plan starts from
+    /// beyond the tracked plan's velocity.
+    velocity_offset: nalgebra::Vector2<f64>,
     history_head: usize,
     history_len: usize,
     /// What the planner's velocity reference adds to the command (yaw frame),
@@ -425,6 +439,7 @@ impl Locomotion {
             last_time: None,
             history: Box::new([[0.0; 6]; HISTORY]),
             commanded_distance: nalgebra::Vector2::zeros(),
+            velocity_offset: nalgebra::Vector2::zeros(),
             history_head: 0,
             history_len: 0,
             velocity_correction: nalgebra::Vector2::zeros(),
@@ -518,6 +533,7 @@ impl Locomotion {
             self.yaw_reference = yaw_of(&m.q);
             self.history_len = 0;
             self.commanded_distance = nalgebra::Vector2::zeros();
+            self.velocity_offset = nalgebra::Vector2::zeros();
             self.landed_early = [false; 4];
             // Walking starts from standing: the reference accelerates from rest.
             self.command_reference = VelocityCommand::default();
@@ -873,6 +889,23 @@ impl Locomotion {
             .unwrap_or_default();
         let mut settings = self.settings.planner;
         settings.switch_ahead = self.switch_ahead(m);
+        // With a body plan the CoM's velocity is the tracked plan's too, plus
+        // the slow part of the measured deviation from it (`velocity_offset`,
+        // planar); its position the measured one. Started from the measured
+        // (estimated, 4 ms late) velocity, every re-plan answered the
+        // velocity error with its first forces, a second feedback loop on a
+        // noisy signal beside the controller's PD: the 1 m/s trot on the
+        // estimate with latency and stalls fell on 7 of noise seeds 0-19 (9
+        // with the average of the two; 0 with the plan's velocity, 4 of
+        // seeds 20-59). Without the offset nothing told the plan what the
+        // controller did not deliver: the bound ran at 0.61 m/s for a
+        // 0.5 m/s command, its plan at 0.35 (0.50 with the offset; the trot
+        // with latency fell on 2 of seeds 0-19 and 5 of 20-59 with a 3 s
+        // filter, on 7 of 0-19 with 0.3 s).
+        let v = body_now.map_or(v, |(b, t)| {
+            let o = self.velocity_offset;
+            b.at(t).state.v + Vector3::new(o.x, o.y, 0.0)
+        });
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
@@ -945,6 +978,17 @@ impl Locomotion {
         }
         let c = self.commanded_distance;
         self.history[self.history_head] = [m.time, m.q[0], m.q[1], yaw_of(&m.q), c.x, c.y];
+        // Against the reference the last tick tracked; a non-finite sample
+        // (or setting) restarts the filter rather than poisoning it.
+        let deviation =
+            nalgebra::Vector2::new(m.u[0], m.u[1]) - self.last.com_velocity_reference.xy();
+        let share = (dt / self.settings.velocity_offset_time).min(1.0);
+        let e = self.velocity_offset + (deviation - self.velocity_offset) * share;
+        self.velocity_offset = if e.iter().all(|x| x.is_finite()) {
+            e
+        } else {
+            nalgebra::Vector2::zeros()
+        };
         self.history_head = (self.history_head + 1) % HISTORY;
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
@@ -1016,7 +1060,7 @@ impl Locomotion {
         let rate = self.settings.velocity_correction_rate * dt;
         for ax in 0..2 {
             // max / min rather than clamp: a NaN or negative limit must not panic.
-            let limit = (self.settings.velocity_correction_limit * command.v[ax].abs()).max(0.0);
+            let limit = (self.settings.velocity_correction_limit * command.v.norm()).max(0.0);
             let c = self.velocity_correction[ax] + (expected[ax] - average[ax]) * rate;
             // A non-finite command leaves no correction.
             self.velocity_correction[ax] = if c.is_finite() {

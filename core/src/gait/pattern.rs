@@ -349,10 +349,16 @@ impl Gait {
         (out, n)
     }
 
-    /// The phase a walk from standing starts at: the start of the stance
+    /// The phase a walk from standing starts at: the middle of the stance
     /// interval with the most legs down (the longest of those, then the
     /// first). From four feet the legs in swing there lift at once: starting
     /// where fewest lift leaves the body the most support for its first steps.
+    /// The middle, because the body starts at rest: in a periodic walk it
+    /// turns slowest in the middle of a stance (the stance's moment reverses
+    /// the turn), and at its start fastest; a walk started at rest at the
+    /// start of a bound's front stance pitched to 0.56 rad in its first
+    /// stride, against 0.27 from the middle (0.36 and 0.23 for the gallop;
+    /// both 0.24 and 0.16 later in the walk).
     pub fn entry_phase(&self) -> f64 {
         let (intervals, n) = self.stance_intervals();
         let count = |s: &[bool; 4]| s.iter().filter(|&&c| c).count();
@@ -363,7 +369,7 @@ impl Gait {
                 best = *i;
             }
         }
-        wrap01(best.start)
+        wrap01(best.start + 0.5 * best.length)
     }
 
     /// The gait as a version-1 gait file (see the module docs). Non-finite numbers, which only

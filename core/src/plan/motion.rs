@@ -575,7 +575,8 @@ pub fn plan_motion(
         plan.com.zmp_slack
     };
     if let Some((model, body)) = &settings.body {
-        plan.body = plan_srb(robot, model, body, settings.com_height, &plan).ok();
+        let previous = warm.and_then(|(p, shift)| p.body.as_ref().map(|b| (b, shift)));
+        plan.body = plan_srb(robot, model, body, settings.com_height, &plan, previous).ok();
     }
     Ok(plan)
 }

@@ -137,12 +137,16 @@ impl SrbPlan {
 /// The steps of `plan`'s horizon: each contact segment cut into equal steps
 /// of at most `max_step`; a horizon that ends in flight goes on to the next
 /// touchdown and one step after it, so that its landing is planned too.
+/// `previous` is the body plan being tracked and the time shift to it (its
+/// time `t + shift` is this plan's `t`): where it reaches, the torque rows
+/// are taken at its CoM height.
 pub fn steps_of(
     robot: &Quadruped,
     model: &SrbModel,
     plan: &MotionPlan,
     settings: &SrbSettings,
     com_height: f64,
+    previous: Option<(&SrbPlan, f64)>,
 ) -> Vec<SrbStep> {
     let mut kin = StanceKinematics::new(robot, &model.joints);
     let horizon = plan.horizon();
@@ -193,6 +197,23 @@ pub fn steps_of(
             let (a, b) = (t0 + j as f64 * h, t0 + (j + 1) as f64 * h);
             let mid = 0.5 * (a + b);
             let at_mid = reference_at(mid);
+            // The pose the torque rows are taken at: level at the
+            // reference, at the previous plan's CoM height where it reaches
+            // (re-planned every 50 ms, each plan linearised about the last
+            // one). At the standing height a pronk's plan sat 8 cm lower
+            // with its knees at 115 N m of their 80 in the verdict, which
+            // judges the planned pose: 29 of the 210 agreement cases walked
+            // although their plan's torques did not hold. The previous
+            // plan's tilt too made the bound's re-plans pitch further each
+            // time (0.58 rad within two cycles) until the body fell.
+            let mut pose = at_mid;
+            if let Some((prev, shift)) = previous {
+                let t = mid + shift;
+                if t <= prev.times.last().copied().unwrap_or(0.0) {
+                    let x = prev.at(t).state;
+                    pose.p.z = x.p.z;
+                }
+            }
             let feet: [Vector3<f64>; 4] = std::array::from_fn(|leg| plan.foot(leg, mid).p);
             steps.push(SrbStep {
                 duration: h,
@@ -201,7 +222,7 @@ pub fn steps_of(
                 reference: reference_at(b),
                 linearised_at: at_mid.p,
                 lands: j == 0 && airborne && !flight,
-                torque_per_force: torque_rows(&mut kin, model, &at_mid, &feet, &stance),
+                torque_per_force: torque_rows(&mut kin, model, &pose, &feet, &stance),
             });
         }
         airborne = flight;
@@ -209,9 +230,10 @@ pub fn steps_of(
     steps
 }
 
-/// `diag(1 / limit) J^T` of each stance leg with the base level at the
-/// reference `at` and the foot on `feet` (the leg's inverse kinematics); the
-/// standing pose's, turned to the yaw, for a leg that does not reach.
+/// `diag(1 / limit) J^T` of each stance leg with the base at `at` (its CoM,
+/// roll, pitch and yaw) and the foot on `feet` (the leg's inverse
+/// kinematics); the standing pose's, turned to the yaw, for a leg that does
+/// not reach.
 fn torque_rows(
     kin: &mut StanceKinematics,
     model: &SrbModel,
@@ -227,7 +249,9 @@ fn torque_rows(
     if !stance.iter().any(|&s| s) {
         return standing;
     }
-    kin.place_base(&at.p, yaw);
+    let rot = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+        * nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(at.theta.x, at.theta.y, 0.0));
+    kin.place_base_turned(&at.p, &rot);
     std::array::from_fn(|leg| {
         if !stance[leg] {
             return standing[leg];
@@ -310,15 +334,17 @@ pub fn plan_steps(
     })
 }
 
-/// The single-rigid-body plan of `plan`'s horizon, from where it starts.
+/// The single-rigid-body plan of `plan`'s horizon, from where it starts;
+/// `previous` as for [`steps_of`].
 pub fn plan_srb(
     robot: &Quadruped,
     model: &SrbModel,
     settings: &SrbSettings,
     com_height: f64,
     plan: &MotionPlan,
+    previous: Option<(&SrbPlan, f64)>,
 ) -> Result<SrbPlan, QpError> {
-    let steps = steps_of(robot, model, plan, settings, com_height);
+    let steps = steps_of(robot, model, plan, settings, com_height, previous);
     plan_steps(
         model,
         settings,
