@@ -178,26 +178,6 @@ EXIT STATUS:
     )
 }
 
-/// The longest thigh or shank of the robot's legs (m): the HFE-to-KFE
-/// distance and the KFE-to-foot distance.
-fn longest_segment(robot: &quadcore::model::Quadruped) -> f64 {
-    robot
-        .legs
-        .iter()
-        .flat_map(|leg| {
-            let knee = &robot.model.bodies[leg.bodies[2]];
-            let thigh = knee.placement.trans.norm();
-            // The foot body is the KFE body with what is fixed to it.
-            let shank = if leg.foot_body == leg.bodies[2] {
-                leg.foot_offset.norm()
-            } else {
-                0.0
-            };
-            [thigh, shank]
-        })
-        .fold(0.0, f64::max)
-}
-
 /// The safe state's sinking: from the moment the drives fell back to
 /// damping (a watchdog trip, a Disable, an EStop) until the body (base or a
 /// leg's bone) first touches the ground.
@@ -324,7 +304,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     // The safe state's gain: the landing rule for this robot, as its
     // firmware would set it.
     let mass = robot.model.total_mass();
-    let segment = longest_segment(&robot);
+    let segment = robot.longest_leg_segment();
     let damping_kd = match a.damping_kd {
         Some(kd) => kd as f32,
         None => timing::landing_damping(mass as f32, segment as f32, timing::MAX_LANDING_SPEED)

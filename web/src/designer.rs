@@ -12,7 +12,6 @@ use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
-use quadcore::protocol::RobotLinkConfig;
 
 /// Control period of the loop (400 Hz).
 pub const CONTROL_PERIOD: f64 = 0.0025;
@@ -375,10 +374,11 @@ impl Designer {
             return false;
         }
         // What the bridge does when the robot falls: stop commanding, and the
-        // robot's drives damp. The page shows the same outcome as the robot.
+        // robot's drives damp with the safe state's gain (the landing rule,
+        // docs/PROTOCOL.md 5.5). The page shows the same outcome as the robot.
         if self.sim.commanding() && self.sim.fallen() {
-            self.sim
-                .stop_commanding(RobotLinkConfig::default().damping_kd as f64);
+            let kd = self.robot.safe_damping();
+            self.sim.stop_commanding(kd);
         }
         if let Some(t) = replanned_at {
             self.plan_t0 = Some(t);

@@ -169,6 +169,39 @@ impl Quadruped {
 }
 
 impl Quadruped {
+    /// The longest thigh or shank of its legs (m): the hip-to-knee distance
+    /// and the knee-to-foot one, at the URDF's placements. What the safe
+    /// state's landing damping scales with (`protocol::timing::landing_damping`).
+    pub fn longest_leg_segment(&self) -> f64 {
+        self.legs
+            .iter()
+            .flat_map(|leg| {
+                let knee = &self.model.bodies[leg.bodies[2]];
+                let thigh = knee.placement.trans.norm();
+                // The foot body is the KFE body with what is fixed to it.
+                let shank = if leg.foot_body == leg.bodies[2] {
+                    leg.foot_offset.norm()
+                } else {
+                    0.0
+                };
+                [thigh, shank]
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The safe state's damping gain for this robot (N m s/rad): the landing
+    /// rule at the protocol's landing speed; the protocol's default gain for a
+    /// robot the rule has no number for (no mass, no leg length).
+    pub fn safe_damping(&self) -> f64 {
+        use crate::protocol::timing;
+        timing::landing_damping(
+            self.model.total_mass() as f32,
+            self.longest_leg_segment() as f32,
+            timing::MAX_LANDING_SPEED,
+        )
+        .unwrap_or(timing::DAMPING_KD) as f64
+    }
+
     /// The joint positions it stands on, one choice for the page, the simulator
     /// and the bridge: `own` (a robot's own stance, as the embedded default
     /// robot's) when given, else the generic bent-knee stance at 85 % of the
