@@ -334,9 +334,16 @@ fn corrupted_frames_are_counted_and_too_many_stop_the_bridge() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let r = rate();
     // 1 % of the frames damaged: control goes on, the counters show it. A State gap
-    // of 40 ticks is tolerated here: this case is about corruption, and a loaded
-    // machine can stall a process for tens of milliseconds.
-    let (emu, path) = emulator(&["--corrupt", "0.01"]);
+    // of 40 ticks and a 500 ms watchdog are tolerated here: this case is about
+    // corruption, and a loaded machine can stall a process for tens of
+    // milliseconds (on a fresh clone's CI run the robot's 50 ms watchdog
+    // tripped 53 ms after the Enable, the bridge's ticks up to 20 ms late).
+    let (emu, path) = emulator(&[
+        "--corrupt",
+        "0.01",
+        STALL_TOLERANT_WATCHDOG[0],
+        STALL_TOLERANT_WATCHDOG[1],
+    ]);
     let mut bridge = spawn(&[
         "bridge",
         "--port",
