@@ -37,7 +37,7 @@ use crate::gait_arg::GaitArg;
 use crate::link::{open_port, stats, stop_flag, Clock, Link};
 use crate::robot_arg::load_robot;
 use crate::stop::Stop;
-use crate::telemetry::{Full, LinkHealth, Options, Recorder, Tick};
+use crate::telemetry::{Full, LinkHealth, Recorder, Tick};
 
 /// Share of the period a tick waits for the controller's answer.
 const BUDGET: f64 = 0.8;
@@ -734,38 +734,19 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .min_height
         .unwrap_or_else(|| timing::MIN_HEIGHT_FRACTION * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
-    let mcap = a
-        .log
-        .as_ref()
-        .filter(|p| crate::telemetry::is_mcap(p))
-        .cloned();
     // Started before this thread takes its real-time priority, which the
     // writer's and the server's threads would inherit.
-    let mut recorder = if mcap.is_some() || a.foxglove.is_some() {
-        let metadata = [
-            (
-                "command".to_string(),
-                format!("quadctl bridge {}", args.join(" ")),
-            ),
-            ("clock".to_string(), "robot".to_string()),
-        ];
-        let r = Recorder::start(Options {
-            mcap,
-            live: a.foxglove.clone(),
-            full: Full::Drop,
-            robot: robot.clone(),
-            urdf: crate::robot_arg::robot_urdf(&a.robot)?,
-            link: true,
-            metadata: metadata.into_iter().collect(),
-        })
-        .map_err(|e| format!("bridge: {e}"))?;
-        if let Some(addr) = &r.live_addr {
-            eprintln!("bridge: Foxglove live view on {addr}");
-        }
-        Some(r)
-    } else {
-        None
-    };
+    let mut recorder = crate::telemetry::start_requested(crate::telemetry::Request {
+        command: "bridge",
+        args,
+        clock: "robot",
+        log: a.log.as_ref(),
+        live: a.foxglove.as_ref(),
+        full: Full::Drop,
+        robot: &robot,
+        robot_arg: &a.robot,
+        link: true,
+    })?;
     let loco = Locomotion::new(robot, gait, settings);
     let port = open_port(&a.port, a.baud)?;
     let mut link = Link::new(port);

@@ -13,7 +13,7 @@ use crate::flags::{self, Range};
 use crate::gait_arg::GaitArg;
 use crate::robot_arg::load_robot;
 use crate::stop::Stop;
-use crate::telemetry::{Full, Options, Recorder, Tick};
+use crate::telemetry::{Full, Tick};
 
 struct Push {
     time: f64,
@@ -304,47 +304,28 @@ pub fn run(args: &[String]) -> Result<(), String> {
     if a.body_plan {
         sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, true);
     }
-    let mcap = a
-        .log
-        .as_ref()
-        .filter(|p| crate::telemetry::is_mcap(p))
-        .cloned();
     let mut log = match a.log.as_ref().filter(|p| !crate::telemetry::is_mcap(p)) {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| format!("cannot create log '{path}': {e}"))?,
         )),
         None => None,
     };
-    let mut recorder = if mcap.is_some() || a.foxglove.is_some() {
-        let metadata = [
-            (
-                "command".to_string(),
-                format!("quadctl sim {}", args.join(" ")),
-            ),
-            ("clock".to_string(), "simulation".to_string()),
-        ];
-        let r = Recorder::start(Options {
-            mcap,
-            live: a.foxglove.clone(),
-            // Paced, the loop keeps a deadline; flat out, the file keeps every tick.
-            full: if a.speed.is_some() {
-                Full::Drop
-            } else {
-                Full::Wait
-            },
-            robot: robot.clone(),
-            urdf: crate::robot_arg::robot_urdf(&a.robot)?,
-            link: false,
-            metadata: metadata.into_iter().collect(),
-        })
-        .map_err(|e| format!("sim: {e}"))?;
-        if let Some(addr) = &r.live_addr {
-            eprintln!("sim: Foxglove live view on {addr}");
-        }
-        Some(r)
-    } else {
-        None
-    };
+    let mut recorder = crate::telemetry::start_requested(crate::telemetry::Request {
+        command: "sim",
+        args,
+        clock: "simulation",
+        log: a.log.as_ref(),
+        live: a.foxglove.as_ref(),
+        // Paced, the loop keeps a deadline; flat out, the file keeps every tick.
+        full: if a.speed.is_some() {
+            Full::Drop
+        } else {
+            Full::Wait
+        },
+        robot: &robot,
+        robot_arg: &a.robot,
+        link: false,
+    })?;
     let mut plan_logged = false;
     let command = VelocityCommand {
         v: Vector2::new(a.v[0], a.v[1]),

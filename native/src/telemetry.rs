@@ -211,6 +211,54 @@ struct WriterEnd {
     cpu_s: f64,
 }
 
+/// What a command (`sim` or `bridge`) asks of the recorder: its `--log`
+/// (an MCAP file when the name says so), its `--foxglove` address, and what
+/// the file's metadata records.
+pub struct Request<'a> {
+    /// The subcommand's name, for the messages and the metadata.
+    pub command: &'a str,
+    pub args: &'a [String],
+    /// Whose clock stamps the messages (`simulation`, `robot`).
+    pub clock: &'a str,
+    pub log: Option<&'a String>,
+    pub live: Option<&'a String>,
+    pub full: Full,
+    pub robot: &'a Quadruped,
+    /// The `--robot` argument, read again for the URDF text the file carries.
+    pub robot_arg: &'a str,
+    pub link: bool,
+}
+
+/// The recorder a command's flags ask for, started (and its live address
+/// printed), or `None` when they ask for neither a file nor a live view.
+pub fn start_requested(r: Request) -> Result<Option<Recorder>, String> {
+    let mcap = r.log.filter(|p| is_mcap(p)).cloned();
+    if mcap.is_none() && r.live.is_none() {
+        return Ok(None);
+    }
+    let metadata = [
+        (
+            "command".to_string(),
+            format!("quadctl {} {}", r.command, r.args.join(" ")),
+        ),
+        ("clock".to_string(), r.clock.to_string()),
+    ];
+    let recorder = Recorder::start(Options {
+        mcap,
+        live: r.live.cloned(),
+        full: r.full,
+        robot: r.robot.clone(),
+        urdf: crate::robot_arg::robot_urdf(r.robot_arg)?,
+        link: r.link,
+        metadata: metadata.into_iter().collect(),
+    })
+    .map_err(|e| format!("{}: {e}", r.command))?;
+    if let Some(addr) = &recorder.live_addr {
+        eprintln!("{}: Foxglove live view on {addr}", r.command);
+    }
+    Ok(Some(recorder))
+}
+
 impl Recorder {
     /// Opens the file and starts the server here (their errors come back at
     /// once, before any tick), then starts the writer thread. Call it before

@@ -979,16 +979,19 @@ impl Locomotion {
         let c = self.commanded_distance;
         self.history[self.history_head] = [m.time, m.q[0], m.q[1], yaw_of(&m.q), c.x, c.y];
         // Against the reference the last tick tracked; a non-finite sample
-        // (or setting) restarts the filter rather than poisoning it.
-        let deviation =
-            nalgebra::Vector2::new(m.u[0], m.u[1]) - self.last.com_velocity_reference.xy();
-        let share = (dt / self.settings.velocity_offset_time).min(1.0);
-        let e = self.velocity_offset + (deviation - self.velocity_offset) * share;
-        self.velocity_offset = if e.iter().all(|x| x.is_finite()) {
-            e
-        } else {
-            nalgebra::Vector2::zeros()
-        };
+        // (or setting) restarts the filter rather than poisoning it. Only a
+        // body plan starts from it.
+        if self.settings.track_body_plan {
+            let deviation =
+                nalgebra::Vector2::new(m.u[0], m.u[1]) - self.last.com_velocity_reference.xy();
+            let share = (dt / self.settings.velocity_offset_time).min(1.0);
+            let e = self.velocity_offset + (deviation - self.velocity_offset) * share;
+            self.velocity_offset = if e.iter().all(|x| x.is_finite()) {
+                e
+            } else {
+                nalgebra::Vector2::zeros()
+            };
+        }
         self.history_head = (self.history_head + 1) % HISTORY;
         self.history_len = (self.history_len + 1).min(HISTORY);
     }
