@@ -7,6 +7,9 @@ pub mod estimate;
 pub mod gait;
 pub mod model;
 pub mod plan;
-pub mod protocol;
+/// The robot bridge protocol, from the `quadproto` crate (`protocol/`): it
+/// is `no_std` so that a robot's firmware links the same code, and is
+/// re-exported here so the core and its users keep one path to it.
+pub use quadproto as protocol;
 pub mod qp;
 pub mod sim;

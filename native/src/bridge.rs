@@ -732,7 +732,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     // Half the nominal standing height unless given.
     let min_height = a
         .min_height
-        .unwrap_or_else(|| timing::MIN_HEIGHT_FRACTION * robot.standing_height(&joints));
+        .unwrap_or_else(|| timing::MIN_HEIGHT_FRACTION as f64 * robot.standing_height(&joints));
     let joint_names = robot.joint_names();
     // Started before this thread takes its real-time priority, which the
     // writer's and the server's threads would inherit.

@@ -12,8 +12,8 @@ use std::sync::Arc;
 
 use quadcore::control::closed_loop::tilt;
 use quadcore::protocol::{
-    timing, Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg,
-    NUM_JOINTS,
+    safe_state_command, timing, Actuation, CommandMsg, ErrorCode, LinkState, Message, RobotLink,
+    RobotLinkConfig, StateMsg, NUM_JOINTS,
 };
 use quadcore::sim::{NoiseSettings, Plant, PlantSettings};
 use serialport::TTYPort;
@@ -195,24 +195,15 @@ struct Sinking {
 /// just before the touch is reported is already the speed after the impact.
 const IMPACT_WINDOW: usize = 5;
 
-/// The safe state's torques (docs/PROTOCOL.md section 5.5): every joint
-/// damped with `kd`; the abduction (HAA) joints also held at `hold`, the
-/// angles of the moment the safe state began, with a stiffness of
-/// `ABDUCTION_HOLD_RATE * kd`, so that the legs do not splay sideways as the
-/// body sinks (the default robot's feet slid out from under it without).
-fn safe_state_torques(
-    s: &quadcore::sim::PlantState,
-    kd: f64,
-    hold: &[f64; NUM_JOINTS],
-) -> [f64; NUM_JOINTS] {
-    let kp = timing::ABDUCTION_HOLD_RATE as f64 * kd;
+/// The torques of joint targets as a drive applies them (docs/PROTOCOL.md
+/// section 3.1), the Commands' and the safe state's alike
+/// ([`safe_state_command`], the rule a firmware applies too).
+fn impedance_torques(s: &quadcore::sim::PlantState, c: &CommandMsg) -> [f64; NUM_JOINTS] {
     std::array::from_fn(|j| {
-        let damp = -kd * s.u[6 + j];
-        if j % 3 == 0 {
-            damp + kp * (hold[j] - s.q[7 + j])
-        } else {
-            damp
-        }
+        let jc = &c.joints[j];
+        jc.tau_ff as f64
+            + jc.kp as f64 * (jc.q as f64 - s.q[7 + j])
+            + jc.kd as f64 * (jc.dq as f64 - s.u[6 + j])
     })
 }
 
@@ -332,7 +323,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let mut sinking: Option<Sinking> = None;
     // The joint angles when the drives last fell back to the safe state: the
     // abduction joints are held there.
-    let mut abduction_hold: Option<[f64; NUM_JOINTS]> = None;
+    let mut abduction_hold: Option<[f32; NUM_JOINTS]> = None;
     let mut landings: Vec<serde_json::Value> = Vec::new();
     // The emulated firmware loop on SCHED_FIFO (priority 70) when allowed.
     let realtime = a.rt && crate::link::realtime(70);
@@ -480,16 +471,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let tau: [f64; NUM_JOINTS] = match tick.actuation {
             Actuation::Off => [0.0; NUM_JOINTS],
             Actuation::Damp { kd } => {
-                let hold =
-                    *abduction_hold.get_or_insert_with(|| std::array::from_fn(|j| s.q[7 + j]));
-                safe_state_torques(&s, kd as f64, &hold)
+                let hold = abduction_hold
+                    .get_or_insert_with(|| std::array::from_fn(|j| s.q[7 + j] as f32));
+                impedance_torques(&s, &safe_state_command(kd, hold))
             }
-            Actuation::Command(c) => std::array::from_fn(|j| {
-                let jc = &c.joints[j];
-                jc.tau_ff as f64
-                    + jc.kp as f64 * (jc.q as f64 - s.q[7 + j])
-                    + jc.kd as f64 * (jc.dq as f64 - s.u[6 + j])
-            }),
+            Actuation::Command(c) => impedance_torques(&s, &c),
         };
         let down_before = -plant.state().u[2];
         if started.is_some() {

@@ -12,7 +12,9 @@
 use super::seq::SequenceTracker;
 use super::status;
 use super::timing;
-use super::wire::{CommandMsg, ErrorCode, Frame, Message, ProtocolError, StateMsg};
+use super::wire::{
+    CommandMsg, ErrorCode, Frame, JointCommand, Message, ProtocolError, StateMsg, NUM_JOINTS,
+};
 
 /// Robot link states (the code is the `detail` of a NotEnabled error).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -39,6 +41,30 @@ pub enum Actuation {
     Damp { kd: f32 },
     /// Apply this command (the latest valid one).
     Command(CommandMsg),
+}
+
+/// The safe state of [`Actuation::Damp`] (docs/PROTOCOL.md section 5.5)
+/// as joint targets, so that drives which take a Command's targets take it
+/// too: every joint damped with `kd`, the abduction (HAA) joints also held
+/// at `hold` (their angles when the safe state began) with a stiffness of
+/// [`timing::ABDUCTION_HOLD_RATE`] times `kd`, so that the legs do not splay
+/// and the feet stay under the sinking body. Applied as
+/// `tau = tau_ff + kp (q - q_meas) + kd (dq - dq_meas)` it is
+/// `-kd dq_meas`, plus `kp_hold (q_hold - q_meas)` on the HAA joints.
+pub fn safe_state_command(kd: f32, hold: &[f32; NUM_JOINTS]) -> CommandMsg {
+    let kp_hold = timing::ABDUCTION_HOLD_RATE * kd;
+    let mut c = CommandMsg::default();
+    for (j, (jc, q)) in c.joints.iter_mut().zip(hold).enumerate() {
+        *jc = JointCommand {
+            q: *q,
+            dq: 0.0,
+            tau_ff: 0.0,
+            // Joint order LF_HAA, LF_HFE, LF_KFE, RF_HAA, ...: HAA is every third.
+            kp: if j % 3 == 0 { kp_hold } else { 0.0 },
+            kd,
+        };
+    }
+    c
 }
 
 /// Robot-side timing and damping parameters.

@@ -1,7 +1,7 @@
 //! Every number of the link's timing and stop rules, in one place: the
-//! robot's state machine, the PC's monitor, `quadctl bridge`, the emulator
-//! and `docs/PROTOCOL.md` (sections 5.1 and 6, checked against these by
-//! `core/tests/protocol.rs`) all take them from here.
+//! robot's state machine, the PC's monitor, `quadctl bridge`, the emulator,
+//! the firmware example and `docs/PROTOCOL.md` (sections 5.1 and 6, checked
+//! against these by `protocol/tests/protocol.rs`) all take them from here.
 
 /// The robot sends a State this often, in every state (400 Hz).
 pub const STATE_PERIOD_US: u64 = 2_500;
@@ -42,7 +42,7 @@ pub const MAX_ERROR_RATE: f32 = 0.05;
 pub const MAX_TILT_RAD: f32 = 0.8;
 /// The PC (`quadctl bridge`) stops when the estimated base height is below
 /// this share of the robot's standing height, once it stands.
-pub const MIN_HEIGHT_FRACTION: f64 = 0.5;
+pub const MIN_HEIGHT_FRACTION: f32 = 0.5;
 /// Disable and EStop are sent this many times in a row (each repeat is
 /// harmless; one survives a corrupted frame).
 pub const STOP_REPEATS: usize = 3;

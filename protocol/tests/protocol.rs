@@ -3,7 +3,7 @@
 //! resynchronization, the robot-side state machine, the PC-side monitor,
 //! and no allocation in the hot paths.
 
-use quadcore::protocol::*;
+use quadproto::*;
 
 // ---------------------------------------------------------------- helpers
 
@@ -477,7 +477,7 @@ fn version_1_frames_are_refused_with_a_clear_error() {
 /// module's (the bridge, the monitor and the robot link read them there).
 #[test]
 fn the_documented_timings_are_the_protocol_modules() {
-    use quadcore::protocol::timing::*;
+    use quadproto::timing::*;
     let ms = |us: u64| us as f64 / 1000.0;
     let rows = [
         format!(
@@ -1393,6 +1393,27 @@ fn robot_link_session_ids_follow_the_boot_id_and_skip_zero() {
 }
 
 // ---------------------------------------------------------------- PC monitor
+
+/// The safe state as joint targets is the law of docs/PROTOCOL.md 5.5:
+/// `-kd dq` on every joint, `+ 10 kd (q_hold - q)` on the abduction joints.
+#[test]
+fn the_safe_state_command_damps_every_joint_and_holds_the_abduction_joints() {
+    let kd = 59.4;
+    let hold: [f32; NUM_JOINTS] = std::array::from_fn(|j| 0.1 * j as f32 - 0.6);
+    let c = safe_state_command(kd, &hold);
+    assert_eq!(c.validate(), Ok(()));
+    let (q, dq) = (0.25f32, -0.5f32);
+    for (j, jc) in c.joints.iter().enumerate() {
+        let tau = jc.tau_ff + jc.kp * (jc.q - q) + jc.kd * (jc.dq - dq);
+        let want = -kd * dq
+            + if j % 3 == 0 {
+                timing::ABDUCTION_HOLD_RATE * kd * (hold[j] - q)
+            } else {
+                0.0
+            };
+        assert!((tau - want).abs() < 1e-3, "joint {j}: {tau} {want}");
+    }
+}
 
 #[test]
 fn monitor_stops_after_n_missing_states() {

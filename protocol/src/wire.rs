@@ -283,7 +283,7 @@ impl fmt::Display for ProtocolError {
     }
 }
 
-impl std::error::Error for ProtocolError {}
+impl core::error::Error for ProtocolError {}
 
 const FIELD_NAMES: [&str; 5] = ["q", "dq", "tau_ff", "kp", "kd"];
 

@@ -2,12 +2,12 @@
 //! and a State, and one robot-side tick. Prints one JSON line per case:
 //! mean nanoseconds per operation over batches, median of the batches.
 //!
-//! `cargo bench -p quadcore --bench protocol`
+//! `cargo bench -p quadproto --bench protocol`
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use quadcore::protocol::{
+use quadproto::{
     encode, CommandMsg, Decoder, Frame, JointCommand, Message, RobotLink, RobotLinkConfig,
     StateMsg, MAX_ENCODED_LEN,
 };

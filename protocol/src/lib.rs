@@ -2,9 +2,12 @@
 //! exchange over a serial link, and the pure state machines both ends run.
 //!
 //! `docs/PROTOCOL.md` is the normative description (byte by byte); this
-//! module is its reference implementation. Everything here is pure: no I/O,
-//! no clocks (time is passed in as microseconds), no allocation in encode,
-//! decode or the state machines, so a firmware port can mirror it one to one.
+//! crate is its reference implementation, shared by the PC (`quadcore`
+//! re-exports it as `quadcore::protocol`; `quadctl bridge`), the emulator
+//! and a robot's firmware (`firmware/` is an example). It is `no_std`
+//! without `alloc` and uses no `f64`, so it builds for a Cortex-M4F
+//! (`thumbv7em-none-eabihf`) as it is. Everything here is pure: no I/O, no
+//! clocks (time is passed in as microseconds), no allocation.
 //!
 //! A frame before COBS is
 //! `[version u8][type u8][seq u16 LE][session u32 LE][payload ...][crc u32 LE]`,
@@ -13,6 +16,9 @@
 //! session (Hello, Welcome) and its Enable, Disable and Commands count only
 //! in the robot's current session; [`timing`] holds every timing and stop
 //! number of the link.
+
+#![no_std]
+#![forbid(unsafe_code)]
 
 mod decoder;
 mod monitor;
@@ -23,7 +29,7 @@ mod wire;
 
 pub use decoder::{Decoder, DecoderStats};
 pub use monitor::{LinkMonitor, MonitorConfig, StopReason, MAX_ERROR_WINDOW};
-pub use robot::{Actuation, LinkState, RobotLink, RobotLinkConfig, Tick};
+pub use robot::{safe_state_command, Actuation, LinkState, RobotLink, RobotLinkConfig, Tick};
 pub use seq::{SeqEvent, SequenceTracker};
 pub use wire::{
     crc32, decode_frame, encode, encode_frame, CommandMsg, ErrorCode, Frame, JointCommand, Message,

@@ -227,7 +227,7 @@ impl LinkMonitor {
         }
         // Base z in world: its z component is 1 - 2 (x^2 + y^2) / |q|^2.
         let cz = (1.0 - 2.0 * (x * x + y * y) / n).clamp(-1.0, 1.0);
-        let tilt = cz.acos();
+        let tilt = libm::acosf(cz);
         if tilt > self.config.max_tilt_rad {
             self.latch(StopReason::Tilt { tilt_rad: tilt });
         }
