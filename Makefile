@@ -16,23 +16,30 @@ WASM_BINDGEN_VERSION := 0.2.130
 WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
 WASM_TEST_RUNNER := $(TOOLS)/bin/wasm-bindgen-test-runner
 WASM_TARGET := wasm32-unknown-unknown
+# A Cortex-M4F, the usual robot microcontroller: the protocol crate and the
+# firmware example must build for it.
+FIRMWARE_TARGET := thumbv7em-none-eabihf
 # The release CLI, wherever cargo builds (CARGO_TARGET_DIR when set).
 QUADCTL := $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release/quadctl
 CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
 
-.PHONY: help run test bench wasm setup-wasm setup-python setup-chromium setup-node setup-bench-cpp \
-        test-native test-wasm-node test-wasm-chromium test-reference test-e2e lint
+.PHONY: help run test bench wasm setup-wasm setup-firmware setup-python setup-chromium setup-node \
+        setup-bench-cpp test-native test-firmware test-wasm-node test-wasm-chromium test-reference \
+        test-e2e lint
 
 help:
 	@echo "make run    build the wasm page and serve it on http://$(HOST):$(PORT)/ (PORT=... to change)"
-	@echo "make test   every test: native, wasm in node and Chromium, Pinocchio reference checks, browser"
+	@echo "make test   every test: native, firmware build, wasm in node and Chromium, Pinocchio reference checks, browser"
 	@echo "make bench  benchmarks beside Pinocchio measured in the same run"
 
 # ---------------------------------------------------------------- set-up
 
 setup-wasm: $(WASM_BINDGEN)
 	@rustup target list --installed | grep -qx $(WASM_TARGET) || rustup target add $(WASM_TARGET)
+
+setup-firmware:
+	@rustup target list --installed | grep -qx $(FIRMWARE_TARGET) || rustup target add $(FIRMWARE_TARGET)
 
 # No --locked: one locked dependency of the CLI is missing from the registry mirror.
 $(WASM_BINDGEN):
@@ -66,13 +73,20 @@ run: wasm
 
 # ---------------------------------------------------------------- tests
 
-test: lint test-native test-wasm-node test-wasm-chromium test-reference test-e2e
+test: lint test-firmware test-native test-wasm-node test-wasm-chromium test-reference test-e2e
 	@echo "make test: all suites passed"
 
 lint: setup-wasm
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	$(CARGO) clippy --release --target $(WASM_TARGET) -p quadcore -p web -- -D warnings
+
+# Their tests run on the PC in test-native; here they build for the microcontroller,
+# and the firmware example links into an image (no allocator, no std).
+test-firmware: setup-firmware
+	$(CARGO) build --release --target $(FIRMWARE_TARGET) -p quadproto -p quadfirmware
+	$(CARGO) build --release --target $(FIRMWARE_TARGET) -p quadfirmware --features cortex-m-example --example cortex_m4f
+	$(CARGO) clippy --release --target $(FIRMWARE_TARGET) -p quadproto -p quadfirmware --features quadfirmware/cortex-m-example --lib --examples -- -D warnings
 
 # The closed-loop tests also walk a third-party robot from example-robot-data (in the venv).
 test-native: setup-python
