@@ -60,6 +60,8 @@ pub enum GaitError {
         leg: &'static str,
         index: Option<usize>,
     },
+    /// A leg index out of 0..4 (LF, RF, LH, RH).
+    NoSuchLeg { index: usize },
     /// No preset has this name.
     UnknownPreset { name: String },
     /// The text is not valid JSON.
@@ -146,6 +148,10 @@ impl fmt::Display for GaitError {
                 f,
                 "leg {leg} ({}): foothold {k} is not finite",
                 leg_long(leg)
+            ),
+            GaitError::NoSuchLeg { index } => write!(
+                f,
+                "there is no leg {index}: legs are 0 to 3 (LF, RF, LH, RH)"
             ),
             GaitError::UnknownPreset { name } => write!(
                 f,

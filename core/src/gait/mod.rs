@@ -8,17 +8,23 @@
 //!   including the line, point and flight cases;
 //! - [`sequence`]: the [`SupportSequence`], one polygon per contact segment, for the CoM motion
 //!   optimization of docs/ALGORITHMS.md section 3;
-//! - [`transition`]: when and at which phase to switch from one gait to another on the fly.
+//! - [`transition`]: when and at which phase to switch from one gait to another on the fly;
+//! - [`editor`]: the gait being designed, its edits at the designer's resolution and their
+//!   undo history;
+//! - [`share`]: the designer page's share link, read and written (also by `quadctl --link`).
 //!
 //! Legs are indexed 0..4 in the order LF, RF, LH, RH (see [`crate::model::LegId`]).
 
+pub mod editor;
 pub mod error;
 pub mod pattern;
 pub mod polygon;
 pub mod schedule;
 pub mod sequence;
+pub mod share;
 pub mod transition;
 
+pub use editor::{GaitEditor, StanceEdge, HISTORY_LIMIT, PHASE_STEP};
 pub use error::{leg_name, GaitError};
 pub use pattern::{
     Gait, GaitPreset, LegPhases, StanceInterval, GAIT_FORMAT, GAIT_FORMAT_VERSION, MAX_CYCLE,
@@ -33,4 +39,5 @@ pub use schedule::{
     MAX_CYCLES_IN_HORIZON, MIN_SEGMENT_FLOOR,
 };
 pub use sequence::{SupportSegment, SupportSequence};
+pub use share::{LinkError, ShareLink};
 pub use transition::{transition, Transition};

@@ -125,6 +125,13 @@ impl GaitPreset {
         }
     }
 
+    /// The preset that `gait` is, name and all (a preset edited, or renamed, is none).
+    pub fn of(gait: &Gait) -> Option<GaitPreset> {
+        GaitPreset::ALL
+            .into_iter()
+            .find(|p| Gait::preset(*p) == *gait)
+    }
+
     /// The preset with this snake_case name (surrounding white space and ASCII case ignored).
     pub fn from_name(name: &str) -> Result<GaitPreset, GaitError> {
         let key = name.trim();
