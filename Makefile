@@ -22,7 +22,7 @@ CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
 
 .PHONY: help run test bench wasm setup-wasm setup-python setup-chromium setup-node setup-bench-cpp \
-        test-native test-wasm-node test-wasm-chromium test-reference test-e2e lint
+        test-native test-wasm-node test-wasm-chromium test-reference test-e2e lint lint-js
 
 help:
 	@echo "make run    build the wasm page and serve it on http://$(HOST):$(PORT)/ (PORT=... to change)"
@@ -69,10 +69,14 @@ run: wasm
 test: lint test-native test-wasm-node test-wasm-chromium test-reference test-e2e
 	@echo "make test: all suites passed"
 
-lint: setup-wasm
+lint: setup-wasm lint-js
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	$(CARGO) clippy --release --target $(WASM_TARGET) -p quadcore -p web -- -D warnings
+
+# The page's JavaScript: ESLint from www/package-lock.json (www/eslint.config.js).
+lint-js: setup-node
+	cd www && node_modules/.bin/eslint .
 
 # The closed-loop tests also walk a third-party robot from example-robot-data (in the venv).
 test-native: setup-python
@@ -87,7 +91,7 @@ test-wasm-node: setup-wasm
 	tests/check-wasm-count.sh target/wasm-node.log 7
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee target/wasm-node-web.log
-	tests/check-wasm-count.sh target/wasm-node-web.log 5
+	tests/check-wasm-count.sh target/wasm-node-web.log 8
 
 # Run from core/ so the runner picks up core/webdriver.json (headless, no sandbox as root).
 test-wasm-chromium: setup-wasm setup-chromium
@@ -99,7 +103,7 @@ test-wasm-chromium: setup-wasm setup-chromium
 	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee ../target/wasm-chromium-web.log
-	tests/check-wasm-count.sh target/wasm-chromium-web.log 5
+	tests/check-wasm-count.sh target/wasm-chromium-web.log 8
 
 # The MCAP logs of a sim and a bridge run are read back by the PyPI reader too.
 test-reference: setup-python

@@ -2,24 +2,20 @@
 // drawn as bars, the touchdown and liftoff edges as draggable sliders
 // (role="slider", arrow keys move them by 0.01 of the cycle). Dragging a bar
 // (or the arrow keys on it) shifts the leg's whole stance: its phase offset
-// changes, its duty factor does not.
+// changes, its duty factor does not. The edits are the core's (its gait
+// editor puts the edges on its grid of hundredths and keeps the history):
+// this only turns pointer positions and keys into phases of the cycle.
 
 export const LEGS = ['LF', 'RF', 'LH', 'RH'];
+// What one arrow key moves, in the cycle: the editor's grid.
 const STEP = 0.01;
 
-const round = (x) => Math.round(x / STEP) * STEP;
-const wrap = (x) => {
-  const r = ((x % 1) + 1) % 1;
-  return r >= 1 - 1e-12 ? 0 : r;
-};
-const fixed = (x) => Number(x.toFixed(4));
-
-/// Builds the timeline in `root`; `onEdit(leg, phases)` is called while an
-/// edge or a bar is dragged, `phases` holding the new `touchdown`, `liftoff`
-/// or both (return false to refuse them, the leg then stays); `drag.begin()`
-/// and `drag.end()`, when given, when a drag starts and ends (so that a whole
-/// drag can count as one change).
-export function createTimeline(root, onEdit, drag = {}) {
+/// Builds the timeline in `root`. `edit` holds what it asks of the gait, legs
+/// by index (0..3, as LEGS): `moveEdge(leg, which, phase)` while an edge is
+/// dragged or keyed ('touchdown' or 'liftoff'), `shiftStance(leg, by)` while a
+/// bar is (during a drag `by` is from where the drag began), and `begin()` and
+/// `end()` when a drag starts and ends (a whole drag is one change).
+export function createTimeline(root, edit) {
   const rows = LEGS.map((leg) => {
     const row = document.createElement('div');
     row.className = 'leg';
@@ -84,8 +80,8 @@ export function createTimeline(root, onEdit, drag = {}) {
     let start = null;
     el.addEventListener('pointerdown', (e) => {
       if (!current) return;
-      if (!start && drag.begin) drag.begin();
-      start = { clientX: e.clientX, legs: current.legs };
+      if (!start) edit.begin();
+      start = { clientX: e.clientX };
       el.setPointerCapture(e.pointerId);
       e.preventDefault();
       e.stopPropagation();
@@ -97,48 +93,36 @@ export function createTimeline(root, onEdit, drag = {}) {
       if (!start) return;
       start = null;
       try { el.releasePointerCapture(e.pointerId); } catch { /* already released */ }
-      if (drag.end) drag.end();
+      edit.end();
     };
     el.addEventListener('pointerup', end);
     el.addEventListener('pointercancel', end);
   }
 
-  /// The arrow keys on `el`: `onEdit(leg, phasesFor(d))` for a step `d`.
-  function bindKeys(el, leg, phasesFor) {
+  /// The arrow keys on `el`: `step(d)` for a step `d` of the cycle.
+  function bindKeys(el, step) {
     el.addEventListener('keydown', (e) => {
       const d = arrowStep(e);
       if (!current || d === undefined) return;
       e.preventDefault();
       e.stopPropagation();
-      onEdit(leg, phasesFor(d));
+      step(d);
     });
   }
 
   function bindHandle(h, track, leg, which) {
-    bindDrag(h, (e) => {
-      const p = fixed(wrap(round(phaseOf(track, e))));
-      if (current.legs[leg][which] !== p) onEdit(leg, { [which]: p });
-    });
-    bindKeys(h, leg, (d) => ({ [which]: fixed(wrap(round(current.legs[leg][which] + d))) }));
+    const k = LEGS.indexOf(leg);
+    bindDrag(h, (e) => edit.moveEdge(k, which, phaseOf(track, e)));
+    bindKeys(h, (d) => edit.moveEdge(k, which, current.legs[leg][which] + d));
   }
-
-  /// Both edges of `leg` moved by `d` of the cycle from `from` (its phases).
-  const shifted = (from, d) => ({
-    touchdown: fixed(wrap(round(from.touchdown + d))),
-    liftoff: fixed(wrap(round(from.liftoff + d))),
-  });
 
   function bindBar(b, track, leg) {
-    bindDrag(b, (e, start) => {
-      const d = round(phaseOf(track, e) - phaseOf(track, start));
-      const next = shifted(start.legs[leg], d);
-      const now = current.legs[leg];
-      if (next.touchdown !== now.touchdown || next.liftoff !== now.liftoff) onEdit(leg, next);
-    });
-    bindKeys(b, leg, (d) => shifted(current.legs[leg], d));
+    const k = LEGS.indexOf(leg);
+    bindDrag(b, (e, start) => edit.shiftStance(k, phaseOf(track, e) - phaseOf(track, start)));
+    bindKeys(b, (d) => edit.shiftStance(k, d));
   }
 
-  /// Shows `gait` (the parsed gait file).
+  /// Shows `gait` (the designer's gait view: name, cycle_s, legs by name).
   function show(gait) {
     current = gait;
     for (const r of rows) {

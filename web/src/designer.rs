@@ -8,7 +8,7 @@
 use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::FALL_TILT;
 use quadcore::control::{ClosedLoop, Mode};
-use quadcore::gait::{Gait, GaitPreset};
+use quadcore::gait::{Gait, GaitEditor, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
 use quadcore::plan::motion::VelocityCommand;
@@ -85,6 +85,64 @@ pub struct DesignerState {
     pub plans: u64,
 }
 
+/// What the gait panel shows of the gait being designed, after each edit.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct GaitView {
+    pub name: String,
+    pub cycle_s: f64,
+    pub legs: LegsView,
+    /// The preset the gait is, name and all (none: edited, renamed or loaded).
+    pub preset: Option<&'static str>,
+    pub can_undo: bool,
+    pub can_redo: bool,
+    /// Whether the call that answered this changed the gait (to keep it for
+    /// the next visit).
+    pub changed: bool,
+}
+
+/// Each leg's stance, named as in the gait file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LegsView {
+    #[serde(rename = "LF")]
+    pub lf: PhasesView,
+    #[serde(rename = "RF")]
+    pub rf: PhasesView,
+    #[serde(rename = "LH")]
+    pub lh: PhasesView,
+    #[serde(rename = "RH")]
+    pub rh: PhasesView,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PhasesView {
+    pub touchdown: f64,
+    pub liftoff: f64,
+}
+
+impl GaitView {
+    pub fn of(editor: &GaitEditor, changed: bool) -> GaitView {
+        let g = editor.gait();
+        let p = |i: usize| PhasesView {
+            touchdown: g.legs[i].touchdown,
+            liftoff: g.legs[i].liftoff,
+        };
+        GaitView {
+            name: g.name.clone(),
+            cycle_s: g.cycle,
+            legs: LegsView {
+                lf: p(0),
+                rf: p(1),
+                lh: p(2),
+                rh: p(3),
+            },
+            preset: editor.preset().map(GaitPreset::name),
+            can_undo: editor.can_undo(),
+            can_redo: editor.can_redo(),
+            changed,
+        }
+    }
+}
+
 /// One coloured world-space segment of an overlay.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Segment {
@@ -138,6 +196,8 @@ pub fn polygon_margin(vertices: &[Vector2<f64>], p: Vector2<f64>) -> Option<f64>
 
 pub struct Designer {
     pub sim: ClosedLoop,
+    /// The gait being designed and its undo history; the loop is given its gait.
+    editor: GaitEditor,
     robot: Quadruped,
     joints: [f64; 12],
     pub command: VelocityCommand,
@@ -174,12 +234,13 @@ impl Designer {
         own_stance: Option<[f64; 12]>,
         gait: Gait,
     ) -> Result<Designer, String> {
-        gait.validate().map_err(|e| e.to_string())?;
+        let editor = GaitEditor::new(gait.clone()).map_err(|e| e.to_string())?;
         let joints = robot.standing_joints(own_stance);
         let sim = ClosedLoop::standing(&robot, &joints, gait, CONTROL_PERIOD)?;
         let data = quadcore::model::Data::new(&robot.model);
         let mut d = Designer {
             sim,
+            editor,
             robot,
             joints,
             command: VelocityCommand::default(),
@@ -256,26 +317,47 @@ impl Designer {
         &self.joints
     }
 
-    /// The gait asked for last (walking, it may still wait for its moment to
-    /// take over: see `Locomotion::set_gait`).
+    /// The gait being designed: the one asked for last (walking, the loop
+    /// may still wait for its moment to take it: see `Locomotion::set_gait`).
     pub fn gait(&self) -> &Gait {
-        self.sim.control.requested_gait()
+        self.editor.gait()
     }
 
-    /// Uses `gait` from now on (standing at once, walking at the next moment
-    /// the two gaits' contacts agree, within a cycle); an invalid gait is
-    /// refused with its message and the current one stays.
+    /// The gait being designed, with its history.
+    pub fn editor(&self) -> &GaitEditor {
+        &self.editor
+    }
+
+    /// Edits the gait by `f` (an edit, an undo, a gesture's start or end),
+    /// then gives the loop the gait if it changed: standing at once, walking
+    /// at the next moment the two gaits' contacts agree, within a cycle.
+    pub fn edit<T>(&mut self, f: impl FnOnce(&mut GaitEditor) -> T) -> T {
+        let out = f(&mut self.editor);
+        if self.sim.control.requested_gait() != self.editor.gait() {
+            let m = self.sim.measurement();
+            self.sim.control.set_gait(self.editor.gait().clone(), &m);
+            self.plan_t0 = None;
+        }
+        out
+    }
+
+    /// Uses `gait` from now on, one change of the history; an invalid gait
+    /// is refused with its message and the current one stays.
     pub fn set_gait(&mut self, gait: Gait) -> Result<(), String> {
-        gait.validate().map_err(|e| e.to_string())?;
-        let m = self.sim.measurement();
-        self.sim.control.set_gait(gait, &m);
-        self.plan_t0 = None;
-        Ok(())
+        self.edit(|e| e.set(gait))
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     }
 
     pub fn set_gait_json(&mut self, text: &str) -> Result<(), String> {
         let gait = Gait::from_json(text).map_err(|e| e.to_string())?;
         self.set_gait(gait)
+    }
+
+    /// Opens `gait`: used from now on, with a history of its own (a gait
+    /// that the page starts with is no change to undo).
+    pub fn open_gait(&mut self, gait: Gait) -> Result<(), String> {
+        self.edit(|e| e.open(gait)).map_err(|e| e.to_string())
     }
 
     pub fn set_preset(&mut self, name: &str) -> Result<(), String> {
@@ -763,6 +845,37 @@ mod tests {
         let text = d.gait().to_json();
         d.set_gait_json(&text).unwrap();
         assert_eq!(d.gait().to_json(), text);
+    }
+
+    /// Every edit, undo and redo reaches the loop; a drag is one change.
+    #[test]
+    fn edits_and_their_undo_reach_the_loop() {
+        use quadcore::gait::StanceEdge;
+        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
+        let requested = |d: &Designer| d.sim.control.requested_gait().clone();
+        d.edit(|e| e.begin_gesture());
+        for k in 1..=5 {
+            d.edit(|e| e.move_edge(0, StanceEdge::Liftoff, 0.5 + 0.02 * k as f64))
+                .unwrap();
+            assert_eq!(requested(&d), *d.gait(), "each move is walked at once");
+        }
+        assert!(d.edit(|e| e.end_gesture()));
+        assert_eq!(d.gait().legs[0].liftoff, 0.6);
+        let view = GaitView::of(d.editor(), true);
+        assert_eq!(
+            (view.preset, view.can_undo, view.can_redo),
+            (None, true, false)
+        );
+        assert!(d.edit(|e| e.undo()));
+        assert_eq!(requested(&d), Gait::preset(GaitPreset::Trot));
+        assert_eq!(GaitView::of(d.editor(), true).preset, Some("trot"));
+        assert!(d.edit(|e| e.redo()));
+        assert_eq!(requested(&d).legs[0].liftoff, 0.6);
+        // A gait opened has no history; a reset keeps the gait.
+        d.open_gait(Gait::preset(GaitPreset::Bound)).unwrap();
+        assert!(!d.editor().can_undo());
+        d.reset().unwrap();
+        assert_eq!(requested(&d).name, "bound");
     }
 
     /// The page reacts to a fall as the bridge does: it stops commanding and

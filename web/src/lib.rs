@@ -16,16 +16,24 @@ pub mod speed_check;
 #[cfg(target_arch = "wasm32")]
 mod render;
 
+/// The page's own settings that its share link keeps (the graphics backend).
+pub const PAGE_SETTINGS: [&str; 1] = ["backend"];
+
 #[cfg(target_arch = "wasm32")]
-pub use wasm::{default_robot_urdf, gait_presets, speed_trial, GaitDesigner};
+pub use wasm::{
+    decode_share_gait, default_robot_urdf, encode_share_gait, gait_presets, read_share_link,
+    speed_trial, GaitDesigner, SpeedCheckJs,
+};
 
 #[cfg(target_arch = "wasm32")]
 mod wasm {
-    use crate::designer::{Designer, Segment};
+    use crate::designer::{Designer, GaitView, Segment};
     use crate::render::{BackendChoice, Renderer};
     use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
     use crate::scene::{LineVertex, OrbitCamera, PoseMatrix, RobotScene};
-    use quadcore::gait::{Gait, GaitPreset};
+    use crate::speed_check::{CheckAxis, SpeedCheck, SpeedTrial};
+    use quadcore::gait::share::{decode_gait, encode_gait, share_url};
+    use quadcore::gait::{Gait, GaitError, GaitPreset, ShareLink, StanceEdge};
     use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
     use quadcore::model::Quadruped;
     use wasm_bindgen::prelude::*;
@@ -69,6 +77,118 @@ mod wasm {
         let trial = crate::speed_check::speed_trial(robot, stance, gait, [vx, vy, wz], walk_s)
             .map_err(js_err)?;
         serde_wasm_bindgen::to_value(&trial).map_err(js_err)
+    }
+
+    /// The `gait` parameter of a share link for the gait file `gait_json`.
+    #[wasm_bindgen]
+    pub fn encode_share_gait(gait_json: &str) -> Result<String, JsValue> {
+        let gait = Gait::from_json(gait_json).map_err(js_err)?;
+        Ok(encode_gait(&gait))
+    }
+
+    /// The gait file of a share link's `gait` parameter (refused with the
+    /// reason when it holds no valid gait).
+    #[wasm_bindgen]
+    pub fn decode_share_gait(param: &str) -> Result<String, JsValue> {
+        decode_gait(param).map(|g| g.to_json()).map_err(js_err)
+    }
+
+    /// What a share link holds, used or not: `{ gait, command }`, the gait
+    /// as a gait file (`undefined` where the link has none), the command as
+    /// `[vx, vy, wz]` (`undefined` for each the link does not set). A broken
+    /// link is refused whole, with the reason.
+    #[wasm_bindgen]
+    pub fn read_share_link(url: &str) -> Result<JsValue, JsValue> {
+        let link = if url.contains('?') {
+            ShareLink::from_url(url).map_err(js_err)?
+        } else {
+            ShareLink::from_query("").map_err(js_err)?
+        };
+        #[derive(serde::Serialize)]
+        struct Said {
+            gait: Option<String>,
+            command: [Option<f64>; 3],
+        }
+        to_js(&Said {
+            gait: link.gait.map(|g| g.to_json()),
+            command: link.command,
+        })
+    }
+
+    /// A speed check as the page runs it: the commands to try (its worker
+    /// walks them), the trials as they come back, and what they say. The
+    /// verdicts, their thresholds and their words are [`SpeedCheck`]'s.
+    #[wasm_bindgen(js_name = SpeedCheck)]
+    pub struct SpeedCheckJs {
+        check: SpeedCheck,
+    }
+
+    #[wasm_bindgen(js_class = SpeedCheck)]
+    impl SpeedCheckJs {
+        /// A check of the gait `gait_name` along `axis` ("forward",
+        /// "lateral", "yaw") up to `max`, the other axes at (vx, vy, wz).
+        #[wasm_bindgen(constructor)]
+        pub fn new(
+            axis: &str,
+            max: f64,
+            vx: f64,
+            vy: f64,
+            wz: f64,
+            gait_name: &str,
+        ) -> Result<SpeedCheckJs, JsValue> {
+            let axis = CheckAxis::from_name(axis).map_err(js_err)?;
+            let check = SpeedCheck::new(axis, max, [vx, vy, wz], gait_name).map_err(js_err)?;
+            Ok(SpeedCheckJs { check })
+        }
+
+        /// The commands to try, `[[vx, vy, wz], ...]`.
+        pub fn commands(&self) -> Result<JsValue, JsValue> {
+            to_js(&self.check.commands())
+        }
+
+        /// Seconds each trial walks.
+        pub fn walk_s(&self) -> f64 {
+            crate::speed_check::CHECK_WALK_S
+        }
+
+        /// The index of the axis checked in a command.
+        pub fn axis_index(&self) -> usize {
+            self.check.axis().index()
+        }
+
+        pub fn running(&self) -> bool {
+            self.check.running()
+        }
+
+        /// A trial's result as `speed_trial` gave it.
+        pub fn record(&mut self, trial: JsValue) -> Result<(), JsValue> {
+            let trial: SpeedTrial = serde_wasm_bindgen::from_value(trial)
+                .map_err(|e| js_err(format!("not a speed trial: {e}")))?;
+            self.check.record(trial);
+            Ok(())
+        }
+
+        /// The check is over: done, stopped or failed.
+        pub fn finish(&mut self) {
+            self.check.finish();
+        }
+
+        /// The check is over and its trials say nothing (the gait or the
+        /// robot changed).
+        pub fn discard(&mut self) {
+            self.check.discard();
+        }
+
+        /// `{ running, head, summary, lines: [{ level, text }] }`, `level`
+        /// "good", "warn" or "bad".
+        pub fn report(&self) -> Result<JsValue, JsValue> {
+            to_js(&self.check.report())
+        }
+
+        /// The trials recorded, as `speed_trial` gave them.
+        pub fn trials(&self) -> Result<JsValue, JsValue> {
+            to_js(&self.check.trials())
+        }
     }
 
     /// The planner's verdict on `gait_json` at the command (vx, vy, wz) for
@@ -119,6 +239,17 @@ mod wasm {
 
     fn js_err(msg: impl std::fmt::Display) -> JsValue {
         js_sys::Error::new(&msg.to_string()).into()
+    }
+
+    /// A plain JavaScript object (structs and maps as objects, not `Map`s).
+    fn to_js<T: serde::Serialize + ?Sized>(value: &T) -> Result<JsValue, JsValue> {
+        value
+            .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
+            .map_err(js_err)
+    }
+
+    fn gait_err(e: GaitError) -> JsValue {
+        js_err(format!("gait: {e}"))
     }
 
     fn now_ms() -> f64 {
@@ -277,12 +408,22 @@ mod wasm {
             self.designer.set_command(vx, vy, wz);
         }
 
-        /// Uses the gait in `text` (a gait file) from now on. A bad gait is
-        /// refused with the core's message and the current gait stays.
-        pub fn set_gait_json(&mut self, text: &str) -> Result<(), JsValue> {
+        /// Uses the gait in `text` (a gait file) from now on, one change of
+        /// the history. A bad gait is refused with the core's message and the
+        /// current gait stays. Answers the gait panel's view (see `gait_view`).
+        pub fn set_gait_json(&mut self, text: &str) -> Result<JsValue, JsValue> {
             self.designer
                 .set_gait_json(text)
-                .map_err(|e| js_err(format!("gait: {e}")))
+                .map_err(|e| js_err(format!("gait: {e}")))?;
+            self.view(true)
+        }
+
+        /// Opens the gait in `text` (a gait file) with a history of its own:
+        /// the gait kept from the last visit. Refused as `set_gait_json` is.
+        pub fn open_gait_json(&mut self, text: &str) -> Result<JsValue, JsValue> {
+            let gait = Gait::from_json(text).map_err(gait_err)?;
+            self.designer.open_gait(gait).map_err(js_err)?;
+            self.view(true)
         }
 
         /// The gait in use, as a gait file.
@@ -290,11 +431,20 @@ mod wasm {
             self.designer.gait().to_json()
         }
 
-        /// The preset gait `name` (static_walk, trot, flying_trot, pace, bound, pronk, gallop).
-        pub fn set_preset(&mut self, name: &str) -> Result<(), JsValue> {
-            self.designer
-                .set_preset(name)
-                .map_err(|e| js_err(format!("gait: {e}")))
+        /// What the gait panel shows: `{ name, cycle_s, legs: { LF: {
+        /// touchdown, liftoff }, ... }, preset, can_undo, can_redo, changed }`,
+        /// `preset` the preset's name where the gait is one (name and all),
+        /// else `undefined`; `changed` whether the call changed the gait.
+        pub fn gait_view(&self) -> Result<JsValue, JsValue> {
+            self.view(false)
+        }
+
+        /// The preset gait `name` (static_walk, trot, flying_trot, pace,
+        /// bound, pronk, gallop), one change of the history.
+        pub fn set_preset(&mut self, name: &str) -> Result<JsValue, JsValue> {
+            let p = GaitPreset::from_name(name).map_err(gait_err)?;
+            let changed = self.designer.edit(|e| e.set_preset(p)).map_err(gait_err)?;
+            self.view(changed)
         }
 
         /// The preset gait `name` as a gait file (without using it).
@@ -302,6 +452,101 @@ mod wasm {
             GaitPreset::from_name(name)
                 .map(|p| Gait::preset(p).to_json())
                 .map_err(js_err)
+        }
+
+        /// The cycle, in seconds.
+        pub fn set_cycle(&mut self, seconds: f64) -> Result<JsValue, JsValue> {
+            let changed = self
+                .designer
+                .edit(|e| e.set_cycle(seconds))
+                .map_err(gait_err)?;
+            self.view(changed)
+        }
+
+        /// Moves the `edge` ("touchdown" or "liftoff") of leg `leg` (0..3:
+        /// LF RF LH RH) to `phase` of the cycle, on the designer's grid of
+        /// hundredths. A refused edit changes nothing.
+        pub fn move_edge(
+            &mut self,
+            leg: usize,
+            edge: &str,
+            phase: f64,
+        ) -> Result<JsValue, JsValue> {
+            let edge = StanceEdge::from_name(edge).ok_or_else(|| {
+                js_err(format!(
+                    "a stance has a touchdown and a liftoff, not '{edge}'"
+                ))
+            })?;
+            let changed = self
+                .designer
+                .edit(|e| e.move_edge(leg, edge, phase))
+                .map_err(gait_err)?;
+            self.view(changed)
+        }
+
+        /// Shifts leg `leg`'s stance by `by` of the cycle, its duty factor
+        /// kept: during a gesture from where the gesture found it.
+        pub fn shift_stance(&mut self, leg: usize, by: f64) -> Result<JsValue, JsValue> {
+            let changed = self
+                .designer
+                .edit(|e| e.shift_stance(leg, by))
+                .map_err(gait_err)?;
+            self.view(changed)
+        }
+
+        /// A gesture (a drag) starts: its edits are one change of the history.
+        pub fn begin_gesture(&mut self) {
+            self.designer.edit(|e| e.begin_gesture());
+        }
+
+        /// The gesture ends.
+        pub fn end_gesture(&mut self) -> Result<JsValue, JsValue> {
+            let changed = self.designer.edit(|e| e.end_gesture());
+            self.view(changed)
+        }
+
+        /// Goes back one change of the gait.
+        pub fn undo(&mut self) -> Result<JsValue, JsValue> {
+            let changed = self.designer.edit(|e| e.undo());
+            self.view(changed)
+        }
+
+        /// Goes forward one change undone.
+        pub fn redo(&mut self) -> Result<JsValue, JsValue> {
+            let changed = self.designer.edit(|e| e.redo());
+            self.view(changed)
+        }
+
+        /// Opens the share link `url`: its gait (if it has one) with a history
+        /// of its own. Answers `{ gait, command }` as `read_share_link` does,
+        /// `gait` true where the link had one. A broken link is refused whole
+        /// with the reason, and nothing changes.
+        pub fn open_share_link(&mut self, url: &str) -> Result<JsValue, JsValue> {
+            let link = ShareLink::from_url(url).map_err(js_err)?;
+            let had_gait = link.gait.is_some();
+            if let Some(gait) = link.gait {
+                self.designer.open_gait(gait).map_err(js_err)?;
+            }
+            #[derive(serde::Serialize)]
+            struct Opened {
+                gait: bool,
+                command: [Option<f64>; 3],
+            }
+            to_js(&Opened {
+                gait: had_gait,
+                command: link.command,
+            })
+        }
+
+        /// The share link of the gait at the command (vx, vy, wz) to the page
+        /// at `page_url`, its own settings (backend=) kept.
+        pub fn share_url(&self, page_url: &str, vx: f64, vy: f64, wz: f64) -> String {
+            share_url(
+                page_url,
+                &crate::PAGE_SETTINGS,
+                self.designer.gait(),
+                [vx, vy, wz],
+            )
         }
 
         pub fn pause(&mut self) {
@@ -482,6 +727,10 @@ mod wasm {
     }
 
     impl GaitDesigner {
+        fn view(&self, changed: bool) -> Result<JsValue, JsValue> {
+            to_js(&GaitView::of(self.designer.editor(), changed))
+        }
+
         /// Uses the robot of `urdf` (see [`robot_of`]) and restarts; on error
         /// nothing changes.
         fn use_urdf(&mut self, urdf: Option<&str>) -> Result<(), JsValue> {

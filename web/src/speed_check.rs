@@ -1,11 +1,14 @@
 //! The speed check: whether the robot walks a gait at a commanded velocity in
 //! the closed loop, answered by running the page's own simulation (a
 //! [`Designer`] without a view) for a few seconds at that command. The page
-//! runs one trial per speed in a Web Worker, so that the view goes on.
+//! runs one trial per speed in a Web Worker, so that the view goes on, and
+//! hands each trial to a [`SpeedCheck`], which says what it found: the
+//! verdicts, their thresholds and their words are decided here, the page
+//! only shows them.
 
 use quadcore::gait::Gait;
 use quadcore::model::Quadruped;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::designer::{yaw_of, Designer, STAND_BEFORE_WALK};
 
@@ -16,7 +19,7 @@ pub const MAX_WALK_S: f64 = 20.0;
 const MEASURED_SHARE: f64 = 0.5;
 
 /// What one trial found.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SpeedTrial {
     /// The robot's name (the URDF's).
     pub robot: String,
@@ -155,6 +158,278 @@ pub fn speed_trial(
     })
 }
 
+/// The speeds a check tries along its axis are this far apart, from this up.
+pub const CHECK_STEP: f64 = 0.25;
+/// Seconds each trial of a check walks.
+pub const CHECK_WALK_S: f64 = 4.0;
+/// The most trials one check runs.
+const MAX_TRIALS: usize = 12;
+/// Plans letting the ZMP this far out of the support (m) are said.
+const SLACK_SAID: f64 = 0.005;
+/// A joint at its torque limit this share of the time is said.
+const TORQUE_SHARE_SAID: f64 = 0.01;
+
+/// The axis of the command a check goes along.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CheckAxis {
+    Forward,
+    Lateral,
+    Yaw,
+}
+
+impl CheckAxis {
+    /// `forward`, `lateral` or `yaw`, as the page's select names them.
+    pub fn from_name(name: &str) -> Result<CheckAxis, String> {
+        match name {
+            "forward" => Ok(CheckAxis::Forward),
+            "lateral" => Ok(CheckAxis::Lateral),
+            "yaw" => Ok(CheckAxis::Yaw),
+            _ => Err(format!(
+                "a speed check goes forward, lateral or yaw, not '{name}'"
+            )),
+        }
+    }
+
+    /// Its index in a command (forward, lateral, yaw rate).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    pub fn unit(self) -> &'static str {
+        match self {
+            CheckAxis::Yaw => "rad/s",
+            _ => "m/s",
+        }
+    }
+
+    /// Which way along it the check goes, in words.
+    pub fn words(self) -> &'static str {
+        match self {
+            CheckAxis::Forward => "forward",
+            CheckAxis::Lateral => "to the left",
+            CheckAxis::Yaw => "turning left",
+        }
+    }
+}
+
+/// How a trial went, for its colour.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Level {
+    /// It walked.
+    Good,
+    /// It stayed up, but did not reach the speed.
+    Warn,
+    /// It fell, hit the ground with something but a foot, or the loop stopped.
+    Bad,
+}
+
+/// One trial, said.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TrialLine {
+    pub level: Level,
+    pub text: String,
+}
+
+/// A check as the page shows it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CheckReport {
+    pub running: bool,
+    /// While running, how far it is; then the summary (empty before any trial).
+    pub head: String,
+    /// What the speeds checked come to, once the check is over (empty before).
+    pub summary: String,
+    /// One line per trial, slowest first.
+    pub lines: Vec<TrialLine>,
+}
+
+/// A speed check: the speeds tried, the trials as they come, and what they say.
+#[derive(Clone, Debug)]
+pub struct SpeedCheck {
+    axis: CheckAxis,
+    gait_name: String,
+    commands: Vec<[f64; 3]>,
+    trials: Vec<SpeedTrial>,
+    running: bool,
+}
+
+impl SpeedCheck {
+    /// A check of the gait `gait_name` along `axis`, at [`CHECK_STEP`] up to
+    /// `max` (m/s or rad/s), the other two axes at `base` (the command set).
+    pub fn new(
+        axis: CheckAxis,
+        max: f64,
+        base: [f64; 3],
+        gait_name: &str,
+    ) -> Result<SpeedCheck, String> {
+        let most = CHECK_STEP * MAX_TRIALS as f64;
+        if !(max.is_finite() && (CHECK_STEP - 1e-9..=most + 1e-9).contains(&max)) {
+            return Err(format!(
+                "a speed check goes up to {CHECK_STEP} to {most} {}, not {max}",
+                axis.unit()
+            ));
+        }
+        if base.iter().any(|x| !x.is_finite()) {
+            return Err(format!("the command {base:?} is not finite"));
+        }
+        let k = axis.index();
+        let commands = (1..=MAX_TRIALS)
+            .map(|i| CHECK_STEP * i as f64)
+            .take_while(|v| *v <= max + 1e-9)
+            .map(|v| {
+                let mut c = base;
+                c[k] = v;
+                c
+            })
+            .collect();
+        Ok(SpeedCheck {
+            axis,
+            gait_name: gait_name.to_string(),
+            commands,
+            trials: Vec::new(),
+            running: true,
+        })
+    }
+
+    pub fn axis(&self) -> CheckAxis {
+        self.axis
+    }
+
+    /// The commands to try, in order.
+    pub fn commands(&self) -> &[[f64; 3]] {
+        &self.commands
+    }
+
+    pub fn trials(&self) -> &[SpeedTrial] {
+        &self.trials
+    }
+
+    pub fn running(&self) -> bool {
+        self.running
+    }
+
+    /// A trial's result, as it comes.
+    pub fn record(&mut self, trial: SpeedTrial) {
+        self.trials.push(trial);
+    }
+
+    /// The check is over (done, stopped or failed): its summary is said.
+    pub fn finish(&mut self) {
+        self.running = false;
+    }
+
+    /// Forgets the trials (they were of a gait or robot no longer designed).
+    pub fn discard(&mut self) {
+        self.trials.clear();
+        self.running = false;
+    }
+
+    /// The trials, slowest along the axis first.
+    fn sorted(&self) -> Vec<&SpeedTrial> {
+        let k = self.axis.index();
+        let mut v: Vec<&SpeedTrial> = self.trials.iter().collect();
+        v.sort_by(|a, b| a.command[k].total_cmp(&b.command[k]));
+        v
+    }
+
+    /// What the check says now.
+    pub fn report(&self) -> CheckReport {
+        let (k, unit, words) = (self.axis.index(), self.axis.unit(), self.axis.words());
+        let sorted = self.sorted();
+        // The fastest speed up to which every speed walked.
+        let up_to = sorted
+            .iter()
+            .take_while(|t| t.walks)
+            .last()
+            .map(|t| t.command[k]);
+        let summary = match (self.running, sorted.last(), up_to) {
+            (true, _, _) | (_, None, _) => String::new(),
+            (false, Some(_), None) => "Walks none of the speeds checked.".into(),
+            (false, Some(last), Some(v)) if v == last.command[k] => {
+                format!("Walks every speed checked, up to {v:.2} {unit} {words}.")
+            }
+            (false, Some(_), Some(v)) => format!("Walks up to {v:.2} {unit} {words}."),
+        };
+        let head = if self.running {
+            format!(
+                "Checking {} {words}: {} of {} speeds…",
+                self.gait_name,
+                sorted.len(),
+                self.commands.len()
+            )
+        } else {
+            summary.clone()
+        };
+        CheckReport {
+            running: self.running,
+            head,
+            summary,
+            lines: sorted.iter().map(|t| trial_line(t, self.axis)).collect(),
+        }
+    }
+}
+
+/// What one trial says, along `axis`.
+pub fn trial_line(t: &SpeedTrial, axis: CheckAxis) -> TrialLine {
+    let (k, unit) = (axis.index(), axis.unit());
+    let v = format!("{:.2} {unit}", t.command[k]);
+    let bad = |text: String| TrialLine {
+        level: Level::Bad,
+        text,
+    };
+    if let Some(e) = &t.error {
+        return bad(format!("{v}: the simulation stopped: {e}"));
+    }
+    if t.fell_at.is_some() {
+        return bad(format!("{v}: falls after {:.1} s", t.walked_s));
+    }
+    if let Some(at) = t.body_contact_at {
+        return bad(format!(
+            "{v}: a knee or the body hits the ground {:.1} s into the walk",
+            at - t.walk_start
+        ));
+    }
+    let mut notes = Vec::new();
+    if t.max_plan_slack >= SLACK_SAID {
+        notes.push(format!(
+            "its plans let the ZMP out of the support by up to {:.0} mm",
+            1000.0 * t.max_plan_slack
+        ));
+    }
+    if t.torque_limited_share >= TORQUE_SHARE_SAID {
+        notes.push(format!(
+            "a joint at its torque limit {:.0} % of the time",
+            100.0 * t.torque_limited_share
+        ));
+    }
+    if let Some(e) = &t.plan_error {
+        notes.push(format!(
+            "its planner refused a horizon ({e}) and it followed its last plan"
+        ));
+    }
+    let notes = if notes.is_empty() {
+        String::new()
+    } else {
+        format!(" — {}", notes.join("; "))
+    };
+    if t.walks {
+        return TrialLine {
+            level: Level::Good,
+            text: format!("{v}: walks, reaching {:.2} {unit}{notes}", t.reached[k]),
+        };
+    }
+    let off = match t.untracked {
+        Some(0) => format!("goes {:.2} m/s forward", t.reached[0]),
+        Some(1) => format!("goes {:.2} m/s sideways", t.reached[1]),
+        Some(_) => format!("turns at {:.2} rad/s", t.reached[2]),
+        None => "its speed could not be measured".into(),
+    };
+    TrialLine {
+        level: Level::Warn,
+        text: format!("{v}: stays up but {off}{notes}"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,6 +482,130 @@ mod tests {
             t.fell_at.is_some() || t.reached[0] < 0.75 * 1.5,
             "says it failed without a reason: {t:?}"
         );
+    }
+
+    /// A trial that walked at `v` along the axis `k` as commanded.
+    fn walked(k: usize, v: f64) -> SpeedTrial {
+        let mut command = [0.0; 3];
+        command[k] = v;
+        SpeedTrial {
+            robot: "r".into(),
+            command,
+            walk_start: STAND_BEFORE_WALK,
+            walked_s: CHECK_WALK_S,
+            reached: command,
+            fell_at: None,
+            error: None,
+            max_plan_slack: 0.0,
+            plan_error: None,
+            body_contact_at: None,
+            torque_limited_share: 0.0,
+            untracked: None,
+            walks: true,
+        }
+    }
+
+    #[test]
+    fn a_check_tries_its_speeds_along_its_axis_the_others_as_commanded() {
+        let c = SpeedCheck::new(CheckAxis::Yaw, 1.0, [0.2, -0.1, 0.7], "trot").unwrap();
+        assert_eq!(
+            c.commands(),
+            [0.25, 0.5, 0.75, 1.0].map(|w| [0.2, -0.1, w]).as_slice()
+        );
+        let c = SpeedCheck::new(CheckAxis::Forward, 0.5, [0.0; 3], "trot").unwrap();
+        assert_eq!(c.commands(), [[0.25, 0.0, 0.0], [0.5, 0.0, 0.0]].as_slice());
+        for max in [0.1, f64::NAN, 1e9] {
+            assert!(SpeedCheck::new(CheckAxis::Forward, max, [0.0; 3], "trot").is_err());
+        }
+        assert!(SpeedCheck::new(CheckAxis::Lateral, 1.0, [f64::NAN, 0.0, 0.0], "t").is_err());
+        assert!(CheckAxis::from_name("sideways").is_err());
+        assert_eq!(CheckAxis::from_name("lateral"), Ok(CheckAxis::Lateral));
+    }
+
+    #[test]
+    fn the_summary_is_the_speed_up_to_which_every_speed_walked() {
+        let mut c = SpeedCheck::new(CheckAxis::Forward, 1.0, [0.0; 3], "trot").unwrap();
+        assert_eq!(c.report().head, "Checking trot forward: 0 of 4 speeds…");
+        // Out of order, as a worker might finish them.
+        c.record(walked(0, 0.5));
+        c.record(walked(0, 0.25));
+        let r = c.report();
+        assert!(r.running && r.summary.is_empty());
+        assert_eq!(r.head, "Checking trot forward: 2 of 4 speeds…");
+        assert_eq!(r.lines[0].text, "0.25 m/s: walks, reaching 0.25 m/s");
+        c.finish();
+        assert_eq!(
+            c.report().summary,
+            "Walks every speed checked, up to 0.50 m/s forward."
+        );
+        let mut fell = walked(0, 0.75);
+        (fell.walks, fell.fell_at, fell.walked_s) = (false, Some(2.0), 1.5);
+        c.record(fell);
+        c.record(walked(0, 1.0));
+        let r = c.report();
+        assert_eq!(r.summary, "Walks up to 0.50 m/s forward.");
+        assert_eq!(r.head, r.summary);
+        assert_eq!(
+            r.lines[2],
+            TrialLine {
+                level: Level::Bad,
+                text: "0.75 m/s: falls after 1.5 s".into()
+            }
+        );
+        let mut none = SpeedCheck::new(CheckAxis::Lateral, 0.5, [0.0; 3], "pace").unwrap();
+        let mut slow = walked(1, 0.25);
+        (slow.walks, slow.untracked, slow.reached[1]) = (false, Some(1), 0.1);
+        none.record(slow);
+        none.finish();
+        let r = none.report();
+        assert_eq!(r.summary, "Walks none of the speeds checked.");
+        assert_eq!(
+            r.lines[0],
+            TrialLine {
+                level: Level::Warn,
+                text: "0.25 m/s: stays up but goes 0.10 m/s sideways".into()
+            }
+        );
+        none.discard();
+        assert!(none.report().lines.is_empty() && none.report().summary.is_empty());
+    }
+
+    #[test]
+    fn what_a_trial_says_past_its_thresholds() {
+        let axis = CheckAxis::Yaw;
+        let line = |t: &SpeedTrial| trial_line(t, axis).text;
+        let mut t = walked(2, 0.5);
+        t.max_plan_slack = 0.0049;
+        t.torque_limited_share = 0.0099;
+        assert_eq!(line(&t), "0.50 rad/s: walks, reaching 0.50 rad/s");
+        t.max_plan_slack = 0.012;
+        t.torque_limited_share = 0.2;
+        t.plan_error = Some("no QP solution".into());
+        assert_eq!(
+            line(&t),
+            "0.50 rad/s: walks, reaching 0.50 rad/s — its plans let the ZMP out of the \
+             support by up to 12 mm; a joint at its torque limit 20 % of the time; its \
+             planner refused a horizon (no QP solution) and it followed its last plan"
+        );
+        let mut hit = walked(2, 0.5);
+        (hit.walks, hit.body_contact_at) = (false, Some(STAND_BEFORE_WALK + 1.26));
+        assert_eq!(
+            trial_line(&hit, axis),
+            TrialLine {
+                level: Level::Bad,
+                text: "0.50 rad/s: a knee or the body hits the ground 1.3 s into the walk".into()
+            }
+        );
+        // The loop's error says more than the fall it caused.
+        hit.error = Some("the plant blew up".into());
+        hit.fell_at = Some(1.0);
+        assert_eq!(
+            line(&hit),
+            "0.50 rad/s: the simulation stopped: the plant blew up"
+        );
+        let mut off = walked(2, 0.5);
+        (off.walks, off.untracked, off.reached[0]) = (false, Some(0), 0.2);
+        assert_eq!(line(&off), "0.50 rad/s: stays up but goes 0.20 m/s forward");
     }
 
     #[test]

@@ -298,7 +298,7 @@ async function restart(page, preset) {
     assert(s.time < t || s.time < 1.0, `time ${s.time} after reset`);
   } catch (err) {
     const s = await simState(page);
-    throw new Error(`Reset did not restart the simulation (${preset}): time ${s.time}, mode ${s.mode}, error ${s.sim_error}, page error text '${await page.locator('#error').textContent()}'`);
+    throw new Error(`Reset did not restart the simulation (${preset}: ${err.message}): time ${s.time}, mode ${s.mode}, error ${s.sim_error}, page error text '${await page.locator('#error').textContent()}'`);
   }
 }
 
@@ -730,6 +730,52 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       await other.close();
     }
     await setCommand(page, 0);
+  });
+
+  await check(results, `${c.name}: a link written by the old page opens its gait; a broken link says why and changes nothing`, async () => {
+    // Written by the page's JavaScript encoder before the codec moved into the core
+    // (core/src/gait/share.rs has the same link in its tests).
+    const old = 'gait=eyJmb3JtYXQiOiJxdWFkY29yZS1nYWl0IiwidmVyc2lvbiI6MSwibmFtZSI6Im15IHBhY2UsIMOpZGl0w6kgXCJ4XCIg4pyTIiwiY3ljbGVfcyI6MC43MywibGVncyI6eyJMRiI6eyJ0b3VjaGRvd24iOjAsImxpZnRvZmYiOjAuNn0sIlJGIjp7InRvdWNoZG93biI6MC41LCJsaWZ0b2ZmIjowLjF9LCJMSCI6eyJ0b3VjaGRvd24iOjVlLTcsImxpZnRvZmYiOjAuNn0sIlJIIjp7InRvdWNoZG93biI6MC41MSwibGlmdG9mZiI6MC4xMX19fQ&vx=0.35&vy=-0.05&wz=0.1';
+    const keptBefore = await page.evaluate(() => window.localStorage.getItem('quadcore.gait.v1'));
+    const open = async (query) => {
+      const other = await context.newPage();
+      const errs = [];
+      other.on('console', (m) => { if (m.type() === 'error') errs.push(m.text()); });
+      other.on('pageerror', (e) => errs.push(e.message));
+      try {
+        await other.goto(`${baseUrl}/index.html?${c.query}&${query}`, { waitUntil: 'load' });
+        await other.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: CASE_TIMEOUT_MS });
+        return await other.evaluate((errs) => ({
+          ready: window.quadcore.ready,
+          gait: JSON.parse(window.quadcore.gaitJson()),
+          vx: document.getElementById('vx').value,
+          wz: document.getElementById('wz').value,
+          preset: document.getElementById('preset').value,
+          undo: document.getElementById('undo').disabled,
+          error: document.getElementById('error').textContent,
+          kept: window.localStorage.getItem('quadcore.gait.v1'),
+          errs,
+        }), errs);
+      } finally {
+        await other.close();
+      }
+    };
+    const got = await open(old);
+    assert(got.ready && got.errs.length === 0 && !got.error, `the old link: ${JSON.stringify(got)}`);
+    assert(got.gait.name === 'my pace, édité "x" ✓' && got.gait.cycle_s === 0.73 && got.gait.legs.LH.touchdown === 5e-7 && got.gait.legs.RH.liftoff === 0.11, `the old link's gait: ${JSON.stringify(got.gait)}`);
+    assert(Number(got.vx) === 0.35 && Number(got.wz) === 0.1, `the old link's command: ${got.vx}, ${got.wz}`);
+    assert(got.preset === 'custom' && got.undo, `preset ${got.preset}, Undo disabled ${got.undo}: the opened gait starts the history`);
+    assert(got.kept === keptBefore, 'opening a link replaced the kept gait');
+    // Cut short in its gait: refused whole (its command too), the person's own gait used.
+    const cut = await open(`${old.slice(0, 40)}&vx=0.3`);
+    console.log(`  ${c.name}: a cut link: ${cut.error.slice(0, 160)}`);
+    assert(cut.ready && /link could not be used/.test(cut.error) && /the link's gait/.test(cut.error), `a cut link: '${cut.error}'`);
+    assert(Number(cut.vx) === 0, `a refused link set the command: vx ${cut.vx}`);
+    const own = keptBefore ? JSON.parse(keptBefore) : JSON.parse(await page.evaluate(() => window.quadcore.designer.preset_json('trot')));
+    assert(JSON.stringify(cut.gait) === JSON.stringify(own), `after a broken link the gait is ${JSON.stringify(cut.gait)}, not the person's own`);
+    assert(cut.kept === keptBefore && cut.errs.length === 0, `a broken link changed the kept gait or logged errors: ${cut.errs}`);
+    const junk = await open('gait=%zz');
+    assert(/broken %-escape/.test(junk.error), `a broken escape: '${junk.error}'`);
   });
 
   await check(results, `${c.name}: the share link takes the gait and the command to quadctl (plan --link)`, async () => {
@@ -1195,6 +1241,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     console.log(`  ${c.name}: after a reload: robot '${back.name}', gait ${JSON.parse(back.gait).name} at ${JSON.parse(back.gait).cycle_s} s`);
     assert(back.gait === gait, `the gait after a reload differs:\n${back.gait}\nvs\n${gait}`);
     assert(back.name === 'kept_dog' && back.panel === 'kept_dog' && !back.error, `robot after a reload: ${JSON.stringify(back)}`);
+    assert(await page.getByRole('button', { name: 'Undo' }).isDisabled(), 'the gait kept from the last visit is a change to undo');
     // Opening a link with another gait shows that gait, and keeps the person's own for their next visit.
     const bound = await page.evaluate(() => window.quadcore.designer.preset_json('bound'));
     const link = `${baseUrl}/index.html?${c.query}&gait=${await page.evaluate((t) => window.quadcore.encodeGait(t), bound)}`;
