@@ -91,7 +91,7 @@ test-wasm-node: setup-wasm
 	tests/check-wasm-count.sh target/wasm-node.log 7
 	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee target/wasm-node-web.log
-	tests/check-wasm-count.sh target/wasm-node-web.log 8
+	tests/check-wasm-count.sh target/wasm-node-web.log 9
 
 # Run from core/ so the runner picks up core/webdriver.json (headless, no sandbox as root).
 test-wasm-chromium: setup-wasm setup-chromium
@@ -103,7 +103,7 @@ test-wasm-chromium: setup-wasm setup-chromium
 	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
 	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
 	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee ../target/wasm-chromium-web.log
-	tests/check-wasm-count.sh target/wasm-chromium-web.log 8
+	tests/check-wasm-count.sh target/wasm-chromium-web.log 9
 
 # The MCAP logs of a sim and a bridge run are read back by the PyPI reader too.
 test-reference: setup-python

@@ -14,7 +14,3 @@ export function showError(message) {
 
 /// The error line's text now.
 export const errorText = () => $('error').textContent;
-
-export function escapeHtml(s) {
-  return String(s).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' }[c]));
-}

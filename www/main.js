@@ -3,7 +3,8 @@
 // canvas, with the DOM panels around it. This file wires the modules together:
 // input.js (camera, command, shortcuts), persistence.js (localStorage),
 // gait-panel.js, panels.js, files.js (gait files, share link, URDF),
-// speed-check.js, verdict.js and status.js.
+// speed-check.js, verdict.js and status.js (which shows the status the
+// designer words).
 // URL parameters: backend=webgpu|webgl|auto picks the graphics backend;
 // gait=<base64url gait JSON>, vx=, vy=, wz= set the gait and the command (a
 // share link). The gait being edited and a robot loaded from a file are kept
@@ -18,7 +19,7 @@ import { bindSimulationPanel, showRobot, togglePanels } from './panels.js';
 import { restoreGait, restoreRobot } from './persistence.js';
 import { createPlots } from './plots.js';
 import { createSpeedCheck } from './speed-check.js';
-import { createStatus } from './status.js';
+import { showStatus } from './status.js';
 import { LEGS } from './timeline.js';
 import { createVerdict } from './verdict.js';
 
@@ -70,7 +71,6 @@ async function main() {
 
   // --- status, plots, frame loop
   const plots = createPlots($('plots'), $('plot-xy'));
-  const status = createStatus(designer, verdict.html);
   const statusBox = $('status');
   let fps = 0;
   let frames = 0;
@@ -107,7 +107,7 @@ async function main() {
       gaitPanel.timeline.setPhase(s.phase);
       if (now - lastStatus > 200) {
         lastStatus = now;
-        statusBox.innerHTML = status.html(s, fps);
+        showStatus(statusBox, designer.status(fps, verdict.judging()));
         const p = s.base_position;
         $('robot-pos').textContent = `${p[0].toFixed(2)}, ${p[1].toFixed(2)}, ${p[2].toFixed(2)} m`;
         plots.draw();

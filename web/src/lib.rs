@@ -12,6 +12,7 @@ pub mod designer;
 pub mod resolution;
 pub mod scene;
 pub mod speed_check;
+pub mod status;
 
 #[cfg(target_arch = "wasm32")]
 mod render;
@@ -21,8 +22,8 @@ pub const PAGE_SETTINGS: [&str; 1] = ["backend"];
 
 #[cfg(target_arch = "wasm32")]
 pub use wasm::{
-    decode_share_gait, default_robot_urdf, encode_share_gait, gait_presets, read_share_link,
-    speed_trial, GaitDesigner, SpeedCheckJs,
+    decode_share_gait, default_robot_urdf, encode_share_gait, gait_presets, plan_verdict,
+    read_share_link, speed_trial, GaitDesigner, SpeedCheckJs,
 };
 
 #[cfg(target_arch = "wasm32")]
@@ -32,6 +33,7 @@ mod wasm {
     use crate::resolution::{scaled_size, ResolutionGovernor, ResolutionMode};
     use crate::scene::{LineVertex, OrbitCamera, PoseMatrix, RobotScene};
     use crate::speed_check::{CheckAxis, SpeedCheck, SpeedTrial};
+    use crate::status::{Status, VerdictSeen, ViewFacts};
     use quadcore::gait::share::{decode_gait, encode_gait, share_url};
     use quadcore::gait::{Gait, GaitError, GaitPreset, ShareLink, StanceEdge};
     use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
@@ -290,6 +292,8 @@ mod wasm {
         /// The URDF text of the robot loaded from a file; `None` for the
         /// embedded default robot.
         urdf: Option<String>,
+        /// The status's words and what they remember (the lag, the verdict).
+        status: Status,
     }
 
     #[wasm_bindgen]
@@ -321,6 +325,7 @@ mod wasm {
                 full_size,
                 resolution: ResolutionGovernor::default(),
                 urdf: None,
+                status: Status::default(),
             };
             d.frame_robot();
             Ok(d)
@@ -580,6 +585,40 @@ mod wasm {
         /// Pushes the base with a horizontal world-frame force (N) for `duration` s (default 0.1).
         pub fn push(&mut self, fx: f64, fy: f64, duration: Option<f64>) {
             self.designer.push(fx, fy, duration.unwrap_or(0.1));
+        }
+
+        /// The plan verdict's worker answered: its verdict (`plan_verdict`'s
+        /// object), or `error` where it has none. The status says it.
+        pub fn set_plan_verdict(
+            &mut self,
+            verdict: JsValue,
+            error: Option<String>,
+        ) -> Result<(), JsValue> {
+            let seen = match error {
+                Some(e) => Some(Err(e)),
+                None if verdict.is_null() || verdict.is_undefined() => None,
+                None => Some(Ok(serde_wasm_bindgen::from_value::<VerdictSeen>(verdict)
+                    .map_err(|e| {
+                    js_err(format!("not a plan verdict: {e}"))
+                })?)),
+            };
+            self.status.set_verdict(seen);
+            Ok(())
+        }
+
+        /// The status in words, `[{ tone, text }]` (`tone` "plain", "warn" or
+        /// "bad"), at `fps` frames per second; `judging`: a change of the
+        /// gait, the robot or the command waits for its verdict.
+        pub fn status(&mut self, fps: f64, judging: bool) -> Result<JsValue, JsValue> {
+            let view = ViewFacts {
+                fps,
+                render_scale: self.resolution.scale(),
+                auto_resolution: self.resolution.mode() == ResolutionMode::Auto,
+            };
+            let lines = self
+                .status
+                .lines(&self.designer.state(), view, judging, now_ms());
+            to_js(&lines)
         }
 
         /// Everything the panels show, as a plain object.

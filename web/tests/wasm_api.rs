@@ -217,3 +217,31 @@ fn a_speed_check_reads_the_workers_trials() {
     );
     assert!(web::SpeedCheckJs::new("up", 1.0, 0.0, 0.0, 0.0, "trot").is_err());
 }
+
+/// The status reads the verdict as its worker posts it (`plan_verdict`'s
+/// object) and says it in words.
+#[wasm_bindgen_test]
+fn the_status_reads_the_plan_verdict_of_the_worker() {
+    use web::status::{Status, Tone, VerdictSeen};
+    let mut pronk = Gait::preset(GaitPreset::Pronk);
+    for leg in &mut pronk.legs {
+        leg.liftoff = 0.2;
+    }
+    let js = web::plan_verdict(None, &pronk.to_json(), 0.0, 0.0, 0.0).expect("verdict");
+    let seen: VerdictSeen =
+        serde_wasm_bindgen::from_value(js).expect("the verdict as the status reads it");
+    assert!(!seen.feasible && !seen.reasons.is_empty());
+    let mut status = Status::default();
+    status.set_verdict(Some(Ok(seen)));
+    let line = status.verdict_line(false).expect("line");
+    assert_eq!(line.tone, Tone::Bad);
+    assert!(
+        line.text.starts_with("Plan verdict: infeasible (") && line.text.contains("landing"),
+        "{}",
+        line.text
+    );
+    assert!(
+        serde_wasm_bindgen::from_value::<VerdictSeen>(wasm_bindgen::JsValue::from_str("no"))
+            .is_err()
+    );
+}
