@@ -300,7 +300,7 @@ mod tests {
 
     fn walking() -> DesignerState {
         DesignerState {
-            time: 3.14159,
+            time: 12.3456,
             mode: "walk".into(),
             gait_name: "trot".into(),
             speed: 1.0,
@@ -325,7 +325,7 @@ mod tests {
         assert_eq!(
             texts(&lines),
             [
-                "Walking (trot) · sim time 3.14 s",
+                "Walking (trot) · sim time 12.35 s",
                 "Real-time factor 1.00× · 60 fps",
                 "Planner ≈ 1.2 ms per plan (re-plan tick 1.5 ms, plain tick 0.25 ms)",
                 "Slack used: none, the plan keeps the ZMP inside its support polygons",
@@ -343,7 +343,7 @@ mod tests {
             false,
             0.0,
         );
-        assert_eq!(lines[0].text, "Walking (trot), paused · sim time 3.14 s");
+        assert_eq!(lines[0].text, "Walking (trot), paused · sim time 12.35 s");
         assert_eq!(
             lines[1].text,
             "Real-time factor 1.00× (slow motion 0.25×) · 60 fps · 50 % resolution (auto)"
