@@ -3,10 +3,13 @@
 //! drawing (WebGPU where the browser has it, WebGL2 otherwise), wasm-bindgen
 //! for the JavaScript API.
 //!
-//! [`scene`] (meshes, grid, camera, robot geometry, ribbons) and [`designer`]
-//! (the simulation under a frame budget and the planner's overlays) are
+//! [`scene`] (meshes, grid, camera, robot geometry, ribbons), [`designer`]
+//! (the simulation under a frame budget, the gait being designed with the
+//! core's editor and history, and the planner's overlays), [`speed_check`]
+//! (trials and their verdicts) and [`status`] (the status's words) are
 //! platform independent and tested natively; the renderer and the exported
-//! [`GaitDesigner`] exist on wasm32 only.
+//! `GaitDesigner` exist on wasm32 only. The page decides nothing of its own:
+//! its edits are typed calls here, answered with what it shows.
 
 pub mod designer;
 pub mod resolution;
