@@ -24,7 +24,9 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::{JointCommand, Locomotion, LocomotionSettings, Measurement, Mode, PlanJob};
+use quadcore::control::{
+    FallRule, JointCommand, Locomotion, LocomotionSettings, Measurement, Mode, PlanJob,
+};
 use quadcore::estimate::{Estimator, EstimatorInput, EstimatorParams};
 use quadcore::plan::motion::{MotionPlan, VelocityCommand};
 use quadcore::protocol::{
@@ -729,10 +731,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());
     let bounds = joint_bounds(&robot, a.joint_margin);
-    // Half the nominal standing height unless given.
+    // The robot's fall rule (as the page and `quadctl sim` judge) unless given.
     let min_height = a
         .min_height
-        .unwrap_or_else(|| timing::MIN_HEIGHT_FRACTION * robot.standing_height(&joints));
+        .unwrap_or_else(|| FallRule::for_robot(&robot, &joints).min_base_height);
     let joint_names = robot.joint_names();
     // Started before this thread takes its real-time priority, which the
     // writer's and the server's threads would inherit.
@@ -1215,6 +1217,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "ok": outcome.is_ok(),
         "stop": outcome.as_ref().err().map(Stop::json),
         "sent_on_exit": if final_msg == Message::EStop { "EStop" } else { "Disable" },
+        "fall_rule": { "min_base_height": min_height, "max_tilt": a.max_tilt as f64 },
         "session": session,
         "stand_up": {
             "ran": !standing,

@@ -10,7 +10,7 @@ use std::io::{BufRead, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use quadcore::control::closed_loop::tilt;
+use quadcore::control::fall::{tilt, FallRule};
 use quadcore::protocol::{
     timing, Actuation, ErrorCode, LinkState, Message, RobotLink, RobotLinkConfig, StateMsg,
     NUM_JOINTS,
@@ -252,10 +252,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
             "joints": &s.q[7..],
         }));
     }
-    // The fall bound of the summary: 0.25 m for the default robot (half its
-    // stance is 0.27 m), half the stance for a smaller one.
+    // The summary's fall bound is the one rule the PC side and the page judge by.
     let standing_height = robot.standing_height(&joints);
-    let fall_height = 0.25f64.min(0.5 * standing_height);
+    let fall_rule = FallRule::for_standing_height(standing_height);
 
     // With --pty the emulator keeps the slave end open too: the pty then
     // survives a bridge that closes it (or is killed) and can be reopened.
@@ -460,7 +459,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             // a damped sink) has to stand up before a fall counts again.
             if rl.state() == LinkState::Enabled {
                 let s = plant.state();
-                if s.q[2] < 0.8 * standing_height || tilt(&s.q) > 0.8 {
+                if s.q[2] < 0.8 * standing_height || tilt(&s.q) > fall_rule.max_tilt {
                     stood_up_at = None;
                 }
             }
@@ -521,7 +520,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         // or a watchdog trip the damped robot is meant to sink down.
         if rl.state() == LinkState::Enabled {
             let s = plant.state();
-            if stood_up_at.is_none() && s.q[2] >= 0.8 * standing_height && tilt(&s.q) <= 0.8 {
+            if stood_up_at.is_none()
+                && s.q[2] >= 0.8 * standing_height
+                && tilt(&s.q) <= fall_rule.max_tilt
+            {
                 stood_up_at = Some(s.time);
             }
             if stood_up_at.is_some() {
@@ -576,7 +578,9 @@ pub fn run(args: &[String]) -> Result<(), String> {
         tx_dropped += l.tx_dropped;
         tx_corrupted += l.tx_corrupted;
     }
-    let fell = diverged || min_height < fall_height || max_tilt > 0.8;
+    // Nothing judged before the robot stood up (the height is still infinite).
+    let fell = diverged
+        || (min_height.is_finite() && fall_rule.judge_pose(min_height, max_tilt).is_some());
     let summary = serde_json::json!({
         "exit": reason,
         "sim_time": s.time,
@@ -589,6 +593,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "min_height_enabled": min_height,
         "max_tilt_enabled": max_tilt,
         "fell": fell,
+        "fall_rule": { "min_base_height": fall_rule.min_base_height, "max_tilt": fall_rule.max_tilt },
         "started_lying": a.lying,
         "stood_up_at": stood_up_at,
         "link_state": format!("{:?}", rl.state()),

@@ -5,9 +5,11 @@ use std::io::Write;
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::closed_loop::{tilt, TickLog, FALL_TILT};
+use quadcore::control::closed_loop::{tilt, TickLog};
+use quadcore::control::fall::{Fall, FallRule};
 use quadcore::control::{ClosedLoop, Mode};
 use quadcore::plan::motion::VelocityCommand;
+use quadcore::protocol::timing::{MAX_TILT_RAD, MIN_HEIGHT_FRACTION};
 
 use crate::flags::{self, Range};
 use crate::gait_arg::GaitArg;
@@ -139,8 +141,8 @@ USAGE:
 FLAGS:
 {}{}{}{}{}{}{}{}{}
 FALL RULES (as the agreement trials and the page judge them):
-    base height   below half the planned CoM height
-    tilt          the base tilted beyond {FALL_TILT} rad from vertical
+    base height   below {} of the robot's standing base height
+    tilt          the base tilted beyond {} rad from vertical
 
 EXIT STATUS:
     0  the run ended at its duration, standing; 1  the robot fell or the loop stopped (stderr and
@@ -194,45 +196,28 @@ EXIT STATUS:
                 crate::telemetry::DEFAULT_LIVE_ADDR
             )
         ),
+        MIN_HEIGHT_FRACTION,
+        MAX_TILT_RAD,
     )
 }
 
-/// The fall rule the tick breaks, if any: the rules of
-/// [`ClosedLoop::fallen`], each named with its value.
-fn fall(tick: &TickLog, fall_height: f64, stand: f64) -> Option<Stop> {
+/// The fall rule the tick breaks, if any ([`FallRule::judge`], the rule of
+/// [`ClosedLoop::fallen`]), named with its value.
+fn fall(tick: &TickLog, rule: &FallRule, stand: f64) -> Option<Stop> {
     let o = tick.base_orientation;
-    let height = tick.base_position[2];
-    let tilted = tilt(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]);
-    let when = when(tick.time, stand);
-    if height < fall_height {
-        Some(Stop::crossed(
-            "base_height",
-            height,
-            fall_height,
-            "m",
-            tick.time,
-            format!(
-                "the robot fell {when}: the base height {height:.4} m is below the bound \
-                 {fall_height:.4} m (half the planned CoM height)"
-            ),
-        ))
-    } else if tilted > FALL_TILT {
-        Some(Stop::crossed(
-            "tilt",
-            tilted,
-            FALL_TILT,
-            "rad",
-            tick.time,
-            format!(
-                "the robot fell {when}: the base tilt {tilted:.4} rad ({:.2} deg) exceeds the \
-                 bound {FALL_TILT} rad ({:.2} deg)",
-                tilted.to_degrees(),
-                FALL_TILT.to_degrees()
-            ),
-        ))
-    } else {
-        None
-    }
+    let p = tick.base_position;
+    let q = [p[0], p[1], p[2], o[0], o[1], o[2], o[3]];
+    let fall = rule.judge(&q)?;
+    let message = format!("the robot fell {}: {fall}", when(tick.time, stand));
+    Some(match fall {
+        Fall::Low { height, bound } => {
+            Stop::crossed("base_height", height, bound, "m", tick.time, message)
+        }
+        Fall::Tilted { tilt, bound } => {
+            Stop::crossed("tilt", tilt, bound, "rad", tick.time, message)
+        }
+        Fall::NotFinite => Stop::plain("not_finite", tick.time, message),
+    })
 }
 
 /// Simulation seconds as the log's nanoseconds.
@@ -333,7 +318,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     };
     let total = a.stand + a.duration;
     let push_at = a.push.as_ref().map(|p| a.stand + p.time);
-    let fall_height = sim.fall_height();
+    let fall_rule = sim.fall_rule;
     let wall = Instant::now();
     let (mut min_height, mut max_tilt, mut ticks) = (f64::INFINITY, 0.0f64, 0usize);
     let mut walk_start: Option<([f64; 3], f64)> = None;
@@ -404,7 +389,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
                     serde_json::json!(loop_.control.last.forces.map(|f| [f.x, f.y, f.z]));
                 let _ = writeln!(w, "{line}");
             }
-            stop = fall(tick, fall_height, a.stand);
+            stop = fall(tick, &fall_rule, a.stand);
         });
         if let Err(e) = result {
             let time = sim.plant.time();
@@ -441,6 +426,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "min_base_height": min_height,
         "max_tilt_rad": max_tilt,
         "fell": fell,
+        "fall_rule": { "min_base_height": fall_rule.min_base_height, "max_tilt": fall_rule.max_tilt },
         "stop": stop.as_ref().map(Stop::json),
         "peak_torque": sim.peak_torque,
         "clamped_torques": sim.clamped,

@@ -657,6 +657,13 @@ fn stand_up_from_the_floor_once(robot: &str) -> Result<(), String> {
         "{robot}: lying at {lying_height:.3} m (estimated {from:.3} m), up after {seconds:.2} s"
     );
     assert!(seconds <= 5.0, "{b}");
+    // One fall rule on both sides of the link, the robot's own.
+    let rule = &b["fall_rule"];
+    assert_eq!(rule, &e["fall_rule"], "{b} {e}");
+    assert!(
+        rule["min_base_height"].as_f64().unwrap() > lying_height,
+        "{b}"
+    );
     if e["fell"] != false || e["stood_up_at"].is_null() {
         return Err(format!("fell after standing up: {e}"));
     }

@@ -588,6 +588,17 @@ fn a_sim_that_falls_says_which_rule_and_when() {
         "{v}"
     );
     assert_eq!(v["fell"], false);
+    // The rule is the robot's: half its standing base height.
+    let (_, info, _) = quadctl_within(&["inspect", "default", "--json"], Duration::from_secs(60));
+    let info: serde_json::Value = serde_json::from_str(&info).expect("JSON");
+    let standing = info["standing_height"].as_f64().expect("standing_height");
+    let bound = v["fall_rule"]["min_base_height"]
+        .as_f64()
+        .expect("fall rule");
+    assert!(
+        (bound - 0.5 * standing).abs() < 1e-9,
+        "{bound} vs {standing}"
+    );
     // Each falls within two seconds of walking, each by its own rule.
     for (args, rule) in [
         (["--gait", "pronk", "--vx", "3", "--wz", "3"], "tilt"),
@@ -608,7 +619,7 @@ fn a_sim_that_falls_says_which_rule_and_when() {
             stop["bound"].as_f64().expect("bound"),
         );
         match rule {
-            "tilt" => assert!(value > bound && bound == 0.8, "{stop}"),
+            "tilt" => assert!(value > bound && (bound - 0.8).abs() < 1e-6, "{stop}"),
             _ => assert!(value < bound && bound > 0.1, "{stop}"),
         }
         let time = stop["time"].as_f64().expect("time");

@@ -6,7 +6,6 @@
 #![allow(clippy::needless_range_loop)] // four legs indexing several per-leg arrays
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::closed_loop::FALL_TILT;
 use quadcore::control::{ClosedLoop, Mode};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
@@ -521,7 +520,7 @@ impl Designer {
             sim_error: self.sim_error.clone(),
             fallen: self.sim.fallen(),
             fall_height: self.sim.fall_height(),
-            fall_tilt: FALL_TILT,
+            fall_tilt: self.sim.fall_rule.max_tilt,
             body_on_ground: self.sim.plant.body_on_ground(),
             paused: self.paused,
             speed: self.speed,

@@ -5,6 +5,7 @@
 
 use nalgebra::Vector3;
 
+use super::fall::{Fall, FallRule};
 use super::locomotion::{
     JointCommand, Locomotion, LocomotionError, LocomotionSettings, Measurement,
 };
@@ -45,41 +46,31 @@ pub struct ClosedLoop {
     last_measurement: Option<f64>,
     /// Set once commanding stopped: the drives' damping gain (N m s / rad).
     damping: Option<f64>,
+    /// When the robot counts as fallen: the controlled robot's own rule.
+    pub fall_rule: FallRule,
 }
 
-/// Base tilt from vertical (rad).
-pub fn tilt(q: &[f64]) -> f64 {
-    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
-    // z axis of the base in the world: third column of R.
-    let zz = 1.0 - 2.0 * (x * x + y * y);
-    let _ = (w, z);
-    zz.clamp(-1.0, 1.0).acos()
-}
-
-/// Tilt beyond which the robot counts as fallen (rad).
-pub const FALL_TILT: f64 = 0.8;
-
-/// The robot has fallen with its base below this share of its standing CoM
-/// height (the rule of [`ClosedLoop::fallen`], which the verdict applies to a
-/// body plan too).
-pub const FALL_HEIGHT_SHARE: f64 = 0.5;
+pub use super::fall::tilt;
 
 /// How high above the ground a loop made by [`ClosedLoop::standing`] starts
 /// the robot's lowest foot (m): a little lets the plant settle onto its feet.
 pub const START_LIFT: f64 = 0.005;
 
 impl ClosedLoop {
-    /// Base height below which the robot counts as fallen: half the planner's
-    /// CoM height, so that it scales with the robot (a Solo-12 stands at 0.27 m).
+    /// Base height below which the robot counts as fallen ([`FallRule`]).
     pub fn fall_height(&self) -> f64 {
-        FALL_HEIGHT_SHARE * self.control.settings.planner.com_height
+        self.fall_rule.min_base_height
     }
 
-    /// Whether the robot has fallen now: the base below [`Self::fall_height`]
-    /// or tilted beyond [`FALL_TILT`].
+    /// Whether the robot has fallen now, and why ([`FallRule::judge`] on
+    /// the plant's true state).
+    pub fn fall(&self) -> Option<Fall> {
+        self.fall_rule.judge(&self.plant.state().q)
+    }
+
+    /// Whether the robot has fallen now.
     pub fn fallen(&self) -> bool {
-        let q = self.plant.state().q;
-        q[2] < self.fall_height() || tilt(&q) > FALL_TILT
+        self.fall().is_some()
     }
 
     /// The robot standing on `joints` in a default plant ([`START_LIFT`] above
@@ -110,7 +101,9 @@ impl ClosedLoop {
     }
 
     pub fn new(plant: Plant, control: Locomotion, control_period: f64) -> Self {
+        let fall_rule = FallRule::for_robot(&control.robot, &control.settings.nominal_joints);
         Self {
+            fall_rule,
             plant,
             control,
             control_period,

@@ -11,4 +11,6 @@ pub use locomotion::{
     TickReport,
 };
 pub mod closed_loop;
+pub mod fall;
 pub use closed_loop::{ClosedLoop, TickLog};
+pub use fall::{Fall, FallRule};

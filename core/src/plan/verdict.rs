@@ -20,7 +20,7 @@ use super::motion::{
 };
 use super::srb::SrbPlan;
 use super::stance::StanceKinematics;
-use crate::control::closed_loop::{FALL_HEIGHT_SHARE, FALL_TILT};
+use crate::control::fall::{Fall, FallRule};
 use crate::gait::Gait;
 use crate::model::Quadruped;
 use crate::qp::active_set::ActiveSetSolver;
@@ -756,7 +756,10 @@ fn judge_body(
             )
         })
         .unwrap_or((0.0, f64::INFINITY));
-    let fall_height = FALL_HEIGHT_SHARE * settings.com_height;
+    // The closed loop's fall rule judges the base; the planned body's base
+    // rides where it stands above the CoM.
+    let rule = FallRule::for_robot(robot, joints);
+    let base_above_com = robot.standing_height(joints) - settings.com_height;
     let share = settings.body.as_ref().map_or(1.0, |(_, b)| b.torque_share);
     // Per leg and joint: the worst instant where the planned force holds the
     // joint at the plan's share of its limit (what stops the body holding up).
@@ -774,21 +777,18 @@ fn judge_body(
             let x = body.at(t).state;
             // The closed loop's fall rule, applied to the planned body.
             let tilt = x.theta.xy().norm();
-            let low = fall_height - x.p.z;
-            if low > 0.0 || tilt > FALL_TILT {
-                let (amount, unit) = if low > 0.0 {
-                    (low, "m")
-                } else {
-                    (tilt - FALL_TILT, "rad")
+            if let Some(fall) = rule.judge_pose(x.p.z + base_above_com, tilt) {
+                let (amount, unit) = match fall {
+                    Fall::Low { height, bound } => (bound - height, "m"),
+                    Fall::Tilted { tilt, bound } => (tilt - bound, "rad"),
+                    Fall::NotFinite => (f64::INFINITY, "m"),
                 };
                 c.add(ReasonKind::Support, None, 0, t, amount, unit, None, || {
                     format!(
-                        "on {} the planned body falls: CoM at {:.3} m (the fall height is {:.3} m), tilted {:.2} rad (the bound is {:.2} rad)",
+                        "on {} the planned body falls: CoM at {:.3} m, tilted {:.2} rad: {fall}",
                         stance_names(&stance),
                         x.p.z,
-                        fall_height,
                         tilt,
-                        FALL_TILT
                     )
                 });
             }
