@@ -414,6 +414,31 @@ fn static_walk_at_other_speeds() {
     check_walk(GaitPreset::StaticWalk, 0.0, 0.05, 0.0);
 }
 
+/// Whatever it is given, the loop walks at most its command limits (the
+/// one set the page, the bridge and `quadctl` read): the command reference
+/// ramps to the limits, not beyond.
+#[test]
+fn the_loop_holds_the_command_to_its_limits() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    stand_then_walk(&mut sim);
+    let limits = sim.control.settings.command_limits;
+    let cmd = VelocityCommand {
+        v: Vector2::new(5.0, -2.0),
+        omega_z: 3.0,
+    };
+    let mut peak = [0.0f64; 3];
+    sim.run_until(3.5, &cmd, |l, _| {
+        let r = l.control.last.command_reference;
+        for (p, x) in peak.iter_mut().zip([r.v.x, r.v.y, r.omega_z]) {
+            *p = p.max(x.abs());
+        }
+    })
+    .expect("the control loop runs");
+    for (p, l) in peak.iter().zip(limits.as_array()) {
+        assert!((p - l).abs() < 1e-9, "peak {p} against the limit {l}");
+    }
+}
+
 /// A lateral push of 25 N s (500 N for 50 ms) during a 0.5 m/s trot is survived.
 #[test]
 fn survives_a_lateral_push_while_trotting() {

@@ -6,6 +6,8 @@
 
 use std::fmt;
 
+use quadcore::control::CommandLimits;
+
 /// The interval a numeric flag must lie in, and its unit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
@@ -74,16 +76,28 @@ impl fmt::Display for Range {
 }
 
 /// The velocity command's flags and the largest command each takes:
-/// forward and lateral (m/s), yaw rate (rad/s) in the heading frame. Twice
-/// what the fastest runs walk (a trot at 1.5 m/s, the 0.5 s trot falls at
-/// 2 m/s; the page's sliders end at 1.5, 0.5 and 1), so a command that fails
-/// can still be tried; beyond it a number is a slip of the keyboard, and one
-/// such as 1e9 runs the planner into its numerical bounds.
+/// forward and lateral (m/s), yaw rate (rad/s) in the heading frame, the
+/// loop's one set of limits (the page's sliders and the bridge's keys end
+/// there too, and the loop clamps to it whatever it is given).
 pub const COMMAND: [(&str, &str, Range); 3] = [
-    ("--vx", "forward speed", Range::symmetric(3.0, "m/s")),
-    ("--vy", "lateral speed", Range::symmetric(1.5, "m/s")),
-    ("--wz", "yaw rate", Range::symmetric(3.0, "rad/s")),
+    (
+        "--vx",
+        "forward speed",
+        Range::symmetric(LIMITS.forward, "m/s"),
+    ),
+    (
+        "--vy",
+        "lateral speed",
+        Range::symmetric(LIMITS.lateral, "m/s"),
+    ),
+    (
+        "--wz",
+        "yaw rate",
+        Range::symmetric(LIMITS.yaw_rate, "rad/s"),
+    ),
 ];
+/// The loop's one set of command limits (`quadcore::control::CommandLimits`).
+const LIMITS: CommandLimits = CommandLimits::DEFAULT;
 
 /// The control loop's rate (`sim`, `bridge`); the plant steps at 1 kHz.
 pub const CONTROL_RATE: Range = Range::closed(50.0, 2000.0, "Hz");
@@ -287,18 +301,22 @@ mod tests {
 
     #[test]
     fn the_command_limit_names_the_axis() {
-        assert!(check_command("plan", [3.0, -1.5, 3.0]).is_ok());
-        let e = check_command("sim", [0.0, 0.0, -3.5]).unwrap_err();
-        assert!(e.contains("--wz") && e.contains("[-3, 3] rad/s"), "{e}");
+        let l = CommandLimits::DEFAULT;
+        assert!(check_command("plan", [l.forward, -l.lateral, l.yaw_rate]).is_ok());
+        let e = check_command("sim", [0.0, 0.0, -1.1 * l.yaw_rate]).unwrap_err();
+        assert!(e.contains("--wz") && e.contains("[-1, 1] rad/s"), "{e}");
+        let e = check_command("sim", [0.0, 0.6, 0.0]).unwrap_err();
+        assert!(e.contains("--vy") && e.contains("[-0.5, 0.5] m/s"), "{e}");
         assert!(check_command("sim", [f64::NAN, 0.0, 0.0]).is_err());
     }
 
-    /// The bridge's keys and JSON lines stay inside the command every
-    /// subcommand accepts.
+    /// The bridge's keys and JSON lines reach exactly the command every
+    /// subcommand accepts: the loop's limits, no more, no less.
     #[test]
     fn the_bridge_keys_stay_within_the_command_limit() {
         for (limit, (_, _, range)) in crate::keyboard::LIMIT.iter().zip(COMMAND) {
             assert!(range.contains(*limit) && range.contains(-limit));
+            assert!(!range.contains(limit * 1.01));
         }
     }
 }

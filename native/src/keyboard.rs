@@ -13,9 +13,9 @@ use std::sync::{Arc, Mutex};
 
 /// One key press changes the command by this much (m/s, rad/s).
 pub const STEP: [f64; 3] = [0.1, 0.1, 0.1];
-/// Keys never command more than this (m/s, m/s, rad/s); JSON lines are
-/// clamped to the same bounds.
-pub const LIMIT: [f64; 3] = [1.0, 0.5, 1.0];
+/// Keys never command more than this (m/s, m/s, rad/s): the loop's limits;
+/// JSON lines are clamped to the same bounds.
+pub const LIMIT: [f64; 3] = quadcore::control::CommandLimits::DEFAULT.as_array();
 
 /// What the input asked for.
 #[derive(Clone, Debug, PartialEq)]

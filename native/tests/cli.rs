@@ -406,9 +406,12 @@ fn out_of_range_flags_are_refused_naming_the_flag_and_its_range() {
             &["sim", "--rate", "inf"],
             &["--rate", "finite", "[50, 2000] Hz"],
         ),
-        (&["sim", "--vx", "NaN"], &["--vx", "finite", "[-3, 3] m/s"]),
-        (&["sim", "--vy", "2"], &["--vy", "[-1.5, 1.5] m/s"]),
-        (&["sim", "--wz", "-1e9"], &["--wz", "[-3, 3] rad/s"]),
+        (
+            &["sim", "--vx", "NaN"],
+            &["--vx", "finite", "[-1.5, 1.5] m/s"],
+        ),
+        (&["sim", "--vy", "2"], &["--vy", "[-0.5, 0.5] m/s"]),
+        (&["sim", "--wz", "-1e9"], &["--wz", "[-1, 1] rad/s"]),
         (
             &["sim", "--push", "1:0,1e6,0:0.1"],
             &["--push", "FY", "[-5000, 5000] N"],
@@ -421,7 +424,7 @@ fn out_of_range_flags_are_refused_naming_the_flag_and_its_range() {
             &["sim", "--push", "20:0,100,0:0.1"],
             &["--push", "T", "[-1, 10] s"],
         ),
-        (&["plan", "--wz", "4"], &["--wz", "[-3, 3] rad/s"]),
+        (&["plan", "--wz", "4"], &["--wz", "[-1, 1] rad/s"]),
         (
             &["bridge", "--port", "/nonexistent", "--stand", "-1"],
             &["--stand", "[0, 3600] s"],
@@ -522,12 +525,12 @@ fn plan_sim_and_bridge_share_the_command_limit() {
         let prefix = format!("quadctl: {cmd}: ");
         let rest = err.strip_prefix(&prefix).unwrap_or_else(|| panic!("{err}"));
         assert!(
-            rest.contains("--vx") && rest.contains("[-3, 3] m/s"),
+            rest.contains("--vx") && rest.contains("[-1.5, 1.5] m/s"),
             "{err}"
         );
         messages.push(rest.to_string());
         // Inside the limit it is not refused.
-        let ok = ["plan", "--vx", "3", "--json"];
+        let ok = ["plan", "--vx", "1.5", "--json"];
         if cmd == "plan" {
             let (code, _, err) = quadctl(&ok, "");
             assert!(code == 0 || code == 3, "{err}");
@@ -599,11 +602,12 @@ fn a_sim_that_falls_says_which_rule_and_when() {
         (bound - 0.5 * standing).abs() < 1e-9,
         "{bound} vs {standing}"
     );
-    // Each falls within two seconds of walking, each by its own rule.
+    // Each falls within a second of its push, each by its own rule: rolled
+    // over by 300 N s sideways, pressed to the ground by 2500 N s.
     for (args, rule) in [
-        (["--gait", "pronk", "--vx", "3", "--wz", "3"], "tilt"),
+        (["--gait", "trot", "--push", "0.5:0,3000,0:0.1"], "tilt"),
         (
-            ["--gait", "trot", "--vy", "1.5", "--wz", "3"],
+            ["--gait", "trot", "--push", "0.5:0,0,-5000:0.5"],
             "base_height",
         ),
     ] {

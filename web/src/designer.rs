@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)] // four legs indexing several per-leg arrays
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::{ClosedLoop, Mode};
+use quadcore::control::{ClosedLoop, CommandLimits, Mode};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
@@ -282,18 +282,23 @@ impl Designer {
         self.set_gait(Gait::preset(p))
     }
 
+    /// Held to the loop's limits; a non-finite axis is zero.
     pub fn set_command(&mut self, vx: f64, vy: f64, wz: f64) {
-        let ok = |x: f64, lim: f64| {
-            if x.is_finite() {
-                x.clamp(-lim, lim)
-            } else {
-                0.0
-            }
-        };
-        self.command = VelocityCommand {
-            v: Vector2::new(ok(vx, 1.5), ok(vy, 1.0)),
-            omega_z: ok(wz, 2.0),
-        };
+        let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+        self.command = self
+            .sim
+            .control
+            .settings
+            .command_limits
+            .clamp(&VelocityCommand {
+                v: Vector2::new(finite(vx), finite(vy)),
+                omega_z: finite(wz),
+            });
+    }
+
+    /// The command limits the page's sliders and keys end at.
+    pub fn command_limits(&self) -> CommandLimits {
+        self.sim.control.settings.command_limits
     }
 
     pub fn pause(&mut self) {

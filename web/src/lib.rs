@@ -277,6 +277,12 @@ mod wasm {
             self.designer.set_command(vx, vy, wz);
         }
 
+        /// The loop's command limits `[forward m/s, lateral m/s, yaw rate
+        /// rad/s]`: the sliders' and keys' ends (the core owns them).
+        pub fn command_limits(&self) -> Vec<f64> {
+            self.designer.command_limits().as_array().to_vec()
+        }
+
         /// Uses the gait in `text` (a gait file) from now on. A bad gait is
         /// refused with the core's message and the current gait stays.
         pub fn set_gait_json(&mut self, text: &str) -> Result<(), JsValue> {

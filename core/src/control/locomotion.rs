@@ -17,6 +17,7 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::command_limits::CommandLimits;
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
 use crate::gait::{transition, Gait};
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
@@ -114,6 +115,9 @@ pub struct LocomotionSettings {
     /// to 0.45), not the trot's, pace's or pronk's (below 0.04; clipped at
     /// 0.55 m, the 1 m/s trot's swing feet landed 0.1 s late).
     pub swing_reach_tilt: f64,
+    /// Every command the loop is given is clamped to these first; the front
+    /// ends read their ranges here.
+    pub command_limits: CommandLimits,
 }
 
 impl LocomotionSettings {
@@ -143,6 +147,7 @@ impl LocomotionSettings {
             swing_reach_tilt: 0.1,
             entry_lean_duration: 0.5,
             entry_lean_scale: 0.8,
+            command_limits: CommandLimits::DEFAULT,
         }
     }
 
@@ -754,7 +759,8 @@ impl Locomotion {
                 let command = if matches!(self.entry, Entry::Lean { .. }) {
                     self.command_reference
                 } else {
-                    self.limit_command(command, dt)
+                    let limited = self.settings.command_limits.clamp(command);
+                    self.limit_command(&limited, dt)
                 };
                 self.last.command_reference = command;
                 self.walk_tick(m, &command, dt)

@@ -11,6 +11,8 @@ pub use locomotion::{
     TickReport,
 };
 pub mod closed_loop;
+pub mod command_limits;
+pub use command_limits::CommandLimits;
 pub mod fall;
 pub use closed_loop::{ClosedLoop, TickLog};
 pub use fall::{Fall, FallRule};
