@@ -5,6 +5,7 @@ pub mod assess;
 pub mod control;
 pub mod estimate;
 pub mod gait;
+pub mod math;
 pub mod model;
 pub mod plan;
 pub mod protocol;

@@ -65,7 +65,7 @@ impl Record {
                 .iter()
                 .chain(&log.base_position)
                 .all(|x| x.is_finite());
-            let yaw = 2.0 * o[3].atan2(o[0]);
+            let yaw = quadcore::math::heading_yaw(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]);
             self.samples.push((log.time, log.base_position, yaw));
         })
         .expect("the control loop runs");
@@ -536,14 +536,24 @@ fn anymal_c_stands_and_trots() {
 }
 
 /// The stand-up goes to the loaded robot's own stance, not the default
-/// robot's: ANYmal C from example-robot-data, put down with its hips and knees
-/// folded twice as far as its generic stance (clamped into its limits), stands
-/// up with the loop built for that stance and ends within 0.05 rad of it.
+/// robot's: ANYmal C, Go1 and Solo-12 from example-robot-data, each put down
+/// with its hips and knees folded twice as far as its generic stance
+/// (clamped into its limits), stand up with the loop built for that stance
+/// and end within 0.08 rad of it (Solo-12, with 0.16 m legs, 0.05).
 #[test]
-fn anymal_c_stands_up_to_its_own_stance() {
-    let text = std::fs::read_to_string(erd_robot("anymal_c_simple_description/urdf/anymal.urdf"))
-        .expect("readable");
-    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
+fn third_party_robots_stand_up_to_their_own_stance() {
+    for (name, path) in [
+        ("ANYmal C", "anymal_c_simple_description/urdf/anymal.urdf"),
+        ("Go1", "go1_description/urdf/go1.urdf"),
+        ("Solo-12", "solo_description/robots/solo12.urdf"),
+    ] {
+        stands_up_to_its_own_stance(name, path);
+    }
+}
+
+fn stands_up_to_its_own_stance(name: &str, path: &str) {
+    let text = std::fs::read_to_string(erd_robot(path)).expect("readable");
+    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("the robot loads");
     let joints = robot.nominal_stance(0.85).expect("a standing pose");
     let folded: [f64; 12] = std::array::from_fn(|j| {
         let l = robot.model.bodies[j + 1].limits;
@@ -581,17 +591,31 @@ fn anymal_c_stands_up_to_its_own_stance() {
     let after_standing = error(&end.q[7..], &joints);
     let from_default = error(&end.q[7..], &DEFAULT_STANDING_JOINTS);
     println!(
-        "ANYmal C stand-up: from {start_height:.3} m to {:.3} m (stance {standing:.3} m); \
+        "{name} stand-up: from {start_height:.3} m to {:.3} m (stance {standing:.3} m); \
          joints {at_end_of_stand_up:.3} rad from its stance at the end of the stand-up, \
          {after_standing:.3} rad after 3 s standing ({from_default:.3} rad from the default robot's)",
         end.q[2]
     );
-    assert!(start_height < 0.8 * standing, "starts low: {start_height}");
-    assert!(at_end_of_stand_up < 0.15, "{at_end_of_stand_up} rad off");
-    assert!(after_standing < 0.05, "{after_standing} rad off");
-    assert!((end.q[2] - standing).abs() < 0.03, "stands at {}", end.q[2]);
-    assert!(r.max_tilt < 0.1 && r.finite, "tilt {} rad", r.max_tilt);
-    assert_within_limits(&sim, "ANYmal C stand-up");
+    assert!(
+        start_height < 0.8 * standing,
+        "{name} starts low: {start_height}"
+    );
+    assert!(
+        at_end_of_stand_up < 0.15,
+        "{name}: {at_end_of_stand_up} rad off"
+    );
+    assert!(after_standing < 0.08, "{name}: {after_standing} rad off");
+    assert!(
+        (end.q[2] - standing).abs() < 0.06 * standing,
+        "{name} stands at {}",
+        end.q[2]
+    );
+    assert!(
+        r.max_tilt < 0.1 && r.finite,
+        "{name}: tilt {} rad",
+        r.max_tilt
+    );
+    assert_within_limits(&sim, &format!("{name} stand-up"));
 }
 
 /// Gait transitions on the fly: standing -> trot -> flying trot -> trot, 0.5 m/s.

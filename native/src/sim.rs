@@ -8,6 +8,7 @@ use nalgebra::{Vector2, Vector3};
 use quadcore::control::closed_loop::{tilt, TickLog};
 use quadcore::control::fall::{Fall, FallRule};
 use quadcore::control::{ClosedLoop, Mode};
+use quadcore::math::heading_yaw;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::timing::{MAX_TILT_RAD, MIN_HEIGHT_FRACTION};
 
@@ -364,7 +365,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             max_tilt = max_tilt.max(tilt(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]));
             if walking && tick.time > a.stand + 2.0 {
                 let v = Vector2::new(tick.base_linear_velocity[0], tick.base_linear_velocity[1]);
-                let yaw = 2.0 * o[3].atan2(o[0]);
+                let yaw = heading_yaw(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]);
                 let (s, c) = yaw.sin_cos();
                 let want = Vector2::new(
                     c * command.v.x - s * command.v.y,

@@ -105,34 +105,10 @@ pub mod colors {
     pub const FORCE: [f32; 4] = [0.15, 0.15, 0.15, 1.0];
 }
 
-pub(crate) fn yaw_of(q: &[f64]) -> f64 {
-    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+pub(crate) use quadcore::math::heading_yaw as yaw_of;
 
 fn f3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
-}
-
-/// Signed distance of `p` inside a convex CCW polygon (negative outside).
-pub fn polygon_margin(vertices: &[Vector2<f64>], p: Vector2<f64>) -> Option<f64> {
-    if vertices.len() < 3 {
-        return None;
-    }
-    let mut m = f64::INFINITY;
-    for k in 0..vertices.len() {
-        let a = vertices[k];
-        let b = vertices[(k + 1) % vertices.len()];
-        let e = b - a;
-        let len = e.norm();
-        if len < 1e-12 {
-            continue;
-        }
-        // Inward normal of a CCW edge: rotate the edge by +90 degrees.
-        let n = Vector2::new(-e.y, e.x) / len;
-        m = m.min(n.dot(&(p - a)));
-    }
-    m.is_finite().then_some(m)
 }
 
 pub struct Designer {
@@ -506,7 +482,10 @@ impl Designer {
             _ => None,
         };
         let zmp_margin = match (active, zmp_measured) {
-            (Some(seg), Some(z)) => polygon_margin(&seg.polygon.vertices, z),
+            (Some(seg), Some(z)) => {
+                let d = seg.polygon.signed_distance(&z);
+                d.is_finite().then_some(d)
+            }
             _ => None,
         };
         let support_polygon = active
@@ -734,19 +713,6 @@ mod tests {
     fn clock() -> impl Fn() -> f64 {
         let t0 = std::time::Instant::now();
         move || t0.elapsed().as_secs_f64() * 1e3
-    }
-
-    #[test]
-    fn margin_of_a_square() {
-        let sq = [
-            Vector2::new(0.0, 0.0),
-            Vector2::new(1.0, 0.0),
-            Vector2::new(1.0, 1.0),
-            Vector2::new(0.0, 1.0),
-        ];
-        assert!((polygon_margin(&sq, Vector2::new(0.5, 0.5)).unwrap() - 0.5).abs() < 1e-12);
-        assert!((polygon_margin(&sq, Vector2::new(1.5, 0.5)).unwrap() + 0.5).abs() < 1e-12);
-        assert!(polygon_margin(&sq[..2], Vector2::zeros()).is_none());
     }
 
     #[test]

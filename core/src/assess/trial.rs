@@ -72,13 +72,7 @@ pub struct TrialOutcome {
     pub error: Option<String>,
 }
 
-/// The heading: the yaw of the base's x axis turned into the world
-/// (`atan2` of its y and x components), which stays right when the base
-/// also rolls and pitches. `q` holds the quaternion at 3..7 as w, x, y, z.
-pub fn heading_yaw(q: &[f64]) -> f64 {
-    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+pub use crate::math::heading_yaw;
 
 /// The world-frame yaw rate from the base-frame angular velocity `omega`:
 /// the z row of the base rotation times `omega`.

@@ -5,14 +5,7 @@
 use crate::model::Quadruped;
 use crate::protocol::timing::{MAX_TILT_RAD, MIN_HEIGHT_FRACTION};
 
-/// Base tilt from vertical (rad): the angle between the base's z axis and
-/// the world's, from the configuration's quaternion `q[3..7]` (w, x, y, z).
-pub fn tilt(q: &[f64]) -> f64 {
-    let (x, y) = (q[4], q[5]);
-    // The base z axis in the world is R's third column; its z component:
-    let zz = 1.0 - 2.0 * (x * x + y * y);
-    zz.clamp(-1.0, 1.0).acos()
-}
+pub use crate::math::tilt;
 
 /// Why a state counts as fallen, with the value and the bound it crossed.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -14,6 +14,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::math::{axpy, dot};
 use crate::qp::active_set::{ActiveSetSolver, QpView};
 use crate::qp::QpError;
 
@@ -734,31 +735,6 @@ fn nonzero_span(row: &[f64]) -> (usize, usize) {
     let lo = row.iter().position(|v| *v != 0.0).unwrap_or(row.len());
     let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |i| i + 1);
     (lo, hi)
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let chunks = a.len().min(b.len()) / 4;
-    for c in 0..chunks {
-        let (x, y) = (&a[4 * c..4 * c + 4], &b[4 * c..4 * c + 4]);
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    for k in 4 * chunks..a.len().min(b.len()) {
-        s += a[k] * b[k];
-    }
-    s
-}
-
-#[inline]
-fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * xi;
-    }
 }
 
 /// Householder QR with column pivoting of the `rows x cols` column-major `a` in

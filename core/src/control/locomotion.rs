@@ -20,6 +20,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::command_limits::CommandLimits;
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
 use crate::gait::{transition, Gait};
+use crate::math::heading_yaw as yaw_of;
 use crate::model::{center_of_mass, Data, FootKinematics, Quadruped};
 use crate::plan::com::ComState;
 use crate::plan::motion::{
@@ -37,6 +38,8 @@ pub struct LocomotionSettings {
     pub replan_period: f64,
     /// Stand-up: joint-space PD from the initial pose to the nominal one over this time (s).
     pub stand_up_duration: f64,
+    /// The stand-up PD's gains (N m/rad, N m s/rad), scaled to the robot's
+    /// weight and height ([`STAND_UP_STIFFNESS`]).
     pub stand_up_kp: f64,
     pub stand_up_kd: f64,
     /// How far below its target a late foot searches for the ground (m).
@@ -125,13 +128,15 @@ impl LocomotionSettings {
         let mut planner = PlannerSettings::for_robot(robot, joints);
         // The point-mass loop does not read the body plan: not solved per re-plan.
         planner.body = None;
+        let weight_height =
+            robot.model.total_mass() * planner.com.gravity * robot.standing_height(joints);
         Self {
             planner,
             wbc: WbcSettings::default(),
             replan_period: 0.05,
             stand_up_duration: 1.5,
-            stand_up_kp: 300.0,
-            stand_up_kd: 8.0,
+            stand_up_kp: STAND_UP_STIFFNESS * weight_height,
+            stand_up_kd: STAND_UP_DAMPING * weight_height,
             late_touchdown_depth: 0.04,
             early_touchdown_progress: 0.6,
             nominal_joints: *joints,
@@ -166,6 +171,16 @@ impl LocomotionSettings {
         self
     }
 }
+
+/// The stand-up's joint stiffness per unit of the robot's weight times its
+/// standing height (N m/rad per N m): the default robot's 300 N m/rad at
+/// 49.4 kg and 0.554 m. Fixed gains for every robot made a 2.5 kg Solo-12's
+/// 31 g shanks ring unstable at the drives' 1 kHz (its plant diverged);
+/// scaled, each robot sags about as far under its own weight.
+const STAND_UP_STIFFNESS: f64 = 1.117;
+/// The same for the stand-up's joint damping (N m s/rad per N m): the
+/// default robot's 8 N m s/rad.
+const STAND_UP_DAMPING: f64 = 0.0298;
 
 /// What the loop reads each tick: the (estimated or simulated) state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -376,11 +391,6 @@ struct CycleDisplacement {
 
 /// Ticks of base position kept for the cycle-averaged velocity (2.56 s at 400 Hz).
 const HISTORY: usize = 1024;
-
-fn yaw_of(q: &[f64]) -> f64 {
-    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
 
 /// The swing point `p` moved onto the sphere of radius `reach` about `hip`
 /// where it lies outside, its outward velocity and acceleration removed: a

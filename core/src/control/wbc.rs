@@ -247,7 +247,7 @@ impl WholeBodyController {
         self.feet.update(robot, &mut self.data, q, u);
         let data = &self.data;
         let m = &data.mass_matrix;
-        let h = data.tau.as_slice();
+        let h = data.nle.as_slice();
         let jcom = &data.com_jacobian;
         let feet = &self.feet;
         // CoM bias: mass-weighted velocity-product accelerations of the body centres of mass.

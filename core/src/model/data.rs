@@ -39,6 +39,10 @@ pub struct Data {
     pub mass_matrix: DMatrix<f64>,
     /// Generalized forces written by RNEA.
     pub tau: DVector<f64>,
+    /// Nonlinear effects `h(q, u)` (Coriolis, centrifugal, gravity),
+    /// written by `nonlinear_effects`: its own field, so that an RNEA run
+    /// for another purpose does not overwrite what a controller reads.
+    pub nle: DVector<f64>,
     /// Generalized accelerations written by ABA.
     pub ddu: DVector<f64>,
     /// Centre of mass in I and its Jacobian (3 x nv).
@@ -69,6 +73,7 @@ impl Data {
             subtree_mc: vec![Vec3::zeros(); nb],
             mass_matrix: DMatrix::zeros(nv, nv),
             tau: DVector::zeros(nv),
+            nle: DVector::zeros(nv),
             ddu: DVector::zeros(nv),
             com: Vec3::zeros(),
             com_jacobian: DMatrix::zeros(3, nv),

@@ -53,13 +53,16 @@ pub fn rnea<'a>(model: &Model, data: &'a mut Data, q: &[f64], u: &[f64], du: &[f
     data.tau.as_slice()
 }
 
-/// `h(q, u)`: Coriolis, centrifugal and gravity terms (RNEA at `du = 0`).
+/// `h(q, u)`: Coriolis, centrifugal and gravity terms (RNEA at `du = 0`),
+/// left in `data.nle`.
 pub fn nonlinear_effects<'a>(model: &Model, data: &'a mut Data, q: &[f64], u: &[f64]) -> &'a [f64] {
     const ZERO: [f64; 64] = [0.0; 64];
     if model.nv() <= ZERO.len() {
-        rnea(model, data, q, u, &ZERO[..model.nv()])
+        rnea(model, data, q, u, &ZERO[..model.nv()]);
     } else {
         let zero = vec![0.0; model.nv()];
-        rnea(model, data, q, u, &zero)
+        rnea(model, data, q, u, &zero);
     }
+    data.nle.copy_from(&data.tau);
+    data.nle.as_slice()
 }

@@ -5,9 +5,14 @@
 //! z = 0) and the robot as a multibody: a free base, one revolute multibody
 //! joint per model joint (URDF position limits as joint limits, zero joint
 //! damping), each body a rigid body with the model's mass, centre of mass and
-//! inertia. Only the feet touch the ground: a sphere of the leg's foot radius
-//! at each foot point, in a collision group that meets only the ground, so
-//! links never collide with each other or with the ground.
+//! inertia. The feet touch the ground as spheres of the leg's foot radius at
+//! each foot point. So that a robot that falls lands on its body and legs
+//! rather than sinking through the floor, the base's URDF collision shapes
+//! and a massless capsule along each thigh and shank (its "bones", stopping
+//! short of the foot) touch the ground too; walking touches it with the feet
+//! alone ([`Plant::body_on_ground`] tells otherwise). Every shape is in a
+//! collision group that meets only the ground: links never collide with
+//! each other.
 //!
 //! Joint torques: rapier has no joint-torque input for multibodies, so every
 //! step the plant applies `+tau a` to the joint's child body and `-tau a` to its
