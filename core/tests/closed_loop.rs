@@ -21,8 +21,14 @@ use quadcore::sim::{Plant, PlantSettings};
 const MIN_HEIGHT: f64 = 0.35;
 const MAX_TILT: f64 = 0.5;
 
+/// The default robot put down on `joints` `lift` above the ground, its loop
+/// built for its standing pose (a start other than standing: the stand-up
+/// tests; standing, [`ClosedLoop::standing`] does the same).
 fn make_loop(gait: GaitPreset, joints: &[f64; 12], lift: f64) -> ClosedLoop {
     let robot = default_robot();
+    if *joints == DEFAULT_STANDING_JOINTS && lift == quadcore::control::closed_loop::START_LIFT {
+        return ClosedLoop::standing(&robot, joints, Gait::preset(gait), 0.0025).expect("the loop");
+    }
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
     let q = robot.standing_configuration(joints, lift);
     plant.reset(&q, &[0.0; 18]).expect("reset");
@@ -149,12 +155,16 @@ fn noisy_plant(seed: u64) -> PlantSettings {
 fn loop_on_the_estimate(gait: GaitPreset, seed: u64) -> ClosedLoop {
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
-    let mut plant = Plant::new(&robot, noisy_plant(seed)).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
     let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let control = Locomotion::new(robot.clone(), Gait::preset(gait), settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing_with(
+        &robot,
+        &DEFAULT_STANDING_JOINTS,
+        Gait::preset(gait),
+        0.0025,
+        noisy_plant(seed),
+        settings,
+    )
+    .expect("the loop");
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
     sim
@@ -513,12 +523,8 @@ fn anymal_c_stands_and_trots() {
         .expect("readable");
     let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
     let joints = robot.nominal_stance(0.85).expect("a standing pose");
-    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let q = robot.standing_configuration(&joints, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let settings = LocomotionSettings::for_robot(&robot, &joints);
-    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing(&robot, &joints, Gait::preset(GaitPreset::Trot), 0.0025)
+        .expect("the loop");
     let mut r = Record::new();
     r.run(&mut sim, 3.0, &VelocityCommand::default());
     let m = sim.measurement();
@@ -952,16 +958,19 @@ fn trot_with_latency(
     use quadcore::control::JointCommand;
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
-    let settings = noisy_plant(seed);
-    let mut plant = Plant::new(&robot, settings).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
     let mut loop_settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
     if track_body_plan {
         loop_settings = loop_settings.tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
     }
-    let control = Locomotion::new(robot.clone(), Gait::preset(GaitPreset::Trot), loop_settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing_with(
+        &robot,
+        &DEFAULT_STANDING_JOINTS,
+        Gait::preset(GaitPreset::Trot),
+        0.0025,
+        noisy_plant(seed),
+        loop_settings,
+    )
+    .expect("the loop");
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
     let cmd = forward(vx);
@@ -1200,13 +1209,17 @@ fn gallops_turning() {
 fn every_preset_walks_tracking_the_body_plan() {
     let robot = default_robot();
     for preset in GaitPreset::ALL {
-        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-        plant.reset(&q, &[0.0; 18]).expect("reset");
         let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS)
             .tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
-        let control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
-        let mut sim = ClosedLoop::new(plant, control, 0.0025);
+        let mut sim = ClosedLoop::standing_with(
+            &robot,
+            &DEFAULT_STANDING_JOINTS,
+            Gait::preset(preset),
+            0.0025,
+            PlantSettings::default(),
+            settings,
+        )
+        .expect("the loop");
         let mut r = stand_then_walk(&mut sim);
         let cmd = forward(0.5);
         let mut first = None;

@@ -83,7 +83,29 @@ impl ClosedLoop {
         gait: Gait,
         control_period: f64,
     ) -> Result<ClosedLoop, String> {
-        let mut plant = Plant::new(robot, PlantSettings::default())
+        let settings = LocomotionSettings::for_robot(robot, joints);
+        Self::standing_with(
+            robot,
+            joints,
+            gait,
+            control_period,
+            PlantSettings::default(),
+            settings,
+        )
+    }
+
+    /// The same in a plant with `plant` settings (noise, randomized
+    /// physics) and a loop with `settings`: the one constructor behind the
+    /// page, `quadctl sim`, the agreement trials and the closed-loop tests.
+    pub fn standing_with(
+        robot: &Quadruped,
+        joints: &[f64; 12],
+        gait: Gait,
+        control_period: f64,
+        plant: PlantSettings,
+        settings: LocomotionSettings,
+    ) -> Result<ClosedLoop, String> {
+        let mut plant = Plant::new(robot, plant)
             .map_err(|e| format!("the physics plant refused the robot: {e}"))?;
         let height = robot.standing_height(joints);
         if !height.is_finite() || height <= 0.0 {
@@ -95,7 +117,6 @@ impl ClosedLoop {
         plant
             .reset(&q, &[0.0; 18])
             .map_err(|e| format!("the physics plant refused the start pose: {e}"))?;
-        let settings = LocomotionSettings::for_robot(robot, joints);
         let control = Locomotion::new(robot.clone(), gait, settings);
         Ok(ClosedLoop::new(plant, control, control_period))
     }
