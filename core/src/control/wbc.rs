@@ -262,143 +262,33 @@ impl WholeBodyController {
         }
         let rot = base_rotation(q);
         let omega_b = Vector3::new(u[3], u[4], u[5]);
-
-        // Level 1: floating-base equations of motion [3-1], no contact motion [3-2],
-        // friction pyramids [3-3..3-6], torque limits [3-7], and (docs/ALGORITHMS.md 6.3)
-        // the position limits of the joints near one. Row-major rows of length n.
+        let t = TickTerms {
+            nv,
+            n,
+            m,
+            h,
+            jcom,
+            com,
+            com_vel,
+            com_bias,
+            rot,
+            omega_b,
+            feet,
+            contacts,
+            swing,
+        };
         let [l1, l2, l3] = &mut self.levels;
+        // Level 1: what must hold; level 2: the motion tasks; level 3: the rest.
         l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);
-        for r in 0..6 {
-            let row = &mut l1.a_eq[r * n..(r + 1) * n];
-            // M is symmetric: row r is column r.
-            row[..nv].copy_from_slice(m.column(r).as_slice());
-            for (c, &leg) in contacts.iter().enumerate() {
-                let j = &feet.jacobian[leg];
-                // -J_fb^T lambda
-                for k in 0..3 {
-                    row[nv + 3 * c + k] = -j[(k, r)];
-                }
-            }
-            l1.b_eq[r] = -h[r];
-        }
-        for (c, &leg) in contacts.iter().enumerate() {
-            let j = &feet.jacobian[leg];
-            for k in 0..3 {
-                let r = 6 + 3 * c + k;
-                let row = &mut l1.a_eq[r * n..(r + 1) * n];
-                for (col, v) in row[..nv].iter_mut().enumerate() {
-                    *v = j[(k, col)];
-                }
-                l1.b_eq[r] = -feet.bias[leg][k];
-            }
-        }
-        let mu = self.settings.mu;
-        for c in 0..nc {
-            let o = nv + 3 * c;
-            let rows = [(0usize, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)];
-            for (i, (axis, sign)) in rows.iter().enumerate() {
-                // sign * lambda_t - mu lambda_n <= 0
-                let row = &mut l1.d[(4 * c + i) * n..(4 * c + i + 1) * n];
-                row[o + axis] = *sign;
-                row[o + 2] = -mu;
-            }
-        }
-        for jn in 0..nj {
-            let row = 6 + jn;
-            let limit = model.bodies[jn + 1].limits.effort * self.settings.torque_limit_scale;
-            let limit = if limit.is_finite() && limit > 0.0 {
-                limit
-            } else {
-                1e6
-            };
-            let r0 = 4 * nc + 2 * jn;
-            let (upper, lower) = l1.d[r0 * n..(r0 + 2) * n].split_at_mut(n);
-            for (col, mv) in m.column(row).iter().enumerate() {
-                upper[col] = *mv;
-                lower[col] = -*mv;
-            }
-            for (c, &leg) in contacts.iter().enumerate() {
-                for k in 0..3 {
-                    let v = -feet.jacobian[leg][(k, row)];
-                    upper[nv + 3 * c + k] = v;
-                    lower[nv + 3 * c + k] = -v;
-                }
-            }
-            l1.f[r0] = limit - h[row];
-            l1.f[r0 + 1] = limit + h[row];
-        }
-        // Joint position limits: +-du_j <= 2 (room left after u T) / T^2.
-        let t = self.settings.joint_limit_lookahead;
-        let mut r = 4 * nc + 2 * nj;
-        for jn in 0..nj {
-            for side in 0..2 {
-                if limit_rows & (1 << (2 * jn + side)) == 0 {
-                    continue;
-                }
-                let l = &model.bodies[jn + 1].limits;
-                let (qj, uj) = (q[7 + jn], u[6 + jn]);
-                let (sign, room) = if side == 0 {
-                    (1.0, l.upper - qj - uj * t)
-                } else {
-                    (-1.0, qj + uj * t - l.lower)
-                };
-                l1.d[r * n + 6 + jn] = sign;
-                l1.f[r] = 2.0 * room / (t * t);
-                r += 1;
-            }
-        }
-
-        // Level 2: CoM [3-8], base orientation [3-9], swing feet.
-        let g = self.settings.gains;
+        add_dynamics(l1, &t, model, &self.settings, q, u, limit_rows);
         l2.reset(n, 0, 6 + 3 * ns, 0);
-        for k in 0..3 {
-            let row = &mut l2.a_task[k * n..(k + 1) * n];
-            for (col, v) in row[..nv].iter_mut().enumerate() {
-                *v = jcom[(k, col)];
-            }
-            l2.a_task[(3 + k) * n + 3 + k] = 1.0;
-        }
-        let com_acc = reference.com_acceleration
-            + (reference.com_velocity - com_vel) * g.kd_com
-            + (reference.com_position - com) * g.kp_com
-            - com_bias;
-        l2.b_task[..3].copy_from_slice(com_acc.as_slice());
-        let wz = self.settings.com_height_weight;
-        for v in &mut l2.a_task[2 * n..3 * n] {
-            *v *= wz;
-        }
-        l2.b_task[2] *= wz;
-        let err = rotation_log(&(rot.transpose() * reference.base_orientation));
-        let omega_d_b = rot.transpose() * reference.base_angular_velocity;
-        let ang_acc = rot.transpose() * reference.base_angular_acceleration
-            + err * g.kp_orientation
-            + (omega_d_b - omega_b) * g.kd_orientation;
-        l2.b_task[3..6].copy_from_slice(ang_acc.as_slice());
-        for (s, &leg) in swing.iter().enumerate() {
-            let j = &feet.jacobian[leg];
-            let mut vel = Vector3::zeros();
-            for k in 0..3 {
-                let r = 6 + 3 * s + k;
-                let row = &mut l2.a_task[r * n..(r + 1) * n];
-                let mut acc = 0.0;
-                for (col, v) in row[..nv].iter_mut().enumerate() {
-                    *v = j[(k, col)];
-                    acc += *v * u[col];
-                }
-                vel[k] = acc;
-            }
-            let d = &reference.feet[leg];
-            let acc = d.a + (d.v - vel) * g.kd_swing + (d.p - feet.position[leg]) * g.kp_swing
-                - feet.bias[leg];
-            l2.b_task[6 + 3 * s..9 + 3 * s].copy_from_slice(acc.as_slice());
-        }
-
-        // Level 3: contact-force minimization [3-10], a little du for uniqueness.
+        let g = self.settings.gains;
+        add_com_task(l2, 0, &t, reference, &g, self.settings.com_height_weight);
+        add_orientation_task(l2, 3, &t, reference, &g);
+        add_swing_tasks(l2, 6, &t, reference, &g, u);
         l3.reset(n, 0, n, 0);
-        let w = self.settings.du_weight.sqrt();
-        for i in 0..n {
-            l3.a_task[i * n + i] = if i < nv { w } else { 1.0 };
-        }
+        add_regularization(l3, &t, self.settings.du_weight);
+        let mu = self.settings.mu;
 
         self.hierarchy
             .solve(&self.levels, n, 1e-9)
@@ -443,5 +333,209 @@ impl WholeBodyController {
             null_dims,
             levels_solved: solved,
         })
+    }
+}
+
+/// The model's terms at one tick's state, which every task is built from.
+struct TickTerms<'a> {
+    nv: usize,
+    /// Variables: `du` (nv) and the contact forces (3 per contact foot).
+    n: usize,
+    m: &'a nalgebra::DMatrix<f64>,
+    h: &'a [f64],
+    jcom: &'a nalgebra::DMatrix<f64>,
+    com: Vector3<f64>,
+    com_vel: Vector3<f64>,
+    com_bias: Vector3<f64>,
+    rot: Matrix3<f64>,
+    omega_b: Vector3<f64>,
+    feet: &'a FootKinematics,
+    contacts: &'a [usize],
+    swing: &'a [usize],
+}
+
+/// Level 1: the floating-base equations of motion [3-1], no contact motion
+/// [3-2], friction pyramids [3-3..3-6], torque limits [3-7], and
+/// (docs/ALGORITHMS.md 6.3) the position limits of the joints near one.
+/// Row-major rows of length n; `l` reset to its sizes.
+fn add_dynamics(
+    l1: &mut LevelBuffers,
+    t: &TickTerms<'_>,
+    model: &crate::model::Model,
+    settings: &WbcSettings,
+    q: &[f64],
+    u: &[f64],
+    limit_rows: u32,
+) {
+    let (n, nv, m, h, feet, contacts) = (t.n, t.nv, t.m, t.h, t.feet, t.contacts);
+    let (nc, nj) = (contacts.len(), nv - 6);
+    for r in 0..6 {
+        let row = &mut l1.a_eq[r * n..(r + 1) * n];
+        // M is symmetric: row r is column r.
+        row[..nv].copy_from_slice(m.column(r).as_slice());
+        for (c, &leg) in contacts.iter().enumerate() {
+            let j = &feet.jacobian[leg];
+            // -J_fb^T lambda
+            for k in 0..3 {
+                row[nv + 3 * c + k] = -j[(k, r)];
+            }
+        }
+        l1.b_eq[r] = -h[r];
+    }
+    for (c, &leg) in contacts.iter().enumerate() {
+        let j = &feet.jacobian[leg];
+        for k in 0..3 {
+            let r = 6 + 3 * c + k;
+            let row = &mut l1.a_eq[r * n..(r + 1) * n];
+            for (col, v) in row[..nv].iter_mut().enumerate() {
+                *v = j[(k, col)];
+            }
+            l1.b_eq[r] = -feet.bias[leg][k];
+        }
+    }
+    let mu = settings.mu;
+    for c in 0..nc {
+        let o = nv + 3 * c;
+        let rows = [(0usize, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)];
+        for (i, (axis, sign)) in rows.iter().enumerate() {
+            // sign * lambda_t - mu lambda_n <= 0
+            let row = &mut l1.d[(4 * c + i) * n..(4 * c + i + 1) * n];
+            row[o + axis] = *sign;
+            row[o + 2] = -mu;
+        }
+    }
+    for jn in 0..nj {
+        let row = 6 + jn;
+        let limit = model.bodies[jn + 1].limits.effort * settings.torque_limit_scale;
+        let limit = if limit.is_finite() && limit > 0.0 {
+            limit
+        } else {
+            1e6
+        };
+        let r0 = 4 * nc + 2 * jn;
+        let (upper, lower) = l1.d[r0 * n..(r0 + 2) * n].split_at_mut(n);
+        for (col, mv) in m.column(row).iter().enumerate() {
+            upper[col] = *mv;
+            lower[col] = -*mv;
+        }
+        for (c, &leg) in contacts.iter().enumerate() {
+            for k in 0..3 {
+                let v = -feet.jacobian[leg][(k, row)];
+                upper[nv + 3 * c + k] = v;
+                lower[nv + 3 * c + k] = -v;
+            }
+        }
+        l1.f[r0] = limit - h[row];
+        l1.f[r0 + 1] = limit + h[row];
+    }
+    // Joint position limits: +-du_j <= 2 (room left after u T) / T^2.
+    let lookahead = settings.joint_limit_lookahead;
+    let mut r = 4 * nc + 2 * nj;
+    for jn in 0..nj {
+        for side in 0..2 {
+            if limit_rows & (1 << (2 * jn + side)) == 0 {
+                continue;
+            }
+            let l = &model.bodies[jn + 1].limits;
+            let (qj, uj) = (q[7 + jn], u[6 + jn]);
+            let (sign, room) = if side == 0 {
+                (1.0, l.upper - qj - uj * lookahead)
+            } else {
+                (-1.0, qj + uj * lookahead - l.lower)
+            };
+            l1.d[r * n + 6 + jn] = sign;
+            l1.f[r] = 2.0 * room / (lookahead * lookahead);
+            r += 1;
+        }
+    }
+}
+
+/// The CoM task [3-8] in rows `r0..r0 + 3`: the CoM's acceleration the
+/// reference's plus its PD, the vertical row weighed `height_weight`.
+fn add_com_task(
+    l2: &mut LevelBuffers,
+    r0: usize,
+    t: &TickTerms<'_>,
+    reference: &MotionReference,
+    g: &WbcGains,
+    height_weight: f64,
+) {
+    let n = t.n;
+    for k in 0..3 {
+        let row = &mut l2.a_task[(r0 + k) * n..(r0 + k + 1) * n];
+        for (col, v) in row[..t.nv].iter_mut().enumerate() {
+            *v = t.jcom[(k, col)];
+        }
+    }
+    let com_acc = reference.com_acceleration
+        + (reference.com_velocity - t.com_vel) * g.kd_com
+        + (reference.com_position - t.com) * g.kp_com
+        - t.com_bias;
+    l2.b_task[r0..r0 + 3].copy_from_slice(com_acc.as_slice());
+    for v in &mut l2.a_task[(r0 + 2) * n..(r0 + 3) * n] {
+        *v *= height_weight;
+    }
+    l2.b_task[r0 + 2] *= height_weight;
+}
+
+/// The base orientation task [3-9] in rows `r0..r0 + 3`: the base's angular
+/// acceleration (base frame) the reference's plus its PD on the rotation error.
+fn add_orientation_task(
+    l2: &mut LevelBuffers,
+    r0: usize,
+    t: &TickTerms<'_>,
+    reference: &MotionReference,
+    g: &WbcGains,
+) {
+    let n = t.n;
+    for k in 0..3 {
+        l2.a_task[(r0 + k) * n + 3 + k] = 1.0;
+    }
+    let rt = t.rot.transpose();
+    let err = rotation_log(&(rt * reference.base_orientation));
+    let omega_d_b = rt * reference.base_angular_velocity;
+    let ang_acc = rt * reference.base_angular_acceleration
+        + err * g.kp_orientation
+        + (omega_d_b - t.omega_b) * g.kd_orientation;
+    l2.b_task[r0..r0 + 3].copy_from_slice(ang_acc.as_slice());
+}
+
+/// One swing foot's task per swing leg, from row `r0` on, three rows each:
+/// the foot's acceleration its reference's plus its PD.
+fn add_swing_tasks(
+    l2: &mut LevelBuffers,
+    r0: usize,
+    t: &TickTerms<'_>,
+    reference: &MotionReference,
+    g: &WbcGains,
+    u: &[f64],
+) {
+    let (n, feet) = (t.n, t.feet);
+    for (s, &leg) in t.swing.iter().enumerate() {
+        let j = &feet.jacobian[leg];
+        let mut vel = Vector3::zeros();
+        for k in 0..3 {
+            let r = r0 + 3 * s + k;
+            let row = &mut l2.a_task[r * n..(r + 1) * n];
+            let mut acc = 0.0;
+            for (col, v) in row[..t.nv].iter_mut().enumerate() {
+                *v = j[(k, col)];
+                acc += *v * u[col];
+            }
+            vel[k] = acc;
+        }
+        let d = &reference.feet[leg];
+        let acc = d.a + (d.v - vel) * g.kd_swing + (d.p - feet.position[leg]) * g.kp_swing
+            - feet.bias[leg];
+        l2.b_task[r0 + 3 * s..r0 + 3 + 3 * s].copy_from_slice(acc.as_slice());
+    }
+}
+
+/// The last level: contact-force minimization [3-10], a little `du` for
+/// uniqueness (weight `du_weight` against the forces').
+fn add_regularization(l3: &mut LevelBuffers, t: &TickTerms<'_>, du_weight: f64) {
+    let w = du_weight.sqrt();
+    for i in 0..t.n {
+        l3.a_task[i * t.n + i] = if i < t.nv { w } else { 1.0 };
     }
 }
