@@ -18,6 +18,7 @@ use std::sync::Arc;
 use nalgebra::{Matrix3, Vector3};
 
 use super::command_limits::CommandLimits;
+use super::command_shaping::CommandShaper;
 use super::wbc::{MotionReference, WbcError, WbcOutput, WbcSettings, WholeBodyController};
 use crate::gait::{transition, Gait};
 use crate::math::heading_yaw as yaw_of;
@@ -342,27 +343,15 @@ pub struct Locomotion {
     /// The foot touched down before its planned touchdown and stays down until
     /// the planned stance begins (see `walk_tick`).
     landed_early: [bool; 4],
-    /// The command the walk tracks, moving toward the given one at the limited rate.
-    command_reference: VelocityCommand,
+    /// The command on its way to the planner (reference, correction, averages).
+    command: CommandShaper,
     yaw_reference: f64,
     entry: Entry,
     last_time: Option<f64>,
-    /// Time, base x, y, yaw and the commanded distance (yaw frame x, y) of the
-    /// last ticks (ring buffer, newest at `history_head - 1`), for the
-    /// velocities averaged over a gait cycle.
-    history: Box<[[f64; 6]; HISTORY]>,
-    /// Integral of the (rate-limited) command's planar velocity since walking
-    /// began (yaw frame, m): what the cycle averages are compared with.
-    commanded_distance: nalgebra::Vector2<f64>,
     /// The measured base velocity's planar deviation from the tracked CoM
     /// reference, low-passed (world, m/s): what a body plan starts from
     /// beyond the tracked plan's velocity.
     velocity_offset: nalgebra::Vector2<f64>,
-    history_head: usize,
-    history_len: usize,
-    /// What the planner's velocity reference adds to the command (yaw frame),
-    /// the integral of the cycle-averaged velocity error.
-    velocity_correction: nalgebra::Vector2<f64>,
     /// Plans are solved by the owner (see the module docs).
     external_planning: bool,
     /// A posed job not yet taken by the owner.
@@ -372,25 +361,6 @@ pub struct Locomotion {
     next_job_id: u64,
     pub last: TickReport,
 }
-
-/// How close (m/s) the cycle-averaged command must be to the command for the
-/// command to count as steady (see `update_velocity_correction`).
-const STEADY_COMMAND: f64 = 1e-3;
-
-/// Base and command displacement over the last gait cycle.
-struct CycleDisplacement {
-    /// Base displacement (world, horizontal, m).
-    base: nalgebra::Vector2<f64>,
-    /// Commanded displacement (yaw frame, m).
-    commanded: nalgebra::Vector2<f64>,
-    /// Its duration (s).
-    span: f64,
-    /// Base yaw at its start (rad).
-    yaw_at_start: f64,
-}
-
-/// Ticks of base position kept for the cycle-averaged velocity (2.56 s at 400 Hz).
-const HISTORY: usize = 1024;
 
 /// The swing point `p` moved onto the sphere of radius `reach` about `hip`
 /// where it lies outside, its outward velocity and acceleration removed: a
@@ -448,16 +418,11 @@ impl Locomotion {
             swings: [None, None, None, None],
             in_contact: [true; 4],
             landed_early: [false; 4],
-            command_reference: VelocityCommand::default(),
+            command: CommandShaper::new(),
             yaw_reference: 0.0,
             entry: Entry::Done,
             last_time: None,
-            history: Box::new([[0.0; 6]; HISTORY]),
-            commanded_distance: nalgebra::Vector2::zeros(),
             velocity_offset: nalgebra::Vector2::zeros(),
-            history_head: 0,
-            history_len: 0,
-            velocity_correction: nalgebra::Vector2::zeros(),
             external_planning: false,
             job_ready: None,
             job_outstanding: None,
@@ -517,6 +482,12 @@ impl Locomotion {
         self.plan.as_ref().map(|(p, _)| &**p)
     }
 
+    /// The tracked plan with its start time (the loop's clock, s): a plan's
+    /// times count from there.
+    pub fn timed_plan(&self) -> Option<(&MotionPlan, f64)> {
+        self.plan.as_ref().map(|(p, t0)| (&**p, *t0))
+    }
+
     /// The tracked plan, shared: a logger takes it from the tick without
     /// copying it (cloning the `Arc` allocates nothing).
     pub fn shared_plan(&self) -> Option<Arc<MotionPlan>> {
@@ -546,13 +517,10 @@ impl Locomotion {
             self.plan = None;
             self.forget_jobs();
             self.yaw_reference = yaw_of(&m.q);
-            self.history_len = 0;
-            self.commanded_distance = nalgebra::Vector2::zeros();
             self.velocity_offset = nalgebra::Vector2::zeros();
             self.landed_early = [false; 4];
             // Walking starts from standing: the reference accelerates from rest.
-            self.command_reference = VelocityCommand::default();
-            self.velocity_correction = nalgebra::Vector2::zeros();
+            self.command.start_walk();
             self.entry = Entry::Pending;
         }
     }
@@ -566,7 +534,7 @@ impl Locomotion {
         self.forget_jobs();
         self.swings = [None, None, None, None];
         self.yaw_reference = yaw_of(&m.q);
-        self.command_reference = VelocityCommand::default();
+        self.command.stop();
         self.entry = Entry::Done;
     }
 
@@ -712,33 +680,17 @@ impl Locomotion {
     /// accelerations times `dt`.
     /// A non-finite command passes unchanged (the planner rejects it) and
     /// leaves the reference as it was.
+    /// The command rate limited (`max_command_acceleration`, or for the
+    /// gaits that stand on one end's pair `end_support_command_acceleration`).
     fn limit_command(&mut self, command: &VelocityCommand, dt: f64) -> VelocityCommand {
-        if !(command.v.iter().all(|x| x.is_finite()) && command.omega_z.is_finite()) {
-            return *command;
-        }
         let unlimited = |a: f64| a.is_nan() || a <= 0.0;
-        let r = &mut self.command_reference;
-        let dv = command.v - r.v;
         let mut a = self.settings.max_command_acceleration;
         let end = self.settings.end_support_command_acceleration;
         if end > 0.0 && (unlimited(a) || a > end) && oscillating_axes(&self.gait)[0] {
             a = end;
         }
-        let step = a * dt;
-        r.v = if unlimited(a) || dv.norm() <= step {
-            command.v
-        } else {
-            r.v + dv * (step / dv.norm())
-        };
-        let dw = command.omega_z - r.omega_z;
-        let a = self.settings.max_yaw_acceleration;
-        let step = a * dt;
-        r.omega_z = if unlimited(a) || dw.abs() <= step {
-            command.omega_z
-        } else {
-            r.omega_z + step.copysign(dw)
-        };
-        *r
+        self.command
+            .rate_limited(command, dt, a, self.settings.max_yaw_acceleration)
     }
 
     /// One control tick.
@@ -767,7 +719,7 @@ impl Locomotion {
                 // reference then hands the first stride 0.5 m/s more than the
                 // base has (the bound from 0.55 m/s reared up and fell).
                 let command = if matches!(self.entry, Entry::Lean { .. }) {
-                    self.command_reference
+                    self.command.reference()
                 } else {
                     let limited = self.settings.command_limits.clamp(command);
                     self.limit_command(&limited, dt)
@@ -925,7 +877,12 @@ impl Locomotion {
         let start = PlanStart {
             base_position: Vector3::new(m.q[0], m.q[1], m.q[2]),
             base_yaw: yaw_of(&m.q),
-            base_velocity: self.stepping_velocity(m, command),
+            base_velocity: self.command.stepping_velocity(
+                m,
+                command,
+                &self.gait,
+                self.settings.cycle_average_gain,
+            ),
             base_tilt: tilt,
             base_angular_velocity: turn,
             contact_forces: body_now.map(|(b, t)| b.forces[b.step_at(t)]),
@@ -942,7 +899,7 @@ impl Locomotion {
             id: self.next_job_id,
             time: m.time,
             start,
-            command: self.planner_command(command),
+            command: self.command.planner_command(command),
             gait: Arc::clone(&self.gait),
             settings,
             warm: self
@@ -989,11 +946,7 @@ impl Locomotion {
     }
 
     fn record_base(&mut self, m: &Measurement, command: &VelocityCommand, dt: f64) {
-        if command.v.iter().all(|x| x.is_finite()) {
-            self.commanded_distance += command.v * dt;
-        }
-        let c = self.commanded_distance;
-        self.history[self.history_head] = [m.time, m.q[0], m.q[1], yaw_of(&m.q), c.x, c.y];
+        self.command.record(m, command, dt);
         // Against the reference the last tick tracked; a non-finite sample
         // (or setting) restarts the filter rather than poisoning it. Only a
         // body plan starts from it.
@@ -1008,129 +961,12 @@ impl Locomotion {
                 nalgebra::Vector2::zeros()
             };
         }
-        self.history_head = (self.history_head + 1) % HISTORY;
-        self.history_len = (self.history_len + 1).min(HISTORY);
     }
 
-    /// Base velocity averaged over the last gait cycle (world, horizontal), or
-    /// `None` before a whole cycle has been recorded.
-    fn cycle_velocity(&self, m: &Measurement) -> Option<nalgebra::Vector2<f64>> {
-        self.cycle_displacement(m).map(|c| c.base / c.span)
-    }
-
-    /// Base displacement over the last gait cycle (world, horizontal), with
-    /// the command's over the same span, or `None` before a whole cycle has
-    /// been recorded.
-    fn cycle_displacement(&self, m: &Measurement) -> Option<CycleDisplacement> {
-        let span = self.gait.cycle;
-        for i in 1..=self.history_len {
-            let s = self.history[(self.history_head + HISTORY - i) % HISTORY];
-            if m.time - s[0] >= span - 1e-9 {
-                return Some(CycleDisplacement {
-                    base: nalgebra::Vector2::new(m.q[0] - s[1], m.q[1] - s[2]),
-                    commanded: self.commanded_distance - nalgebra::Vector2::new(s[4], s[5]),
-                    span: m.time - s[0],
-                    yaw_at_start: s[3],
-                });
-            }
-        }
-        None
-    }
-
-    /// The command averaged over the last gait cycle (yaw frame): what the
-    /// cycle-averaged base velocity should be. While the command ramps
-    /// (`max_command_acceleration`) it lags the command by half a cycle
-    /// times the ramp; comparing the average with the command itself would
-    /// read that lag as an error (0.4 m/s for the 0.8 s trot ramping to
-    /// 1 m/s) and wind the velocity correction up.
-    fn cycle_command(&self, m: &Measurement, command: &VelocityCommand) -> nalgebra::Vector2<f64> {
-        self.cycle_displacement(m)
-            .map(|c| c.commanded / c.span)
-            .unwrap_or(command.v)
-    }
-
-    /// Integrates the cycle-averaged velocity error into the planner's
-    /// velocity correction. The average is taken in the yaw frame of the
-    /// cycle's middle heading (the chord of a circular arc points there), so a
-    /// walk on a curve compares like with like.
-    fn update_velocity_correction(&mut self, m: &Measurement, command: &VelocityCommand, dt: f64) {
-        let Some(CycleDisplacement {
-            base: d,
-            commanded,
-            span,
-            yaw_at_start: yaw0,
-        }) = self.cycle_displacement(m)
-        else {
-            return;
-        };
-        let expected = commanded / span;
-        // Only a command held for a whole cycle is integrated against: while it
-        // ramps, and for a cycle after, the base lags it the way any body
-        // accelerated by its legs does, and integrating that lag winds the
-        // correction up (the 0.8 s trot ramped to 1 m/s then overshoots to
-        // 1.3 m/s and falls). The correction is for a steady shortfall.
-        if (expected - command.v).norm() > STEADY_COMMAND {
-            return;
-        }
-        let turn = (yaw_of(&m.q) - yaw0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
-        let (sn, cs) = (yaw0 + 0.5 * turn).sin_cos();
-        let average = nalgebra::Vector2::new(cs * d.x + sn * d.y, -sn * d.x + cs * d.y) / span;
-        let rate = self.settings.velocity_correction_rate * dt;
-        for ax in 0..2 {
-            // max / min rather than clamp: a NaN or negative limit must not panic.
-            let limit = (self.settings.velocity_correction_limit * command.v.norm()).max(0.0);
-            let c = self.velocity_correction[ax] + (expected[ax] - average[ax]) * rate;
-            // A non-finite command leaves no correction.
-            self.velocity_correction[ax] = if c.is_finite() {
-                c.max(-limit).min(limit)
-            } else {
-                0.0
-            };
-        }
-    }
-
-    /// The velocity the planner aims at, the `v_ref` of the path regularizer
-    /// [2-2] and of the foothold references [2-20]: the command plus the
-    /// integral of the cycle-averaged velocity error. A plan only ever aims at
-    /// its own horizon, and where its ZMP constraints slow the CoM (a static
-    /// walk's three-foot triangles) the footholds follow the slower base and
-    /// nothing else brings the average speed back to the command.
+    /// The velocity the planner aims at: the command plus the integral of
+    /// the cycle-averaged velocity error ([`CommandShaper::planner_command`]).
     pub fn planner_command(&self, command: &VelocityCommand) -> VelocityCommand {
-        VelocityCommand {
-            v: command.v + self.velocity_correction,
-            omega_z: command.omega_z,
-        }
-    }
-
-    /// The base velocity the footholds' inverted-pendulum term reacts to: the
-    /// measured one, except along the axes where the gait's own motion swings
-    /// within the cycle (see [`oscillating_axes`]): there the cycle average, so
-    /// the feet correct drift but do not chase the gait's natural sway (a pace
-    /// crosses between its support lines at 0.5 to 0.85 m/s sideways every half
-    /// cycle), with [`LocomotionSettings::cycle_average_gain`] on the error.
-    fn stepping_velocity(&self, m: &Measurement, command: &VelocityCommand) -> Vector3<f64> {
-        let measured = Vector3::new(m.u[0], m.u[1], m.u[2]);
-        let axes = oscillating_axes(&self.gait);
-        if !(axes[0] || axes[1]) {
-            return measured;
-        }
-        let yaw = yaw_of(&m.q);
-        let (sn, cs) = yaw.sin_cos();
-        let to_yaw = |v: nalgebra::Vector2<f64>| {
-            nalgebra::Vector2::new(cs * v.x + sn * v.y, -sn * v.x + cs * v.y)
-        };
-        let mut v = to_yaw(measured.xy());
-        // Before a whole cycle is recorded, the command stands in for the average.
-        let avg = self.cycle_velocity(m).map(to_yaw);
-        let expected = self.cycle_command(m, command);
-        for (ax, &osc) in axes.iter().enumerate() {
-            if osc {
-                let error = avg.map(|a| a[ax] - expected[ax]).unwrap_or(0.0);
-                v[ax] = command.v[ax] + self.settings.cycle_average_gain * error;
-            }
-        }
-        Vector3::new(cs * v.x - sn * v.y, sn * v.x + cs * v.y, measured.z)
+        self.command.planner_command(command)
     }
 
     /// Time from `t` to the gait's next touchdown or liftoff (s), by its clock;
@@ -1194,7 +1030,7 @@ impl Locomotion {
         if m.time >= end {
             self.entry = Entry::Done;
             self.plan = None;
-            self.history_len = 0;
+            self.command.forget_track();
             return None;
         }
         // Quintic blend from level, at rest at both ends.
@@ -1250,7 +1086,14 @@ impl Locomotion {
         self.yaw_reference += command.omega_z * dt;
         self.switch_gait_if_due(m);
         self.record_base(m, command, dt);
-        self.update_velocity_correction(m, command, dt);
+        self.command.update_correction(
+            m,
+            command,
+            dt,
+            self.gait.cycle,
+            self.settings.velocity_correction_rate,
+            self.settings.velocity_correction_limit,
+        );
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [docs/ALGORITHMS.md 2.2]: the liftoff would
         // come up to 20 ms early, before the incoming feet are down (a flight

@@ -12,6 +12,7 @@ pub use locomotion::{
 };
 pub mod closed_loop;
 pub mod command_limits;
+pub mod command_shaping;
 pub use command_limits::CommandLimits;
 pub mod fall;
 pub use closed_loop::{ClosedLoop, TickLog};
