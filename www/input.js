@@ -91,9 +91,17 @@ export function bindShortcuts({ togglePanels, undo, redo }) {
 /// The velocity command: the sliders (vx, vy, wz), overridden by a gamepad's
 /// sticks outside their deadzone, those by the keys held. `sliders()` reads
 /// the sliders alone; `command()` all of it, once a frame, and names its source
-/// on the page.
-export function createCommand() {
+/// on the page. `limits` are the loop's ([forward, lateral, yaw rate], from the
+/// core): the sliders, and so the sticks, end there.
+export function createCommand(limits) {
   const sliders = ['vx', 'vy', 'wz'].map((id) => $(id));
+  sliders.forEach((s, k) => {
+    const l = limits && Number(limits[k]);
+    if (Number.isFinite(l) && l > 0) {
+      s.min = String(-l);
+      s.max = String(l);
+    }
+  });
   const showValues = () => sliders.forEach((s) => { $(`${s.id}-out`).textContent = Number(s.value).toFixed(2); });
   sliders.forEach((s) => s.addEventListener('input', showValues));
   $('stop').addEventListener('click', () => { sliders.forEach((s) => { s.value = '0'; }); showValues(); });

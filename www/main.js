@@ -49,7 +49,7 @@ async function main() {
   window.addEventListener('resize', () => fitCanvas(designer));
 
   const presets = gait_presets();
-  const command = createCommand();
+  const command = createCommand(designer.command_limits());
   let verdict = null;
   const gaitPanel = createGaitPanel(designer, presets, { onShown: () => verdict && verdict.wanted() });
   verdict = createVerdict(designer, gaitPanel.timeline.markReasons);

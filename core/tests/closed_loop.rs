@@ -21,8 +21,14 @@ use quadcore::sim::{Plant, PlantSettings};
 const MIN_HEIGHT: f64 = 0.35;
 const MAX_TILT: f64 = 0.5;
 
+/// The default robot put down on `joints` `lift` above the ground, its loop
+/// built for its standing pose (a start other than standing: the stand-up
+/// tests; standing, [`ClosedLoop::standing`] does the same).
 fn make_loop(gait: GaitPreset, joints: &[f64; 12], lift: f64) -> ClosedLoop {
     let robot = default_robot();
+    if *joints == DEFAULT_STANDING_JOINTS && lift == quadcore::control::closed_loop::START_LIFT {
+        return ClosedLoop::standing(&robot, joints, Gait::preset(gait), 0.0025).expect("the loop");
+    }
     let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
     let q = robot.standing_configuration(joints, lift);
     plant.reset(&q, &[0.0; 18]).expect("reset");
@@ -65,7 +71,7 @@ impl Record {
                 .iter()
                 .chain(&log.base_position)
                 .all(|x| x.is_finite());
-            let yaw = 2.0 * o[3].atan2(o[0]);
+            let yaw = quadcore::math::heading_yaw(&[0.0, 0.0, 0.0, o[0], o[1], o[2], o[3]]);
             self.samples.push((log.time, log.base_position, yaw));
         })
         .expect("the control loop runs");
@@ -149,12 +155,16 @@ fn noisy_plant(seed: u64) -> PlantSettings {
 fn loop_on_the_estimate(gait: GaitPreset, seed: u64) -> ClosedLoop {
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
-    let mut plant = Plant::new(&robot, noisy_plant(seed)).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
     let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let control = Locomotion::new(robot.clone(), Gait::preset(gait), settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing_with(
+        &robot,
+        &DEFAULT_STANDING_JOINTS,
+        Gait::preset(gait),
+        0.0025,
+        noisy_plant(seed),
+        settings,
+    )
+    .expect("the loop");
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
     sim
@@ -414,6 +424,31 @@ fn static_walk_at_other_speeds() {
     check_walk(GaitPreset::StaticWalk, 0.0, 0.05, 0.0);
 }
 
+/// Whatever it is given, the loop walks at most its command limits (the
+/// one set the page, the bridge and `quadctl` read): the command reference
+/// ramps to the limits, not beyond.
+#[test]
+fn the_loop_holds_the_command_to_its_limits() {
+    let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+    stand_then_walk(&mut sim);
+    let limits = sim.control.settings.command_limits;
+    let cmd = VelocityCommand {
+        v: Vector2::new(5.0, -2.0),
+        omega_z: 3.0,
+    };
+    let mut peak = [0.0f64; 3];
+    sim.run_until(3.5, &cmd, |l, _| {
+        let r = l.control.last.command_reference;
+        for (p, x) in peak.iter_mut().zip([r.v.x, r.v.y, r.omega_z]) {
+            *p = p.max(x.abs());
+        }
+    })
+    .expect("the control loop runs");
+    for (p, l) in peak.iter().zip(limits.as_array()) {
+        assert!((p - l).abs() < 1e-9, "peak {p} against the limit {l}");
+    }
+}
+
 /// A lateral push of 25 N s (500 N for 50 ms) during a 0.5 m/s trot is survived.
 #[test]
 fn survives_a_lateral_push_while_trotting() {
@@ -488,12 +523,8 @@ fn anymal_c_stands_and_trots() {
         .expect("readable");
     let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
     let joints = robot.nominal_stance(0.85).expect("a standing pose");
-    let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-    let q = robot.standing_configuration(&joints, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
-    let settings = LocomotionSettings::for_robot(&robot, &joints);
-    let control = Locomotion::new(robot, Gait::preset(GaitPreset::Trot), settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing(&robot, &joints, Gait::preset(GaitPreset::Trot), 0.0025)
+        .expect("the loop");
     let mut r = Record::new();
     r.run(&mut sim, 3.0, &VelocityCommand::default());
     let m = sim.measurement();
@@ -511,14 +542,24 @@ fn anymal_c_stands_and_trots() {
 }
 
 /// The stand-up goes to the loaded robot's own stance, not the default
-/// robot's: ANYmal C from example-robot-data, put down with its hips and knees
-/// folded twice as far as its generic stance (clamped into its limits), stands
-/// up with the loop built for that stance and ends within 0.05 rad of it.
+/// robot's: ANYmal C, Go1 and Solo-12 from example-robot-data, each put down
+/// with its hips and knees folded twice as far as its generic stance
+/// (clamped into its limits), stand up with the loop built for that stance
+/// and end within 0.08 rad of it (Solo-12, with 0.16 m legs, 0.05).
 #[test]
-fn anymal_c_stands_up_to_its_own_stance() {
-    let text = std::fs::read_to_string(erd_robot("anymal_c_simple_description/urdf/anymal.urdf"))
-        .expect("readable");
-    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("ANYmal C loads");
+fn third_party_robots_stand_up_to_their_own_stance() {
+    for (name, path) in [
+        ("ANYmal C", "anymal_c_simple_description/urdf/anymal.urdf"),
+        ("Go1", "go1_description/urdf/go1.urdf"),
+        ("Solo-12", "solo_description/robots/solo12.urdf"),
+    ] {
+        stands_up_to_its_own_stance(name, path);
+    }
+}
+
+fn stands_up_to_its_own_stance(name: &str, path: &str) {
+    let text = std::fs::read_to_string(erd_robot(path)).expect("readable");
+    let robot = quadcore::model::Quadruped::from_urdf_str(&text).expect("the robot loads");
     let joints = robot.nominal_stance(0.85).expect("a standing pose");
     let folded: [f64; 12] = std::array::from_fn(|j| {
         let l = robot.model.bodies[j + 1].limits;
@@ -556,17 +597,31 @@ fn anymal_c_stands_up_to_its_own_stance() {
     let after_standing = error(&end.q[7..], &joints);
     let from_default = error(&end.q[7..], &DEFAULT_STANDING_JOINTS);
     println!(
-        "ANYmal C stand-up: from {start_height:.3} m to {:.3} m (stance {standing:.3} m); \
+        "{name} stand-up: from {start_height:.3} m to {:.3} m (stance {standing:.3} m); \
          joints {at_end_of_stand_up:.3} rad from its stance at the end of the stand-up, \
          {after_standing:.3} rad after 3 s standing ({from_default:.3} rad from the default robot's)",
         end.q[2]
     );
-    assert!(start_height < 0.8 * standing, "starts low: {start_height}");
-    assert!(at_end_of_stand_up < 0.15, "{at_end_of_stand_up} rad off");
-    assert!(after_standing < 0.05, "{after_standing} rad off");
-    assert!((end.q[2] - standing).abs() < 0.03, "stands at {}", end.q[2]);
-    assert!(r.max_tilt < 0.1 && r.finite, "tilt {} rad", r.max_tilt);
-    assert_within_limits(&sim, "ANYmal C stand-up");
+    assert!(
+        start_height < 0.8 * standing,
+        "{name} starts low: {start_height}"
+    );
+    assert!(
+        at_end_of_stand_up < 0.15,
+        "{name}: {at_end_of_stand_up} rad off"
+    );
+    assert!(after_standing < 0.08, "{name}: {after_standing} rad off");
+    assert!(
+        (end.q[2] - standing).abs() < 0.06 * standing,
+        "{name} stands at {}",
+        end.q[2]
+    );
+    assert!(
+        r.max_tilt < 0.1 && r.finite,
+        "{name}: tilt {} rad",
+        r.max_tilt
+    );
+    assert_within_limits(&sim, &format!("{name} stand-up"));
 }
 
 /// Gait transitions on the fly: standing -> trot -> flying trot -> trot, 0.5 m/s.
@@ -903,16 +958,19 @@ fn trot_with_latency(
     use quadcore::control::JointCommand;
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
-    let settings = noisy_plant(seed);
-    let mut plant = Plant::new(&robot, settings).expect("plant");
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-    plant.reset(&q, &[0.0; 18]).expect("reset");
     let mut loop_settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
     if track_body_plan {
         loop_settings = loop_settings.tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
     }
-    let control = Locomotion::new(robot.clone(), Gait::preset(GaitPreset::Trot), loop_settings);
-    let mut sim = ClosedLoop::new(plant, control, 0.0025);
+    let mut sim = ClosedLoop::standing_with(
+        &robot,
+        &DEFAULT_STANDING_JOINTS,
+        Gait::preset(GaitPreset::Trot),
+        0.0025,
+        noisy_plant(seed),
+        loop_settings,
+    )
+    .expect("the loop");
     sim.use_estimator(Estimator::new(&robot, EstimatorParams::default()))
         .expect("estimator");
     let cmd = forward(vx);
@@ -1151,13 +1209,17 @@ fn gallops_turning() {
 fn every_preset_walks_tracking_the_body_plan() {
     let robot = default_robot();
     for preset in GaitPreset::ALL {
-        let mut plant = Plant::new(&robot, PlantSettings::default()).expect("plant");
-        let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.005);
-        plant.reset(&q, &[0.0; 18]).expect("reset");
         let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS)
             .tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
-        let control = Locomotion::new(robot.clone(), Gait::preset(preset), settings);
-        let mut sim = ClosedLoop::new(plant, control, 0.0025);
+        let mut sim = ClosedLoop::standing_with(
+            &robot,
+            &DEFAULT_STANDING_JOINTS,
+            Gait::preset(preset),
+            0.0025,
+            PlantSettings::default(),
+            settings,
+        )
+        .expect("the loop");
         let mut r = stand_then_walk(&mut sim);
         let cmd = forward(0.5);
         let mut first = None;

@@ -6,8 +6,7 @@
 #![allow(clippy::needless_range_loop)] // four legs indexing several per-leg arrays
 
 use nalgebra::{Vector2, Vector3};
-use quadcore::control::closed_loop::FALL_TILT;
-use quadcore::control::{ClosedLoop, Mode};
+use quadcore::control::{ClosedLoop, CommandLimits, Mode};
 use quadcore::gait::{Gait, GaitEditor, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::model::Quadruped;
@@ -164,34 +163,10 @@ pub mod colors {
     pub const FORCE: [f32; 4] = [0.15, 0.15, 0.15, 1.0];
 }
 
-pub(crate) fn yaw_of(q: &[f64]) -> f64 {
-    let (w, x, y, z) = (q[3], q[4], q[5], q[6]);
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
+pub(crate) use quadcore::math::heading_yaw as yaw_of;
 
 fn f3(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
-}
-
-/// Signed distance of `p` inside a convex CCW polygon (negative outside).
-pub fn polygon_margin(vertices: &[Vector2<f64>], p: Vector2<f64>) -> Option<f64> {
-    if vertices.len() < 3 {
-        return None;
-    }
-    let mut m = f64::INFINITY;
-    for k in 0..vertices.len() {
-        let a = vertices[k];
-        let b = vertices[(k + 1) % vertices.len()];
-        let e = b - a;
-        let len = e.norm();
-        if len < 1e-12 {
-            continue;
-        }
-        // Inward normal of a CCW edge: rotate the edge by +90 degrees.
-        let n = Vector2::new(-e.y, e.x) / len;
-        m = m.min(n.dot(&(p - a)));
-    }
-    m.is_finite().then_some(m)
 }
 
 pub struct Designer {
@@ -365,18 +340,23 @@ impl Designer {
         self.set_gait(Gait::preset(p))
     }
 
+    /// Held to the loop's limits; a non-finite axis is zero.
     pub fn set_command(&mut self, vx: f64, vy: f64, wz: f64) {
-        let ok = |x: f64, lim: f64| {
-            if x.is_finite() {
-                x.clamp(-lim, lim)
-            } else {
-                0.0
-            }
-        };
-        self.command = VelocityCommand {
-            v: Vector2::new(ok(vx, 1.5), ok(vy, 1.0)),
-            omega_z: ok(wz, 2.0),
-        };
+        let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+        self.command = self
+            .sim
+            .control
+            .settings
+            .command_limits
+            .clamp(&VelocityCommand {
+                v: Vector2::new(finite(vx), finite(vy)),
+                omega_z: finite(wz),
+            });
+    }
+
+    /// The command limits the page's sliders and keys end at.
+    pub fn command_limits(&self) -> CommandLimits {
+        self.sim.control.settings.command_limits
     }
 
     pub fn pause(&mut self) {
@@ -584,7 +564,10 @@ impl Designer {
             _ => None,
         };
         let zmp_margin = match (active, zmp_measured) {
-            (Some(seg), Some(z)) => polygon_margin(&seg.polygon.vertices, z),
+            (Some(seg), Some(z)) => {
+                let d = seg.polygon.signed_distance(&z);
+                d.is_finite().then_some(d)
+            }
             _ => None,
         };
         let support_polygon = active
@@ -603,7 +586,7 @@ impl Designer {
             sim_error: self.sim_error.clone(),
             fallen: self.sim.fallen(),
             fall_height: self.sim.fall_height(),
-            fall_tilt: FALL_TILT,
+            fall_tilt: self.sim.fall_rule.max_tilt,
             body_on_ground: self.sim.plant.body_on_ground(),
             paused: self.paused,
             speed: self.speed,
@@ -812,19 +795,6 @@ mod tests {
     fn clock() -> impl Fn() -> f64 {
         let t0 = std::time::Instant::now();
         move || t0.elapsed().as_secs_f64() * 1e3
-    }
-
-    #[test]
-    fn margin_of_a_square() {
-        let sq = [
-            Vector2::new(0.0, 0.0),
-            Vector2::new(1.0, 0.0),
-            Vector2::new(1.0, 1.0),
-            Vector2::new(0.0, 1.0),
-        ];
-        assert!((polygon_margin(&sq, Vector2::new(0.5, 0.5)).unwrap() - 0.5).abs() < 1e-12);
-        assert!((polygon_margin(&sq, Vector2::new(1.5, 0.5)).unwrap() + 0.5).abs() < 1e-12);
-        assert!(polygon_margin(&sq[..2], Vector2::zeros()).is_none());
     }
 
     #[test]

@@ -1129,6 +1129,9 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     }, axes);
     const source = () => page.locator('#input-source').textContent();
     const limits = await page.evaluate(() => ['vx', 'vy', 'wz'].map((id) => Number(document.getElementById(id).max)));
+    // The sliders end at the loop's limits, which the core owns.
+    const core = await page.evaluate(() => Array.from(window.quadcore.designer.command_limits()));
+    assert(limits.every((l, k) => l === core[k]), `sliders end at ${limits}, the core's limits are ${core}`);
     try {
       await pad([0.1, -0.1, 0.1, 0]);
       await waitSim(page, 0.1);
