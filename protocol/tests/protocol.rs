@@ -7,7 +7,8 @@ use quadproto::*;
 
 // ---------------------------------------------------------------- helpers
 
-#[path = "support/alloc_count.rs"]
+// The allocation counter the core's tests use (one copy, in core/tests/support).
+#[path = "../../core/tests/support/alloc_count.rs"]
 mod alloc_count;
 use alloc_count::count as count_allocs;
 

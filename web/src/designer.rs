@@ -179,8 +179,6 @@ pub struct Designer {
     paused: bool,
     speed: f64,
     walking: bool,
-    /// Plant time at which the current plan starts (plan times are relative to it).
-    plan_t0: Option<f64>,
     plans: u64,
     plan_tick_ms: Option<f64>,
     tick_ms: f64,
@@ -222,7 +220,6 @@ impl Designer {
             paused: false,
             speed: 1.0,
             walking: false,
-            plan_t0: None,
             plans: 0,
             plan_tick_ms: None,
             tick_ms: 0.0,
@@ -263,7 +260,6 @@ impl Designer {
     fn install(&mut self, sim: ClosedLoop) {
         self.sim = sim;
         self.walking = false;
-        self.plan_t0 = None;
         self.plan_tick_ms = None;
         self.sim_error = None;
         self.owed = 0.0;
@@ -311,7 +307,6 @@ impl Designer {
         if self.sim.control.requested_gait() != self.editor.gait() {
             let m = self.sim.measurement();
             self.sim.control.set_gait(self.editor.gait().clone(), &m);
-            self.plan_t0 = None;
         }
         out
     }
@@ -411,16 +406,13 @@ impl Designer {
             let m = self.sim.measurement();
             self.sim.control.walk(&m);
             self.walking = true;
-            self.plan_t0 = None;
         }
-        let mut replanned_at = None;
+        let mut replanned = false;
         let t0 = now_ms();
         let limited = &mut self.torque_limited_until;
         let mut at_limit = false;
         let r = self.sim.run_one_tick(&self.command, |l, log| {
-            if l.control.last.replanned {
-                replanned_at = Some(log.time);
-            }
+            replanned |= l.control.last.replanned;
             let limits = l.plant.effort_limits();
             for (j, until) in limited.iter_mut().enumerate() {
                 if log.joint_torques[j].abs() >= TORQUE_LIMIT_FRACTION * limits[j] {
@@ -442,8 +434,7 @@ impl Designer {
             let kd = self.robot.safe_damping();
             self.sim.stop_commanding(kd);
         }
-        if let Some(t) = replanned_at {
-            self.plan_t0 = Some(t);
+        if replanned {
             self.plans += 1;
             self.plan_tick_ms = Some(dt_ms);
         } else {
@@ -537,10 +528,10 @@ impl Designer {
 
     /// Time since the current plan's start, when there is one.
     fn plan_time(&self) -> Option<f64> {
-        match (self.sim.control.plan(), self.plan_t0) {
-            (Some(_), Some(t0)) => Some(self.time() - t0),
-            _ => None,
-        }
+        self.sim
+            .control
+            .timed_plan()
+            .map(|(_, t0)| self.time() - t0)
     }
 
     pub fn state(&self) -> DesignerState {
