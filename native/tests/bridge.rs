@@ -129,10 +129,16 @@ fn emulator(extra: &[&str]) -> (Proc, String) {
     (p, path)
 }
 
-/// `quadctl bridge --port PATH --rate R` plus `extra`.
+/// `quadctl bridge --port PATH --rate R` plus `extra` (and `--max-missed 40` unless given).
 fn bridge_on(path: &str, extra: &[&str]) -> Proc {
     let r = rate();
     let mut args = vec!["bridge", "--port", path, "--rate", &r];
+    // A State gap on the shared test machine is not what these runs test (a
+    // fresh clone's run stopped a stand-up test on "no State for 25.8 ms"
+    // with two suites on two cores); the State timeout has its own test.
+    if !extra.contains(&"--max-missed") {
+        args.extend_from_slice(&["--max-missed", "40"]);
+    }
     args.extend_from_slice(extra);
     spawn(&args)
 }
