@@ -217,7 +217,7 @@ fn fall(tick: &TickLog, rule: &FallRule, stand: f64) -> Option<Stop> {
         Fall::Tilted { tilt, bound } => {
             Stop::crossed("tilt", tilt, bound, "rad", tick.time, message)
         }
-        Fall::NotFinite => Stop::plain("not_finite", tick.time, message),
+        Fall::NotFinite | Fall::BodyOnGround => Stop::plain(fall.rule(), tick.time, message),
     })
 }
 

@@ -62,10 +62,16 @@ impl ClosedLoop {
         self.fall_rule.min_base_height
     }
 
-    /// Whether the robot has fallen now, and why ([`FallRule::judge`] on
-    /// the plant's true state).
+    /// Whether the robot has fallen now, and why: [`FallRule::judge`] on
+    /// the plant's true state, or its body on the ground (a robot pushed
+    /// over can come to rest on its belly above the height bound: the
+    /// default robot's base at 0.29 m, the bound 0.28 m). Walking touches
+    /// the ground with the feet alone (the closed-loop suite holds every
+    /// gait to it).
     pub fn fall(&self) -> Option<Fall> {
-        self.fall_rule.judge(&self.plant.state().q)
+        self.fall_rule
+            .judge(&self.plant.state().q)
+            .or_else(|| self.plant.body_on_ground().then_some(Fall::BodyOnGround))
     }
 
     /// Whether the robot has fallen now.

@@ -16,6 +16,9 @@ pub enum Fall {
     Tilted { tilt: f64, bound: f64 },
     /// The state holds a non-finite number.
     NotFinite,
+    /// Something but a foot touches the ground (the body, a knee): known
+    /// where the ground truth is, in the plant ([`crate::control::ClosedLoop::fall`]).
+    BodyOnGround,
 }
 
 impl Fall {
@@ -25,6 +28,7 @@ impl Fall {
             Fall::Low { .. } => "height",
             Fall::Tilted { .. } => "tilt",
             Fall::NotFinite => "not_finite",
+            Fall::BodyOnGround => "body_contact",
         }
     }
 }
@@ -43,6 +47,7 @@ impl std::fmt::Display for Fall {
                 bound.to_degrees()
             ),
             Fall::NotFinite => write!(f, "the base state holds a non-finite number"),
+            Fall::BodyOnGround => write!(f, "the body (not a foot) touches the ground"),
         }
     }
 }

@@ -781,7 +781,7 @@ fn judge_body(
                 let (amount, unit) = match fall {
                     Fall::Low { height, bound } => (bound - height, "m"),
                     Fall::Tilted { tilt, bound } => (tilt - bound, "rad"),
-                    Fall::NotFinite => (f64::INFINITY, "m"),
+                    Fall::NotFinite | Fall::BodyOnGround => (f64::INFINITY, "m"),
                 };
                 c.add(ReasonKind::Support, None, 0, t, amount, unit, None, || {
                     format!(
