@@ -1,6 +1,7 @@
 //! The hierarchical controller on its own: priorities, standing statics.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use quadcore::control::wbc::{TaskPriorities, WbcError, WbcOutput};
 use quadcore::control::{
     solve_hierarchy, Level, MotionReference, WbcSettings, WholeBodyController,
 };
@@ -236,4 +237,72 @@ fn joint_limits_brake_a_knee_running_into_its_stop() {
         without > knee.upper + 0.02,
         "without the rows the knee should run past its limit: {without}"
     );
+}
+
+/// The motion tasks' levels come from the settings (`WbcSettings::priorities`).
+/// A swing foot asked to rise faster than the torque limits allow competes
+/// with the base in level 2; moved to level 3, the base's tasks are met
+/// first and the swing foot gets what is left. A level other than 2 or 3 is
+/// an error, not a panic.
+#[test]
+fn the_settings_order_the_motion_tasks() {
+    let robot = default_robot();
+    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
+    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let u = vec![0.0; 18];
+    let mut reference = standing_reference(&start, &robot);
+    reference.contacts = [false, true, true, true];
+    reference.feet[0].p += Vector3::new(0.0, 0.0, 0.5);
+    let solve = |priorities: TaskPriorities| {
+        let settings = WbcSettings {
+            priorities,
+            ..WbcSettings::default()
+        };
+        WholeBodyController::new(&robot, settings).compute(&robot, &q, &u, &reference)
+    };
+    let mut data = quadcore::model::Data::new(&robot.model);
+    quadcore::model::center_of_mass(&robot.model, &mut data, &q);
+    let mut feet = quadcore::model::FootKinematics::new(&robot.model);
+    feet.update(&robot, &mut data, &q, &u);
+    // At rest on the reference the base's tasks ask for no acceleration at
+    // all (no bias, no PD error); the swing foot's for its PD's.
+    let base_error = |out: &WbcOutput| {
+        let com = &data.com_jacobian * out.du;
+        (com.norm().powi(2) + out.du.fixed_rows::<3>(3).norm().powi(2)).sqrt()
+    };
+    let swing_acceleration = |out: &WbcOutput| (&feet.jacobian[0] * out.du)[2];
+    let equal = solve(TaskPriorities::default()).expect("controls");
+    let base_first = solve(TaskPriorities {
+        swing: 3,
+        ..TaskPriorities::default()
+    })
+    .expect("controls");
+    assert!(
+        base_error(&equal) > 1e-2,
+        "the swing and the base conflict in level 2: base error {}",
+        base_error(&equal)
+    );
+    assert!(
+        base_error(&base_first) < 0.1 * base_error(&equal),
+        "base first: base error {} vs {} with equal levels",
+        base_error(&base_first),
+        base_error(&equal)
+    );
+    assert!(
+        swing_acceleration(&base_first) < swing_acceleration(&equal),
+        "the swing foot gets less: {} vs {}",
+        swing_acceleration(&base_first),
+        swing_acceleration(&equal)
+    );
+    assert!(swing_acceleration(&base_first) > 0.0, "but still rises");
+    for bad in [0, 1, 4] {
+        let r = solve(TaskPriorities {
+            com: bad,
+            ..TaskPriorities::default()
+        });
+        assert!(
+            matches!(r, Err(WbcError::InvalidSettings(_))),
+            "priority {bad}: {r:?}"
+        );
+    }
 }

@@ -52,6 +52,53 @@ pub struct WbcSettings {
     /// knew nothing of, and the impacts rolled the base over. 0 turns them off.
     pub joint_limit_margin: f64,
     pub joint_limit_lookahead: f64,
+    /// Which level each motion task's rows go in (docs/ALGORITHMS.md 6.2).
+    pub priorities: TaskPriorities,
+}
+
+/// The level of each motion task: 2, below physics and limits (level 1),
+/// or 3, where the contact forces and `du` are regularized and a task only
+/// takes what the levels above leave free. Level 1 holds what must hold
+/// (the dynamics, the contacts, the friction pyramids, the limits) and is
+/// not a choice.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TaskPriorities {
+    pub com: u8,
+    pub orientation: u8,
+    pub swing: u8,
+}
+
+impl Default for TaskPriorities {
+    /// Every motion task in level 2: the base and the swing feet traded by
+    /// their weights ([`WbcSettings::com_height_weight`]), none above another.
+    fn default() -> Self {
+        Self {
+            com: 2,
+            orientation: 2,
+            swing: 2,
+        }
+    }
+}
+
+impl TaskPriorities {
+    /// The level's index (0-based) of a priority, or an error for one that is not 2 or 3.
+    fn level(p: u8, task: &str) -> Result<usize, WbcError> {
+        match p {
+            2 | 3 => Ok(usize::from(p) - 1),
+            _ => Err(WbcError::InvalidSettings(format!(
+                "the {task} task's priority is {p}; it must be 2 or 3"
+            ))),
+        }
+    }
+
+    /// Per task (CoM, orientation, swing) its level index.
+    fn levels(&self) -> Result<[usize; 3], WbcError> {
+        Ok([
+            Self::level(self.com, "CoM")?,
+            Self::level(self.orientation, "orientation")?,
+            Self::level(self.swing, "swing")?,
+        ])
+    }
 }
 
 impl Default for WbcSettings {
@@ -71,6 +118,7 @@ impl Default for WbcSettings {
             com_height_weight: 1.5,
             joint_limit_margin: 0.2,
             joint_limit_lookahead: 0.05,
+            priorities: TaskPriorities::default(),
         }
     }
 }
@@ -119,6 +167,7 @@ pub struct WbcOutput {
 #[derive(Clone, Debug, PartialEq)]
 pub enum WbcError {
     InvalidState(String),
+    InvalidSettings(String),
     Solver(QpError),
 }
 
@@ -126,6 +175,9 @@ impl std::fmt::Display for WbcError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             WbcError::InvalidState(m) => write!(f, "whole-body controller: invalid state: {m}"),
+            WbcError::InvalidSettings(m) => {
+                write!(f, "whole-body controller: invalid settings: {m}")
+            }
             WbcError::Solver(e) => write!(f, "whole-body controller: {e}"),
         }
     }
@@ -158,6 +210,7 @@ impl WholeBodyController {
         let n = NV + 12;
         // Inequalities: friction pyramids, torque limits, joint position limits.
         let (eq1, in1, task2) = (6 + 12, 16 + 2 * (NV - 6) + (NV - 6), 6 + 12);
+        // Room for every motion task in either level (TaskPriorities).
         Self {
             settings,
             data: Data::new(&robot.model),
@@ -165,9 +218,9 @@ impl WholeBodyController {
             levels: [
                 LevelBuffers::with_capacity(n, eq1, 0, in1),
                 LevelBuffers::with_capacity(n, 0, task2, 0),
-                LevelBuffers::with_capacity(n, 0, n, 0),
+                LevelBuffers::with_capacity(n, 0, n + task2, 0),
             ],
-            hierarchy: HierarchyWorkspace::new(n, eq1, n, in1),
+            hierarchy: HierarchyWorkspace::new(n, eq1, n + task2, in1),
             last_contacts: [false; 4],
             last_limit_rows: 0,
         }
@@ -277,17 +330,68 @@ impl WholeBodyController {
             contacts,
             swing,
         };
-        let [l1, l2, l3] = &mut self.levels;
-        // Level 1: what must hold; level 2: the motion tasks; level 3: the rest.
-        l1.reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);
-        add_dynamics(l1, &t, model, &self.settings, q, u, limit_rows);
-        l2.reset(n, 0, 6 + 3 * ns, 0);
+        // Level 1: what must hold; the motion tasks in the levels their
+        // priorities name, each level's rows in the order CoM, orientation,
+        // swing; the last level ends with the regularization.
+        let [com_level, orientation_level, swing_level] = self.settings.priorities.levels()?;
+        let sizes = [
+            (com_level, 3),
+            (orientation_level, 3),
+            (swing_level, 3 * ns),
+        ];
+        let rows =
+            |level: usize| -> usize { sizes.iter().filter(|s| s.0 == level).map(|s| s.1).sum() };
+        let offset = |task: usize| -> usize {
+            sizes[..task]
+                .iter()
+                .filter(|s| s.0 == sizes[task].0)
+                .map(|s| s.1)
+                .sum()
+        };
+        let last = LEVELS - 1;
         let g = self.settings.gains;
-        add_com_task(l2, 0, &t, reference, &g, self.settings.com_height_weight);
-        add_orientation_task(l2, 3, &t, reference, &g);
-        add_swing_tasks(l2, 6, &t, reference, &g, u);
-        l3.reset(n, 0, n, 0);
-        add_regularization(l3, &t, self.settings.du_weight);
+        self.levels[0].reset(n, 6 + 3 * nc, 0, 4 * nc + 2 * nj + nl);
+        add_dynamics(
+            &mut self.levels[0],
+            &t,
+            model,
+            &self.settings,
+            q,
+            u,
+            limit_rows,
+        );
+        self.levels[1].reset(n, 0, rows(1), 0);
+        self.levels[last].reset(n, 0, rows(last) + n, 0);
+        let height_weight = self.settings.com_height_weight;
+        add_com_task(
+            &mut self.levels[com_level],
+            offset(0),
+            &t,
+            reference,
+            &g,
+            height_weight,
+        );
+        add_orientation_task(
+            &mut self.levels[orientation_level],
+            offset(1),
+            &t,
+            reference,
+            &g,
+        );
+        add_swing_tasks(
+            &mut self.levels[swing_level],
+            offset(2),
+            &t,
+            reference,
+            &g,
+            u,
+        );
+        add_regularization(
+            &mut self.levels[last],
+            rows(last),
+            &t,
+            self.settings.du_weight,
+        );
         let mu = self.settings.mu;
 
         self.hierarchy
@@ -533,9 +637,9 @@ fn add_swing_tasks(
 
 /// The last level: contact-force minimization [3-10], a little `du` for
 /// uniqueness (weight `du_weight` against the forces').
-fn add_regularization(l3: &mut LevelBuffers, t: &TickTerms<'_>, du_weight: f64) {
+fn add_regularization(l3: &mut LevelBuffers, r0: usize, t: &TickTerms<'_>, du_weight: f64) {
     let w = du_weight.sqrt();
     for i in 0..t.n {
-        l3.a_task[i * t.n + i] = if i < t.nv { w } else { 1.0 };
+        l3.a_task[(r0 + i) * t.n + i] = if i < t.nv { w } else { 1.0 };
     }
 }

@@ -1,0 +1,159 @@
+//! The control loop's settings: one documented struct, each default in its
+//! field's doc or [`LocomotionSettings::for_robot`].
+
+use crate::control::wbc::WbcSettings;
+use crate::control::CommandLimits;
+use crate::model::Quadruped;
+use crate::plan::motion::PlannerSettings;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocomotionSettings {
+    pub planner: PlannerSettings,
+    pub wbc: WbcSettings,
+    /// A new horizon is planned this often (s).
+    pub replan_period: f64,
+    /// Stand-up: joint-space PD from the initial pose to the nominal one over this time (s).
+    pub stand_up_duration: f64,
+    /// The stand-up PD's gains (N m/rad, N m s/rad), scaled to the robot's
+    /// weight and height (`STAND_UP_STIFFNESS`).
+    pub stand_up_kp: f64,
+    pub stand_up_kd: f64,
+    /// How far below its target a late foot searches for the ground (m).
+    pub late_touchdown_depth: f64,
+    /// Swing progress after which a measured contact counts as an early touchdown.
+    pub early_touchdown_progress: f64,
+    /// The standing joint angles the stand-up goes to: the robot's own
+    /// stance, the one the planner's heights and footholds were built for
+    /// (another robot's angles would hand the standing controller a pose
+    /// its references do not match).
+    pub nominal_joints: [f64; 12],
+    /// Along the axes where the gait's own motion swings within a cycle (see
+    /// [`crate::plan::motion::oscillating_axes`]), the footholds' inverted-pendulum term sees the
+    /// command plus this share of the cycle-averaged velocity error.
+    pub cycle_average_gain: f64,
+    /// The walk tracks the command through a reference that changes by at most
+    /// this much per second (m/s^2, norm of the planar velocity), as a real
+    /// robot accelerates: from a standstill straight to 1 m/s, the first
+    /// strides of the 0.8 s trot pitch the body over (2 m/s^2 falls in the
+    /// plant, 1.3 m/s^2 walks). NaN or not positive: no limit.
+    pub max_command_acceleration: f64,
+    /// For gaits that stand on one end's feet (forward in [`crate::plan::motion::oscillating_axes`]:
+    /// the bound), the planar limit is at most this (m/s^2). Each pair pushes
+    /// for 0.16 s of the bound's 0.4 s cycle; from rest at 1 m/s^2 the knees
+    /// ran at their 80 N m limit through the first strides (tilt 0.38 rad,
+    /// base down to 0.454 m at 0.5 m/s; 2 m/s^2 fell at 1 m/s), at 0.5 m/s^2
+    /// they stay below it (tilt 0.31 rad, 0.48 m, 0 to 1 m/s). NaN or not
+    /// positive: `max_command_acceleration` alone.
+    pub end_support_command_acceleration: f64,
+    /// The same for the yaw rate (rad/s^2).
+    pub max_yaw_acceleration: f64,
+    /// Integral rate (1/s) of the planner's velocity correction: each second the
+    /// command the planner is given moves by this share of the cycle-averaged
+    /// velocity error (see [`super::Locomotion::planner_command`]).
+    pub velocity_correction_rate: f64,
+    /// Along each axis of the yaw frame the correction stays within this share
+    /// of the commanded planar speed (so a standing robot is never driven, and
+    /// a push, a stumble or a gait transition's sideways sway cannot wind it
+    /// up without bound). Of the speed, not of the command along the axis:
+    /// held to the lateral command, zero, the gallop tracking the body plan
+    /// drifted 0.16 m/s sideways at 0.5 m/s forward (0.02 with the speed's).
+    pub velocity_correction_limit: f64,
+    /// Time constant (s) of the low-pass filter on the measured base
+    /// velocity's planar deviation from the tracked CoM reference, which a
+    /// body plan starts from beyond the tracked plan's velocity (see
+    /// `Locomotion::plan_job`).
+    pub velocity_offset_time: f64,
+    /// For gaits whose base pitches or rolls through the cycle (the plan's
+    /// tilt, [`crate::plan::tilt::TiltPlan`]), the walk starts with the base
+    /// leaning on four feet for this long (s) to `entry_lean_scale` times the
+    /// plan's extreme tilt, and the gait clock then starts at that extreme's
+    /// phase: the periodic motion has its rate near zero there, so it is
+    /// joined from rest without the offset a level start leaves (a bound
+    /// started level on its front pair pitches nose-up by 0.5 rad and more).
+    /// The command reference (`max_command_acceleration`) holds while leaning,
+    /// so the first stride starts the ramp from rest as the base does.
+    pub entry_lean_duration: f64,
+    pub entry_lean_scale: f64,
+    /// For the gaits whose base tilts (the plan's [`crate::plan::tilt::TiltPlan`]
+    /// is not level), a swing foot's reference stays within this distance (m)
+    /// of its HAA joint (the legs reach about 0.6 m, see `FootholdParams::l_max`). A
+    /// bound's pitching lifts the front hips in the hind stance until a swing
+    /// reference near the ground is out of reach; tracked anyway, the knee
+    /// runs to its stop and the straight leg's singular Jacobian flings the
+    /// foot 0.6 m ahead of its reference (measured: 0.93 m ahead of the CoM,
+    /// the reference 0.5 m), and the pair lands late or not at all.
+    pub swing_reach: f64,
+    /// Track the body plan (docs/ALGORITHMS.md 10.4: the CoM and the base's
+    /// roll and pitch as the single-rigid-body plan's forces move them, one
+    /// model for every gait, no tilt reference, no entry lean) instead of the
+    /// point-mass plan with its derived tilt. Off by default: see
+    /// [`LocomotionSettings::tracking_body_plan`] for what it walks.
+    pub track_body_plan: bool,
+    /// With `track_body_plan`, `swing_reach` applies to the plans whose body
+    /// plan tilts the base beyond this (rad): the bound's and gallop's (0.15
+    /// to 0.45), not the trot's, pace's or pronk's (below 0.04; clipped at
+    /// 0.55 m, the 1 m/s trot's swing feet landed 0.1 s late).
+    pub swing_reach_tilt: f64,
+    /// Every command the loop is given is clamped to these first; the front
+    /// ends read their ranges here.
+    pub command_limits: CommandLimits,
+}
+
+impl LocomotionSettings {
+    pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        let mut planner = PlannerSettings::for_robot(robot, joints);
+        // The point-mass loop does not read the body plan: not solved per re-plan.
+        planner.body = None;
+        let weight_height =
+            robot.model.total_mass() * planner.com.gravity * robot.standing_height(joints);
+        Self {
+            planner,
+            wbc: WbcSettings::default(),
+            replan_period: 0.05,
+            stand_up_duration: 1.5,
+            stand_up_kp: STAND_UP_STIFFNESS * weight_height,
+            stand_up_kd: STAND_UP_DAMPING * weight_height,
+            late_touchdown_depth: 0.04,
+            early_touchdown_progress: 0.6,
+            nominal_joints: *joints,
+            cycle_average_gain: 1.0,
+            max_command_acceleration: 1.0,
+            end_support_command_acceleration: 0.5,
+            max_yaw_acceleration: 2.0,
+            velocity_correction_rate: 0.5,
+            velocity_correction_limit: 0.3,
+            velocity_offset_time: 3.0,
+            swing_reach: 0.55,
+            track_body_plan: false,
+            swing_reach_tilt: 0.1,
+            entry_lean_duration: 0.5,
+            entry_lean_scale: 0.8,
+            command_limits: CommandLimits::DEFAULT,
+        }
+    }
+
+    /// These settings tracking the body plan (`track_body_plan`), its model
+    /// built for `robot` standing on `joints`. Measured in the plant: every
+    /// preset walks with it at 0.5 m/s within 10 %, the bound and the gallop
+    /// without a tilt reference or an entry lean; of the closed-loop suite
+    /// run on it, the gallop at 0.3 m/s drifts 0.04 m/s sideways, the trot
+    /// falls after the suite's 25 N s lateral push (at other push times as
+    /// often as the point-mass loop: 2 and 1 of 16), and the 1 m/s trot on
+    /// the state estimate with command latency and stalls falls on 2 of 20
+    /// noise seeds (none with the point-mass loop) (docs/ALGORITHMS.md 10.4).
+    pub fn tracking_body_plan(mut self, robot: &Quadruped, joints: &[f64; 12]) -> Self {
+        self.track_body_plan = true;
+        self.planner.body = PlannerSettings::for_robot(robot, joints).body;
+        self
+    }
+}
+
+/// The stand-up's joint stiffness per unit of the robot's weight times its
+/// standing height (N m/rad per N m): the default robot's 300 N m/rad at
+/// 49.4 kg and 0.554 m. Fixed gains for every robot made a 2.5 kg Solo-12's
+/// 31 g shanks ring unstable at the drives' 1 kHz (its plant diverged);
+/// scaled, each robot sags about as far under its own weight.
+const STAND_UP_STIFFNESS: f64 = 1.117;
+/// The same for the stand-up's joint damping (N m s/rad per N m): the
+/// default robot's 8 N m s/rad.
+const STAND_UP_DAMPING: f64 = 0.0298;
