@@ -12,9 +12,16 @@ ROOT := $(CURDIR)
 TOOLS := $(ROOT)/.tools
 VENV := $(ROOT)/.venv
 PY := $(VENV)/bin/python
+# wasm-pack builds the page's package and runs the wasm tests; it calls the
+# wasm-bindgen CLI it finds on PATH ($(TOOLS)/bin, first below), which must be
+# the version of wasm-bindgen in Cargo.lock.
 WASM_BINDGEN_VERSION := 0.2.130
 WASM_BINDGEN := $(TOOLS)/bin/wasm-bindgen
-WASM_TEST_RUNNER := $(TOOLS)/bin/wasm-bindgen-test-runner
+WASM_PACK_VERSION := 0.15.1
+WASM_PACK := $(TOOLS)/bin/wasm-pack
+# --mode no-install: wasm-pack downloads nothing (no wasm-bindgen, chromedriver or
+# wasm-opt of its own); without the tools it needs it fails and says which.
+WASM_PACK_TEST := $(WASM_PACK) test --mode no-install --release
 WASM_TARGET := wasm32-unknown-unknown
 # A Cortex-M4F, the usual robot microcontroller: the protocol crate and the
 # firmware example must build for it.
@@ -23,6 +30,8 @@ FIRMWARE_TARGET := thumbv7em-none-eabihf
 QUADCTL := $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release/quadctl
 CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
+# Where wasm-pack would keep what it downloads (nothing, in no-install mode): not $$HOME.
+export WASM_PACK_CACHE := $(TOOLS)/wasm-pack-cache
 
 .PHONY: help run test bench wasm setup-wasm setup-firmware setup-python setup-chromium setup-node \
         setup-bench-cpp test-native test-firmware test-wasm-node test-wasm-chromium test-reference \
@@ -35,8 +44,10 @@ help:
 
 # ---------------------------------------------------------------- set-up
 
-setup-wasm: $(WASM_BINDGEN)
+setup-wasm: $(WASM_BINDGEN) $(WASM_PACK)
 	@rustup target list --installed | grep -qx $(WASM_TARGET) || rustup target add $(WASM_TARGET)
+	@grep -qsx 'created 9999-12-31T00:00:00+00:00' $(WASM_PACK).stamp || \
+	  printf 'created 9999-12-31T00:00:00+00:00\nversion $(WASM_PACK_VERSION)\n' > $(WASM_PACK).stamp
 
 setup-firmware:
 	@rustup target list --installed | grep -qx $(FIRMWARE_TARGET) || rustup target add $(FIRMWARE_TARGET)
@@ -44,6 +55,11 @@ setup-firmware:
 # No --locked: one locked dependency of the CLI is missing from the registry mirror.
 $(WASM_BINDGEN):
 	$(CARGO) install --root $(TOOLS) wasm-bindgen-cli --version $(WASM_BINDGEN_VERSION)
+
+# The stamp beside it (setup-wasm) is wasm-pack's own record of its daily check for
+# a newer wasm-pack; dated in the future, the check (a network request) never runs.
+$(WASM_PACK):
+	$(CARGO) install --root $(TOOLS) wasm-pack --version $(WASM_PACK_VERSION) --locked
 
 setup-python: $(VENV)/.installed
 $(VENV)/.installed: tests/reference/requirements.txt
@@ -63,9 +79,10 @@ www/node_modules/.installed: www/package-lock.json
 
 # ---------------------------------------------------------------- build and serve
 
+# www/pkg: web.js, web_bg.wasm and their .d.ts, and wasm-pack's package.json and
+# .gitignore. No wasm-opt (web/Cargo.toml): it would download binaryen.
 wasm: setup-wasm
-	$(CARGO) build --release --target $(WASM_TARGET) -p web
-	$(WASM_BINDGEN) --target web --out-dir www/pkg $(ROOT)/target/$(WASM_TARGET)/release/web.wasm
+	$(WASM_PACK) build web --mode no-install --target web --release --out-dir $(ROOT)/www/pkg
 
 run: wasm
 	@echo "serving the gait designer at http://$(HOST):$(PORT)/"
@@ -96,27 +113,28 @@ lint-js: setup-node
 test-native: setup-python
 	$(CARGO) test --workspace --release
 
-# Runs the core's tests compiled to wasm; the count of tests that ran is checked,
-# because a misconfigured runner skips everything and exits 0.
+# Runs the core's and the page's tests compiled to wasm (wasm-pack test runs cargo
+# test with wasm-bindgen-test-runner from $(TOOLS)/bin); the count of tests that ran
+# is checked, because a misconfigured runner skips everything and exits 0.
 test-wasm-node: setup-wasm
 	mkdir -p target
-	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee target/wasm-node.log
+	$(WASM_PACK_TEST) --node core --test wasm_parity 2>&1 | tee target/wasm-node.log
 	tests/check-wasm-count.sh target/wasm-node.log 7
-	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee target/wasm-node-web.log
+	$(WASM_PACK_TEST) --node web --test wasm_api 2>&1 | tee target/wasm-node-web.log
 	tests/check-wasm-count.sh target/wasm-node-web.log 9
 
-# Run from core/ so the runner picks up core/webdriver.json (headless, no sandbox as root).
+# Debian's chromedriver, named (else wasm-pack would download one). The tests do not
+# say run_in_browser (they run in node too), so WASM_BINDGEN_USE_BROWSER=1 asks for
+# the browser: without it wasm-pack's --chrome skips every test and passes. Both
+# crates read core/webdriver.json (headless, no sandbox as root).
+WASM_CHROMIUM := WASM_BINDGEN_USE_BROWSER=1 WASM_BINDGEN_TEST_WEBDRIVER_JSON=$(ROOT)/core/webdriver.json
 test-wasm-chromium: setup-wasm setup-chromium
 	mkdir -p target
-	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
-	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_parity 2>&1 | tee ../target/wasm-chromium.log
+	$(WASM_CHROMIUM) $(WASM_PACK_TEST) --headless --chrome --chromedriver $$(command -v chromedriver) \
+	  core --test wasm_parity 2>&1 | tee target/wasm-chromium.log
 	tests/check-wasm-count.sh target/wasm-chromium.log 7
-	cd core && CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
-	  CHROMEDRIVER=$$(command -v chromedriver) WASM_BINDGEN_USE_BROWSER=1 \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p web --test wasm_api 2>&1 | tee ../target/wasm-chromium-web.log
+	$(WASM_CHROMIUM) $(WASM_PACK_TEST) --headless --chrome --chromedriver $$(command -v chromedriver) \
+	  web --test wasm_api 2>&1 | tee target/wasm-chromium-web.log
 	tests/check-wasm-count.sh target/wasm-chromium-web.log 9
 
 # The MCAP logs of a sim and a bridge run are read back by the PyPI reader too.
@@ -164,7 +182,6 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	@echo "== the cost of an MCAP log in quadctl sim: trot 0.5 m/s, 20 s, without and with --log FILE.mcap"
 	tests/bench-log.sh $(QUADCTL)
 	@echo "== the same core in wasm under node"
-	CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=$(WASM_TEST_RUNNER) \
-	  $(CARGO) test --release --target $(WASM_TARGET) -p quadcore --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench
+	$(WASM_PACK_TEST) --node core --test wasm_bench -- --nocapture 2>&1 | grep wasm-bench
 	@echo "== the page in headless Chromium: first frame, fps, real-time factor, plan time, wasm size"
 	cd www && node tests/bench.mjs
