@@ -1,6 +1,6 @@
 // The page's JavaScript linter (`make lint`): ESLint's recommended rules, with
 // the globals of where each file runs (the page, its workers, node for the
-// tests). www/pkg is wasm-bindgen's output, not ours.
+// tests). www/pkg is wasm-pack's output, not ours.
 import js from '@eslint/js';
 import globals from 'globals';
 

@@ -2,7 +2,7 @@
 //
 //   cd www && npm ci && node tests/e2e.mjs
 //
-// Needs the page built into www/pkg (wasm-bindgen output). Serves www/ on a free
+// Needs the page built into www/pkg (wasm-pack output, `make wasm`). Serves www/ on a free
 // port of 127.0.0.1, runs the WebGL2 case and the WebGPU case (SwiftShader), and
 // checks pixels of a screenshot of each. Environment:
 //   CHROMIUM        browser binary (default: `command -v chromium`, else /usr/bin/chromium)
@@ -1354,7 +1354,7 @@ async function main() {
   const wanted = (process.env.E2E_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
   const cases = wanted.length ? CASES.filter((c) => wanted.includes(c.name)) : CASES;
   if (!fs.existsSync(path.join(WWW, 'pkg', 'web.js')) || !fs.existsSync(path.join(WWW, 'pkg', 'web_bg.wasm'))) {
-    console.error(`e2e: ${path.join(WWW, 'pkg')} has no web.js / web_bg.wasm: build the page first (cargo build --release --target wasm32-unknown-unknown -p web, then wasm-bindgen --target web --out-dir www/pkg ...)`);
+    console.error(`e2e: ${path.join(WWW, 'pkg')} has no web.js / web_bg.wasm: build the page first (make wasm)`);
     console.log('e2e: 0 passed, 1 failed');
     process.exit(1);
   }
