@@ -30,7 +30,7 @@ FIRMWARE_TARGET := thumbv7em-none-eabihf
 QUADCTL := $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release/quadctl
 CARGO ?= cargo
 export PATH := $(TOOLS)/bin:$(PATH)
-# Where wasm-pack would keep what it downloads (nothing, in no-install mode): not $$HOME.
+# Where wasm-pack would keep what it downloads (nothing, in no-install mode): not under the home folder.
 export WASM_PACK_CACHE := $(TOOLS)/wasm-pack-cache
 
 .PHONY: help run test bench wasm setup-wasm setup-firmware setup-python setup-chromium setup-node \
