@@ -173,8 +173,8 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	target/release/quadctl sim --gait trot --vx 0.5 --duration 20 | grep -E '"(real_time_factor|fell)"'
 	@echo "== the planner's verdict against the closed loop: 210 seeded gaits and commands, 20 s each"
 	target/release/quadctl agree --cases 210 --seed 1
-	@echo "== the same, the loop tracking the body plan and the verdict judging it"
-	target/release/quadctl agree --cases 210 --seed 1 --body-loop
+	@echo "== the same with the point-mass loop and its verdict (the loop before the body plan)"
+	target/release/quadctl agree --cases 210 --seed 1 --point-mass-loop
 	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
 	tests/bench-bridge.sh $(QUADCTL)
 	@echo "== the same with an MCAP log (--log FILE.mcap): the lateness beside the run above"

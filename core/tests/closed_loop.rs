@@ -469,6 +469,31 @@ fn survives_a_lateral_push_while_trotting() {
     assert_within_limits(&sim, "push");
 }
 
+/// The same push at 16 times 0.1 s apart (two strides of the 0.8 s trot),
+/// each run on for 3 s after it. Before the CoM feedback was bounded
+/// (`WbcSettings::com_feedback_limit`) the body-plan loop fell after the push
+/// at 4.0 s: its PD asked for 10 m/s^2 sideways and a knee at its limit at
+/// the next touchdown launched the base.
+#[test]
+fn survives_lateral_pushes_through_two_strides() {
+    for k in 0..16 {
+        let at = 3.0 + 0.1 * f64::from(k);
+        let mut sim = make_loop(GaitPreset::Trot, &DEFAULT_STANDING_JOINTS, 0.005);
+        let mut r = stand_then_walk(&mut sim);
+        let cmd = forward(0.5);
+        r.run(&mut sim, at, &cmd);
+        sim.push(Vector3::new(0.0, 500.0, 0.0), 0.05);
+        r.run(&mut sim, at + 3.0, &cmd);
+        let what = format!("push at {at:.1} s");
+        assert_upright(&r, &what);
+        assert_within_limits(&sim, &what);
+        println!(
+            "{what}: max tilt {:.3} rad, min height {:.3} m",
+            r.max_tilt, r.min_height
+        );
+    }
+}
+
 /// Friction-cone use of the planned contacts is reported and stays inside the cone.
 #[test]
 fn contact_forces_stay_in_the_friction_pyramid() {
@@ -959,8 +984,8 @@ fn trot_with_latency(
     use quadcore::estimate::{Estimator, EstimatorParams};
     let robot = default_robot();
     let mut loop_settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    if track_body_plan {
-        loop_settings = loop_settings.tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
+    if !track_body_plan {
+        loop_settings = loop_settings.point_mass();
     }
     let mut sim = ClosedLoop::standing_with(
         &robot,
@@ -1062,7 +1087,7 @@ fn trot_with_latency(
 /// delay and stall rate fell within 10 s in a scratch harness of this loop.)
 #[test]
 fn trots_on_the_estimate_with_command_latency_and_stalls() {
-    check_latency_runs(0.5, &[3, 7, 12], false);
+    check_latency_runs(0.5, &[3, 7, 12], true);
 }
 
 /// The same at 1.0 m/s, on seeds that fell before the controller's
@@ -1072,18 +1097,19 @@ fn trots_on_the_estimate_with_command_latency_and_stalls() {
 /// over. With the rows 16 of 16 walk, with and without the latency.
 #[test]
 fn trots_fast_on_the_estimate_with_command_latency_and_stalls() {
-    check_latency_runs(1.0, &[6, 7, 12], false);
+    check_latency_runs(1.0, &[6, 7, 12], true);
 }
 
-/// The same tracking the body plan, on three of the seven noise seeds (of
-/// 0-19) that fell at about 5 s when each re-plan started from the measured
-/// CoM velocity: the plan's first forces answered a noisy, late velocity
-/// error and the base bounced off its stance feet. Started from the tracked
-/// plan's velocity and the measured deviation's slow offset, 2 of the 20
-/// fall (seeds 10 and 16), against none with the point-mass loop.
+/// The same on three of the seven noise seeds (of 0-19) that fell at about
+/// 5 s when each body plan started from the measured CoM velocity: the
+/// plan's first forces answered a noisy, late velocity error and the base
+/// bounced off its stance feet. Started from the tracked plan's velocity and
+/// the measured deviation's slow offset, 2 of the 20 fall (seeds 10 and 16).
+/// The point-mass loop (`LocomotionSettings::point_mass`) walks them too.
 #[test]
-fn trots_fast_with_latency_tracking_the_body_plan() {
+fn trots_fast_with_latency_on_seeds_that_fell() {
     check_latency_runs(1.0, &[4, 7, 12], true);
+    check_latency_runs(1.0, &[4], false);
 }
 
 fn check_latency_runs(vx: f64, seeds: &[u64], track_body_plan: bool) {
@@ -1116,14 +1142,10 @@ fn check_latency_runs(vx: f64, seeds: &[u64], track_body_plan: bool) {
 }
 
 /// The bound (published 0.4 s stride, 0.6 swing fraction: two flights) at
-/// 0.3 to 1 m/s from a standstill. The base pitches as the plan's forces
-/// imply (`quadcore::plan::tilt`, at most 0.25 rad; grown end supports, feet at
-/// 0.85 of the nominal length, CoM 0.03 m lower), the walk starts with a lean
-/// on four feet into the periodic pitch (the command's ramp waits for it: a
-/// ramp run during the lean made the first stride start 0.5 m/s short of its
-/// command, and from 0.55 m/s the bound reared up and fell within 1.5 s), the
-/// command ramps at 0.5 m/s^2, and swing references stay within the legs'
-/// reach of the hips.
+/// 0.3 to 1 m/s from a standstill. The base pitches as the body plan's
+/// forces turn it (docs/ALGORITHMS.md 10), the walk starts at the gait's
+/// entry phase, the command ramps at 0.5 m/s^2 and swing references stay
+/// within the legs' reach of the hips.
 #[test]
 fn bounds() {
     for vx in [0.3, 0.5, 0.6, 0.7, 1.0] {
@@ -1131,11 +1153,22 @@ fn bounds() {
     }
 }
 
-/// The bound's command reference stays at rest while the base leans on four
-/// feet, then rises at `end_support_command_acceleration`, not faster.
+/// The point-mass loop's bound: its command reference stays at rest while the
+/// base leans on four feet, then rises at `end_support_command_acceleration`,
+/// not faster.
 #[test]
-fn the_bound_ramps_its_command_from_the_end_of_the_lean() {
-    let mut sim = make_loop(GaitPreset::Bound, &DEFAULT_STANDING_JOINTS, 0.005);
+fn the_point_mass_bound_ramps_its_command_from_the_end_of_the_lean() {
+    let robot = default_robot();
+    let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS).point_mass();
+    let mut sim = ClosedLoop::standing_with(
+        &robot,
+        &DEFAULT_STANDING_JOINTS,
+        Gait::preset(GaitPreset::Bound),
+        0.0025,
+        PlantSettings::default(),
+        settings,
+    )
+    .expect("the loop");
     stand_then_walk(&mut sim);
     let lean_end = sim.plant.time() + sim.control.settings.entry_lean_duration;
     let a = sim.control.settings.end_support_command_acceleration;
@@ -1176,11 +1209,10 @@ fn bounds_on_the_state_estimate_with_sensor_noise() {
 
 /// The rotary gallop (0.4 s cycle, duty 0.38, LH, RH, RF, LF with 0.1 cycle
 /// between the feet of a pair, two short flights: see `Gait::preset`) at 0.3
-/// and 0.5 m/s from a standstill, on the bound's machinery (grown end
-/// supports, the tilt reference, the entry lean), with the single-foot
-/// supports grown less than the end pairs'
-/// (`PlannerSettings::single_foot_support_growth`): grown as much, it tips
-/// over in its first strides. Gallops from 0 to 1.2 m/s.
+/// to 1 m/s from a standstill, the body turning as the body plan's forces
+/// turn it. At 0.3 m/s its sideways drift is the test: with the velocity
+/// correction held to 0.3 of the speed it drifted 0.048 m/s
+/// (`LocomotionSettings::velocity_correction_limit`).
 #[test]
 fn gallops() {
     check_walk(GaitPreset::Gallop, 0.3, 0.0, 0.0);
@@ -1196,8 +1228,8 @@ fn gallops_turning() {
     check_walk(GaitPreset::Gallop, 0.5, 0.0, 0.5);
 }
 
-/// Tracking the body plan (`LocomotionSettings::tracking_body_plan`, one
-/// model for every gait: no tilt reference, no entry lean), every preset
+/// Tracking the body plan (the default loop, one model and one set of
+/// settings for every gait: no tilt reference, no entry lean), every preset
 /// walks 20 s within 10 % at 0.5 m/s. The walk starts at the gait's entry
 /// phase (the gallop's hind pair: both hind feet stay down, the fore feet
 /// lift). Before the plan started from the measured velocity's slow offset
@@ -1206,11 +1238,10 @@ fn gallops_turning() {
 /// moved to the middle of its stance, the bound pitched to 0.56 rad in its
 /// first stride (now 0.28).
 #[test]
-fn every_preset_walks_tracking_the_body_plan() {
+fn every_preset_walks_within_five_centimetres_a_second() {
     let robot = default_robot();
     for preset in GaitPreset::ALL {
-        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS)
-            .tracking_body_plan(&robot, &DEFAULT_STANDING_JOINTS);
+        let settings = LocomotionSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
         let mut sim = ClosedLoop::standing_with(
             &robot,
             &DEFAULT_STANDING_JOINTS,

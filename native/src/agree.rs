@@ -52,7 +52,7 @@ walked once in the plant (the truth). Deterministic: the results do not depend o
 
 USAGE:
     quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR]
-                  [--jsonl FILE] [--body-loop]
+                  [--jsonl FILE] [--point-mass-loop]
 
 FLAGS:
 {}{}{}{}{}{}{}
@@ -78,8 +78,8 @@ EXIT STATUS:
         ),
         line("--jsonl FILE", "every case's result as a JSON line"),
         line(
-            "--body-loop",
-            "the closed loop tracks the body plan (LocomotionSettings::track_body_plan)"
+            "--point-mass-loop",
+            "the point-mass loop and its verdict (LocomotionSettings::point_mass) instead of the body plan's"
         ),
     )
 }
@@ -91,7 +91,7 @@ struct Args {
     robots: Vec<String>,
     erd: Option<String>,
     jsonl: Option<String>,
-    body_loop: bool,
+    point_mass_loop: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -102,7 +102,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         robots: vec!["default".into(), "anymal_c".into(), "go1".into()],
         erd: None,
         jsonl: None,
-        body_loop: false,
+        point_mass_loop: false,
     };
     let mut f = crate::flags::Flags::new("agree", args);
     while let Some(flag) = f.next_flag() {
@@ -120,7 +120,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             }
             "--erd" => a.erd = Some(f.value()?),
             "--jsonl" => a.jsonl = Some(f.value()?),
-            "--body-loop" => a.body_loop = true,
+            "--point-mass-loop" => a.point_mass_loop = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -347,7 +347,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         None => None,
     };
     let settings = TrialSettings {
-        track_body_plan: a.body_loop,
+        track_body_plan: !a.point_mass_loop,
         ..TrialSettings::default()
     };
     let threads = a.threads.min(cases.len());

@@ -34,7 +34,7 @@ struct Args {
     json: bool,
     state: Option<String>,
     from_rest: bool,
-    body_plan: bool,
+    point_mass: bool,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -47,7 +47,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         json: false,
         state: None,
         from_rest: false,
-        body_plan: false,
+        point_mass: false,
     };
     let mut f = crate::flags::Flags::new("plan", args);
     while let Some(flag) = f.next_flag() {
@@ -61,7 +61,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
             "--from-rest" => a.from_rest = true,
-            "--body-plan" => a.body_plan = true,
+            "--point-mass" => a.point_mass = true,
             other => return Err(f.unknown(other)),
         }
     }
@@ -80,7 +80,7 @@ two cycles as the control loop does.
 
 USAGE:
     quadctl plan [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
-                 [--state FILE.json] [--from-rest] [--body-plan] [--json]
+                 [--state FILE.json] [--from-rest] [--point-mass] [--json]
 
 FLAGS:
 {}{}{}{}{}
@@ -99,8 +99,8 @@ EXIT STATUS:
             "plan from standing still instead of the walk's own start"
         ),
         line(
-            "--body-plan",
-            "the plan of a loop that tracks the body plan (quadctl sim --body-plan), judged on it"
+            "--point-mass",
+            "the point-mass loop's plan (quadctl sim --point-mass), judged on it"
         ),
         line("--json", "the plan and its verdict as JSON instead of text"),
     )
@@ -116,7 +116,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     // The plan the control loop makes, with or without its body plan.
-    let settings = quadcore::assess::loop_settings(&robot, &joints, a.body_plan).planner;
+    let settings = quadcore::assess::loop_settings(&robot, &joints, !a.point_mass).planner;
     let command = VelocityCommand {
         v: Vector2::new(a.vx, a.vy),
         omega_z: a.wz,

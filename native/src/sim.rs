@@ -33,7 +33,7 @@ struct Args {
     push: Option<Push>,
     log: Option<String>,
     rate: f64,
-    body_plan: bool,
+    point_mass: bool,
     foxglove: Option<String>,
     speed: Option<f64>,
 }
@@ -80,7 +80,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         push: None,
         log: None,
         rate: 400.0,
-        body_plan: false,
+        point_mass: false,
         foxglove: None,
         speed: None,
     };
@@ -98,7 +98,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
             "--push" => a.push = Some(parse_push(&f.value()?)?),
             "--log" => a.log = Some(f.value()?),
-            "--body-plan" => a.body_plan = true,
+            "--point-mass" => a.point_mass = true,
             "--foxglove" => {
                 let addr = f
                     .optional_value()
@@ -137,7 +137,7 @@ ended the run early, its value and time, or null).
 USAGE:
     quadctl sim [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
                 [--duration S] [--stand S] [--push T:FX,FY,FZ:DT] [--log FILE.jsonl|FILE.mcap]
-                [--rate HZ] [--body-plan] [--speed X] [--foxglove [ADDR]]
+                [--rate HZ] [--point-mass] [--speed X] [--foxglove [ADDR]]
 
 FLAGS:
 {}{}{}{}{}{}{}{}{}
@@ -179,8 +179,8 @@ EXIT STATUS:
             &format!("control rate, in {} (default 400)", flags::CONTROL_RATE)
         ),
         line(
-            "--body-plan",
-            "the loop tracks the body plan (the robot as one rigid body: its CoM, roll and pitch)"
+            "--point-mass",
+            "the point-mass loop (its tilt derived from the ZMP's error) instead of the body plan"
         ),
         line(
             "--speed X",
@@ -287,8 +287,8 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let gait = a.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut sim = ClosedLoop::standing(&robot, &joints, gait, 1.0 / a.rate)?;
-    if a.body_plan {
-        sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, true);
+    if a.point_mass {
+        sim.control.settings = quadcore::assess::loop_settings(&robot, &joints, false);
     }
     let mut log = match a.log.as_ref().filter(|p| !crate::telemetry::is_mcap(p)) {
         Some(path) => Some(std::io::BufWriter::new(

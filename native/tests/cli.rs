@@ -193,8 +193,9 @@ fn plan_prints_segments_splines_and_footholds() {
 }
 
 /// The verdict comes first: a trot at 0.5 m/s is feasible (exit 0); the
-/// bound's point-mass plan leaves its support (exit 3, the reason in JSON and
-/// in words, the plan still printed).
+/// bound's point-mass plan (`--point-mass`) leaves its support (exit 3, the
+/// reason in JSON and in words, the plan still printed), while the default
+/// loop's body plan carries that moment by turning the body and says so.
 #[test]
 fn plan_says_its_verdict_first() {
     let (code, out, err) = quadctl(&["plan", "--gait", "trot", "--vx", "0.5", "--json"], "");
@@ -202,7 +203,24 @@ fn plan_says_its_verdict_first() {
     let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
     assert_eq!(v["verdict"]["feasible"], true, "{}", v["verdict"]);
     assert_eq!(v["verdict"]["reasons"].as_array().map(|r| r.len()), Some(0));
-    let (code, out, err) = quadctl(&["plan", "--gait", "bound", "--vx", "0.5", "--json"], "");
+    let (_, text, _) = quadctl(&["plan", "--gait", "bound", "--vx", "0.5"], "");
+    assert!(
+        text.contains("the body plan carries the moment by turning the body"),
+        "{text}"
+    );
+    assert!(!text.starts_with("infeasible (support"), "{text}");
+    let (code, out, err) = quadctl(
+        &[
+            "plan",
+            "--gait",
+            "bound",
+            "--vx",
+            "0.5",
+            "--point-mass",
+            "--json",
+        ],
+        "",
+    );
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("infeasible"), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
@@ -217,7 +235,10 @@ fn plan_says_its_verdict_first() {
     let phase = support["phase"].as_f64().expect("phase");
     assert!((0.0..1.0).contains(&phase), "{support}");
     assert!(v["segments"].as_array().is_some_and(|s| !s.is_empty()));
-    let (code, text, _) = quadctl(&["plan", "--gait", "bound", "--vx", "0.5"], "");
+    let (code, text, _) = quadctl(
+        &["plan", "--gait", "bound", "--vx", "0.5", "--point-mass"],
+        "",
+    );
     assert_eq!(code, 3);
     let first = text.lines().next().unwrap_or("");
     assert!(first.starts_with("infeasible (support"), "{text}");

@@ -213,7 +213,7 @@ mod wasm {
         let (robot, stance) = robot_of(urdf.as_deref())?;
         let gait = Gait::from_json(gait_json).map_err(js_err)?;
         let joints = robot.standing_joints(stance);
-        let verdict = quadcore::assess::gait_verdict(&robot, &joints, &gait, [vx, vy, wz], false)
+        let verdict = quadcore::assess::gait_verdict(&robot, &joints, &gait, [vx, vy, wz], true)
             .map_err(js_err)?;
         #[derive(serde::Serialize)]
         struct Said<'a> {

@@ -114,9 +114,9 @@ pub fn loop_settings(
 ) -> LocomotionSettings {
     let settings = LocomotionSettings::for_robot(robot, joints);
     if track_body_plan {
-        settings.tracking_body_plan(robot, joints)
-    } else {
         settings
+    } else {
+        settings.point_mass()
     }
 }
 

@@ -44,7 +44,7 @@ impl Default for TrialSettings {
             stand_s: 1.0,
             walk_s: 20.0,
             measured_s: 10.0,
-            track_body_plan: false,
+            track_body_plan: true,
             control_rate: 400.0,
             relative_tolerance: 0.1,
             absolute_tolerance: 0.05,
@@ -138,8 +138,8 @@ pub fn closed_loop_trial(
         Ok(sim) => sim,
         Err(e) => return failed(e),
     };
-    if s.track_body_plan {
-        sim.control.settings = super::loop_settings(robot, joints, true);
+    if !s.track_body_plan {
+        sim.control.settings = super::loop_settings(robot, joints, false);
     }
     let velocity = VelocityCommand {
         v: Vector2::new(command[0], command[1]),

@@ -54,6 +54,16 @@ pub struct WbcSettings {
     pub joint_limit_lookahead: f64,
     /// Which level each motion task's rows go in (docs/ALGORITHMS.md 6.2).
     pub priorities: TaskPriorities,
+    /// The CoM task's feedback (its PD on the position and velocity errors)
+    /// asks for at most this horizontal acceleration (m/s^2, the norm across
+    /// the ground): what the feet's friction can give the whole body is
+    /// `mu g`, 5.4 m/s^2, and the plan's own motion takes its share of it.
+    /// Unbounded, the PD answered a 25 N s sideways push (0.5 m/s) with
+    /// 10 m/s^2; level 1's torque limits gave what they could of it, a knee
+    /// at its limit at the next touchdown, and the legs launched the base
+    /// (the body-plan loop fell at one push time of 16; bounded at 4, at
+    /// none, tilting at most 0.07 rad). NaN or not positive: no bound.
+    pub com_feedback_limit: f64,
 }
 
 /// The level of each motion task: 2, below physics and limits (level 1),
@@ -119,6 +129,7 @@ impl Default for WbcSettings {
             joint_limit_margin: 0.2,
             joint_limit_lookahead: 0.05,
             priorities: TaskPriorities::default(),
+            com_feedback_limit: 4.0,
         }
     }
 }
@@ -362,14 +373,17 @@ impl WholeBodyController {
         );
         self.levels[1].reset(n, 0, rows(1), 0);
         self.levels[last].reset(n, 0, rows(last) + n, 0);
-        let height_weight = self.settings.com_height_weight;
+        let com_weights = (
+            self.settings.com_height_weight,
+            self.settings.com_feedback_limit,
+        );
         add_com_task(
             &mut self.levels[com_level],
             offset(0),
             &t,
             reference,
             &g,
-            height_weight,
+            com_weights,
         );
         add_orientation_task(
             &mut self.levels[orientation_level],
@@ -555,14 +569,15 @@ fn add_dynamics(
 }
 
 /// The CoM task [3-8] in rows `r0..r0 + 3`: the CoM's acceleration the
-/// reference's plus its PD, the vertical row weighed `height_weight`.
+/// reference's plus its PD, the PD's horizontal part at most
+/// `feedback_limit` (m/s^2), the vertical row weighed `height_weight`.
 fn add_com_task(
     l2: &mut LevelBuffers,
     r0: usize,
     t: &TickTerms<'_>,
     reference: &MotionReference,
     g: &WbcGains,
-    height_weight: f64,
+    (height_weight, feedback_limit): (f64, f64),
 ) {
     let n = t.n;
     for k in 0..3 {
@@ -571,10 +586,15 @@ fn add_com_task(
             *v = t.jcom[(k, col)];
         }
     }
-    let com_acc = reference.com_acceleration
-        + (reference.com_velocity - t.com_vel) * g.kd_com
-        + (reference.com_position - t.com) * g.kp_com
-        - t.com_bias;
+    let mut feedback = (reference.com_velocity - t.com_vel) * g.kd_com
+        + (reference.com_position - t.com) * g.kp_com;
+    let across = feedback.xy().norm();
+    if feedback_limit > 0.0 && across > feedback_limit {
+        let k = feedback_limit / across;
+        feedback.x *= k;
+        feedback.y *= k;
+    }
+    let com_acc = reference.com_acceleration + feedback - t.com_bias;
     l2.b_task[r0..r0 + 3].copy_from_slice(com_acc.as_slice());
     for v in &mut l2.a_task[(r0 + 2) * n..(r0 + 3) * n] {
         *v *= height_weight;

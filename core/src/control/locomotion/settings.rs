@@ -57,6 +57,8 @@ pub struct LocomotionSettings {
     /// up without bound). Of the speed, not of the command along the axis:
     /// held to the lateral command, zero, the gallop tracking the body plan
     /// drifted 0.16 m/s sideways at 0.5 m/s forward (0.02 with the speed's).
+    /// At 0.3 of the speed the gallop at 0.3 m/s drifted 0.048 m/s sideways,
+    /// its correction at the limit all the while; at 0.5 it drifts 0.019.
     pub velocity_correction_limit: f64,
     /// Time constant (s) of the low-pass filter on the measured base
     /// velocity's planar deviation from the tracked CoM reference, which a
@@ -85,9 +87,9 @@ pub struct LocomotionSettings {
     pub swing_reach: f64,
     /// Track the body plan (docs/ALGORITHMS.md 10.4: the CoM and the base's
     /// roll and pitch as the single-rigid-body plan's forces move them, one
-    /// model for every gait, no tilt reference, no entry lean) instead of the
-    /// point-mass plan with its derived tilt. Off by default: see
-    /// [`LocomotionSettings::tracking_body_plan`] for what it walks.
+    /// model for every gait, no tilt reference, no entry lean), the default;
+    /// off ([`LocomotionSettings::point_mass`]), the point-mass plan with its
+    /// derived tilt, kept to compare against.
     pub track_body_plan: bool,
     /// With `track_body_plan`, `swing_reach` applies to the plans whose body
     /// plan tilts the base beyond this (rad): the bound's and gallop's (0.15
@@ -101,9 +103,7 @@ pub struct LocomotionSettings {
 
 impl LocomotionSettings {
     pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
-        let mut planner = PlannerSettings::for_robot(robot, joints);
-        // The point-mass loop does not read the body plan: not solved per re-plan.
-        planner.body = None;
+        let planner = PlannerSettings::for_robot(robot, joints);
         let weight_height =
             robot.model.total_mass() * planner.com.gravity * robot.standing_height(joints);
         Self {
@@ -121,10 +121,10 @@ impl LocomotionSettings {
             end_support_command_acceleration: 0.5,
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
-            velocity_correction_limit: 0.3,
+            velocity_correction_limit: 0.5,
             velocity_offset_time: 3.0,
             swing_reach: 0.55,
-            track_body_plan: false,
+            track_body_plan: true,
             swing_reach_tilt: 0.1,
             entry_lean_duration: 0.5,
             entry_lean_scale: 0.8,
@@ -132,18 +132,14 @@ impl LocomotionSettings {
         }
     }
 
-    /// These settings tracking the body plan (`track_body_plan`), its model
-    /// built for `robot` standing on `joints`. Measured in the plant: every
-    /// preset walks with it at 0.5 m/s within 10 %, the bound and the gallop
-    /// without a tilt reference or an entry lean; of the closed-loop suite
-    /// run on it, the gallop at 0.3 m/s drifts 0.04 m/s sideways, the trot
-    /// falls after the suite's 25 N s lateral push (at other push times as
-    /// often as the point-mass loop: 2 and 1 of 16), and the 1 m/s trot on
-    /// the state estimate with command latency and stalls falls on 2 of 20
-    /// noise seeds (none with the point-mass loop) (docs/ALGORITHMS.md 10.4).
-    pub fn tracking_body_plan(mut self, robot: &Quadruped, joints: &[f64; 12]) -> Self {
-        self.track_body_plan = true;
-        self.planner.body = PlannerSettings::for_robot(robot, joints).body;
+    /// These settings with the point-mass loop instead of the body plan
+    /// (`track_body_plan` off, no body plan solved per re-plan): the loop
+    /// before the body plan, its tilt derived from the ZMP's error and its
+    /// walks entered through a lean (docs/ALGORITHMS.md 9), kept for
+    /// comparison (`quadctl sim --point-mass`, `quadctl agree --point-mass-loop`).
+    pub fn point_mass(mut self) -> Self {
+        self.track_body_plan = false;
+        self.planner.body = None;
         self
     }
 }
