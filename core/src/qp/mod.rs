@@ -45,6 +45,22 @@ impl DenseQp {
         0.5 * x.dot(&(&self.hessian * x)) + self.gradient.dot(x)
     }
 
+    /// Whether the matrices and vectors fit the `n` of the gradient: both
+    /// solvers refuse the problem before reading it otherwise.
+    pub(crate) fn check_shapes(&self) -> Result<(), QpError> {
+        let n = self.n();
+        let shapes_ok = self.hessian.shape() == (n, n)
+            && self.a_eq.ncols() == n
+            && self.a_in.ncols() == n
+            && self.a_eq.nrows() == self.b_eq.len()
+            && self.a_in.nrows() == self.b_in.len();
+        if shapes_ok {
+            Ok(())
+        } else {
+            Err(QpError::InvalidInput("dimensions do not match".into()))
+        }
+    }
+
     /// Largest violation of any constraint at `x` (0 when feasible).
     pub fn violation(&self, x: &DVector<f64>) -> f64 {
         let eq = (&self.a_eq * x - &self.b_eq).amax();
@@ -132,15 +148,7 @@ fn csc_from_dense(m: &DMatrix<f64>, upper_only: bool) -> CscMatrix<f64> {
 }
 
 fn check(p: &DenseQp) -> Result<(), QpError> {
-    let n = p.n();
-    let shapes_ok = p.hessian.shape() == (n, n)
-        && p.a_eq.ncols() == n
-        && p.a_in.ncols() == n
-        && p.a_eq.nrows() == p.b_eq.len()
-        && p.a_in.nrows() == p.b_in.len();
-    if !shapes_ok {
-        return Err(QpError::InvalidInput("dimensions do not match".into()));
-    }
+    p.check_shapes()?;
     let finite = |s: &[f64]| s.iter().all(|v| v.is_finite());
     if !(finite(p.hessian.as_slice())
         && finite(p.gradient.as_slice())
