@@ -207,12 +207,6 @@ impl Judge<'_> {
     /// The reasons collected, sorted; the brief ones and those of the softened
     /// start as notes; the gait's own launch and timing reasons added.
     fn finish(&self, gait: &Gait, c: Collector, mut notes: Vec<String>) -> Verdict {
-        let Judge {
-            robot,
-            joints,
-            settings,
-            vs,
-        } = *self;
         let mut reasons: Vec<Reason> = Vec::new();
         for (_, _, _, r) in c.open {
             match r.velocity_shortfall {
@@ -220,24 +214,24 @@ impl Judge<'_> {
                     "{} (at the start of the horizon, where the planner softens the support)",
                     r.message
                 )),
-                Some(dv) if dv < vs.velocity_tolerance => notes.push(format!(
+                Some(dv) if dv < self.vs.velocity_tolerance => notes.push(format!(
                     "{} (only briefly: a {:.3} m/s shortfall of the CoM's velocity, within what tracking absorbs)",
                     r.message, dv
                 )),
                 _ => reasons.push(r),
             }
         }
-        let mass = robot.model.total_mass();
-        let pushes = max_vertical_push(robot, joints);
+        let mass = self.robot.model.total_mass();
+        let pushes = max_vertical_push(self.robot, self.joints);
         launch_reasons(
             gait,
             &pushes,
             mass,
-            settings.com.gravity,
-            settings.min_segment,
+            self.settings.com.gravity,
+            self.settings.min_segment,
             &mut reasons,
         );
-        timing_reasons(gait, settings.min_segment, &mut reasons, &mut notes);
+        timing_reasons(gait, self.settings.min_segment, &mut reasons, &mut notes);
         // Kinds in a fixed order, the worst first within each.
         reasons.sort_by(|a, b| {
             (a.kind as u8)

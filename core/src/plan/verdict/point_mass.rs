@@ -12,25 +12,19 @@ impl Judge<'_> {
     /// The point-mass plan alone (where it has no body plan): its forces must
     /// pass through the CoM, so its ZMP must stay in the support.
     pub(super) fn point_mass(&self, plan: &MotionPlan) -> Verdict {
-        let Judge {
-            robot,
-            joints,
-            settings,
-            vs,
-        } = *self;
-        let model = &robot.model;
+        let model = &self.robot.model;
         let mass = model.total_mass();
-        let g0 = settings.com.gravity;
+        let g0 = self.settings.com.gravity;
         let weight = mass * g0;
         let gait = &plan.gait;
         let mut c = Collector::new(plan);
-        let mut kin = StanceKinematics::new(robot, joints);
+        let mut kin = StanceKinematics::new(self.robot, self.joints);
         let mut split = ForceSplit::new();
-        let lever = settings.com_height.max(0.05);
+        let lever = self.settings.com_height.max(0.05);
         let yaw_at = |t: f64| plan.start.base_yaw + plan.command.omega_z * t;
-        let n = vs.samples_per_segment.max(2);
+        let n = self.vs.samples_per_segment.max(2);
         let segments = plan.support.segments();
-        let soft_until = settings.com.soft_fraction * plan.horizon();
+        let soft_until = self.settings.com.soft_fraction * plan.horizon();
         for (k, seg) in segments.iter().enumerate() {
             let after_flight = k > 0 && segments[k - 1].polygon.is_flight();
             if seg.polygon.is_flight() {
@@ -45,7 +39,7 @@ impl Judge<'_> {
                 let p = plan.com_position(t);
                 let a = plan.com_acceleration(t);
                 let force = mass * (a + Vector3::new(0.0, 0.0, g0));
-                if force.z < -vs.force_tolerance * weight {
+                if force.z < -self.vs.force_tolerance * weight {
                     c.add(ReasonKind::Unilateral, None, 0, t, -force.z, "N", Some(-force.z * dt_m), || {
                         format!(
                             "the CoM falls faster than gravity ({:.2} m/s^2 down): the feet would pull {:.0} N on the ground",
@@ -55,14 +49,14 @@ impl Judge<'_> {
                     });
                 }
                 let fz = force.z.max(0.0);
-                let over = force.x.abs().max(force.y.abs()) - vs.mu * fz;
-                if over > vs.force_tolerance * weight {
+                let over = force.x.abs().max(force.y.abs()) - self.vs.mu * fz;
+                if over > self.vs.force_tolerance * weight {
                     c.add(ReasonKind::Friction, None, 0, t, over, "N", Some(over * dt_m), || {
                         format!(
                             "the CoM's horizontal acceleration ({:.2} m/s^2) needs a friction coefficient of {:.2}, the pyramids allow {:.2}",
                             a.xy().norm(),
                             force.x.abs().max(force.y.abs()) / fz.max(1e-9),
-                            vs.mu
+                            self.vs.mu
                         )
                     });
                 }
@@ -73,7 +67,7 @@ impl Judge<'_> {
                 // the measured state may already be outside the support: a plan
                 // claims the support only after that (the start is a note).
                 let softened = t < soft_until;
-                if out > vs.support_tolerance {
+                if out > self.vs.support_tolerance {
                     let sub = usize::from(softened);
                     c.add(ReasonKind::Support, None, sub, t, out, "m", softened.then_some(0.0), || {
                         format!(
@@ -83,7 +77,7 @@ impl Judge<'_> {
                         )
                     });
                 }
-                // The forces of the feet down, and what they cost the joints.
+                // The forces of the feet down, and what they cost the self.joints.
                 let legs: Vec<usize> = (0..4).filter(|&l| seg.stance[l]).collect();
                 let feet: Vec<Vector3<f64>> = legs
                     .iter()
@@ -98,7 +92,7 @@ impl Judge<'_> {
                     let target = plan.foot(l, t).p;
                     let (miss, jac) = kin.solve_leg(l, &target);
                     jacobians.push(jac);
-                    if miss > vs.reach_tolerance {
+                    if miss > self.vs.reach_tolerance {
                         c.reach(l, t, miss, after_flight && j == 0, || {
                             format!("the planned base (CoM at {:.3} m)", p.z)
                         });
@@ -109,9 +103,10 @@ impl Judge<'_> {
                     .zip(&jacobians)
                     .map(|(&l, jac)| kin.torque_per_force(l, jac))
                     .collect();
-                let forces = split.split(&feet, &torque_rows, &p, &force, vs.mu, lever, weight);
+                let forces =
+                    split.split(&feet, &torque_rows, &p, &force, self.vs.mu, lever, weight);
                 for (i, &l) in legs.iter().enumerate() {
-                    c.torque(robot, l, t, &jacobians[i], &forces[i], dt_m);
+                    c.torque(self.robot, l, t, &jacobians[i], &forces[i], dt_m);
                 }
             }
         }
@@ -141,7 +136,7 @@ impl Judge<'_> {
                         continue;
                     };
                     let (miss, _) = kin.solve_leg(l, &target);
-                    if miss > vs.reach_tolerance {
+                    if miss > self.vs.reach_tolerance {
                         c.add(ReasonKind::Landing, Some(l), 0, next, miss, "m", None, || {
                             format!(
                                 "the flight at the end of the horizon lands with the CoM at {:.3} m, where {} misses its foothold by {:.0} mm",

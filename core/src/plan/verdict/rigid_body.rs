@@ -20,34 +20,33 @@ impl Judge<'_> {
     /// from it, the landings, and whether the planned body falls by the closed
     /// loop's own rule (too low or too tilted): the support then cannot carry it.
     pub(super) fn rigid_body(&self, plan: &MotionPlan, body: &SrbPlan) -> Verdict {
-        let Judge {
-            robot,
-            joints,
-            settings,
-            vs,
-        } = *self;
-        let model = &robot.model;
+        let model = &self.robot.model;
         let mass = model.total_mass();
-        let weight = mass * settings.com.gravity;
+        let weight = mass * self.settings.com.gravity;
         let gait = &plan.gait;
         let mut c = Collector::new(plan);
         let mut notes = Vec::new();
-        let mut kin = StanceKinematics::new(robot, joints);
-        let band = settings
+        let mut kin = StanceKinematics::new(self.robot, self.joints);
+        let band = self
+            .settings
             .body
             .as_ref()
             .map(|(_, b)| {
                 (
-                    settings.com_height - b.landing_below,
-                    settings.com_height + b.landing_above,
+                    self.settings.com_height - b.landing_below,
+                    self.settings.com_height + b.landing_above,
                 )
             })
             .unwrap_or((0.0, f64::INFINITY));
         // The closed loop's fall rule judges the base; the planned body's base
         // rides where it stands above the CoM.
-        let rule = FallRule::for_robot(robot, joints);
-        let base_above_com = robot.standing_height(joints) - settings.com_height;
-        let share = settings.body.as_ref().map_or(1.0, |(_, b)| b.torque_share);
+        let rule = FallRule::for_robot(self.robot, self.joints);
+        let base_above_com = self.robot.standing_height(self.joints) - self.settings.com_height;
+        let share = self
+            .settings
+            .body
+            .as_ref()
+            .map_or(1.0, |(_, b)| b.torque_share);
         // Per leg and joint: the worst instant where the planned force holds the
         // joint at the plan's share of its limit (what stops the body holding up).
         let mut saturated: Vec<(usize, usize, f64, f64)> = Vec::new();
@@ -85,21 +84,21 @@ impl Judge<'_> {
                 for l in (0..4).filter(|&l| stance[l]) {
                     let target = body.feet[k][l];
                     let f = body.forces[k][l];
-                    let over = f.x.abs().max(f.y.abs()) - vs.mu * f.z;
-                    if over > vs.force_tolerance * weight {
+                    let over = f.x.abs().max(f.y.abs()) - self.vs.mu * f.z;
+                    if over > self.vs.force_tolerance * weight {
                         c.add(ReasonKind::Friction, Some(l), 0, t, over, "N", Some(over * dt_m), || {
                             format!(
                                 "{}'s planned force needs a friction coefficient of {:.2}, the pyramids allow {:.2}",
                                 LEG_NAMES[l],
                                 f.x.abs().max(f.y.abs()) / f.z.max(1e-9),
-                                vs.mu
+                                self.vs.mu
                             )
                         });
                     }
                     // Joints the plan holds at its share of their limits (its own rows).
                     let held = body.torque_per_force[k][l] * f;
                     for jn in 0..3 {
-                        let b = robot.legs[l].bodies[jn];
+                        let b = self.robot.legs[l].bodies[jn];
                         let limit = model.bodies[b].limits.effort;
                         if limit.is_finite()
                             && held[jn].abs() >= 0.98 * share
@@ -109,7 +108,7 @@ impl Judge<'_> {
                         }
                     }
                     let (miss, jac) = kin.solve_leg(l, &target);
-                    if miss > vs.reach_tolerance {
+                    if miss > self.vs.reach_tolerance {
                         c.reach(l, t, miss, lands && j == 0, || {
                             format!(
                                 "the planned body (CoM at {:.3} m, roll {:.2}, pitch {:.2} rad)",
@@ -118,13 +117,13 @@ impl Judge<'_> {
                         });
                         continue;
                     }
-                    c.torque(robot, l, t, &jac, &f, dt_m);
+                    c.torque(self.robot, l, t, &jac, &f, dt_m);
                 }
             }
             if lands {
                 let z = body.states[k].p.z;
                 let miss = (band.0 - z).max(z - band.1);
-                if miss > vs.reach_tolerance {
+                if miss > self.vs.reach_tolerance {
                     c.add(ReasonKind::Landing, None, 0, t0, miss, "m", None, || {
                         format!(
                             "the flight lands with the CoM at {:.3} m, outside the {:.3} to {:.3} m the legs reach and can brake from",
@@ -134,7 +133,7 @@ impl Judge<'_> {
                 }
             }
         }
-        // A body that falls falls for want of force: the joints that held the
+        // A body that falls falls for want of force: the self.joints that held the
         // plan's share of their limits are why.
         if c.open
             .iter()
@@ -154,7 +153,7 @@ impl Judge<'_> {
                 });
             }
         }
-        if plan.zmp_outside_support > vs.support_tolerance {
+        if plan.zmp_outside_support > self.vs.support_tolerance {
             notes.push(format!(
                 "the point-mass plan's ZMP leaves the support by {:.0} mm; the body plan carries the moment by turning the body (at most {:.2} rad)",
                 1e3 * plan.zmp_outside_support,
