@@ -238,24 +238,9 @@ impl Workspace {
                     axpy(xk, &h[k * n..(k + 1) * n], &mut self.g_eff[..n]);
                 }
             }
-            self.b_eq_eff[..meq].copy_from_slice(p.b_eq);
-            let a = p.a_eq;
-            for k in 0..n {
-                axpy(
-                    -self.x_total[k],
-                    &a[k * meq..(k + 1) * meq],
-                    &mut self.b_eq_eff[..meq],
-                );
-            }
-            self.b_in_eff[..min].copy_from_slice(p.b_in);
-            let a = p.a_in;
-            for k in 0..n {
-                axpy(
-                    -self.x_total[k],
-                    &a[k * min..(k + 1) * min],
-                    &mut self.b_in_eff[..min],
-                );
-            }
+            let x = &self.x_total[..n];
+            shift_bounds(&mut self.b_eq_eff[..meq], p.b_eq, p.a_eq, x);
+            shift_bounds(&mut self.b_in_eff[..min], p.b_in, p.a_in, x);
         }
         // Outputs.
         self.y_eq[..meq].fill(0.0);
@@ -291,5 +276,15 @@ impl Workspace {
             ineq_multipliers: &self.y_in[..self.m_in],
             regularization: rho,
         }
+    }
+}
+
+/// `out = b - A x` for the column-major `A` of `b.len()` rows: the bounds of
+/// the problem shifted to the point `x`.
+fn shift_bounds(out: &mut [f64], b: &[f64], a: &[f64], x: &[f64]) {
+    let rows = b.len();
+    out.copy_from_slice(b);
+    for (k, &xk) in x.iter().enumerate() {
+        axpy(-xk, &a[k * rows..(k + 1) * rows], out);
     }
 }
