@@ -12,7 +12,7 @@ use super::messages::{
     Foot, FrameTransforms, JointStates, Line, LinkMsg, Quat, SceneUpdate, Sphere, Time, Transform,
     BLUE, GREEN, GREY, LINE_LOOP, LINE_STRIP, ORANGE, RED, V3,
 };
-use super::{Options, Tick, LINK, WORLD};
+use super::{LinkHealth, Options, Tick, LINK, WORLD};
 
 /// A joint of the URDF as the transform tree needs it.
 struct TfJoint {
@@ -195,17 +195,10 @@ impl Encoder {
                 LINK,
                 to_bytes(&LinkMsg {
                     timestamp,
-                    tick: l.tick,
-                    late_us: l.late_us,
-                    round_trip_us: l.round_trip_us.map(r),
-                    fresh_state: l.fresh_state,
-                    fresh_command: l.fresh_command,
-                    stale_commands: l.stale_commands,
-                    frames_ok: l.frames_ok,
-                    frames_bad: l.frames_bad,
-                    crc_errors: l.crc_errors,
-                    status: l.status,
-                    log_dropped: l.log_dropped,
+                    health: LinkHealth {
+                        round_trip_us: l.round_trip_us.map(r),
+                        ..l
+                    },
                 }),
             ));
         }

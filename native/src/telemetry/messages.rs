@@ -4,7 +4,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use super::WORLD;
+use super::{LinkHealth, WORLD};
 
 pub fn to_bytes<T: Serialize>(v: &T) -> Vec<u8> {
     serde_json::to_vec(v).unwrap_or_default()
@@ -127,20 +127,13 @@ pub struct BaseState {
     pub contacts: [bool; 4],
 }
 
+/// The link's health as `/link` carries it: the fields of [`LinkHealth`],
+/// stamped.
 #[derive(Serialize)]
 pub struct LinkMsg {
     pub timestamp: Time,
-    pub tick: u64,
-    pub late_us: u64,
-    pub round_trip_us: Option<f64>,
-    pub fresh_state: bool,
-    pub fresh_command: bool,
-    pub stale_commands: u64,
-    pub frames_ok: u64,
-    pub frames_bad: u64,
-    pub crc_errors: u64,
-    pub status: u16,
-    pub log_dropped: u64,
+    #[serde(flatten)]
+    pub health: LinkHealth,
 }
 
 pub type Rgba = [f64; 4];

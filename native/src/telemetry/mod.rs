@@ -86,7 +86,8 @@ pub struct Tick {
     pub link: Option<LinkHealth>,
 }
 
-#[derive(Clone, Copy, Debug, Default)]
+/// The serial link's health at a tick (the bridge's `/link` channel).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct LinkHealth {
     pub tick: u64,
     pub late_us: u64,
