@@ -46,8 +46,7 @@ pub fn speed_trial(
     wz: f64,
     walk_s: f64,
 ) -> Result<JsValue, JsValue> {
-    let (robot, stance) = robot_of(urdf.as_deref())?;
-    let gait = Gait::from_json(gait_json).map_err(js_err)?;
+    let (robot, stance, gait) = robot_and_gait(urdf.as_deref(), gait_json)?;
     let trial = crate::speed_check::speed_trial(robot, stance, gait, [vx, vy, wz], walk_s)
         .map_err(js_err)?;
     serde_wasm_bindgen::to_value(&trial).map_err(js_err)
@@ -103,8 +102,7 @@ pub fn plan_verdict(
     vy: f64,
     wz: f64,
 ) -> Result<JsValue, JsValue> {
-    let (robot, stance) = robot_of(urdf.as_deref())?;
-    let gait = Gait::from_json(gait_json).map_err(js_err)?;
+    let (robot, stance, gait) = robot_and_gait(urdf.as_deref(), gait_json)?;
     let joints = robot.standing_joints(stance);
     let verdict = quadcore::assess::gait_verdict(&robot, &joints, &gait, [vx, vy, wz], false)
         .map_err(js_err)?;
@@ -133,6 +131,17 @@ fn robot_of(urdf: Option<&str>) -> Result<(Quadruped, Option<[f64; 12]>), JsValu
             None,
         ),
     })
+}
+
+/// [`robot_of`] and the gait of the gait file `gait_json`: what a trial and
+/// a verdict are asked of.
+fn robot_and_gait(
+    urdf: Option<&str>,
+    gait_json: &str,
+) -> Result<(Quadruped, Option<[f64; 12]>, Gait), JsValue> {
+    let (robot, stance) = robot_of(urdf)?;
+    let gait = Gait::from_json(gait_json).map_err(js_err)?;
+    Ok((robot, stance, gait))
 }
 
 fn js_err(msg: impl std::fmt::Display) -> JsValue {
