@@ -51,16 +51,9 @@ fn report(name: &str, (median, p99): (f64, f64), extra: &str) {
     println!("{{\"name\":\"{name}\",\"median_us\":{median:.3},\"p99_us\":{p99:.3}{extra}}}");
 }
 
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-}
+#[path = "../tests/support/rng.rs"]
+mod rng;
+use rng::XorShift as Rng;
 
 /// Trotting-like inputs around the default robot; about a quarter of them
 /// command so fast that some reachability constraints are active.

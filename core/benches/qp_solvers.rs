@@ -20,50 +20,20 @@ use serde_json::json;
 
 const PROBLEMS: usize = 50;
 
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sym(&mut self) -> f64 {
-        2.0 * self.uniform() - 1.0
-    }
-    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.sym())
-    }
-    fn vector(&mut self, n: usize) -> DVector<f64> {
-        DVector::from_fn(n, |_, _| self.sym())
-    }
-}
+#[path = "../tests/support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
+#[path = "../tests/support/qp_fixture.rs"]
+mod qp_fixture;
+use qp_fixture::{feasible_qp, RandomMatrices};
 
 /// A random feasible QP with a dense SPD Hessian (condition about 1e2-1e3), a third
 /// of the inequalities tight at the feasible point, and its next-tick perturbation
 /// (gradient and feasible point moved by 1e-3).
 fn problem_pair(rng: &mut Rng, n: usize, m_eq: usize, m_in: usize) -> (DenseQp, DenseQp) {
-    let m = rng.matrix(n, n);
-    let mut qp = DenseQp::new(n);
-    qp.hessian = &m * m.transpose() / n as f64 + DMatrix::identity(n, n) * 0.01;
-    qp.gradient = rng.vector(n) * 3.0;
-    let x0 = rng.vector(n);
-    qp.a_eq = rng.matrix(m_eq, n);
-    qp.b_eq = &qp.a_eq * &x0;
-    qp.a_in = rng.matrix(m_in, n);
-    let margins = DVector::from_fn(m_in, |_, _| {
-        if rng.uniform() < 0.33 {
-            0.0
-        } else {
-            rng.uniform()
-        }
+    let qp = feasible_qp(rng, n, m_eq, m_in, |m| {
+        &m * m.transpose() / n as f64 + DMatrix::identity(n, n) * 0.01
     });
-    qp.b_in = &qp.a_in * &x0 + margins;
     let mut next = qp.clone();
     let delta = rng.vector(n) * 1e-3;
     next.gradient += rng.vector(n) * 1e-3;

@@ -20,6 +20,9 @@ use quadcore::model::{forward_kinematics, point_jacobian, point_position, Data, 
 #[path = "support/alloc_count.rs"]
 mod alloc_count;
 use alloc_count::count as count_allocations;
+#[path = "support/rng.rs"]
+mod rng;
+use rng::XorShift;
 
 // ---------------------------------------------------------------- ground truth
 
@@ -260,13 +263,11 @@ fn truth() -> &'static [Sample] {
 // ---------------------------------------------------------------- sensors and runs
 
 /// Seeded Gaussian noise (xorshift + Box-Muller).
-struct Noise(u64);
+struct Noise(XorShift);
 impl Noise {
+    /// Uniform in (0, 1): never 0, whose logarithm the Gaussian takes.
     fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        ((self.0.step() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
     fn gauss(&mut self) -> f64 {
         let (a, b) = (self.uniform(), self.uniform());
@@ -353,7 +354,7 @@ fn run_with(
         &j0,
     )
     .unwrap();
-    let mut rng = Noise(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+    let mut rng = Noise(XorShift(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1));
     let mut st = RunStats {
         vel_rms: 0.0,
         vel_max: 0.0,
@@ -476,7 +477,7 @@ fn recovers_from_a_wrong_initial_state() {
         &j0,
     )
     .unwrap();
-    let mut rng = Noise(5);
+    let mut rng = Noise(XorShift(5));
     for (i, s) in t.iter().enumerate().skip(1).take(400) {
         let e = est.update(&sensors(s, REALISTIC, &mut rng)).unwrap();
         let ev = (e.velocity - V3::new(s.u[0], s.u[1], s.u[2])).norm();

@@ -16,28 +16,9 @@ fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
 }
 
-/// Small deterministic generator (splitmix64), so the tests need no extra crate.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
+#[path = "support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
 
 // ---------------------------------------------------------------------------------------------
 // Patterns and presets
@@ -880,7 +861,7 @@ fn json_round_trip_is_exact() {
     let mut rng = Rng(99);
     for _ in 0..200 {
         let legs = std::array::from_fn(|_| {
-            let td = rng.unit();
+            let td = rng.uniform();
             LegPhases::new(td, (td + rng.range(0.01, 0.99)) % 1.0)
         });
         let g = Gait {
@@ -1049,7 +1030,7 @@ fn random_phase(rng: &mut Rng) -> f64 {
         3 => rng.range(1.0, 1.3),
         4 => 0.0,
         5 => 1.0,
-        _ => rng.unit(),
+        _ => rng.uniform(),
     }
 }
 
@@ -1067,7 +1048,7 @@ fn fuzz_random_gaits_never_panic() {
                 _ => {
                     g.cycle = match rng.below(8) {
                         0 => 0.0,
-                        1 => -rng.unit(),
+                        1 => -rng.uniform(),
                         2 => f64::NAN,
                         3 => rng.range(10.0, 100.0),
                         4 => rng.range(1e-4, 1e-2),

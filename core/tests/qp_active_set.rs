@@ -13,53 +13,19 @@ use quadcore::qp::{self, DenseQp, QpError, QpSettings};
 mod alloc_count;
 use alloc_count::count;
 
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sym(&mut self) -> f64 {
-        2.0 * self.uniform() - 1.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.sym())
-    }
-    fn vector(&mut self, n: usize) -> DVector<f64> {
-        DVector::from_fn(n, |_, _| self.sym())
-    }
-}
+#[path = "support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
+#[path = "support/qp_fixture.rs"]
+mod qp_fixture;
+use qp_fixture::{feasible_qp, RandomMatrices};
 
 /// A random feasible strictly convex QP: `b_in = a_in x0 + margin`, a third of the
 /// margins zero (active at `x0`).
 fn random_qp(rng: &mut Rng, n: usize, m_eq: usize, m_in: usize) -> DenseQp {
-    let m = rng.matrix(n, n);
-    let mut qp = DenseQp::new(n);
-    qp.hessian = &m * m.transpose() + DMatrix::identity(n, n) * 0.1;
-    qp.gradient = rng.vector(n) * 3.0;
-    let x0 = rng.vector(n);
-    qp.a_eq = rng.matrix(m_eq, n);
-    qp.b_eq = &qp.a_eq * &x0;
-    qp.a_in = rng.matrix(m_in, n);
-    let margins = DVector::from_fn(m_in, |_, _| {
-        if rng.uniform() < 0.33 {
-            0.0
-        } else {
-            rng.uniform()
-        }
-    });
-    qp.b_in = &qp.a_in * &x0 + margins;
-    qp
+    feasible_qp(rng, n, m_eq, m_in, |m| {
+        &m * m.transpose() + DMatrix::identity(n, n) * 0.1
+    })
 }
 
 fn reference(qp: &DenseQp) -> qp::QpSolution {

@@ -8,19 +8,13 @@ use quadcore::plan::foothold::{
 };
 use quadcore::plan::swing::{SwingError, SwingPoint, SwingTrajectory};
 
-/// Deterministic xorshift in [-1, 1).
-struct Rng(u64);
+#[path = "support/rng.rs"]
+mod rng;
+use rng::XorShift as Rng;
 
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-    fn vec3(&mut self, s: f64) -> Vector3<f64> {
-        Vector3::new(self.next() * s, self.next() * s, self.next() * s)
-    }
+/// A vector with entries uniform in [-s, s).
+fn vec3(rng: &mut Rng, s: f64) -> Vector3<f64> {
+    Vector3::new(rng.next() * s, rng.next() * s, rng.next() * s)
 }
 
 // ---------------------------------------------------------------- swing
@@ -108,7 +102,7 @@ fn retarget_is_continuous_and_ends_at_rest() {
     for _ in 0..200 {
         let mut s = sample_swing();
         let t_now = 2.0 + 0.36 * (0.5 + 0.49 * rng.next());
-        let target = Vector3::new(0.55, 0.25, -0.03) + rng.vec3(0.1);
+        let target = Vector3::new(0.55, 0.25, -0.03) + vec3(&mut rng, 0.1);
         let new_t1 = t_now + 0.02 + 0.2 * (0.5 + 0.5 * rng.next());
         let before = s.eval(t_now);
         s.retarget(t_now, target, new_t1).unwrap();
@@ -226,12 +220,18 @@ fn random_swings_never_panic() {
         let scale = 10f64.powf(3.0 * rng.next());
         let t0 = rng.next() * 100.0;
         let t1 = t0 + rng.next() * scale;
-        let r = SwingTrajectory::new(rng.vec3(scale), t0, rng.vec3(scale), t1, rng.next());
+        let r = SwingTrajectory::new(
+            vec3(&mut rng, scale),
+            t0,
+            vec3(&mut rng, scale),
+            t1,
+            rng.next(),
+        );
         if let Ok(mut s) = r {
             let t = t0 + (t1 - t0) * rng.next();
             let pt = s.eval(t);
             assert!(pt.p.iter().all(|x| x.is_finite()));
-            let _ = s.retarget(t, rng.vec3(scale), t1 + rng.next() * scale);
+            let _ = s.retarget(t, vec3(&mut rng, scale), t1 + rng.next() * scale);
             let _ = s.extend_downward(t, rng.next(), rng.next());
             let _ = s.eval(t + rng.next());
             s.touchdown_early(t + rng.next());
@@ -422,16 +422,16 @@ fn qp_agrees_with_projection_on_random_inputs() {
     let params = FootholdParams::default();
     for _ in 0..300 {
         let mut input = robot_input();
-        input.base_position += rng.vec3(5.0).component_mul(&Vector3::new(1.0, 1.0, 0.0));
+        input.base_position += vec3(&mut rng, 5.0).component_mul(&Vector3::new(1.0, 1.0, 0.0));
         input.base_position.z += 0.1 * rng.next();
         input.base_yaw = 3.0 * rng.next();
-        input.base_velocity = rng.vec3(2.0);
-        input.v_ref = rng.vec3(3.0).xy();
+        input.base_velocity = vec3(&mut rng, 2.0);
+        input.v_ref = vec3(&mut rng, 3.0).xy();
         input.omega_ref = 1.5 * rng.next();
         input.touchdown_in = std::array::from_fn(|_| 0.3 * (1.0 + rng.next()));
         input.stance_duration = std::array::from_fn(|_| 0.3 * (1.0 + rng.next()));
         if rng.next() > 0.0 {
-            input.previous = Some(std::array::from_fn(|_| rng.vec3(5.0).xy()));
+            input.previous = Some(std::array::from_fn(|_| vec3(&mut rng, 5.0).xy()));
         }
         let plan = optimize_footholds(&input, &params).unwrap();
         let proj = optimize_footholds_projection(&input, &params).unwrap();
@@ -521,16 +521,16 @@ fn random_foothold_inputs_never_panic() {
     for _ in 0..1000 {
         let scale = 10f64.powf(2.0 * rng.next());
         let input = FootholdInput {
-            base_position: rng.vec3(scale),
+            base_position: vec3(&mut rng, scale),
             base_yaw: 10.0 * rng.next(),
-            base_velocity: rng.vec3(scale),
-            v_ref: rng.vec3(scale).xy(),
+            base_velocity: vec3(&mut rng, scale),
+            v_ref: vec3(&mut rng, scale).xy(),
             omega_ref: scale * rng.next(),
-            hips_in_base: std::array::from_fn(|_| rng.vec3(0.5)),
+            hips_in_base: std::array::from_fn(|_| vec3(&mut rng, 0.5)),
             touchdown_in: std::array::from_fn(|_| rng.next().abs() * scale),
             stance_duration: std::array::from_fn(|_| rng.next().abs() * scale),
             previous: if rng.next() > 0.0 {
-                Some(std::array::from_fn(|_| rng.vec3(scale).xy()))
+                Some(std::array::from_fn(|_| vec3(&mut rng, scale).xy()))
             } else {
                 None
             },

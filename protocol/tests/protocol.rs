@@ -12,26 +12,25 @@ use quadproto::*;
 mod alloc_count;
 use alloc_count::count as count_allocs;
 
-/// SplitMix64: seeded, reproducible.
-struct Rng(u64);
-impl Rng {
-    fn u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.u64() % n as u64) as usize
-    }
+// The seeded generators the core's tests use.
+#[path = "../../core/tests/support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
+
+/// What the protocol's tests draw beyond the generator's own numbers.
+trait WireRng {
+    fn byte(&mut self) -> u8;
+    fn finite_f32(&mut self) -> f32;
+}
+
+impl WireRng for Rng {
     fn byte(&mut self) -> u8 {
-        self.u64() as u8
+        self.next_u64() as u8
     }
     /// Any f32 bit pattern that is finite.
     fn finite_f32(&mut self) -> f32 {
         loop {
-            let v = f32::from_bits(self.u64() as u32);
+            let v = f32::from_bits(self.next_u64() as u32);
             if v.is_finite() {
                 return v;
             }
@@ -119,14 +118,14 @@ fn random_command_buf(r: &mut Rng) -> CommandMsg {
 
 fn random_state(r: &mut Rng) -> StateMsg {
     let mut s = StateMsg {
-        t_us: r.u64(),
+        t_us: r.next_u64(),
         contacts: r.byte() & 0x0F,
-        status: r.u64() as u16,
-        rx_crc_errors: r.u64() as u32,
-        rx_bad_frames: r.u64() as u32,
-        last_cmd_seq: r.u64() as u16,
-        fault_code: r.u64() as u16,
-        rx_foreign: r.u64() as u32,
+        status: r.next_u64() as u16,
+        rx_crc_errors: r.next_u64() as u32,
+        rx_bad_frames: r.next_u64() as u32,
+        last_cmd_seq: r.next_u64() as u16,
+        fault_code: r.next_u64() as u16,
+        rx_foreign: r.next_u64() as u32,
         ..Default::default()
     };
     for v in
@@ -137,7 +136,7 @@ fn random_state(r: &mut Rng) -> StateMsg {
             .chain(&mut s.gyro)
             .chain(&mut s.accel)
     {
-        *v = f32::from_bits(r.u64() as u32); // any pattern, NaN included
+        *v = f32::from_bits(r.next_u64() as u32); // any pattern, NaN included
     }
     s
 }
@@ -325,7 +324,7 @@ fn extreme_values_round_trip_bit_exactly() {
 fn random_messages_round_trip() {
     let mut r = Rng(0x5EED);
     for i in 0..2000u32 {
-        let seq = r.u64() as u16;
+        let seq = r.next_u64() as u16;
         let m = if i % 2 == 0 {
             Message::Command(random_command_buf(&mut r))
         } else {
@@ -854,10 +853,10 @@ fn frames_embedded_in_garbage_are_all_recovered() {
             0 => Message::Command(random_command_buf(&mut r)),
             1 => Message::State(random_state(&mut r)),
             _ => Message::Ping {
-                nonce: r.u64() as u32,
+                nonce: r.next_u64() as u32,
             },
         };
-        let session = r.u64() as u32;
+        let session = r.next_u64() as u32;
         stream.extend(enc_in(&m, i, session));
         sent.push((i, session, enc_in(&m, i, session)));
     }

@@ -4,18 +4,18 @@
 use quadcore::model::default_robot::default_robot;
 use quadcore::model::Quadruped;
 
+#[path = "../support/rng.rs"]
+mod rng;
+
 /// Deterministic generator in [-1, 1) (xorshift), identical on every platform.
-pub struct Rng(u64);
+pub struct Rng(rng::XorShift);
 
 impl Rng {
     pub fn new(seed: u64) -> Self {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+        Rng(rng::XorShift(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1))
     }
     pub fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        self.0.next()
     }
     pub fn below(&mut self, n: usize) -> usize {
         (((self.next() + 1.0) * 0.5) * n as f64) as usize % n.max(1)
