@@ -4,7 +4,6 @@
 //! `cargo bench -p quadcore --bench dynamics -- [NAME=URDF ...]` (the default robot always).
 
 use std::hint::black_box;
-use std::time::Instant;
 
 use quadcore::model::default_robot::DEFAULT_ROBOT_URDF;
 use quadcore::model::{aba, crba, rnea, Data, FootKinematics, Quadruped};
@@ -12,36 +11,19 @@ use quadcore::model::{aba, crba, rnea, Data, FootKinematics, Quadruped};
 const BATCH: usize = 20;
 const SAMPLES: usize = 2000;
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
-}
+#[path = "../tests/support/rng.rs"]
+mod rng;
+#[path = "support/timing.rs"]
+mod timing;
 
 /// Times `f` in batches (one clock read per batch) and returns per-call (median, p99) in us.
-fn time<F: FnMut(usize)>(mut f: F) -> (f64, f64) {
-    for i in 0..2000 {
-        f(i);
-    }
-    let mut samples = Vec::with_capacity(SAMPLES);
-    for s in 0..SAMPLES {
-        let t = Instant::now();
-        for k in 0..BATCH {
-            f(s * BATCH + k);
-        }
-        samples.push(t.elapsed().as_secs_f64() * 1e6 / BATCH as f64);
-    }
-    samples.sort_by(f64::total_cmp);
-    (percentile(&samples, 0.5), percentile(&samples, 0.99))
+fn time<F: FnMut(usize)>(f: F) -> (f64, f64) {
+    timing::time_batched(2000, SAMPLES, BATCH, f)
 }
 
 fn states(robot: &Quadruped, n: usize) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let mut seed = 12345u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = rng::XorShift(12345);
+    let mut next = move || rng.next();
     let (nq, nv) = (robot.model.nq(), robot.model.nv());
     (0..n)
         .map(|_| {

@@ -12,7 +12,6 @@
 //! `swing_retarget`, `swing_new`.
 
 use std::hint::black_box;
-use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
@@ -24,27 +23,13 @@ use quadcore::qp::{self, QpSettings};
 
 const SAMPLES: usize = 3000;
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
-}
+#[path = "support/timing.rs"]
+mod timing;
 
 /// Times `f` in batches of `batch` calls (one clock read per batch) and
 /// returns per-call (median, p99) in us.
-fn time<F: FnMut(usize)>(batch: usize, mut f: F) -> (f64, f64) {
-    for i in 0..(2000 / batch).max(50) {
-        f(i);
-    }
-    let mut samples = Vec::with_capacity(SAMPLES);
-    for s in 0..SAMPLES {
-        let t = Instant::now();
-        for k in 0..batch {
-            f(s * batch + k);
-        }
-        samples.push(t.elapsed().as_secs_f64() * 1e6 / batch as f64);
-    }
-    samples.sort_by(f64::total_cmp);
-    (percentile(&samples, 0.5), percentile(&samples, 0.99))
+fn time<F: FnMut(usize)>(batch: usize, f: F) -> (f64, f64) {
+    timing::time_batched((2000 / batch).max(50), SAMPLES, batch, f)
 }
 
 fn report(name: &str, (median, p99): (f64, f64), extra: &str) {

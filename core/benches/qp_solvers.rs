@@ -13,7 +13,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use quadcore::qp::active_set::{ActiveSetSolver, HessianFactor};
 use quadcore::qp::{self, DenseQp, QpSettings};
 use serde_json::json;

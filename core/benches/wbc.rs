@@ -8,21 +8,21 @@
 use std::time::Instant;
 
 use nalgebra::Vector2;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use quadcore::control::{
     Locomotion, LocomotionSettings, Measurement, MotionReference, WbcSettings, WholeBodyController,
 };
 use quadcore::gait::{Gait, GaitPreset};
-use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-use quadcore::plan::motion::PlanStart;
+use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
 use quadcore::plan::motion::VelocityCommand;
-use quadcore::plan::swing::SwingPoint;
 use quadcore::sim::{Plant, PlantSettings};
 
+#[path = "../tests/support/wbc_fixture.rs"]
+mod wbc_fixture;
+use wbc_fixture::{lifted_feet, standing_reference};
+
 fn main() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let (robot, start, q) = wbc_fixture::standing_robot();
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;
@@ -37,16 +37,9 @@ fn main() {
         let reference = MotionReference {
             com_position: start.com.p + Vector3::new(0.01, 0.0, 0.0),
             com_velocity: Vector3::new(0.3, 0.0, 0.0),
-            com_acceleration: Vector3::zeros(),
-            base_orientation: Matrix3::identity(),
-            base_angular_velocity: Vector3::zeros(),
-            base_angular_acceleration: Vector3::zeros(),
-            feet: std::array::from_fn(|k| SwingPoint {
-                p: start.feet[k] + Vector3::new(0.0, 0.0, 0.05),
-                v: Vector3::new(0.5, 0.0, 0.2),
-                a: Vector3::zeros(),
-            }),
+            feet: lifted_feet(&start, 0.05, Vector3::new(0.5, 0.0, 0.2)),
             contacts,
+            ..standing_reference(&start)
         };
         for _ in 0..200 {
             wbc.compute(&robot, &q, &u, &reference).expect("controls");

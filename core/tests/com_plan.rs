@@ -3,6 +3,9 @@
 use nalgebra::{Vector2, Vector3};
 use quadcore::plan::com::{plan_com, ComOptions, ComPlan, ComSegment, ComState, PathReference};
 
+#[path = "support/rng.rs"]
+mod rng;
+
 /// Inward half-planes of a convex CCW polygon.
 fn edges(vertices: &[Vector2<f64>]) -> Vec<(Vector2<f64>, f64)> {
     let n = vertices.len();
@@ -211,13 +214,8 @@ fn zmp_rows_are_the_gradient_of_the_nonlinear_constraint() {
     ];
     let opts = ComOptions::default();
     let (vars, samples) = layout(&segs, &opts, false);
-    let mut seed = 5u64;
-    let mut next = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = rng::XorShift(5);
+    let mut next = || rng.next();
     let x0 = DVector::from_fn(vars.n, |_, _| next());
     let dir = DVector::from_fn(vars.n, |_, _| next());
     let (a, b) = zmp_rows(

@@ -2,37 +2,22 @@
 
 use nalgebra::Vector2;
 use quadcore::gait::{Gait, GaitPreset};
-use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::zmp::outside_distance;
 use quadcore::plan::foothold::reach_polygon;
 use quadcore::plan::motion::{
-    oscillating_axes, plan_motion, MotionPlan, PlanStart, PlannerSettings, VelocityCommand,
+    oscillating_axes, plan_motion, MotionPlan, PlannerSettings, VelocityCommand,
 };
+
+#[path = "support/planning.rs"]
+mod planning;
+use planning::{command, default_planning};
 
 fn commands() -> [(&'static str, VelocityCommand); 4] {
     [
         ("standstill", VelocityCommand::default()),
-        (
-            "forward 0.5",
-            VelocityCommand {
-                v: Vector2::new(0.5, 0.0),
-                omega_z: 0.0,
-            },
-        ),
-        (
-            "lateral 0.3",
-            VelocityCommand {
-                v: Vector2::new(0.0, 0.3),
-                omega_z: 0.0,
-            },
-        ),
-        (
-            "yaw 0.5",
-            VelocityCommand {
-                v: Vector2::zeros(),
-                omega_z: 0.5,
-            },
-        ),
+        ("forward 0.5", command(0.5, 0.0, 0.0)),
+        ("lateral 0.3", command(0.0, 0.3, 0.0)),
+        ("yaw 0.5", command(0.0, 0.0, 0.5)),
     ]
 }
 
@@ -89,9 +74,7 @@ fn reach_violation(plan: &MotionPlan, n_p: usize) -> f64 {
 
 #[test]
 fn every_preset_plans_for_every_command() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     let mut report = Vec::new();
     for preset in GaitPreset::ALL {
         let gait = Gait::preset(preset);
@@ -146,9 +129,7 @@ fn every_preset_plans_for_every_command() {
 
 #[test]
 fn flying_gaits_really_fly() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     for preset in [GaitPreset::Pronk, GaitPreset::FlyingTrot] {
         let plan = plan_motion(
             &robot,
@@ -166,9 +147,7 @@ fn flying_gaits_really_fly() {
 
 #[test]
 fn swing_feet_land_on_their_footholds() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     let plan = plan_motion(
         &robot,
         &Gait::preset(GaitPreset::Trot),
@@ -204,9 +183,7 @@ fn swing_feet_land_on_their_footholds() {
 #[test]
 fn replanning_from_a_perturbed_state_joins_smoothly() {
     use quadcore::plan::com::ComState;
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     let gait = Gait::preset(GaitPreset::Trot);
     let cmd = commands()[1].1;
     let first = plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("first plan");
@@ -244,9 +221,7 @@ fn replanning_from_a_perturbed_state_joins_smoothly() {
 #[test]
 fn random_gaits_and_commands_never_panic() {
     use quadcore::gait::LegPhases;
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     let mut seed = 77u64;
     let mut next = move || {
         seed ^= seed << 13;
@@ -303,13 +278,8 @@ fn random_gaits_and_commands_never_panic() {
 /// change) and the hind pair's down, about a level mean.
 #[test]
 fn the_bound_plan_pitches_and_the_others_stay_level() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let (robot, start, settings) = default_planning();
+    let cmd = command(0.5, 0.0, 0.0);
     for preset in [
         GaitPreset::Trot,
         GaitPreset::Pace,
@@ -426,17 +396,12 @@ fn zmp_off_single_foot(plan: &MotionPlan) -> f64 {
 /// support: its plan does not depend on the setting.
 #[test]
 fn single_foot_supports_keep_the_zmp_near_the_foot() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+    let (robot, start, settings) = default_planning();
     let wide = PlannerSettings {
         single_foot_support_growth: settings.end_support_growth,
         ..settings
     };
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = command(0.5, 0.0, 0.0);
     let gallop = Gait::preset(GaitPreset::Gallop);
     let near = plan_motion(&robot, &gallop, &start, &cmd, &settings, None).expect("plans");
     let far = plan_motion(&robot, &gallop, &start, &cmd, &wide, None).expect("plans");

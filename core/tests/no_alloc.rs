@@ -4,6 +4,8 @@
 #[path = "support/alloc_count.rs"]
 mod alloc_count;
 use alloc_count::count;
+#[path = "support/wbc_fixture.rs"]
+mod wbc_fixture;
 
 /// The tally is global and the tests run on parallel threads: a sanity
 /// allocation counted in one test must not land in another's window.
@@ -51,14 +53,9 @@ fn dynamics_and_kinematics_do_not_allocate() {
 #[test]
 fn whole_body_controller_ticks_do_not_allocate() {
     let _serial = serial();
-    use nalgebra::{Matrix3, Vector3};
+    use nalgebra::Vector3;
     use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
-    use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-    use quadcore::plan::motion::PlanStart;
-    use quadcore::plan::swing::SwingPoint;
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let (robot, start, q) = wbc_fixture::standing_robot();
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;
@@ -67,15 +64,9 @@ fn whole_body_controller_ticks_do_not_allocate() {
         com_position: start.com.p + Vector3::new(0.01, 0.0, 0.0),
         com_velocity: Vector3::new(0.3, 0.0, 0.0),
         com_acceleration: Vector3::new(0.0, 0.0, 0.5),
-        base_orientation: Matrix3::identity(),
-        base_angular_velocity: Vector3::zeros(),
-        base_angular_acceleration: Vector3::zeros(),
-        feet: std::array::from_fn(|k| SwingPoint {
-            p: start.feet[k] + Vector3::new(0.0, 0.0, 0.05),
-            v: Vector3::new(0.5, 0.0, 0.2),
-            a: Vector3::zeros(),
-        }),
+        feet: wbc_fixture::lifted_feet(&start, 0.05, Vector3::new(0.5, 0.0, 0.2)),
         contacts,
+        ..wbc_fixture::standing_reference(&start)
     };
     let tight = WbcSettings {
         torque_limit_scale: 0.05,

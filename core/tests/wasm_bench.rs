@@ -3,14 +3,21 @@
 //! `Date.now()` (milliseconds) over many calls. Native builds compile nothing here.
 #![cfg(target_arch = "wasm32")]
 
-use nalgebra::{Matrix3, Vector2, Vector3};
+use nalgebra::Vector3;
 use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
-use quadcore::plan::swing::SwingPoint;
+use quadcore::plan::motion::{plan_motion, VelocityCommand};
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test};
+
+#[path = "support/wbc_fixture.rs"]
+mod wbc_fixture;
+use wbc_fixture::{lifted_feet, standing_reference};
+
+#[path = "support/planning.rs"]
+mod planning;
+use planning::{command, default_planning};
 
 /// `performance.now()` (sub-millisecond where the engine allows; node does).
 fn now_ms() -> f64 {
@@ -31,13 +38,8 @@ fn now_ms() -> f64 {
 
 #[wasm_bindgen_test]
 fn wasm_timings() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let (robot, start, settings) = default_planning();
+    let cmd = command(0.5, 0.0, 0.0);
     // Warm-up: the engine compiles hot wasm functions in tiers.
     let mut clarabel = settings;
     clarabel.com.backend = quadcore::plan::com::QpBackend::Clarabel;
@@ -99,18 +101,9 @@ fn wasm_timings() {
         ("wbc_2_contacts", [true, false, false, true]),
     ] {
         let reference = MotionReference {
-            com_position: start.com.p,
-            com_velocity: Vector3::zeros(),
-            com_acceleration: Vector3::zeros(),
-            base_orientation: Matrix3::identity(),
-            base_angular_velocity: Vector3::zeros(),
-            base_angular_acceleration: Vector3::zeros(),
-            feet: std::array::from_fn(|k| SwingPoint {
-                p: start.feet[k] + Vector3::new(0.0, 0.0, 0.03),
-                v: Vector3::zeros(),
-                a: Vector3::zeros(),
-            }),
+            feet: lifted_feet(&start, 0.03, Vector3::zeros()),
             contacts,
+            ..standing_reference(&start)
         };
         // Warm-up (tiered compilation), then timing.
         for _ in 0..200 {
@@ -153,10 +146,7 @@ fn wasm_closed_loop() {
         .expect("stands");
     let m = sim.measurement();
     sim.control.walk(&m);
-    let cmd = VelocityCommand {
-        v: Vector2::new(0.5, 0.0),
-        omega_z: 0.0,
-    };
+    let cmd = command(0.5, 0.0, 0.0);
     let (mut physics_ms, mut control_ms) = (0.0, 0.0);
     let mut ticks = Vec::new();
     let wall0 = now_ms();

@@ -1,12 +1,14 @@
 //! The hierarchical controller on its own: priorities, standing statics.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use quadcore::control::{
-    solve_hierarchy, Level, MotionReference, WbcSettings, WholeBodyController,
-};
+use nalgebra::{DMatrix, DVector, Vector3};
+use quadcore::control::{solve_hierarchy, Level, WbcSettings, WholeBodyController};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::motion::PlanStart;
 use quadcore::plan::swing::SwingPoint;
+
+#[path = "support/wbc_fixture.rs"]
+mod wbc_fixture;
+use wbc_fixture::standing_reference;
 
 /// A lower-priority task that conflicts with a higher one is met only in the
 /// higher one's null space; the higher one is met exactly.
@@ -55,33 +57,13 @@ fn higher_inequalities_bound_lower_tasks() {
     );
 }
 
-fn standing_reference(start: &PlanStart, robot: &quadcore::model::Quadruped) -> MotionReference {
-    let _ = robot;
-    MotionReference {
-        com_position: start.com.p,
-        com_velocity: Vector3::zeros(),
-        com_acceleration: Vector3::zeros(),
-        base_orientation: Matrix3::identity(),
-        base_angular_velocity: Vector3::zeros(),
-        base_angular_acceleration: Vector3::zeros(),
-        feet: std::array::from_fn(|k| SwingPoint {
-            p: start.feet[k],
-            v: Vector3::zeros(),
-            a: Vector3::zeros(),
-        }),
-        contacts: [true; 4],
-    }
-}
-
 #[test]
 fn standing_still_the_feet_carry_the_weight() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let (robot, start, q) = wbc_fixture::standing_robot();
     let u = vec![0.0; 18];
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
     let out = wbc
-        .compute(&robot, &q, &u, &standing_reference(&start, &robot))
+        .compute(&robot, &q, &u, &standing_reference(&start))
         .expect("controls");
     let total: Vector3<f64> = out.forces.iter().sum();
     let weight = robot.model.total_mass() * 9.81;
@@ -119,11 +101,9 @@ fn standing_still_the_feet_carry_the_weight() {
 
 #[test]
 fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let (robot, start, q) = wbc_fixture::standing_robot();
     let u = vec![0.0; 18];
-    let mut reference = standing_reference(&start, &robot);
+    let mut reference = standing_reference(&start);
     reference.contacts = [false, true, true, true];
     reference.feet[0].p += Vector3::new(0.0, 0.0, 0.05);
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
@@ -145,15 +125,13 @@ fn a_swing_foot_task_accelerates_the_foot_towards_its_target() {
 /// and the levels report the null spaces the priorities leave.
 #[test]
 fn warm_started_ticks_match_a_fresh_controller() {
-    let robot = default_robot();
-    let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
-    let mut q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
+    let (robot, start, mut q) = wbc_fixture::standing_robot();
     let mut u = vec![0.0; 18];
     u[0] = 0.3;
     u[5] = 0.1;
     let mut warm = WholeBodyController::new(&robot, WbcSettings::default());
     for set in 0..16u32 {
-        let mut reference = standing_reference(&start, &robot);
+        let mut reference = standing_reference(&start);
         reference.contacts = std::array::from_fn(|k| set & (1 << k) != 0);
         reference.com_velocity = Vector3::new(0.3, 0.0, 0.0);
         for k in 0..4 {
@@ -209,7 +187,7 @@ fn joint_limits_brake_a_knee_running_into_its_stop() {
     let mut feet = quadcore::model::FootKinematics::new(&robot.model);
     feet.update(&robot, &mut data, &q, &u);
     let foot_velocity = &feet.jacobian[0] * nalgebra::DVector::from_column_slice(&u);
-    let mut reference = standing_reference(&start, &robot);
+    let mut reference = standing_reference(&start);
     reference.contacts = [false, true, true, true];
     reference.feet[0] = SwingPoint {
         p: feet.position[0],
