@@ -11,6 +11,18 @@ use quadcore::sim::{NoiseSettings, Plant, PlantSettings, SimError};
 const KP: f64 = 200.0;
 const KD: f64 = 5.0;
 
+/// Each `got[i]` within `tol` of `want[i]` (`name[i]` names one that is not).
+fn assert_each_close(name: &str, got: &[f64], want: &[f64], tol: f64) {
+    for i in 0..got.len() {
+        assert!(
+            (got[i] - want[i]).abs() < tol,
+            "{name}[{i}]: {} vs {}",
+            got[i],
+            want[i]
+        );
+    }
+}
+
 fn standing_q(robot: &Quadruped, height: f64) -> Vec<f64> {
     let mut q = vec![0.0; 19];
     q[2] = height;
@@ -66,22 +78,8 @@ fn state_round_trip() {
     let u: Vec<f64> = (0..18).map(|i| 0.3 * ((i as f64) * 0.7).sin()).collect();
     plant.reset(&q, &u).unwrap();
     let s = plant.state();
-    for i in 0..19 {
-        assert!(
-            (s.q[i] - q[i]).abs() < 1e-9,
-            "q[{i}]: {} vs {}",
-            s.q[i],
-            q[i]
-        );
-    }
-    for i in 0..18 {
-        assert!(
-            (s.u[i] - u[i]).abs() < 1e-6,
-            "u[{i}]: {} vs {}",
-            s.u[i],
-            u[i]
-        );
-    }
+    assert_each_close("q", &s.q, &q, 1e-9);
+    assert_each_close("u", &s.u, &u, 1e-6);
     assert_eq!(s.time, 0.0);
     // A non-normalized quaternion is normalized.
     let mut q2 = q.clone();

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 use quadcore::control::{MotionReference, WbcSettings, WholeBodyController};
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
-use quadcore::plan::motion::{plan_motion, VelocityCommand};
+use quadcore::plan::motion::{plan_motion, PlannerSettings, VelocityCommand};
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test};
 
@@ -43,30 +43,25 @@ fn wasm_timings() {
     // Warm-up: the engine compiles hot wasm functions in tiers.
     let mut clarabel = settings;
     clarabel.com.backend = quadcore::plan::com::QpBackend::Clarabel;
-    for s in [&settings, &clarabel] {
-        for _ in 0..10 {
-            plan_motion(
-                &robot,
-                &Gait::preset(GaitPreset::Trot),
-                &start,
-                &cmd,
-                s,
-                None,
-            )
-            .expect("plans");
-        }
-    }
-    let t0 = js_sys::Date::now();
-    for _ in 0..20 {
+    let plan_trot = |s: &PlannerSettings| {
         plan_motion(
             &robot,
             &Gait::preset(GaitPreset::Trot),
             &start,
             &cmd,
-            &clarabel,
+            s,
             None,
         )
-        .expect("plans");
+        .expect("plans")
+    };
+    for s in [&settings, &clarabel] {
+        for _ in 0..10 {
+            plan_trot(s);
+        }
+    }
+    let t0 = js_sys::Date::now();
+    for _ in 0..20 {
+        plan_trot(&clarabel);
     }
     console_log!(
         "wasm-bench {{\"name\":\"plan_trot_clarabel\",\"mean_ms\":{:.3}}}",

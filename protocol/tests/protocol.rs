@@ -977,6 +977,14 @@ fn granted(config: RobotLinkConfig) -> RobotLink {
     l
 }
 
+/// A link that reports every error (none held back by the rate limit).
+fn every_error() -> RobotLinkConfig {
+    RobotLinkConfig {
+        min_error_interval_us: 0,
+        ..Default::default()
+    }
+}
+
 const MS: u64 = 1000;
 
 #[test]
@@ -1055,11 +1063,7 @@ fn robot_link_a_command_after_the_timeout_is_not_applied() {
 
 #[test]
 fn robot_link_stale_and_duplicate_commands_are_ignored() {
-    let cfg = RobotLinkConfig {
-        min_error_interval_us: 0,
-        ..Default::default()
-    };
-    let mut l = granted(cfg);
+    let mut l = granted(every_error());
     l.on_frame(0, &frame(10, Message::Enable));
     let a = sample_command();
     let mut b = a;
@@ -1199,11 +1203,7 @@ fn hello(l: &mut RobotLink, t: u64, nonce: u32) -> Option<Message> {
 /// a Disable) is dropped and counted, before and after session 2 enabled.
 #[test]
 fn robot_link_a_restarted_pc_opens_a_new_session_and_old_frames_are_never_applied() {
-    let cfg = RobotLinkConfig {
-        min_error_interval_us: 0,
-        ..Default::default()
-    };
-    let mut l = granted(cfg);
+    let mut l = granted(every_error());
     let old = sample_command();
     l.on_frame(MS, &frame_in(1, 100, Message::Enable));
     let mut t = MS;
@@ -1275,11 +1275,7 @@ fn robot_link_a_restarted_pc_opens_a_new_session_and_old_frames_are_never_applie
 /// either: a delayed Enable cannot re-enable a robot its watchdog damped.
 #[test]
 fn robot_link_stale_enable_and_disable_of_the_session_are_ignored() {
-    let cfg = RobotLinkConfig {
-        min_error_interval_us: 0,
-        ..Default::default()
-    };
-    let mut l = granted(cfg);
+    let mut l = granted(every_error());
     l.on_frame(0, &frame(10, Message::Enable));
     l.on_frame(MS, &frame(11, Message::Command(sample_command())));
     l.tick(60 * MS);

@@ -158,11 +158,7 @@ pub fn closed_loop_trial(
             sim.control.walk(&m);
             walking = true;
         }
-        let cmd = if walking {
-            velocity
-        } else {
-            VelocityCommand::default()
-        };
+        let cmd = walking.then_some(velocity).unwrap_or_default();
         let mut sample = None;
         let r = sim.run_one_tick(&cmd, |_, tick| {
             let o = tick.base_orientation;
