@@ -302,17 +302,11 @@ pub enum EstimateError {
     Numerical,
 }
 
-impl core::fmt::Display for EstimateError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::NotReset => write!(f, "the estimator has not been reset yet"),
-            Self::BadTimeStep => write!(f, "the time step is not finite, not positive or too long"),
-            Self::NonFinite(field) => write!(f, "input field '{field}' is not finite"),
-            Self::ZeroQuaternion => write!(f, "the IMU orientation quaternion is zero"),
-            Self::BadParams => write!(f, "the estimator parameters are not finite and positive"),
-            Self::Numerical => write!(f, "numerical failure in the filter; step undone"),
-        }
-    }
-}
-
-impl std::error::Error for EstimateError {}
+error_display!(EstimateError {
+    Self::NotReset => "the estimator has not been reset yet";
+    Self::BadTimeStep => "the time step is not finite, not positive or too long";
+    Self::NonFinite(field) => "input field '{field}' is not finite";
+    Self::ZeroQuaternion => "the IMU orientation quaternion is zero";
+    Self::BadParams => "the estimator parameters are not finite and positive";
+    Self::Numerical => "numerical failure in the filter; step undone";
+});

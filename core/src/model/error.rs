@@ -1,7 +1,5 @@
 //! Errors of robot-model construction and evaluation.
 
-use std::fmt;
-
 /// Everything that can be wrong with a robot description or a state passed to the model.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ModelError {
@@ -19,17 +17,11 @@ pub enum ModelError {
     State(String),
 }
 
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ModelError::Parse(m) => write!(f, "URDF could not be parsed: {m}"),
-            ModelError::Structure(m) => write!(f, "URDF kinematic tree is invalid: {m}"),
-            ModelError::Inertia(m) => write!(f, "URDF inertia is invalid: {m}"),
-            ModelError::NonFinite(m) => write!(f, "URDF holds a non-finite number: {m}"),
-            ModelError::NotQuadruped(m) => write!(f, "not a quadruped: {m}"),
-            ModelError::State(m) => write!(f, "invalid state: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for ModelError {}
+error_display!(ModelError {
+    ModelError::Parse(m) => "URDF could not be parsed: {m}";
+    ModelError::Structure(m) => "URDF kinematic tree is invalid: {m}";
+    ModelError::Inertia(m) => "URDF inertia is invalid: {m}";
+    ModelError::NonFinite(m) => "URDF holds a non-finite number: {m}";
+    ModelError::NotQuadruped(m) => "not a quadruped: {m}";
+    ModelError::State(m) => "invalid state: {m}";
+});

@@ -153,17 +153,11 @@ pub enum FootholdError {
     Qp(QpError),
 }
 
-impl std::fmt::Display for FootholdError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            FootholdError::NonFinite(w) => write!(f, "non-finite foothold input: {w}"),
-            FootholdError::OutOfRange(w) => write!(f, "foothold input out of range: {w}"),
-            FootholdError::Qp(e) => write!(f, "foothold QP: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for FootholdError {}
+error_display!(FootholdError {
+    FootholdError::NonFinite(w) => "non-finite foothold input: {w}";
+    FootholdError::OutOfRange(w) => "foothold input out of range: {w}";
+    FootholdError::Qp(e) => "foothold QP: {e}";
+});
 
 impl From<QpError> for FootholdError {
     fn from(e: QpError) -> Self {

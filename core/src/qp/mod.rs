@@ -114,18 +114,12 @@ pub enum QpError {
     InvalidInput(String),
 }
 
-impl std::fmt::Display for QpError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            QpError::Infeasible => write!(f, "the constraints cannot all be met"),
-            QpError::Unbounded => write!(f, "the cost is unbounded below"),
-            QpError::Failed(m) => write!(f, "the QP solver failed: {m}"),
-            QpError::InvalidInput(m) => write!(f, "invalid QP: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for QpError {}
+error_display!(QpError {
+    QpError::Infeasible => "the constraints cannot all be met";
+    QpError::Unbounded => "the cost is unbounded below";
+    QpError::Failed(m) => "the QP solver failed: {m}";
+    QpError::InvalidInput(m) => "invalid QP: {m}";
+});
 
 fn csc_from_dense(m: &DMatrix<f64>, upper_only: bool) -> CscMatrix<f64> {
     let (rows, cols) = m.shape();

@@ -124,17 +124,11 @@ pub enum SimError {
     State(String),
 }
 
-impl std::fmt::Display for SimError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SimError::Model(m) => write!(f, "robot model cannot be simulated: {m}"),
-            SimError::Settings(m) => write!(f, "invalid plant settings: {m}"),
-            SimError::State(m) => write!(f, "invalid plant state: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for SimError {}
+error_display!(SimError {
+    SimError::Model(m) => "robot model cannot be simulated: {m}";
+    SimError::Settings(m) => "invalid plant settings: {m}";
+    SimError::State(m) => "invalid plant state: {m}";
+});
 
 /// Ground-truth state of the plant in the model's conventions.
 #[derive(Clone, Debug, PartialEq)]

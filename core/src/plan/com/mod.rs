@@ -212,13 +212,7 @@ pub enum ComPlanError {
     Solver(String),
 }
 
-impl std::fmt::Display for ComPlanError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ComPlanError::InvalidInput(m) => write!(f, "invalid CoM planning input: {m}"),
-            ComPlanError::Solver(m) => write!(f, "the CoM motion could not be optimized: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for ComPlanError {}
+error_display!(ComPlanError {
+    ComPlanError::InvalidInput(m) => "invalid CoM planning input: {m}";
+    ComPlanError::Solver(m) => "the CoM motion could not be optimized: {m}";
+});
