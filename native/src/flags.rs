@@ -8,6 +8,8 @@ use std::fmt;
 
 use quadcore::control::CommandLimits;
 
+use crate::gait_arg::GaitArg;
+
 /// The interval a numeric flag must lie in, and its unit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Range {
@@ -165,6 +167,26 @@ pub fn robot_gait_command_help() -> String {
     s
 }
 
+/// What `plan`, `sim` and `bridge` walk, from the flags
+/// [`robot_gait_command_help`] lists: the robot, the gait and the velocity
+/// command (forward, lateral, yaw rate).
+pub struct Walk {
+    pub robot: String,
+    pub gait: GaitArg,
+    pub v: [f64; 3],
+}
+
+impl Default for Walk {
+    /// The default robot trotting in place.
+    fn default() -> Self {
+        Self {
+            robot: "default".into(),
+            gait: GaitArg::Named("trot".into()),
+            v: [0.0; 3],
+        }
+    }
+}
+
 /// One flag's line in a `--help` text, its words wrapped under the
 /// description's column.
 pub fn line(flag: &str, what: &str) -> String {
@@ -272,6 +294,31 @@ impl<'a> Flags<'a> {
         v.trim()
             .parse::<T>()
             .map_err(|_| format!("{}: {} takes {what}, not '{v}'", self.command, self.flag))
+    }
+
+    /// Reads `flag` (the current one) into `walk` when it is one of the
+    /// flags [`Walk`] holds; false when it is not.
+    pub fn walk_flag(&mut self, flag: &str, walk: &mut Walk) -> Result<bool, String> {
+        match flag {
+            "--robot" => walk.robot = self.value()?,
+            "--gait" => walk.gait = GaitArg::Named(self.value()?),
+            "--link" => (walk.gait, walk.v) = GaitArg::from_link(&self.value()?)?,
+            "--vx" => walk.v[0] = self.command_axis(0)?,
+            "--vy" => walk.v[1] = self.command_axis(1)?,
+            "--wz" => walk.v[2] = self.command_axis(2)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// `--foxglove [ADDR]`'s address, checked: the current flag's value,
+    /// or the default address when it has none.
+    pub fn live_addr(&mut self) -> Result<String, String> {
+        let addr = self
+            .optional_value()
+            .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into());
+        crate::telemetry::parse_live_addr(&addr).map_err(|e| format!("{}: {e}", self.command))?;
+        Ok(addr)
     }
 
     /// The error for a flag the command does not know.

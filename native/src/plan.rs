@@ -8,7 +8,7 @@ use quadcore::plan::verdict::{judge, settle, Verdict, VerdictSettings};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
-use crate::gait_arg::GaitArg;
+use crate::flags::Walk;
 use crate::robot_arg::load_robot;
 
 /// Optional start state; missing fields keep the standing robot's values.
@@ -26,11 +26,7 @@ struct StateFile {
 }
 
 struct Args {
-    robot: String,
-    gait: GaitArg,
-    vx: f64,
-    vy: f64,
-    wz: f64,
+    walk: Walk,
     json: bool,
     state: Option<String>,
     from_rest: bool,
@@ -39,11 +35,7 @@ struct Args {
 
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
-        robot: "default".into(),
-        gait: GaitArg::Named("trot".into()),
-        vx: 0.0,
-        vy: 0.0,
-        wz: 0.0,
+        walk: Walk::default(),
         json: false,
         state: None,
         from_rest: false,
@@ -52,20 +44,18 @@ fn parse(args: &[String]) -> Result<Args, String> {
     let mut f = crate::flags::Flags::new("plan", args);
     while let Some(flag) = f.next_flag() {
         match flag {
-            "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => (a.gait, [a.vx, a.vy, a.wz]) = GaitArg::from_link(&f.value()?)?,
-            "--vx" => a.vx = f.command_axis(0)?,
-            "--vy" => a.vy = f.command_axis(1)?,
-            "--wz" => a.wz = f.command_axis(2)?,
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
             "--from-rest" => a.from_rest = true,
             "--body-plan" => a.body_plan = true,
-            other => return Err(f.unknown(other)),
+            other => {
+                if !f.walk_flag(other, &mut a.walk)? {
+                    return Err(f.unknown(other));
+                }
+            }
         }
     }
-    crate::flags::check_command("plan", [a.vx, a.vy, a.wz])?;
+    crate::flags::check_command("plan", a.walk.v)?;
     Ok(a)
 }
 
@@ -112,14 +102,14 @@ fn v3(x: [f64; 3]) -> Vector3<f64> {
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
-    let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = a.gait.load()?;
+    let (robot, is_default) = load_robot(&a.walk.robot)?;
+    let gait = a.walk.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     // The plan the control loop makes, with or without its body plan.
     let settings = quadcore::assess::loop_settings(&robot, &joints, a.body_plan).planner;
     let command = VelocityCommand {
-        v: Vector2::new(a.vx, a.vy),
-        omega_z: a.wz,
+        v: Vector2::new(a.walk.v[0], a.walk.v[1]),
+        omega_z: a.walk.v[2],
     };
     // Without a given state the plan timed, judged and printed is the walk's
     // own (see `settle`): standing, already moving at the command, re-planned

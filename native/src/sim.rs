@@ -12,8 +12,7 @@ use quadcore::math::heading_yaw;
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::protocol::timing::{MAX_TILT_RAD, MIN_HEIGHT_FRACTION};
 
-use crate::flags::{self, Range};
-use crate::gait_arg::GaitArg;
+use crate::flags::{self, Range, Walk};
 use crate::robot_arg::load_robot;
 use crate::stop::Stop;
 use crate::telemetry::{Full, Tick};
@@ -25,9 +24,7 @@ struct Push {
 }
 
 struct Args {
-    robot: String,
-    gait: GaitArg,
-    v: [f64; 3],
+    walk: Walk,
     duration: f64,
     stand: f64,
     push: Option<Push>,
@@ -72,9 +69,7 @@ fn parse_push(s: &str) -> Result<Push, String> {
 
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
-        robot: "default".into(),
-        gait: GaitArg::Named("trot".into()),
-        v: [0.0; 3],
+        walk: Walk::default(),
         duration: 10.0,
         stand: 1.0,
         push: None,
@@ -87,30 +82,22 @@ fn parse(args: &[String]) -> Result<Args, String> {
     let mut f = crate::flags::Flags::new("sim", args);
     while let Some(flag) = f.next_flag() {
         match flag {
-            "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
-            "--vx" => a.v[0] = f.command_axis(0)?,
-            "--vy" => a.v[1] = f.command_axis(1)?,
-            "--wz" => a.v[2] = f.command_axis(2)?,
             "--duration" => a.duration = f.number_in(flags::DURATION)?,
             "--stand" => a.stand = f.number_in(flags::STAND)?,
             "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
             "--push" => a.push = Some(parse_push(&f.value()?)?),
             "--log" => a.log = Some(f.value()?),
             "--body-plan" => a.body_plan = true,
-            "--foxglove" => {
-                let addr = f
-                    .optional_value()
-                    .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into());
-                crate::telemetry::parse_live_addr(&addr).map_err(|e| format!("sim: {e}"))?;
-                a.foxglove = Some(addr);
-            }
+            "--foxglove" => a.foxglove = Some(f.live_addr()?),
             "--speed" => a.speed = Some(f.number_in(SPEED)?),
-            other => return Err(f.unknown(other)),
+            other => {
+                if !f.walk_flag(other, &mut a.walk)? {
+                    return Err(f.unknown(other));
+                }
+            }
         }
     }
-    flags::check_command("sim", a.v)?;
+    flags::check_command("sim", a.walk.v)?;
     flags::check_run_length("sim", a.stand, a.duration)?;
     // A live view of a run that ends before the viewer connects shows
     // nothing: with --foxglove the run keeps to real time unless told otherwise.
@@ -283,8 +270,8 @@ fn when(time: f64, stand: f64) -> String {
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
-    let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = a.gait.load()?;
+    let (robot, is_default) = load_robot(&a.walk.robot)?;
+    let gait = a.walk.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut sim = ClosedLoop::standing(&robot, &joints, gait, 1.0 / a.rate)?;
     if a.body_plan {
@@ -309,13 +296,13 @@ pub fn run(args: &[String]) -> Result<(), String> {
             Full::Wait
         },
         robot: &robot,
-        robot_arg: &a.robot,
+        robot_arg: &a.walk.robot,
         link: false,
     })?;
     let mut plan_logged = false;
     let command = VelocityCommand {
-        v: Vector2::new(a.v[0], a.v[1]),
-        omega_z: a.v[2],
+        v: Vector2::new(a.walk.v[0], a.walk.v[1]),
+        omega_z: a.walk.v[2],
     };
     let total = a.stand + a.duration;
     let push_at = a.push.as_ref().map(|p| a.stand + p.time);
@@ -422,7 +409,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         "simulated_s": end.time,
         "control_ticks": ticks,
         "mean_velocity": walked.map(|(x, y)| [x, y]),
-        "command": a.v,
+        "command": a.walk.v,
         "mean_velocity_error": if n_err > 0 { sum_err / n_err as f64 } else { 0.0 },
         "min_base_height": min_height,
         "max_tilt_rad": max_tilt,

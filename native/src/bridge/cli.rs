@@ -2,16 +2,13 @@
 
 use quadcore::protocol::timing;
 
-use crate::flags::{self, Range};
-use crate::gait_arg::GaitArg;
+use crate::flags::{self, Range, Walk};
 
 pub struct Args {
     pub port: String,
     pub baud: u32,
-    pub robot: String,
-    pub gait: GaitArg,
+    pub walk: Walk,
     pub rate: f64,
-    pub v: [f64; 3],
     pub stand: f64,
     pub duration: Option<f64>,
     pub log: Option<String>,
@@ -30,10 +27,8 @@ pub fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         port: String::new(),
         baud: 2_000_000,
-        robot: "default".into(),
-        gait: GaitArg::Named("trot".into()),
+        walk: Walk::default(),
         rate: 400.0,
-        v: [0.0; 3],
         stand: 2.0,
         duration: None,
         log: None,
@@ -52,13 +47,7 @@ pub fn parse(args: &[String]) -> Result<Args, String> {
         match flag {
             "--port" => a.port = f.value()?,
             "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
-            "--robot" => a.robot = f.value()?,
-            "--gait" => a.gait = GaitArg::Named(f.value()?),
-            "--link" => (a.gait, a.v) = GaitArg::from_link(&f.value()?)?,
             "--rate" => a.rate = f.number_in(flags::CONTROL_RATE)?,
-            "--vx" => a.v[0] = f.command_axis(0)?,
-            "--vy" => a.v[1] = f.command_axis(1)?,
-            "--wz" => a.v[2] = f.command_axis(2)?,
             "--stand" => a.stand = f.number_in(flags::STAND)?,
             "--duration" => a.duration = Some(f.number_in(flags::DURATION)?),
             "--log" => a.log = Some(f.value()?),
@@ -70,20 +59,18 @@ pub fn parse(args: &[String]) -> Result<Args, String> {
             "--stand-up-limit" => a.stand_up_limit = f.number_in(STAND_UP_LIMIT)?,
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
-            "--foxglove" => {
-                let addr = f
-                    .optional_value()
-                    .unwrap_or_else(|| crate::telemetry::DEFAULT_LIVE_ADDR.into());
-                crate::telemetry::parse_live_addr(&addr).map_err(|e| format!("bridge: {e}"))?;
-                a.foxglove = Some(addr);
+            "--foxglove" => a.foxglove = Some(f.live_addr()?),
+            other => {
+                if !f.walk_flag(other, &mut a.walk)? {
+                    return Err(f.unknown(other));
+                }
             }
-            other => return Err(f.unknown(other)),
         }
     }
     if a.port.is_empty() {
         return Err("bridge: --port PATH is required (quadctl bridge --help)".into());
     }
-    flags::check_command("bridge", a.v)?;
+    flags::check_command("bridge", a.walk.v)?;
     if let Some(d) = a.duration {
         flags::check_run_length("bridge", a.stand, d)?;
     }

@@ -64,8 +64,8 @@ const STAND_UP_REPORT_S: f64 = 0.5;
 
 pub fn run(args: &[String]) -> Result<(), String> {
     let a = parse(args)?;
-    let (robot, is_default) = load_robot(&a.robot)?;
-    let gait = a.gait.load()?;
+    let (robot, is_default) = load_robot(&a.walk.robot)?;
+    let gait = a.walk.gait.load()?;
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let settings = LocomotionSettings::for_robot(&robot, &joints);
     let mut estimator = Estimator::new(&robot, EstimatorParams::default());
@@ -85,7 +85,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         live: a.foxglove.as_ref(),
         full: Full::Drop,
         robot: &robot,
-        robot_arg: &a.robot,
+        robot_arg: &a.walk.robot,
         link: true,
     })?;
     let loco = Locomotion::new(robot, gait, settings);
@@ -108,7 +108,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let stop = stop_flag();
 
     // Velocity commands from stdin: keys on a terminal, JSON lines otherwise.
-    let velocity = Arc::new(Mutex::new(a.v));
+    let velocity = Arc::new(Mutex::new(a.walk.v));
     let estop_request = Arc::new(AtomicBool::new(false));
     let terminal = crate::keyboard::TerminalGuard::cbreak();
     if terminal.is_terminal() {
