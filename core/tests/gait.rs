@@ -12,6 +12,16 @@ const RF: usize = 1;
 const LH: usize = 2;
 const RH: usize = 3;
 
+/// A gait of `cycle` seconds whose legs touch down and lift off at the
+/// phases `phases` (LF, RF, LH, RH), not validated.
+fn gait(name: &str, cycle: f64, phases: [(f64, f64); 4]) -> Gait {
+    Gait {
+        name: name.into(),
+        cycle,
+        legs: phases.map(|(touchdown, liftoff)| LegPhases::new(touchdown, liftoff)),
+    }
+}
+
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
 }
@@ -89,22 +99,31 @@ fn assert_related(g: &Gait, a: usize, b: usize, shift: f64) {
 
 #[test]
 fn pairs_in_phase_and_antiphase() {
+    // (leg, leg, phase lag) of each preset's pairs.
+    for (preset, pairs) in [
+        (
+            GaitPreset::Trot,
+            [(LF, RH, 0.0), (RF, LH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::FlyingTrot,
+            [(LF, RH, 0.0), (RF, LH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::Pace,
+            [(LF, LH, 0.0), (RF, RH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::Bound,
+            [(LF, RF, 0.0), (LH, RH, 0.0), (LF, LH, 0.5)],
+        ),
+    ] {
+        let g = Gait::preset(preset);
+        for (a, b, lag) in pairs {
+            assert_related(&g, a, b, lag);
+        }
+    }
     let trot = Gait::preset(GaitPreset::Trot);
-    assert_related(&trot, LF, RH, 0.0);
-    assert_related(&trot, RF, LH, 0.0);
-    assert_related(&trot, LF, RF, 0.5);
-    let ft = Gait::preset(GaitPreset::FlyingTrot);
-    assert_related(&ft, LF, RH, 0.0);
-    assert_related(&ft, RF, LH, 0.0);
-    assert_related(&ft, LF, RF, 0.5);
-    let pace = Gait::preset(GaitPreset::Pace);
-    assert_related(&pace, LF, LH, 0.0);
-    assert_related(&pace, RF, RH, 0.0);
-    assert_related(&pace, LF, RF, 0.5);
-    let bound = Gait::preset(GaitPreset::Bound);
-    assert_related(&bound, LF, RF, 0.0);
-    assert_related(&bound, LH, RH, 0.0);
-    assert_related(&bound, LF, LH, 0.5);
     let pronk = Gait::preset(GaitPreset::Pronk);
     for leg in 1..4 {
         assert_related(&pronk, LF, leg, 0.0);
@@ -386,16 +405,8 @@ fn horizon_shorter_than_min_segment() {
 #[test]
 fn chains_of_short_segments_merge() {
     // Four legs touching down 5 ms apart: one 4-leg touchdown in the merged schedule.
-    let g = Gait {
-        name: "ragged pronk".into(),
-        cycle: 0.5,
-        legs: [
-            LegPhases::new(0.0, 0.6),
-            LegPhases::new(0.01, 0.61),
-            LegPhases::new(0.02, 0.62),
-            LegPhases::new(0.03, 0.63),
-        ],
-    };
+    let phases = [(0.0, 0.6), (0.01, 0.61), (0.02, 0.62), (0.03, 0.63)];
+    let g = gait("ragged pronk", 0.5, phases);
     let s = ContactSchedule::new(&g, 0.9, g.cycle, 0.02).expect("ok");
     check_schedule(&g, &s, false);
     let td: Vec<f64> = (0..4).map(|l| s.touchdown_times(l)[0]).collect();
@@ -738,16 +749,8 @@ fn static_walk_sequence_has_overlapping_triangles() {
 fn non_overlapping_polygons_let_acceleration_jump() {
     // LF lifts off exactly when RH touches down while RF and LH stand: triangle LF-RF-LH, then
     // triangle RF-LH-RH. They share the diagonal RF-LH; the margin pulls them apart.
-    let g = Gait {
-        name: "diagonal swap".into(),
-        cycle: 1.0,
-        legs: [
-            LegPhases::new(0.0, 0.5),
-            LegPhases::new(0.2, 0.9),
-            LegPhases::new(0.2, 0.9),
-            LegPhases::new(0.5, 0.0),
-        ],
-    };
+    let phases = [(0.0, 0.5), (0.2, 0.9), (0.2, 0.9), (0.5, 0.0)];
+    let g = gait("diagonal swap", 1.0, phases);
     let s = ContactSchedule::new(&g, 0.3, 0.4, DEFAULT_MIN_SEGMENT).expect("ok");
     assert_eq!(s.segments().len(), 2);
     assert_eq!(s.touchdowns_needed(RH), 1);

@@ -65,19 +65,10 @@ pub fn standing_joints(choice: &RobotChoice, robot: &Quadruped) -> [f64; 12] {
     }
 }
 
-/// The planner's verdict on a gait at a command ([`judge_gait`]) on the plan
-/// the control loop makes (its `LocomotionSettings::planner`: the body plan
-/// where it tracks one, `track_body_plan`, else the point-mass plan):
-/// whether it is feasible, and the kinds of its reasons (`"error"` where no
-/// plan was made).
-pub fn plan_verdict(
-    robot: &Quadruped,
-    joints: &[f64; 12],
-    gait: &Gait,
-    command: [f64; 3],
-    track_body_plan: bool,
-) -> (bool, Vec<String>) {
-    match gait_verdict(robot, joints, gait, command, track_body_plan) {
+/// Whether a verdict ([`gait_verdict`]) says feasible, and the kinds of its
+/// reasons (`"error"` where no plan was made).
+pub fn verdict_in_brief(verdict: Result<Verdict, PlanError>) -> (bool, Vec<String>) {
+    match verdict {
         Ok(v) => (
             v.feasible,
             v.kinds().iter().map(|k| k.name().to_string()).collect(),
@@ -124,7 +115,7 @@ pub fn loop_settings(
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct CaseResult {
     pub case: Case,
-    /// The planner's verdict ([`plan_verdict`]).
+    /// The planner's verdict ([`gait_verdict`], [`verdict_in_brief`]).
     pub said_feasible: bool,
     /// The kinds of the verdict's reasons.
     pub reasons: Vec<String>,
@@ -150,13 +141,16 @@ pub fn run_case(
     joints: &[f64; 12],
     settings: &TrialSettings,
 ) -> CaseResult {
-    let (said_feasible, reasons) = plan_verdict(
+    // On the plan the control loop makes (its `LocomotionSettings::planner`:
+    // the body plan where it tracks one, else the point-mass plan).
+    let verdict = gait_verdict(
         robot,
         joints,
         &case.gait,
         case.command,
         settings.track_body_plan,
     );
+    let (said_feasible, reasons) = verdict_in_brief(verdict);
     CaseResult {
         said_feasible,
         reasons,

@@ -349,6 +349,15 @@ mod tests {
     use super::*;
     use crate::gait::{GaitPreset, LegPhases};
 
+    /// A gait of `cycle` seconds with the legs' (touchdown, liftoff) phases.
+    fn gait(name: &str, cycle: f64, phases: [(f64, f64); 4]) -> Gait {
+        Gait {
+            name: name.into(),
+            cycle,
+            legs: phases.map(|(touchdown, liftoff)| LegPhases::new(touchdown, liftoff)),
+        }
+    }
+
     #[test]
     fn trot_one_cycle_from_zero() {
         let g = Gait::preset(GaitPreset::Trot);
@@ -367,16 +376,7 @@ mod tests {
     #[test]
     fn short_interior_segment_merges_at_midpoint() {
         // LF lifts off 10 ms before RF touches down: a 10 ms flight-ish segment.
-        let g = Gait {
-            name: "t".into(),
-            cycle: 1.0,
-            legs: [
-                LegPhases::new(0.0, 0.49),
-                LegPhases::new(0.5, 0.0),
-                LegPhases::new(0.5, 0.0),
-                LegPhases::new(0.0, 0.49),
-            ],
-        };
+        let g = gait("t", 1.0, [(0.0, 0.49), (0.5, 0.0), (0.5, 0.0), (0.0, 0.49)]);
         let s = ContactSchedule::new(&g, 0.0, 1.0, 0.02).expect("schedule");
         assert_eq!(s.segments().len(), 2);
         assert!((s.segments()[1].start - 0.495).abs() < 1e-12);
@@ -387,16 +387,7 @@ mod tests {
 
     #[test]
     fn short_stance_disappears() {
-        let g = Gait {
-            name: "t".into(),
-            cycle: 1.0,
-            legs: [
-                LegPhases::new(0.3, 0.31),
-                LegPhases::new(0.0, 0.9),
-                LegPhases::new(0.0, 0.9),
-                LegPhases::new(0.0, 0.9),
-            ],
-        };
+        let g = gait("t", 1.0, [(0.3, 0.31), (0.0, 0.9), (0.0, 0.9), (0.0, 0.9)]);
         let s = ContactSchedule::new(&g, 0.05, 1.0, 0.02).expect("schedule");
         assert_eq!(s.touchdowns_needed(0), 0);
         assert!(s.segments().iter().all(|seg| !seg.stance[0]));

@@ -28,16 +28,7 @@ pub fn neutral(model: &Model) -> DVector<f64> {
 
 /// Checks lengths and finiteness of a state; the quaternion must not be zero.
 pub fn check_state(model: &Model, q: &[f64], u: Option<&[f64]>) -> Result<(), ModelError> {
-    if q.len() != model.nq() {
-        return Err(ModelError::State(format!(
-            "q has {} numbers, the model needs {}",
-            q.len(),
-            model.nq()
-        )));
-    }
-    if let Some(i) = q.iter().position(|x| !x.is_finite()) {
-        return Err(ModelError::State(format!("q[{i}] is not finite")));
-    }
+    check_entries("q", q, model.nq())?;
     let n = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
     if n < 1e-9 {
         return Err(ModelError::State(
@@ -52,11 +43,15 @@ pub fn check_state(model: &Model, q: &[f64], u: Option<&[f64]>) -> Result<(), Mo
 
 /// Checks that a velocity-sized vector has `nv` finite entries.
 pub fn check_vector(model: &Model, name: &str, x: &[f64]) -> Result<(), ModelError> {
-    if x.len() != model.nv() {
+    check_entries(name, x, model.nv())
+}
+
+/// Checks that `x` (called `name` in the error) has `len` finite entries.
+fn check_entries(name: &str, x: &[f64], len: usize) -> Result<(), ModelError> {
+    if x.len() != len {
         return Err(ModelError::State(format!(
-            "{name} has {} numbers, the model needs {}",
-            x.len(),
-            model.nv()
+            "{name} has {} numbers, the model needs {len}",
+            x.len()
         )));
     }
     if let Some(i) = x.iter().position(|v| !v.is_finite()) {

@@ -134,6 +134,17 @@ impl SrbPlan {
     }
 }
 
+/// The first of the legs' last planned touchdowns at or after `t` (s; to
+/// within a nanosecond), or infinity when none is: where a horizon that
+/// ends in flight lands.
+pub(crate) fn first_touchdown_from(plan: &MotionPlan, t: f64) -> f64 {
+    plan.touchdown_times
+        .iter()
+        .filter_map(|times| times.last().copied())
+        .filter(|&td| td >= t - 1e-9)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The steps of `plan`'s horizon: each contact segment cut into equal steps
 /// of at most `max_step`; a horizon that ends in flight goes on to the next
 /// touchdown and one step after it, so that its landing is planned too.
@@ -173,12 +184,7 @@ pub fn steps_of(
         .map(|s| (s.start, s.end(), s.stance))
         .collect();
     if spans.last().is_some_and(|s| s.2.iter().all(|&c| !c)) {
-        let landing = plan
-            .touchdown_times
-            .iter()
-            .filter_map(|t| t.last().copied())
-            .filter(|&t| t >= horizon - 1e-9)
-            .fold(f64::INFINITY, f64::min);
+        let landing = first_touchdown_from(plan, horizon);
         if landing.is_finite() {
             if let Some(last) = spans.last_mut() {
                 last.1 = landing;

@@ -6,6 +6,7 @@ use super::collector::Collector;
 use super::force_split::ForceSplit;
 use super::{stance_names, Judge, ReasonKind, Verdict, LEG_NAMES};
 use crate::plan::motion::MotionPlan;
+use crate::plan::srb::first_touchdown_from;
 use crate::plan::stance::StanceKinematics;
 
 impl Judge<'_> {
@@ -114,12 +115,7 @@ impl Judge<'_> {
         // where the legs must reach the ground.
         if let Some(last) = segments.last().filter(|s| s.polygon.is_flight()) {
             let end = last.start + last.duration;
-            let next = plan
-                .touchdown_times
-                .iter()
-                .filter_map(|t| t.last().copied())
-                .filter(|&t| t >= end - 1e-9)
-                .fold(f64::INFINITY, f64::min);
+            let next = first_touchdown_from(plan, end);
             if next.is_finite() {
                 let dt = next - end;
                 let (p0, v0) = (plan.com_position(end), plan.com_velocity(end));
