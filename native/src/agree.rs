@@ -104,8 +104,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         jsonl: None,
         body_loop: false,
     };
-    let mut f = crate::flags::Flags::new("agree", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("agree", args, |f, flag| {
         match flag {
             "--cases" => a.cases = f.whole_in(CASES)? as usize,
             "--seed" => a.seed = f.whole("a whole number in [0, 2^64)")?,
@@ -121,9 +120,10 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--erd" => a.erd = Some(f.value()?),
             "--jsonl" => a.jsonl = Some(f.value()?),
             "--body-loop" => a.body_loop = true,
-            other => return Err(f.unknown(other)),
+            _ => return Ok(false),
         }
-    }
+        Ok(true)
+    })?;
     // The default is the machine's: held to the same range as a given one.
     a.threads = a.threads.min(THREADS.hi as usize);
     if a.robots.is_empty() {

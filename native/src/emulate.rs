@@ -59,8 +59,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         lying: false,
         rt: true,
     };
-    let mut f = crate::flags::Flags::new("emulate", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("emulate", args, |f, flag| {
         match flag {
             "--pty" => a.pty = true,
             "--ptys" => {
@@ -77,9 +76,10 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--corrupt" => a.corrupt = f.number_in(CORRUPT)?,
             "--watchdog-ms" => a.watchdog_ms = f.number_in(WATCHDOG_MS)?,
             "--damping-kd" => a.damping_kd = Some(f.number_in(DAMPING_KD)?),
-            other => return Err(f.unknown(other)),
+            _ => return Ok(false),
         }
-    }
+        Ok(true)
+    })?;
     if a.pty == a.port.is_some() {
         return Err(
             "emulate: give exactly one of --pty, --ptys N or --port PATH (quadctl emulate --help)"

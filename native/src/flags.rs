@@ -187,6 +187,18 @@ impl Default for Walk {
     }
 }
 
+/// The `--help` line of `--foxglove`, which `sim` and `bridge` share.
+pub fn live_help() -> String {
+    line(
+        "--foxglove [ADDR]",
+        &format!(
+            "serve the MCAP log's channels live over the Foxglove WebSocket protocol on ADDR \
+             (HOST:PORT or PORT; default {})",
+            crate::telemetry::DEFAULT_LIVE_ADDR
+        ),
+    )
+}
+
 /// One flag's line in a `--help` text, its words wrapped under the
 /// description's column.
 pub fn line(flag: &str, what: &str) -> String {
@@ -211,6 +223,22 @@ pub fn line(flag: &str, what: &str) -> String {
         column += word.len();
     }
     s + "\n"
+}
+
+/// Reads `args` flag by flag: `take` reads each it knows (its value from
+/// `f`) and says false for one it does not, which is refused.
+pub fn each<'a>(
+    command: &'static str,
+    args: &'a [String],
+    mut take: impl FnMut(&mut Flags<'a>, &'a str) -> Result<bool, String>,
+) -> Result<(), String> {
+    let mut f = Flags::new(command, args);
+    while let Some(flag) = f.next_flag() {
+        if !take(&mut f, flag)? {
+            return Err(f.unknown(flag));
+        }
+    }
+    Ok(())
 }
 
 pub struct Flags<'a> {

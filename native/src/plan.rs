@@ -41,20 +41,16 @@ fn parse(args: &[String]) -> Result<Args, String> {
         from_rest: false,
         body_plan: false,
     };
-    let mut f = crate::flags::Flags::new("plan", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("plan", args, |f, flag| {
         match flag {
             "--state" => a.state = Some(f.value()?),
             "--json" => a.json = true,
             "--from-rest" => a.from_rest = true,
             "--body-plan" => a.body_plan = true,
-            other => {
-                if !f.walk_flag(other, &mut a.walk)? {
-                    return Err(f.unknown(other));
-                }
-            }
+            _ => return f.walk_flag(flag, &mut a.walk),
         }
-    }
+        Ok(true)
+    })?;
     crate::flags::check_command("plan", a.walk.v)?;
     Ok(a)
 }

@@ -79,8 +79,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         foxglove: None,
         speed: None,
     };
-    let mut f = crate::flags::Flags::new("sim", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("sim", args, |f, flag| {
         match flag {
             "--duration" => a.duration = f.number_in(flags::DURATION)?,
             "--stand" => a.stand = f.number_in(flags::STAND)?,
@@ -90,13 +89,10 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--body-plan" => a.body_plan = true,
             "--foxglove" => a.foxglove = Some(f.live_addr()?),
             "--speed" => a.speed = Some(f.number_in(SPEED)?),
-            other => {
-                if !f.walk_flag(other, &mut a.walk)? {
-                    return Err(f.unknown(other));
-                }
-            }
+            _ => return f.walk_flag(flag, &mut a.walk),
         }
-    }
+        Ok(true)
+    })?;
     flags::check_command("sim", a.walk.v)?;
     flags::check_run_length("sim", a.stand, a.duration)?;
     // A live view of a run that ends before the viewer connects shows
@@ -176,14 +172,7 @@ EXIT STATUS:
                  1 with --foxglove)"
             )
         ),
-        line(
-            "--foxglove [ADDR]",
-            &format!(
-                "serve the MCAP log's channels live over the Foxglove WebSocket protocol on ADDR \
-                 (HOST:PORT or PORT; default {})",
-                crate::telemetry::DEFAULT_LIVE_ADDR
-            )
-        ),
+        flags::live_help(),
         MIN_HEIGHT_FRACTION,
         MAX_TILT_RAD,
     )

@@ -42,8 +42,7 @@ pub fn parse(args: &[String]) -> Result<Args, String> {
         rt: true,
         foxglove: None,
     };
-    let mut f = crate::flags::Flags::new("bridge", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("bridge", args, |f, flag| {
         match flag {
             "--port" => a.port = f.value()?,
             "--baud" => a.baud = f.whole_in(flags::BAUD)? as u32,
@@ -60,13 +59,10 @@ pub fn parse(args: &[String]) -> Result<Args, String> {
             "--estop" => a.estop = true,
             "--no-rt" => a.rt = false,
             "--foxglove" => a.foxglove = Some(f.live_addr()?),
-            other => {
-                if !f.walk_flag(other, &mut a.walk)? {
-                    return Err(f.unknown(other));
-                }
-            }
+            _ => return f.walk_flag(flag, &mut a.walk),
         }
-    }
+        Ok(true)
+    })?;
     if a.port.is_empty() {
         return Err("bridge: --port PATH is required (quadctl bridge --help)".into());
     }
@@ -140,14 +136,7 @@ EXIT STATUS:
             "FILE.jsonl: every tick as a JSON line; FILE.mcap: an MCAP file for Foxglove and the \
              mcap readers (the sim's channels on the robot's clock, and the link's health; README)"
         ),
-        line(
-            "--foxglove [ADDR]",
-            &format!(
-                "serve the MCAP log's channels live over the Foxglove WebSocket protocol on ADDR \
-                 (HOST:PORT or PORT; default {})",
-                crate::telemetry::DEFAULT_LIVE_ADDR
-            )
-        ),
+        flags::live_help(),
         line(
             "--max-missed N",
             &format!("stop after N ticks without a State, a whole number in {MAX_MISSED} (default {})", timing::MAX_MISSED_STATES)
