@@ -13,6 +13,18 @@ fn err_of(text: &str) -> ModelError {
     }
 }
 
+/// The default robot's URDF with the first `from` replaced by `to`.
+fn edited(from: &str, to: &str) -> String {
+    DEFAULT_ROBOT_URDF.replacen(from, to, 1)
+}
+
+/// `text` is refused with an error of the kind `kind` accepts, naming `name`.
+fn assert_refused(text: &str, kind: impl Fn(&ModelError) -> bool, name: &str) {
+    let e = err_of(text);
+    assert!(kind(&e), "{e}");
+    assert!(e.to_string().contains(name), "{e}");
+}
+
 fn leg(name: &str, x: f64, y: f64) -> String {
     let link = |n: &str| {
         format!(
@@ -83,35 +95,31 @@ fn malformed_xml_is_a_parse_error() {
 
 #[test]
 fn a_missing_inertial_on_a_moving_link_is_named() {
-    let text = DEFAULT_ROBOT_URDF.replacen(
+    let text = edited(
         "<link name=\"RF_THIGH\">\n    <inertial>",
         "<link name=\"RF_THIGH\">\n    <nothing>",
-        1,
     );
     let text = text.replacen(
         "</inertial>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"",
         "</nothing>\n    <visual>\n      <origin xyz=\"0 -0.050 -0.1425\"",
         1,
     );
-    let e = err_of(&text);
-    assert!(matches!(e, ModelError::Inertia(_)), "{e}");
-    assert!(e.to_string().contains("RF_THIGH"), "{e}");
+    assert_refused(&text, |e| matches!(e, ModelError::Inertia(_)), "RF_THIGH");
 }
 
 #[test]
 fn zero_and_negative_masses_are_refused() {
     // The hip link has nothing fixed to it, so its own zero mass leaves the body massless.
-    let zero = DEFAULT_ROBOT_URDF.replacen("<mass value=\"2.0\"/>", "<mass value=\"0\"/>", 1);
+    let zero = edited("<mass value=\"2.0\"/>", "<mass value=\"0\"/>");
     let e = err_of(&zero);
     assert!(
         e.to_string().contains("LF_HIP") && e.to_string().contains("no mass"),
         "{e}"
     );
     // A massless shank still carries its foot: that body has mass and is fine.
-    let shank = DEFAULT_ROBOT_URDF.replacen("<mass value=\"0.55\"/>", "<mass value=\"0\"/>", 1);
+    let shank = edited("<mass value=\"0.55\"/>", "<mass value=\"0\"/>");
     assert!(Quadruped::from_urdf_str(&shank).is_ok());
-    let negative =
-        DEFAULT_ROBOT_URDF.replacen("<mass value=\"2.2\"/>", "<mass value=\"-2.2\"/>", 1);
+    let negative = edited("<mass value=\"2.2\"/>", "<mass value=\"-2.2\"/>");
     let e = err_of(&negative);
     assert!(e.to_string().contains("negative mass"), "{e}");
 }
@@ -135,14 +143,14 @@ fn reversed_ranges_and_negative_drive_limits_are_refused_by_joint() {
         ),
     ];
     for (limit, message) in cases {
-        let e = err_of(&DEFAULT_ROBOT_URDF.replacen(first, limit, 1));
+        let e = err_of(&edited(first, limit));
         assert!(matches!(e, ModelError::Structure(_)), "{e}");
         assert!(e.to_string().contains(message), "{e}");
         assert!(e.to_string().contains("joint 'LF_HAA'"), "{e}");
     }
     // An empty range (a joint held at one angle) is a valid, if odd, choice.
     let held = "<limit lower=\"0.1\" upper=\"0.1\" effort=\"80\" velocity=\"8.5\"/>";
-    assert!(Quadruped::from_urdf_str(&DEFAULT_ROBOT_URDF.replacen(first, held, 1)).is_ok());
+    assert!(Quadruped::from_urdf_str(&edited(first, held)).is_ok());
 }
 
 #[test]
@@ -195,26 +203,21 @@ fn two_legs_in_one_quadrant_are_refused() {
 
 #[test]
 fn nan_and_missing_links_are_named() {
-    let nan = DEFAULT_ROBOT_URDF.replacen(
+    let nan = edited(
         "<origin xyz=\"0.300 0.100 0\"",
         "<origin xyz=\"NaN 0.100 0\"",
-        1,
     );
-    let e = err_of(&nan);
-    assert!(matches!(e, ModelError::NonFinite(_)), "{e}");
-    assert!(e.to_string().contains("LF_HAA"), "{e}");
-    let missing =
-        DEFAULT_ROBOT_URDF.replacen("<child link=\"LF_HIP\"/>", "<child link=\"LF_HIPS\"/>", 1);
+    assert_refused(&nan, |e| matches!(e, ModelError::NonFinite(_)), "LF_HAA");
+    let missing = edited("<child link=\"LF_HIP\"/>", "<child link=\"LF_HIPS\"/>");
     let e = err_of(&missing);
     assert!(e.to_string().contains("LF_HIPS"), "{e}");
 }
 
 #[test]
 fn unsupported_joint_types_are_named() {
-    let text = DEFAULT_ROBOT_URDF.replacen(
+    let text = edited(
         "name=\"LF_KFE\" type=\"revolute\"",
         "name=\"LF_KFE\" type=\"planar\"",
-        1,
     );
     let e = err_of(&text);
     assert!(

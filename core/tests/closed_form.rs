@@ -46,37 +46,41 @@ fn newton_euler(
     vec![force.x, force.y, force.z, moment.x, moment.y, moment.z]
 }
 
-#[test]
-fn free_body_inverse_dynamics_is_newton_euler() {
-    let (model, m, c, ic) = free_body();
-    let mut data = Data::new(&model);
-    let mut rng = common::Rng::new(7);
+/// `check` on 50 random states (`q`, `u`, `du`) of the free body, drawn
+/// from `seed`.
+fn for_random_motions(seed: u64, mut check: impl FnMut(&[f64], &[f64], &[f64])) {
+    let mut rng = common::Rng::new(seed);
     for _ in 0..50 {
         let q = rng.config(7);
         let u = rng.vec(6, 2.0);
         let du = rng.vec(6, 3.0);
-        let tau = rnea(&model, &mut data, &q, &u, &du).to_vec();
-        let expected = newton_euler(m, &c, &ic, &q, &u, &du);
+        check(&q, &u, &du);
+    }
+}
+
+#[test]
+fn free_body_inverse_dynamics_is_newton_euler() {
+    let (model, m, c, ic) = free_body();
+    let mut data = Data::new(&model);
+    for_random_motions(7, |q, u, du| {
+        let tau = rnea(&model, &mut data, q, u, du).to_vec();
+        let expected = newton_euler(m, &c, &ic, q, u, du);
         assert!(
             max_abs_diff(&tau, &expected) < 1e-12,
             "{tau:?} vs {expected:?}"
         );
-    }
+    });
 }
 
 #[test]
 fn free_body_forward_dynamics_inverts_newton_euler() {
     let (model, m, c, ic) = free_body();
     let mut data = Data::new(&model);
-    let mut rng = common::Rng::new(8);
-    for _ in 0..50 {
-        let q = rng.config(7);
-        let u = rng.vec(6, 2.0);
-        let du = rng.vec(6, 3.0);
-        let wrench = newton_euler(m, &c, &ic, &q, &u, &du);
-        let got = aba(&model, &mut data, &q, &u, &wrench).to_vec();
-        assert!(max_abs_diff(&got, &du) < 1e-10, "{got:?} vs {du:?}");
-    }
+    for_random_motions(8, |q, u, du| {
+        let wrench = newton_euler(m, &c, &ic, q, u, du);
+        let got = aba(&model, &mut data, q, u, &wrench).to_vec();
+        assert!(max_abs_diff(&got, du) < 1e-10, "{got:?} vs {du:?}");
+    });
 }
 
 #[test]

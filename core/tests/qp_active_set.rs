@@ -28,6 +28,11 @@ fn random_qp(rng: &mut Rng, n: usize, m_eq: usize, m_in: usize) -> DenseQp {
     })
 }
 
+/// A generator seeded with `seed` and a solver that grows to each problem.
+fn seeded(seed: u64) -> (Rng, ActiveSetSolver) {
+    (Rng(seed), ActiveSetSolver::new(1, 0, 0))
+}
+
 fn reference(qp: &DenseQp) -> qp::QpSolution {
     let settings = QpSettings {
         tolerance: 1e-10,
@@ -114,8 +119,7 @@ fn solve_dense_matches_qp_solve() {
 
 #[test]
 fn duplicated_and_redundant_constraints() {
-    let mut rng = Rng(23);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(23);
     for case in 0..200 {
         let n = 3 + rng.below(15);
         let m_eq = rng.below(n - 1);
@@ -164,8 +168,7 @@ fn duplicated_and_redundant_constraints() {
 
 #[test]
 fn semidefinite_hessian_made_strictly_convex_by_equalities() {
-    let mut rng = Rng(31);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(31);
     for case in 0..100 {
         let n = 4 + rng.below(16);
         let k = 1 + rng.below(n - 1); // rank of H
@@ -199,8 +202,7 @@ fn semidefinite_hessian_made_strictly_convex_by_equalities() {
 
 #[test]
 fn vertex_with_more_active_constraints_than_variables() {
-    let mut rng = Rng(41);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(41);
     for case in 0..100 {
         let n = 2 + rng.below(10);
         let m_in = n + 1 + rng.below(2 * n);
@@ -330,8 +332,7 @@ fn bad_input_and_iteration_cap() {
 
 #[test]
 fn warm_start_gives_the_same_solution_in_no_more_iterations() {
-    let mut rng = Rng(71);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(71);
     let (mut cold_total, mut warm_total, mut cases, mut not_fewer) = (0, 0, 0, 0);
     for &n in &[5usize, 10, 20, 30, 40] {
         for _ in 0..60 {

@@ -32,6 +32,43 @@ pub struct Force {
     pub f: Vec3,
 }
 
+/// What a spatial vector type of two 3-vector halves (`$first` the angular
+/// one) does alike: its sum, and its conversions to and from one 6-vector,
+/// the halves stacked.
+macro_rules! six_vector {
+    ($ty:ident, $first:ident, $second:ident) => {
+        impl $ty {
+            #[inline]
+            pub fn as_vector6(&self) -> Vector6<f64> {
+                let (a, b) = (&self.$first, &self.$second);
+                Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
+            }
+
+            #[inline]
+            pub fn from_vector6(x: &Vector6<f64>) -> Self {
+                Self {
+                    $first: Vec3::new(x[0], x[1], x[2]),
+                    $second: Vec3::new(x[3], x[4], x[5]),
+                }
+            }
+        }
+
+        impl std::ops::Add for $ty {
+            type Output = $ty;
+            #[inline]
+            fn add(self, o: $ty) -> $ty {
+                $ty {
+                    $first: self.$first + o.$first,
+                    $second: self.$second + o.$second,
+                }
+            }
+        }
+    };
+}
+
+six_vector!(Motion, w, v);
+six_vector!(Force, n, f);
+
 impl Motion {
     pub const ZERO: Motion = Motion {
         w: Vec3::new(0.0, 0.0, 0.0),
@@ -62,34 +99,10 @@ impl Motion {
     }
 
     #[inline]
-    pub fn as_vector6(&self) -> Vector6<f64> {
-        Vector6::new(self.w.x, self.w.y, self.w.z, self.v.x, self.v.y, self.v.z)
-    }
-
-    #[inline]
-    pub fn from_vector6(x: &Vector6<f64>) -> Self {
-        Self {
-            w: Vec3::new(x[0], x[1], x[2]),
-            v: Vec3::new(x[3], x[4], x[5]),
-        }
-    }
-
-    #[inline]
     pub fn scaled(&self, s: f64) -> Motion {
         Motion {
             w: self.w * s,
             v: self.v * s,
-        }
-    }
-}
-
-impl std::ops::Add for Motion {
-    type Output = Motion;
-    #[inline]
-    fn add(self, o: Motion) -> Motion {
-        Motion {
-            w: self.w + o.w,
-            v: self.v + o.v,
         }
     }
 }
@@ -104,30 +117,6 @@ impl Force {
     #[inline]
     pub fn dot(&self, m: &Motion) -> f64 {
         self.n.dot(&m.w) + self.f.dot(&m.v)
-    }
-
-    #[inline]
-    pub fn as_vector6(&self) -> Vector6<f64> {
-        Vector6::new(self.n.x, self.n.y, self.n.z, self.f.x, self.f.y, self.f.z)
-    }
-
-    #[inline]
-    pub fn from_vector6(x: &Vector6<f64>) -> Self {
-        Self {
-            n: Vec3::new(x[0], x[1], x[2]),
-            f: Vec3::new(x[3], x[4], x[5]),
-        }
-    }
-}
-
-impl std::ops::Add for Force {
-    type Output = Force;
-    #[inline]
-    fn add(self, o: Force) -> Force {
-        Force {
-            n: self.n + o.n,
-            f: self.f + o.f,
-        }
     }
 }
 
