@@ -44,6 +44,15 @@ struct Args {
     rt: bool,
 }
 
+/// Pseudo-terminals of `--ptys`.
+const PTYS: Range = Range::closed(1.0, 4.0, "ports");
+/// The probability per frame that one bit of it is flipped.
+const CORRUPT: Range = Range::closed(0.0, 1.0, "");
+/// The safe state's damping gain, when given instead of the landing rule's.
+const DAMPING_KD: Range = Range::closed(0.0, 1000.0, "N m s/rad");
+/// The robot's watchdog: no Command for this long and it damps.
+const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
+
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         pty: false,
@@ -88,15 +97,6 @@ fn parse(args: &[String]) -> Result<Args, String> {
     }
     Ok(a)
 }
-
-/// Pseudo-terminals of `--ptys`.
-const PTYS: Range = Range::closed(1.0, 4.0, "ports");
-/// The probability per frame that one bit of it is flipped.
-const CORRUPT: Range = Range::closed(0.0, 1.0, "");
-/// The safe state's damping gain, when given instead of the landing rule's.
-const DAMPING_KD: Range = Range::closed(0.0, 1000.0, "N m s/rad");
-/// The robot's watchdog: no Command for this long and it damps.
-const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
 
 pub fn usage() -> String {
     use crate::flags::line;

@@ -180,25 +180,6 @@ struct Outs {
     live: Option<crate::live::LiveOut>,
 }
 
-impl Outs {
-    fn write(
-        &mut self,
-        topic: usize,
-        log_ns: u64,
-        publish_ns: u64,
-        data: &[u8],
-    ) -> Result<(), String> {
-        if let Some(m) = &mut self.mcap {
-            m.write(topic, log_ns, publish_ns, data)?;
-        }
-        #[cfg(feature = "live")]
-        if let Some(l) = &mut self.live {
-            l.write(topic, log_ns, data);
-        }
-        Ok(())
-    }
-}
-
 fn write_loop(
     enc: &mut Encoder,
     outs: &mut Outs,
@@ -242,10 +223,20 @@ fn write_loop(
             Sample::Plan { time_ns, plan } => messages.push((7, enc.plan(*time_ns, plan))),
         }
         for (topic, data) in &messages {
-            if let Err(e) = outs.write(*topic, time_ns, publish_ns, data) {
+            // The file first: a message it cannot take stops the logging, and
+            // goes to no viewer either.
+            let written = outs
+                .mcap
+                .as_mut()
+                .map_or(Ok(()), |m| m.write(*topic, time_ns, publish_ns, data));
+            if let Err(e) = written {
                 eprintln!("quadctl: the log cannot be written ({e}); logging stops");
                 failed = Some(e);
                 break;
+            }
+            #[cfg(feature = "live")]
+            if let Some(l) = &mut outs.live {
+                l.write(*topic, time_ns, data);
             }
             end.messages += 1;
         }
