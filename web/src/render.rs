@@ -165,6 +165,56 @@ fn pose_blocks(
     (buffer, bind_group)
 }
 
+/// The layout of one uniform buffer at binding 0, seen by `visibility`;
+/// with a `block` size, bound at a dynamic offset one block at a time.
+fn uniform_layout(
+    device: &wgpu::Device,
+    label: &str,
+    visibility: wgpu::ShaderStages,
+    block: Option<wgpu::BufferSize>,
+) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: block.is_some(),
+                min_binding_size: block,
+            },
+            count: None,
+        }],
+    })
+}
+
+/// A vertex buffer of `size` bytes that writes can fill.
+fn vertex_buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// Writes `bytes` to the start of `buffer`, first replacing it by one of the
+/// next power-of-two size when they do not fit.
+fn write_vertices(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    buffer: &mut wgpu::Buffer,
+    label: &str,
+    bytes: &[u8],
+) {
+    if bytes.len() as u64 > buffer.size() {
+        *buffer = vertex_buffer(device, label, (bytes.len() as u64).next_power_of_two());
+    }
+    if !bytes.is_empty() {
+        queue.write_buffer(buffer, 0, bytes);
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn pipeline(
     device: &wgpu::Device,
@@ -323,19 +373,12 @@ impl Renderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
+        let bgl = uniform_layout(
+            &device,
+            "globals",
+            wgpu::ShaderStages::VERTEX_FRAGMENT,
+            None,
+        );
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("globals"),
             layout: &bgl,
@@ -350,19 +393,12 @@ impl Renderer {
             immediate_size: 0,
         });
         // The robot's visual poses: one block per draw, chosen by a dynamic offset.
-        let poses_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("poses"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(POSE_BLOCK_BYTES),
-                },
-                count: None,
-            }],
-        });
+        let poses_layout = uniform_layout(
+            &device,
+            "poses",
+            wgpu::ShaderStages::VERTEX,
+            wgpu::BufferSize::new(POSE_BLOCK_BYTES),
+        );
         let (poses_buf, poses_bind_group) = pose_blocks(&device, &poses_layout, 1);
         let mesh_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("robot"),
@@ -384,37 +420,27 @@ impl Renderer {
             format,
             true,
         );
-        let grid_pipeline = pipeline(
-            &device,
-            &layout,
-            "grid",
-            include_str!("../../shaders/grid.wgsl"),
-            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
-            LineVertex::SIZE,
-            wgpu::PrimitiveTopology::LineList,
-            None,
-            format,
-            true,
-        );
-        // Overlays: flat-coloured camera-facing ribbons drawn over the scene.
-        let overlay_pipeline = pipeline(
-            &device,
-            &layout,
-            "overlay",
-            include_str!("../../shaders/grid.wgsl"),
-            &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
-            LineVertex::SIZE,
-            wgpu::PrimitiveTopology::TriangleList,
-            None,
-            format,
-            false,
-        );
-        let overlay_buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("overlay"),
-            size: (LineVertex::SIZE * 8192) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        // The grid's lines and the overlays' camera-facing ribbons: both
+        // flat-coloured line vertices; the overlays drawn over the scene
+        // (no depth test).
+        let line_pipeline = |label, topology, depth_test| {
+            pipeline(
+                &device,
+                &layout,
+                label,
+                include_str!("../../shaders/grid.wgsl"),
+                &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x4],
+                LineVertex::SIZE,
+                topology,
+                None,
+                format,
+                depth_test,
+            )
+        };
+        let grid_pipeline = line_pipeline("grid", wgpu::PrimitiveTopology::LineList, true);
+        let overlay_pipeline =
+            line_pipeline("overlay", wgpu::PrimitiveTopology::TriangleList, false);
+        let overlay_buf = vertex_buffer(&device, "overlay", (LineVertex::SIZE * 8192) as u64);
 
         let grid_layout = GridLayout::default();
         let grid_centre = [0, 0];
@@ -425,12 +451,7 @@ impl Renderer {
             contents: as_bytes(&grid),
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         });
-        let mesh_buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("robot"),
-            size: (RobotVertex::SIZE * 4096) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let mesh_buf = vertex_buffer(&device, "robot", (RobotVertex::SIZE * 4096) as u64);
         let depth_view = depth_view(&device, width, height);
 
         Ok(Self {
@@ -498,17 +519,13 @@ impl Renderer {
     /// from [`Self::upload_poses`].
     pub fn upload_robot(&mut self, mesh: &RobotMesh) {
         let bytes = as_bytes(&mesh.vertices);
-        if bytes.len() as u64 > self.mesh_buf.size() {
-            self.mesh_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("robot"),
-                size: (bytes.len() as u64).next_power_of_two(),
-                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-        }
-        if !bytes.is_empty() {
-            self.queue.write_buffer(&self.mesh_buf, 0, bytes);
-        }
+        write_vertices(
+            &self.device,
+            &self.queue,
+            &mut self.mesh_buf,
+            "robot",
+            bytes,
+        );
         let blocks = mesh.draws.len().max(1) as u64;
         if blocks * POSE_BLOCK_BYTES > self.poses_buf.size() {
             (self.poses_buf, self.poses_bind_group) =
@@ -529,17 +546,13 @@ impl Renderer {
     /// Replaces the overlay triangles (flat colour, drawn over the scene).
     pub fn upload_overlay(&mut self, vertices: &[LineVertex]) {
         let bytes = as_bytes(vertices);
-        if bytes.len() as u64 > self.overlay_buf.size() {
-            self.overlay_buf = self.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("overlay"),
-                size: (bytes.len() as u64).next_power_of_two(),
-                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
-        }
-        if !bytes.is_empty() {
-            self.queue.write_buffer(&self.overlay_buf, 0, bytes);
-        }
+        write_vertices(
+            &self.device,
+            &self.queue,
+            &mut self.overlay_buf,
+            "overlay",
+            bytes,
+        );
         self.overlay_count = vertices.len() as u32;
     }
 
