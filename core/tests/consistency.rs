@@ -6,28 +6,40 @@ use common::{max_abs_diff, Rng};
 use nalgebra::DVector;
 use quadcore::model::config::integrate;
 use quadcore::model::{
-    aba, center_of_mass, crba, nonlinear_effects, rnea, Data, FootKinematics, Model,
+    aba, center_of_mass, crba, nonlinear_effects, rnea, Data, FootKinematics, Model, Quadruped,
 };
 
 fn random_state(rng: &mut Rng, model: &Model) -> (Vec<f64>, Vec<f64>) {
     (rng.config(model.nq()), rng.vec(model.nv(), 1.5))
 }
 
+/// `check(robot, data, rng, q, u)` on `n` random states of the default
+/// robot drawn from `seed` (the check may draw more from `rng`).
+fn for_random_states(
+    seed: u64,
+    n: usize,
+    mut check: impl FnMut(&Quadruped, &mut Data, &mut Rng, &[f64], &[f64]),
+) {
+    let robot = common::robot();
+    let mut data = Data::new(&robot.model);
+    let mut rng = Rng::new(seed);
+    for _ in 0..n {
+        let (q, u) = random_state(&mut rng, &robot.model);
+        check(&robot, &mut data, &mut rng, &q, &u);
+    }
+}
+
 #[test]
 fn rnea_is_linear_in_du_with_slope_crba() {
-    let robot = common::robot();
-    let model = &robot.model;
-    let mut data = Data::new(model);
-    let mut rng = Rng::new(1);
-    for _ in 0..10 {
-        let (q, u) = random_state(&mut rng, model);
-        let m = crba(model, &mut data, &q).clone();
-        let h = nonlinear_effects(model, &mut data, &q, &u).to_vec();
+    for_random_states(1, 10, |robot, data, rng, q, u| {
+        let model = &robot.model;
+        let m = crba(model, data, q).clone();
+        let h = nonlinear_effects(model, data, q, u).to_vec();
         let du = rng.vec(model.nv(), 2.0);
-        let tau = rnea(model, &mut data, &q, &u, &du).to_vec();
+        let tau = rnea(model, data, q, u, &du).to_vec();
         let predicted = m * DVector::from_column_slice(&du) + DVector::from_column_slice(&h);
         assert!(max_abs_diff(&tau, predicted.as_slice()) < 1e-10);
-    }
+    });
 }
 
 #[test]
@@ -47,21 +59,17 @@ fn mass_matrix_is_symmetric_positive_definite() {
 
 #[test]
 fn aba_inverts_rnea() {
-    let robot = common::robot();
-    let model = &robot.model;
-    let mut data = Data::new(model);
-    let mut rng = Rng::new(3);
-    for _ in 0..20 {
-        let (q, u) = random_state(&mut rng, model);
+    for_random_states(3, 20, |robot, data, rng, q, u| {
+        let model = &robot.model;
         let du = rng.vec(model.nv(), 3.0);
-        let tau = rnea(model, &mut data, &q, &u, &du).to_vec();
-        let back = aba(model, &mut data, &q, &u, &tau).to_vec();
+        let tau = rnea(model, data, q, u, &du).to_vec();
+        let back = aba(model, data, q, u, &tau).to_vec();
         assert!(
             max_abs_diff(&back, &du) < 1e-9,
             "{}",
             max_abs_diff(&back, &du)
         );
-    }
+    });
 }
 
 /// `q(t) = q (+) u t` is exact for constant `u`, so central differences along
@@ -113,23 +121,19 @@ fn foot_jacobians_and_bias_match_finite_differences() {
 
 #[test]
 fn com_jacobian_matches_finite_differences() {
-    let robot = common::robot();
-    let model = &robot.model;
-    let mut data = Data::new(model);
-    let mut rng = Rng::new(5);
     let eps = 1e-6;
-    for _ in 0..10 {
-        let (q, u) = random_state(&mut rng, model);
-        center_of_mass(model, &mut data, &q);
-        let v = &data.com_jacobian * DVector::from_column_slice(&u);
+    for_random_states(5, 10, |robot, data, _, q, u| {
+        let model = &robot.model;
+        center_of_mass(model, data, q);
+        let v = &data.com_jacobian * DVector::from_column_slice(u);
         let mut qp = vec![0.0; model.nq()];
         let mut qm = vec![0.0; model.nq()];
-        integrate(&q, &u, eps, &mut qp);
-        integrate(&q, &u, -eps, &mut qm);
-        let cp = center_of_mass(model, &mut data, &qp);
-        let cm = center_of_mass(model, &mut data, &qm);
+        integrate(q, u, eps, &mut qp);
+        integrate(q, u, -eps, &mut qm);
+        let cp = center_of_mass(model, data, &qp);
+        let cm = center_of_mass(model, data, &qm);
         assert!(((cp - cm) / (2.0 * eps) - v).amax() < 1e-8);
-    }
+    });
 }
 
 /// Kinetic plus potential energy of the default robot.

@@ -245,6 +245,14 @@ fn enabled(fw: &mut Robot, clock: &FakeClock, pc: &mut Pc) {
     pc.receive(fw);
 }
 
+/// A robot Enabled in the session of the PC returned with it.
+fn enabled_robot() -> (Robot, FakeClock, Pc) {
+    let (mut fw, clock) = robot();
+    let mut pc = Pc::new();
+    enabled(&mut fw, &clock, &mut pc);
+    (fw, clock, pc)
+}
+
 #[test]
 fn at_power_up_the_drives_are_off_and_states_go_out_every_tick() {
     let (mut fw, clock) = robot();
@@ -351,9 +359,7 @@ fn a_bridge_opens_a_session_enables_and_commands_the_drives() {
 
 #[test]
 fn the_watchdog_trips_into_the_safe_state_holding_the_abduction_joints() {
-    let (mut fw, clock) = robot();
-    let mut pc = Pc::new();
-    enabled(&mut fw, &clock, &mut pc);
+    let (mut fw, clock, mut pc) = enabled_robot();
     clock.advance(TICK);
     pc.send(&mut fw, &Message::Command(command(0.2)));
     let last = fw.tick().now_us;
@@ -446,9 +452,7 @@ fn the_watchdog_trips_into_the_safe_state_holding_the_abduction_joints() {
 
 #[test]
 fn a_disable_damps_then_switches_the_drives_off() {
-    let (mut fw, clock) = robot();
-    let mut pc = Pc::new();
-    enabled(&mut fw, &clock, &mut pc);
+    let (mut fw, clock, mut pc) = enabled_robot();
     clock.advance(TICK);
     pc.send(&mut fw, &Message::Disable);
     let t0 = fw.tick().now_us;
@@ -467,9 +471,7 @@ fn a_disable_damps_then_switches_the_drives_off() {
 
 #[test]
 fn bad_frames_are_counted_reported_and_never_acted_on() {
-    let (mut fw, clock) = robot();
-    let mut pc = Pc::new();
-    enabled(&mut fw, &clock, &mut pc);
+    let (mut fw, clock, mut pc) = enabled_robot();
     // A Command with one bit flipped: a CRC error, not applied.
     clock.advance(TICK);
     let mut w = pc.wire(&Message::Command(command(0.3)));
@@ -514,9 +516,7 @@ fn bad_frames_are_counted_reported_and_never_acted_on() {
 
 #[test]
 fn a_drive_fault_damps_and_refuses_enable_until_it_clears() {
-    let (mut fw, clock) = robot();
-    let mut pc = Pc::new();
-    enabled(&mut fw, &clock, &mut pc);
+    let (mut fw, clock, mut pc) = enabled_robot();
     clock.advance(TICK);
     pc.send(&mut fw, &Message::Command(command(0.0)));
     assert_eq!(fw.tick().drive, Drive::Command);
@@ -562,9 +562,7 @@ fn a_drive_fault_damps_and_refuses_enable_until_it_clears() {
 
 #[test]
 fn an_estop_from_any_pc_latches_the_safe_state() {
-    let (mut fw, clock) = robot();
-    let mut pc = Pc::new();
-    enabled(&mut fw, &clock, &mut pc);
+    let (mut fw, clock, mut pc) = enabled_robot();
     let mut stranger = Pc::new();
     clock.advance(TICK);
     stranger.send(&mut fw, &Message::EStop);

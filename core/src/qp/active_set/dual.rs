@@ -12,15 +12,11 @@ use crate::qp::QpError;
 const REFINEMENT_TOLERANCE: f64 = 1e-12;
 
 impl Workspace {
-    /// One dual active-set solve with the current `g_eff`, `b_*_eff` and `warm`.
-    fn inner(
-        &mut self,
-        p: &QpView<'_>,
-        f: &HessianFactor,
-        st: &ActiveSetSettings,
-    ) -> Result<(), QpError> {
+    /// One dual active-set solve with the current `g_eff`, `b_*_eff` and `warm`,
+    /// starting from `J = j0` (the Hessian factor's `L^-T`).
+    fn inner(&mut self, p: &QpView<'_>, j0: &[f64], st: &ActiveSetSettings) -> Result<(), QpError> {
         let (n, meq, min) = (self.n, self.m_eq, self.m_in);
-        self.j[..n * n].copy_from_slice(&f.j0[..n * n]);
+        self.j[..n * n].copy_from_slice(&j0[..n * n]);
         self.active.clear();
         self.u.clear();
         self.active_flag[..min].fill(false);
@@ -206,7 +202,7 @@ impl Workspace {
         self.x_total[..n].fill(0.0);
         let mut refinements = 0;
         loop {
-            self.inner(p, f, st)?;
+            self.inner(p, &f.j0, st)?;
             let mut step = 0.0f64;
             let mut size = 0.0f64;
             for k in 0..n {
