@@ -45,39 +45,30 @@ fn bench_robot(name: &str, robot: &Quadruped) {
     let mut feet = FootKinematics::new(model);
     let st = states(robot, 64);
     let pick = |i: usize| &st[i % st.len()];
-    let report = |alg: &str, (median, p99): (f64, f64)| {
-        println!(
-            "{{\"robot\":\"{name}\",\"algorithm\":\"{alg}\",\"median_us\":{median:.4},\"p99_us\":{p99:.4}}}"
-        );
-    };
-    report(
-        "rnea",
-        time(|i| {
-            let (q, u, du) = pick(i);
-            black_box(rnea(model, &mut data, q, u, du));
-        }),
-    );
-    report(
-        "crba",
-        time(|i| {
-            let (q, _, _) = pick(i);
-            black_box(crba(model, &mut data, q));
-        }),
-    );
-    report(
-        "aba",
-        time(|i| {
-            let (q, u, tau) = pick(i);
-            black_box(aba(model, &mut data, q, u, tau));
-        }),
-    );
-    report(
-        "feet",
-        time(|i| {
-            let (q, u, _) = pick(i);
-            feet.update(robot, &mut data, q, u);
-            black_box(&feet);
-        }),
+    bench(name, "rnea", |i| {
+        let (q, u, du) = pick(i);
+        black_box(rnea(model, &mut data, q, u, du));
+    });
+    bench(name, "crba", |i| {
+        let (q, _, _) = pick(i);
+        black_box(crba(model, &mut data, q));
+    });
+    bench(name, "aba", |i| {
+        let (q, u, tau) = pick(i);
+        black_box(aba(model, &mut data, q, u, tau));
+    });
+    bench(name, "feet", |i| {
+        let (q, u, _) = pick(i);
+        feet.update(robot, &mut data, q, u);
+        black_box(&feet);
+    });
+}
+
+/// Times `f` ([`time`]) and prints its JSON line.
+fn bench<F: FnMut(usize)>(robot: &str, alg: &str, f: F) {
+    let (median, p99) = time(f);
+    println!(
+        "{{\"robot\":\"{robot}\",\"algorithm\":\"{alg}\",\"median_us\":{median:.4},\"p99_us\":{p99:.4}}}"
     );
 }
 

@@ -5,6 +5,8 @@
 //!
 //! The control rate is `QUADCTL_TEST_RATE` (default 400 Hz).
 
+#[path = "support/bridge_runs.rs"]
+mod bridge_runs;
 #[path = "../../core/tests/support/erd.rs"]
 mod erd;
 #[path = "support/mcap_read.rs"]
@@ -730,15 +732,10 @@ fn a_stand_up_that_does_not_get_up_in_time_stops_the_bridge() {
         STALL_TOLERANT_WATCHDOG[1],
     ]);
     let extra = [
-        "--stand",
-        "5",
-        "--duration",
-        "0",
-        "--min-height",
-        "0.65",
-        "--stand-up-limit",
-        "2.5",
-    ];
+        &bridge_runs::BELOW_THE_HEIGHT_BOUND[..],
+        &["--stand-up-limit", "2.5"],
+    ]
+    .concat();
     let mut bridge = bridge_on(&path, &extra);
     let b = expect_stop(
         &mut bridge,

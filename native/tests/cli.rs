@@ -4,6 +4,9 @@ use std::io::{BufRead, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "support/bridge_runs.rs"]
+mod bridge_runs;
+
 fn quadctl(args: &[&str], stdin: &str) -> (i32, String, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
         .args(args)
@@ -671,20 +674,9 @@ fn a_bridge_stop_says_which_rule_and_when() {
         .strip_prefix("PTY ")
         .unwrap_or_else(|| panic!("{first}"))
         .to_string();
-    let result = quadctl_within(
-        &[
-            "bridge",
-            "--port",
-            &pty,
-            "--stand",
-            "5",
-            "--duration",
-            "0",
-            "--min-height",
-            "0.65",
-        ],
-        Duration::from_secs(30),
-    );
+    let mut args = vec!["bridge", "--port", &pty];
+    args.extend(bridge_runs::BELOW_THE_HEIGHT_BOUND);
+    let result = quadctl_within(&args, Duration::from_secs(30));
     // Closing its stdin ends the emulator.
     drop(emulator.stdin.take());
     let _ = emulator.wait();
