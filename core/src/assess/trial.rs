@@ -149,6 +149,8 @@ pub fn closed_loop_trial(
     let end = walk_from + s.walk_s;
     let measure_from = end - s.measured_s;
     let (mut walking, mut fell_at, mut error) = (false, None, None);
+    // Standing still until the walk starts, then the trial's command.
+    let mut cmd = VelocityCommand::default();
     // Sums over the measured window and over the whole walk.
     let (mut window, mut window_n) = ([0.0; 3], 0usize);
     let (mut whole, mut whole_n) = ([0.0; 3], 0usize);
@@ -157,8 +159,8 @@ pub fn closed_loop_trial(
             let m = sim.measurement();
             sim.control.walk(&m);
             walking = true;
+            cmd = velocity;
         }
-        let cmd = walking.then_some(velocity).unwrap_or_default();
         let mut sample = None;
         let r = sim.run_one_tick(&cmd, |_, tick| {
             let o = tick.base_orientation;
