@@ -12,32 +12,23 @@ const RF: usize = 1;
 const LH: usize = 2;
 const RH: usize = 3;
 
+/// A gait of `cycle` seconds whose legs touch down and lift off at the
+/// phases `phases` (LF, RF, LH, RH), not validated.
+fn gait(name: &str, cycle: f64, phases: [(f64, f64); 4]) -> Gait {
+    Gait {
+        name: name.into(),
+        cycle,
+        legs: phases.map(|(touchdown, liftoff)| LegPhases::new(touchdown, liftoff)),
+    }
+}
+
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
 }
 
-/// Small deterministic generator (splitmix64), so the tests need no extra crate.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-}
+#[path = "support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
 
 // ---------------------------------------------------------------------------------------------
 // Patterns and presets
@@ -108,22 +99,31 @@ fn assert_related(g: &Gait, a: usize, b: usize, shift: f64) {
 
 #[test]
 fn pairs_in_phase_and_antiphase() {
+    // (leg, leg, phase lag) of each preset's pairs.
+    for (preset, pairs) in [
+        (
+            GaitPreset::Trot,
+            [(LF, RH, 0.0), (RF, LH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::FlyingTrot,
+            [(LF, RH, 0.0), (RF, LH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::Pace,
+            [(LF, LH, 0.0), (RF, RH, 0.0), (LF, RF, 0.5)],
+        ),
+        (
+            GaitPreset::Bound,
+            [(LF, RF, 0.0), (LH, RH, 0.0), (LF, LH, 0.5)],
+        ),
+    ] {
+        let g = Gait::preset(preset);
+        for (a, b, lag) in pairs {
+            assert_related(&g, a, b, lag);
+        }
+    }
     let trot = Gait::preset(GaitPreset::Trot);
-    assert_related(&trot, LF, RH, 0.0);
-    assert_related(&trot, RF, LH, 0.0);
-    assert_related(&trot, LF, RF, 0.5);
-    let ft = Gait::preset(GaitPreset::FlyingTrot);
-    assert_related(&ft, LF, RH, 0.0);
-    assert_related(&ft, RF, LH, 0.0);
-    assert_related(&ft, LF, RF, 0.5);
-    let pace = Gait::preset(GaitPreset::Pace);
-    assert_related(&pace, LF, LH, 0.0);
-    assert_related(&pace, RF, RH, 0.0);
-    assert_related(&pace, LF, RF, 0.5);
-    let bound = Gait::preset(GaitPreset::Bound);
-    assert_related(&bound, LF, RF, 0.0);
-    assert_related(&bound, LH, RH, 0.0);
-    assert_related(&bound, LF, LH, 0.5);
     let pronk = Gait::preset(GaitPreset::Pronk);
     for leg in 1..4 {
         assert_related(&pronk, LF, leg, 0.0);
@@ -405,16 +405,8 @@ fn horizon_shorter_than_min_segment() {
 #[test]
 fn chains_of_short_segments_merge() {
     // Four legs touching down 5 ms apart: one 4-leg touchdown in the merged schedule.
-    let g = Gait {
-        name: "ragged pronk".into(),
-        cycle: 0.5,
-        legs: [
-            LegPhases::new(0.0, 0.6),
-            LegPhases::new(0.01, 0.61),
-            LegPhases::new(0.02, 0.62),
-            LegPhases::new(0.03, 0.63),
-        ],
-    };
+    let phases = [(0.0, 0.6), (0.01, 0.61), (0.02, 0.62), (0.03, 0.63)];
+    let g = gait("ragged pronk", 0.5, phases);
     let s = ContactSchedule::new(&g, 0.9, g.cycle, 0.02).expect("ok");
     check_schedule(&g, &s, false);
     let td: Vec<f64> = (0..4).map(|l| s.touchdown_times(l)[0]).collect();
@@ -757,16 +749,8 @@ fn static_walk_sequence_has_overlapping_triangles() {
 fn non_overlapping_polygons_let_acceleration_jump() {
     // LF lifts off exactly when RH touches down while RF and LH stand: triangle LF-RF-LH, then
     // triangle RF-LH-RH. They share the diagonal RF-LH; the margin pulls them apart.
-    let g = Gait {
-        name: "diagonal swap".into(),
-        cycle: 1.0,
-        legs: [
-            LegPhases::new(0.0, 0.5),
-            LegPhases::new(0.2, 0.9),
-            LegPhases::new(0.2, 0.9),
-            LegPhases::new(0.5, 0.0),
-        ],
-    };
+    let phases = [(0.0, 0.5), (0.2, 0.9), (0.2, 0.9), (0.5, 0.0)];
+    let g = gait("diagonal swap", 1.0, phases);
     let s = ContactSchedule::new(&g, 0.3, 0.4, DEFAULT_MIN_SEGMENT).expect("ok");
     assert_eq!(s.segments().len(), 2);
     assert_eq!(s.touchdowns_needed(RH), 1);
@@ -880,7 +864,7 @@ fn json_round_trip_is_exact() {
     let mut rng = Rng(99);
     for _ in 0..200 {
         let legs = std::array::from_fn(|_| {
-            let td = rng.unit();
+            let td = rng.uniform();
             LegPhases::new(td, (td + rng.range(0.01, 0.99)) % 1.0)
         });
         let g = Gait {
@@ -1049,7 +1033,7 @@ fn random_phase(rng: &mut Rng) -> f64 {
         3 => rng.range(1.0, 1.3),
         4 => 0.0,
         5 => 1.0,
-        _ => rng.unit(),
+        _ => rng.uniform(),
     }
 }
 
@@ -1067,7 +1051,7 @@ fn fuzz_random_gaits_never_panic() {
                 _ => {
                     g.cycle = match rng.below(8) {
                         0 => 0.0,
-                        1 => -rng.unit(),
+                        1 => -rng.uniform(),
                         2 => f64::NAN,
                         3 => rng.range(10.0, 100.0),
                         4 => rng.range(1e-4, 1e-2),

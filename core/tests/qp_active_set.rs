@@ -13,53 +13,24 @@ use quadcore::qp::{self, DenseQp, QpError, QpSettings};
 mod alloc_count;
 use alloc_count::count;
 
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sym(&mut self) -> f64 {
-        2.0 * self.uniform() - 1.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    fn matrix(&mut self, r: usize, c: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.sym())
-    }
-    fn vector(&mut self, n: usize) -> DVector<f64> {
-        DVector::from_fn(n, |_, _| self.sym())
-    }
-}
+#[path = "support/rng.rs"]
+mod rng;
+use rng::SplitMix64 as Rng;
+#[path = "support/qp_fixture.rs"]
+mod qp_fixture;
+use qp_fixture::{feasible_qp, RandomMatrices};
 
 /// A random feasible strictly convex QP: `b_in = a_in x0 + margin`, a third of the
 /// margins zero (active at `x0`).
 fn random_qp(rng: &mut Rng, n: usize, m_eq: usize, m_in: usize) -> DenseQp {
-    let m = rng.matrix(n, n);
-    let mut qp = DenseQp::new(n);
-    qp.hessian = &m * m.transpose() + DMatrix::identity(n, n) * 0.1;
-    qp.gradient = rng.vector(n) * 3.0;
-    let x0 = rng.vector(n);
-    qp.a_eq = rng.matrix(m_eq, n);
-    qp.b_eq = &qp.a_eq * &x0;
-    qp.a_in = rng.matrix(m_in, n);
-    let margins = DVector::from_fn(m_in, |_, _| {
-        if rng.uniform() < 0.33 {
-            0.0
-        } else {
-            rng.uniform()
-        }
-    });
-    qp.b_in = &qp.a_in * &x0 + margins;
-    qp
+    feasible_qp(rng, n, m_eq, m_in, |m| {
+        &m * m.transpose() + DMatrix::identity(n, n) * 0.1
+    })
+}
+
+/// A generator seeded with `seed` and a solver that grows to each problem.
+fn seeded(seed: u64) -> (Rng, ActiveSetSolver) {
+    (Rng(seed), ActiveSetSolver::new(1, 0, 0))
 }
 
 fn reference(qp: &DenseQp) -> qp::QpSolution {
@@ -148,8 +119,7 @@ fn solve_dense_matches_qp_solve() {
 
 #[test]
 fn duplicated_and_redundant_constraints() {
-    let mut rng = Rng(23);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(23);
     for case in 0..200 {
         let n = 3 + rng.below(15);
         let m_eq = rng.below(n - 1);
@@ -198,8 +168,7 @@ fn duplicated_and_redundant_constraints() {
 
 #[test]
 fn semidefinite_hessian_made_strictly_convex_by_equalities() {
-    let mut rng = Rng(31);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(31);
     for case in 0..100 {
         let n = 4 + rng.below(16);
         let k = 1 + rng.below(n - 1); // rank of H
@@ -233,8 +202,7 @@ fn semidefinite_hessian_made_strictly_convex_by_equalities() {
 
 #[test]
 fn vertex_with_more_active_constraints_than_variables() {
-    let mut rng = Rng(41);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(41);
     for case in 0..100 {
         let n = 2 + rng.below(10);
         let m_in = n + 1 + rng.below(2 * n);
@@ -364,8 +332,7 @@ fn bad_input_and_iteration_cap() {
 
 #[test]
 fn warm_start_gives_the_same_solution_in_no_more_iterations() {
-    let mut rng = Rng(71);
-    let mut solver = ActiveSetSolver::new(1, 0, 0);
+    let (mut rng, mut solver) = seeded(71);
     let (mut cold_total, mut warm_total, mut cases, mut not_fewer) = (0, 0, 0, 0);
     for &n in &[5usize, 10, 20, 30, 40] {
         for _ in 0..60 {

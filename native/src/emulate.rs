@@ -44,6 +44,15 @@ struct Args {
     rt: bool,
 }
 
+/// Pseudo-terminals of `--ptys`.
+const PTYS: Range = Range::closed(1.0, 4.0, "ports");
+/// The probability per frame that one bit of it is flipped.
+const CORRUPT: Range = Range::closed(0.0, 1.0, "");
+/// The safe state's damping gain, when given instead of the landing rule's.
+const DAMPING_KD: Range = Range::closed(0.0, 1000.0, "N m s/rad");
+/// The robot's watchdog: no Command for this long and it damps.
+const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
+
 fn parse(args: &[String]) -> Result<Args, String> {
     let mut a = Args {
         pty: false,
@@ -59,8 +68,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         lying: false,
         rt: true,
     };
-    let mut f = crate::flags::Flags::new("emulate", args);
-    while let Some(flag) = f.next_flag() {
+    crate::flags::each("emulate", args, |f, flag| {
         match flag {
             "--pty" => a.pty = true,
             "--ptys" => {
@@ -77,9 +85,10 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--corrupt" => a.corrupt = f.number_in(CORRUPT)?,
             "--watchdog-ms" => a.watchdog_ms = f.number_in(WATCHDOG_MS)?,
             "--damping-kd" => a.damping_kd = Some(f.number_in(DAMPING_KD)?),
-            other => return Err(f.unknown(other)),
+            _ => return Ok(false),
         }
-    }
+        Ok(true)
+    })?;
     if a.pty == a.port.is_some() {
         return Err(
             "emulate: give exactly one of --pty, --ptys N or --port PATH (quadctl emulate --help)"
@@ -88,15 +97,6 @@ fn parse(args: &[String]) -> Result<Args, String> {
     }
     Ok(a)
 }
-
-/// Pseudo-terminals of `--ptys`.
-const PTYS: Range = Range::closed(1.0, 4.0, "ports");
-/// The probability per frame that one bit of it is flipped.
-const CORRUPT: Range = Range::closed(0.0, 1.0, "");
-/// The safe state's damping gain, when given instead of the landing rule's.
-const DAMPING_KD: Range = Range::closed(0.0, 1000.0, "N m s/rad");
-/// The robot's watchdog: no Command for this long and it damps.
-const WATCHDOG_MS: Range = Range::above(0.0, 10_000.0, "ms");
 
 pub fn usage() -> String {
     use crate::flags::line;
