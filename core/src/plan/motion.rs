@@ -130,6 +130,18 @@ pub struct SwitchAhead {
 }
 
 impl PlannerSettings {
+    /// The point-mass loop's per-gait settings (docs/ALGORITHMS.md 9.1) that
+    /// the body-plan loop does without: `line_gait_ip_scale` 0.5,
+    /// `static_gait_velocity_weight_scale` 2 and `end_support_height`
+    /// -0.03 m. Without them the body-plan loop passes its whole closed-loop
+    /// suite; the point-mass loop's bound falls at 4 s without the height.
+    pub fn with_point_mass_patches(mut self) -> Self {
+        self.line_gait_ip_scale = 0.5;
+        self.static_gait_velocity_weight_scale = 2.0;
+        self.end_support_height = -0.03;
+        self
+    }
+
     /// Defaults for `robot` standing with joint angles `joints`: the CoM height
     /// and the nominal foot positions come from its kinematics.
     pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
@@ -149,9 +161,9 @@ impl PlannerSettings {
             horizon_cycles: 1.0,
             nominal_feet,
             line_gait_width_scale: 0.6,
-            line_gait_ip_scale: 0.5,
+            line_gait_ip_scale: 1.0,
             grounded_height_deviation: 0.04,
-            static_gait_velocity_weight_scale: 2.0,
+            static_gait_velocity_weight_scale: 1.0,
             switch_ahead: None,
             body: Some((
                 SrbModel::for_robot(robot, joints, ComOptions::default().gravity),
@@ -160,7 +172,7 @@ impl PlannerSettings {
             end_support_growth: 0.35,
             single_foot_support_growth: 0.1,
             end_support_length_scale: 0.85,
-            end_support_height: -0.03,
+            end_support_height: 0.0,
             tilt: TiltModel {
                 mass: robot.model.total_mass(),
                 inertia: locked_inertia(robot, joints),

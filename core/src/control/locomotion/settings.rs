@@ -139,6 +139,7 @@ impl LocomotionSettings {
     /// comparison (`quadctl sim --point-mass`, `quadctl agree --point-mass-loop`).
     pub fn point_mass(mut self) -> Self {
         self.track_body_plan = false;
+        self.planner = self.planner.with_point_mass_patches();
         self.planner.body = None;
         self
     }
