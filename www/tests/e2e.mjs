@@ -940,6 +940,10 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
   await check(results, `${c.name}: the status says the browser cannot keep up only once the simulation has lagged for 2 s`, async () => {
     await restart(page, 'trot');
     await setCommand(page, 0);
+    // At half speed the page keeps its pace on a loaded two-core machine
+    // (at full speed the trot's plans took it to 0.94 of real time there),
+    // and 12x throttling still puts it far behind.
+    await page.getByLabel('Simulation speed').selectOption('0.5');
     await waitSim(page, 0.5);
     const cdp = await context.newCDPSession(page);
     const samples = [];
@@ -947,9 +951,16 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
       const x = await page.evaluate(() => ({ w: performance.now(), s: window.quadcore.state(), status: document.getElementById('status').textContent }));
       samples.push({ w: x.w, behind: x.s.real_time_factor < 0.95 * x.s.speed, warned: /cannot simulate in real time/.test(x.status), rtf: x.s.real_time_factor });
     };
-    // Before: real time, nothing said. The page's 2 s cannot start before this.
-    await sample();
-    const calm = samples.pop();
+    // Before: at its pace, nothing said (waited for, up to 10 s). The page's
+    // 2 s cannot start before this.
+    const calmBy = Date.now() + 10_000;
+    let calm;
+    do {
+      await sample();
+      calm = samples.pop();
+      if (!calm.behind && !calm.warned) break;
+      await sleep(200);
+    } while (Date.now() < calmBy);
     assert(!calm.behind && !calm.warned, `before throttling: real-time factor ${calm.rtf}, warned ${calm.warned}`);
     try {
       // A slow machine, made by throttling the page's CPU.
@@ -971,6 +982,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     assert(samples.filter((x) => x.warned).every((x) => x.behind), 'said while keeping real time');
     // Unthrottled, the warning goes once the figure recovers.
     await page.waitForFunction(() => !/cannot simulate/.test(document.getElementById('status').textContent), null, { timeout: 15_000 });
+    await page.getByLabel('Simulation speed').selectOption('1');
   });
 
   await check(results, `${c.name}: mouse and touch move the camera: drag orbits, right or shift drag pans, the wheel and a pinch zoom`, async () => {
