@@ -12,7 +12,7 @@
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::control::ClosedLoop;
+use crate::control::{ClosedLoop, LocomotionSettings};
 use crate::gait::Gait;
 use crate::model::Quadruped;
 use crate::plan::motion::VelocityCommand;
@@ -44,7 +44,7 @@ impl Default for TrialSettings {
             stand_s: 1.0,
             walk_s: 20.0,
             measured_s: 10.0,
-            track_body_plan: true,
+            track_body_plan: LocomotionSettings::TRACKS_BODY_PLAN,
             control_rate: 400.0,
             relative_tolerance: 0.1,
             absolute_tolerance: 0.05,

@@ -104,8 +104,14 @@ pub fn plan_verdict(
 ) -> Result<JsValue, JsValue> {
     let (robot, stance, gait) = robot_and_gait(urdf.as_deref(), gait_json)?;
     let joints = robot.standing_joints(stance);
-    let verdict = quadcore::assess::gait_verdict(&robot, &joints, &gait, [vx, vy, wz], true)
-        .map_err(js_err)?;
+    let verdict = quadcore::assess::gait_verdict(
+        &robot,
+        &joints,
+        &gait,
+        [vx, vy, wz],
+        quadcore::control::LocomotionSettings::TRACKS_BODY_PLAN,
+    )
+    .map_err(js_err)?;
     #[derive(serde::Serialize)]
     struct Said<'a> {
         summary: String,

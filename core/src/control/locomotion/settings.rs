@@ -102,6 +102,11 @@ pub struct LocomotionSettings {
 }
 
 impl LocomotionSettings {
+    /// Whether the default loop ([`LocomotionSettings::for_robot`]) tracks
+    /// the body plan: what the agreement trials and the page's verdict ask
+    /// of the loop they judge, read here rather than repeated.
+    pub const TRACKS_BODY_PLAN: bool = true;
+
     pub fn for_robot(robot: &Quadruped, joints: &[f64; 12]) -> Self {
         let planner = PlannerSettings::for_robot(robot, joints);
         let weight_height =
@@ -124,7 +129,7 @@ impl LocomotionSettings {
             velocity_correction_limit: 0.5,
             velocity_offset_time: 3.0,
             swing_reach: 0.55,
-            track_body_plan: true,
+            track_body_plan: LocomotionSettings::TRACKS_BODY_PLAN,
             swing_reach_tilt: 0.1,
             entry_lean_duration: 0.5,
             entry_lean_scale: 0.8,
