@@ -5,6 +5,7 @@
 
 mod convert;
 mod robot;
+mod search;
 mod walk;
 
 use pyo3::prelude::*;
@@ -18,6 +19,10 @@ fn quadcore_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(walk::plan, m)?)?;
     m.add_function(wrap_pyfunction!(walk::verdict, m)?)?;
     m.add_function(wrap_pyfunction!(walk::simulate, m)?)?;
+    m.add_class::<search::Search>()?;
+    m.add_class::<search::Variant>()?;
+    m.add_function(wrap_pyfunction!(search::evaluation_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(search::evaluate_variant, m)?)?;
     m.add(
         "DEFAULT_ROBOT_URDF",
         quadcore::model::default_robot::DEFAULT_ROBOT_URDF,
