@@ -30,4 +30,5 @@ pub mod plan;
 /// re-exported here so the core and its users keep one path to it.
 pub use quadproto as protocol;
 pub mod qp;
+pub mod search;
 pub mod sim;

@@ -28,6 +28,7 @@ pub struct TickLog {
     pub contacts: [bool; 4],
 }
 
+#[derive(Clone)]
 pub struct ClosedLoop {
     pub plant: Plant,
     pub control: Locomotion,
@@ -38,6 +39,12 @@ pub struct ClosedLoop {
     pub peak_torque: [f64; 12],
     /// Torques the plant had to clamp to the limits.
     pub clamped: u64,
+    /// The joints' mechanical work so far (J): the sum over physics steps of
+    /// `|tau_j qdot_j| dt`, the torque the plant applied (after its clamp)
+    /// times the joint rate at the start of the step. Braking counts as
+    /// work, as the motors spend energy on it: what a cost of transport
+    /// charges.
+    pub joint_work: f64,
     /// When set, the controller sees the estimator's state built from the plant's
     /// (noisy) sensors instead of the ground truth: the real robot's data path.
     pub estimator: Option<Estimator>,
@@ -144,6 +151,7 @@ impl ClosedLoop {
             },
             peak_torque: [0.0; 12],
             clamped: 0,
+            joint_work: 0.0,
             estimator: None,
             estimate_error: (0.0, 0.0),
             last_measurement: None,
@@ -325,6 +333,11 @@ impl ClosedLoop {
             *p = p.max(t.abs());
         }
         let report = self.plant.step(&tau);
+        let applied = self.plant.applied_torques();
+        self.joint_work += (0..12)
+            .map(|j| (applied[j] * s.u[6 + j]).abs())
+            .sum::<f64>()
+            * self.plant.dt();
         self.clamped += report.clamped_torques as u64;
         if !report.state_finite {
             return Err(LocomotionError::InvalidMeasurement(

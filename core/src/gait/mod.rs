@@ -26,6 +26,7 @@ pub mod transition;
 
 pub use editor::{GaitEditor, StanceEdge, HISTORY_LIMIT, PHASE_STEP};
 pub use error::{leg_name, GaitError};
+pub(crate) use pattern::wrap01;
 pub use pattern::{
     Gait, GaitPreset, LegPhases, StanceInterval, GAIT_FORMAT, GAIT_FORMAT_VERSION, MAX_CYCLE,
     PHASE_TOLERANCE,

@@ -117,6 +117,7 @@ pub struct TickReport {
     pub command_reference: VelocityCommand,
 }
 
+#[derive(Clone)]
 pub struct Locomotion {
     pub robot: Quadruped,
     /// The gait walked now (shared with the planning jobs; [`Locomotion::set_gait`]

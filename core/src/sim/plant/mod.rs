@@ -80,6 +80,55 @@ pub struct Plant {
     rng: NoiseRng,
 }
 
+/// A copy that steps on exactly as the original would: rapier's world is
+/// state (bodies, colliders, joints, contacts with their warm-start
+/// impulses, islands, broad phase) plus solver workspaces, and only the
+/// state is copied; the copy builds its own workspaces. What lets a search
+/// try pushes on one walking state without walking up to it again.
+impl Clone for Plant {
+    fn clone(&self) -> Self {
+        let w = &self.world;
+        let world = PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: w.ccd_solver.clone(),
+            ..PhysicsWorld::default()
+        };
+        Self {
+            settings: self.settings,
+            world,
+            multibody: self.multibody,
+            bodies: self.bodies.clone(),
+            links: self.links.clone(),
+            dofs: self.dofs,
+            parents: self.parents,
+            axes: self.axes,
+            effort: self.effort,
+            base_com: self.base_com,
+            feet: self.feet,
+            ground: self.ground,
+            time: self.time,
+            prev_base_velocity: self.prev_base_velocity,
+            base_acceleration: self.base_acceleration,
+            foot_forces: self.foot_forces,
+            push_force: self.push_force,
+            push_remaining: self.push_remaining,
+            applied: self.applied,
+            non_finite_count: self.non_finite_count,
+            diverged: self.diverged,
+            rng: self.rng.clone(),
+        }
+    }
+}
+
 impl Plant {
     pub fn settings(&self) -> &PlantSettings {
         &self.settings
@@ -381,6 +430,21 @@ impl Plant {
             out.u[6 + j] = vel[self.dofs[j]];
         }
         out
+    }
+
+    /// Centre of each foot's contact sphere in I (m), LF, RF, LH, RH: where
+    /// the ground forces of [`Self::foot_forces`] act, one foot radius above
+    /// the ground in stance.
+    pub fn foot_centers(&self) -> [Vector3<f64>; 4] {
+        self.feet.map(|h| {
+            self.world
+                .colliders
+                .get(h)
+                .map_or(Vector3::repeat(f64::NAN), |c| {
+                    let t = c.position().translation;
+                    Vector3::new(t.x, t.y, t.z)
+                })
+        })
     }
 
     /// Ground force on each foot in I (N) from the last step, normal and friction.
