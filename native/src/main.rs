@@ -13,6 +13,7 @@ mod link;
 mod live;
 mod plan;
 mod robot_arg;
+mod search;
 mod sim;
 mod stop;
 mod telemetry;
@@ -34,7 +35,7 @@ struct Subcommand {
     run: fn(&[String]) -> Result<(), String>,
 }
 
-const SUBCOMMANDS: [Subcommand; 7] = [
+const SUBCOMMANDS: [Subcommand; 8] = [
     Subcommand {
         name: "inspect",
         summary: "legs, joints, limits, masses, feet, standing height of a robot",
@@ -64,6 +65,12 @@ const SUBCOMMANDS: [Subcommand; 7] = [
         summary: "how often the planner's verdict agrees with the closed loop",
         usage: agree::usage,
         run: agree::run,
+    },
+    Subcommand {
+        name: "search",
+        summary: "the gait timing that walks a command with the least energy, by simulation",
+        usage: search::usage,
+        run: search::run,
     },
     Subcommand {
         name: "emulate",

@@ -56,8 +56,8 @@ fn quadctl_within(args: &[&str], limit: Duration) -> (i32, String, String) {
     )
 }
 
-const SUBCOMMANDS: [&str; 7] = [
-    "inspect", "dynamics", "plan", "sim", "agree", "emulate", "bridge",
+const SUBCOMMANDS: [&str; 8] = [
+    "inspect", "dynamics", "plan", "sim", "agree", "search", "emulate", "bridge",
 ];
 
 fn neutral_line() -> String {
@@ -449,6 +449,13 @@ fn out_of_range_flags_are_refused_naming_the_flag_and_its_range() {
             &["--push", "T", "[-1, 10] s"],
         ),
         (&["plan", "--wz", "4"], &["--wz", "[-1, 1] rad/s"]),
+        (&["search", "--budget", "0"], &["--budget", "[1, 1000000]"]),
+        (&["search", "--population", "1"], &["--population", "[2, 4096]"]),
+        (&["search", "--phase", "0.7"], &["--phase", "(0, 0.5]"]),
+        (&["search", "--cycle", "0.8"], &["--cycle", "LO,HI"]),
+        (&["search", "--cycle", "0.9,0.4"], &["cycle bounds", "0.9"]),
+        (&["search", "--duty", "0.01,0.5"], &["duty bounds", "0.05"]),
+        (&["search", "--vx", "3"], &["--vx", "[-1.5, 1.5] m/s"]),
         (
             &["bridge", "--port", "/nonexistent", "--stand", "-1"],
             &["--stand", "[0, 3600] s"],
@@ -715,4 +722,115 @@ fn a_bridge_stop_says_which_rule_and_when() {
         err.contains(&format!("at {time:.3} s: the estimated base height")),
         "{err}"
     );
+}
+
+/// The ids of the ranking `quadctl search` prints, in order.
+fn ranking_ids(stdout: &str) -> Vec<String> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("ranking"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .collect()
+}
+
+/// A search stopped by Ctrl-C keeps what finished; the same command resumes
+/// it without simulating those again, and ends with the ranking of a search
+/// that was never stopped. Another search's command refuses the file.
+#[test]
+fn a_search_stopped_by_a_signal_resumes_to_the_same_ranking() {
+    let dir = std::env::temp_dir().join(format!("quadctl-search-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out = dir.join("results.jsonl");
+    let out_s = out.to_str().expect("utf-8 path");
+    let _ = std::fs::remove_file(&out);
+    let base = [
+        "search",
+        "--vx",
+        "0.5",
+        "--budget",
+        "6",
+        "--population",
+        "3",
+        "--quick",
+        "--probes",
+        "0",
+        "--threads",
+        "1",
+        "--seed",
+        "3",
+    ];
+    let with_out = |extra: &[&'static str]| {
+        let mut v: Vec<&str> = base.to_vec();
+        v.extend_from_slice(extra);
+        v.extend_from_slice(&["--out", out_s]);
+        v
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_quadctl"))
+        .args(with_out(&[]))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("quadctl starts");
+    // Not a terminal: one progress line per variant on stderr.
+    let mut err = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+    let mut line = String::new();
+    while err.read_line(&mut line).expect("stderr") > 0 && !line.contains("variants") {
+        line.clear();
+    }
+    assert!(line.contains("1/6 variants"), "{line}");
+    let rc = unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    assert_eq!(rc, 0);
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).expect("stderr");
+    let stopped = child.wait_with_output().expect("quadctl ends");
+    let stdout = String::from_utf8_lossy(&stopped.stdout);
+    assert_eq!(stopped.status.code(), Some(0), "{stdout}{rest}");
+    assert!(stdout.contains("stopped: "), "{stdout}");
+    let kept = std::fs::read_to_string(&out)
+        .expect("results")
+        .lines()
+        .count()
+        - 1;
+    assert!((1..6).contains(&kept), "{kept} results kept");
+
+    let (code, resumed, err) = quadctl_within(&with_out(&[]), Duration::from_secs(300));
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains(&format!("{kept} variants done")), "{err}");
+    assert!(
+        resumed.contains(&format!("{} variants simulated", 6 - kept)),
+        "{resumed}"
+    );
+    let text = std::fs::read_to_string(&out).expect("results");
+    let mut ids: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).expect("a JSON line")["id"]
+                .as_u64()
+                .expect("id")
+        })
+        .collect();
+    ids.sort();
+    assert_eq!(ids, (0..6).collect::<Vec<_>>(), "every variant once");
+
+    let (code, whole, err) = quadctl_within(&base, Duration::from_secs(300));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        ranking_ids(&resumed),
+        ranking_ids(&whole),
+        "{resumed}\n{whole}"
+    );
+    assert_eq!(ranking_ids(&whole).len(), 6);
+
+    // The same file for another command is refused, and left as it was.
+    let mut other: Vec<&str> = with_out(&[]);
+    other[2] = "0.4";
+    let (code, _, err) = quadctl_within(&other, Duration::from_secs(60));
+    assert_eq!(code, 1);
+    assert!(err.contains("another search"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).expect("results"), text);
+    let _ = std::fs::remove_dir_all(&dir);
 }
