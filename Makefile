@@ -33,14 +33,15 @@ export PATH := $(TOOLS)/bin:$(PATH)
 # Where wasm-pack would keep what it downloads (nothing, in no-install mode): not under the home folder.
 export WASM_PACK_CACHE := $(TOOLS)/wasm-pack-cache
 
-.PHONY: help run test bench wasm setup-wasm setup-firmware setup-python setup-chromium setup-node \
-        setup-bench-cpp test-native test-firmware test-wasm-node test-wasm-chromium test-reference \
-        test-e2e lint lint-js
+.PHONY: help run test bench wasm python setup-wasm setup-firmware setup-python setup-python-test \
+        setup-chromium setup-node setup-bench-cpp test-native test-firmware test-wasm-node \
+        test-wasm-chromium test-reference test-e2e test-python lint lint-js
 
 help:
 	@echo "make run    build the wasm page and serve it on http://$(HOST):$(PORT)/ (PORT=... to change)"
 	@echo "make test   every test: native, firmware build, wasm in node and Chromium, Pinocchio reference checks, browser"
 	@echo "make bench  benchmarks beside Pinocchio measured in the same run"
+	@echo "make python the Python package (python/, import quadcore) built into .venv"
 
 # ---------------------------------------------------------------- set-up
 
@@ -67,6 +68,12 @@ $(VENV)/.installed: tests/reference/requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check -r tests/reference/requirements.txt
 	touch $@
 
+# The Python package's build tool, test runner and Ray (python/requirements-test.txt).
+setup-python-test: $(VENV)/.installed-python-test
+$(VENV)/.installed-python-test: $(VENV)/.installed python/requirements-test.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check -r python/requirements-test.txt
+	touch $@
+
 setup-chromium:
 	@if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then \
 	  apt-get update && apt-get install -y --no-install-recommends chromium chromium-driver; \
@@ -84,13 +91,25 @@ www/node_modules/.installed: www/package-lock.json
 wasm: setup-wasm
 	$(WASM_PACK) build web --mode no-install --target web --release --out-dir $(ROOT)/www/pkg
 
+# The Python package (python/, `import quadcore`), compiled by maturin in release
+# into the venv (editable: python/quadcore/ is the package). python/Cargo.toml pins
+# features so that this reuses the quadcore that `cargo test --workspace --release`
+# compiled; the note says when it did not.
+python: setup-python-test
+	mkdir -p target
+	@built=$$(ls $${CARGO_TARGET_DIR:-target}/release/deps/quadcore-*.d 2>/dev/null | wc -l); \
+	  VIRTUAL_ENV=$(VENV) $(VENV)/bin/maturin develop --release --manifest-path python/Cargo.toml 2>&1 | tee target/maturin.log; \
+	  if [ "$$built" -gt 0 ] && grep -q 'Compiling quadcore v' target/maturin.log; then \
+	    echo "note: maturin compiled quadcore again although a release build of it was there: the feature pins in python/Cargo.toml may no longer match the workspace's (see there)"; \
+	  fi
+
 run: wasm
 	@echo "serving the gait designer at http://$(HOST):$(PORT)/"
 	cd www && python3 -m http.server $(PORT) --bind $(HOST)
 
 # ---------------------------------------------------------------- tests
 
-test: lint test-firmware test-native test-wasm-node test-wasm-chromium test-reference test-e2e
+test: lint test-firmware test-native test-wasm-node test-wasm-chromium test-reference test-e2e test-python
 	@echo "make test: all suites passed"
 
 lint: setup-wasm lint-js
@@ -142,6 +161,11 @@ test-reference: setup-python
 	$(CARGO) build --release -p quadctl
 	$(PY) tests/reference/check_dynamics.py --quadctl $(QUADCTL) --states 100
 	$(PY) tests/reference/check_mcap.py --quadctl $(QUADCTL)
+
+# The Python package: dynamics against Pinocchio, plans and verdicts, the closed loop,
+# a tiny search on this machine and one over a local Ray cluster that loses a node.
+test-python: python
+	cd python && $(PY) -m pytest -q tests
 
 test-e2e: wasm setup-chromium setup-node setup-python
 	$(CARGO) build --release -p quadctl

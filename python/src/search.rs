@@ -14,8 +14,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 use quadcore::gait::Gait;
 use quadcore::search::{
-    run_local, EvaluationSettings, Search as CoreSearch, SearchSettings,
-    SearchSpace, Variant as CoreVariant, VariantResult, DUTY_LIMITS,
+    run_local, EvaluationSettings, Search as CoreSearch, SearchSettings, SearchSpace,
+    Variant as CoreVariant, VariantResult, DUTY_LIMITS,
 };
 use serde_json::Value;
 
@@ -95,7 +95,10 @@ impl Variant {
 
 /// The evaluation settings as a dict: the defaults, or `"quick"`'s (short
 /// walks, one push probe), with `overrides` (any of its keys) applied.
-fn evaluation_of(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<EvaluationSettings> {
+fn evaluation_of(
+    preset: &str,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<EvaluationSettings> {
     let base = match preset {
         "default" => EvaluationSettings::default(),
         "quick" => EvaluationSettings::quick(),
@@ -117,14 +120,18 @@ fn evaluation_of(preset: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResul
                 names.sort();
                 return Err(value_error(format!(
                     "no evaluation setting '{k}' (they are {})",
-                    names.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                    names
+                        .iter()
+                        .map(|s| s.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 )));
             }
             fields.insert(k, x);
         }
     }
-    let e: EvaluationSettings = serde_json::from_value(v)
-        .map_err(|e| value_error(format!("evaluation settings: {e}")))?;
+    let e: EvaluationSettings =
+        serde_json::from_value(v).map_err(|e| value_error(format!("evaluation settings: {e}")))?;
     e.validate().map_err(value_error)?;
     Ok(e)
 }
@@ -280,19 +287,30 @@ impl Search {
     /// The search space: the starting gait (a gait file) and the bounds.
     #[getter]
     fn space<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py(py, &serde_json::to_value(self.search.space()).map_err(value_error)?)
+        to_py(
+            py,
+            &serde_json::to_value(self.search.space()).map_err(value_error)?,
+        )
     }
 
     /// The settings: command, budget, population, seed, evaluation.
     #[getter]
     fn settings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        to_py(py, &serde_json::to_value(self.search.settings()).map_err(value_error)?)
+        to_py(
+            py,
+            &serde_json::to_value(self.search.settings()).map_err(value_error)?,
+        )
     }
 
     /// The first line of a results file for this search, as `quadctl
     /// search --out` writes it: format, version, robot (as named: `default`
     /// or a path), its mass, the space and the settings.
-    fn header<'py>(&self, py: Python<'py>, robot: &Robot, robot_name: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn header<'py>(
+        &self,
+        py: Python<'py>,
+        robot: &Robot,
+        robot_name: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let v = serde_json::json!({
             "format": "quadcore-search",
             "version": 1,
@@ -323,7 +341,10 @@ impl Search {
 
     /// Results of an earlier run (JSON lines or dicts), before the first batch.
     fn resume(&mut self, results: Vec<Bound<'_, PyAny>>) -> PyResult<()> {
-        let known = results.iter().map(result_of).collect::<PyResult<Vec<_>>>()?;
+        let known = results
+            .iter()
+            .map(result_of)
+            .collect::<PyResult<Vec<_>>>()?;
         self.search.resume_with(known).map_err(value_error)
     }
 
@@ -331,7 +352,10 @@ impl Search {
     /// (asking twice gives the same ones); empty when the search is done.
     fn next_batch(&mut self) -> PyResult<Vec<Variant>> {
         let batch = self.search.next_batch().map_err(value_error)?;
-        Ok(batch.into_iter().map(|variant| Variant { variant }).collect())
+        Ok(batch
+            .into_iter()
+            .map(|variant| Variant { variant })
+            .collect())
     }
 
     /// Takes a result (a JSON line or its dict); False when the variant had
@@ -360,19 +384,31 @@ impl Search {
 
     /// Every result so far (dicts), in the order reported.
     fn results<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
-        self.search.results().iter().map(|r| result_dict(py, r)).collect()
+        self.search
+            .results()
+            .iter()
+            .map(|r| result_dict(py, r))
+            .collect()
     }
 
     /// The results best first: walking variants by cost of transport, then
     /// the others by how close they came; ties by id.
     fn ranking<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
-        self.search.ranking().into_iter().map(|r| result_dict(py, r)).collect()
+        self.search
+            .ranking()
+            .into_iter()
+            .map(|r| result_dict(py, r))
+            .collect()
     }
 
     /// The walking variants no other walking one beats on both cost of
     /// transport and push margin, by cost of transport.
     fn pareto_front<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
-        self.search.pareto_front().into_iter().map(|r| result_dict(py, r)).collect()
+        self.search
+            .pareto_front()
+            .into_iter()
+            .map(|r| result_dict(py, r))
+            .collect()
     }
 
     /// Runs the rest of the search on this machine, `threads` variants at a
