@@ -3,7 +3,7 @@
 // canvas, with the DOM panels around it. This file wires the modules together:
 // input.js (camera, command, shortcuts), persistence.js (localStorage),
 // gait-panel.js, panels.js, files.js (gait files, share link, URDF),
-// speed-check.js, verdict.js and status.js (which shows the status the
+// speed-check.js, search.js, verdict.js and status.js (which shows the status the
 // designer words).
 // URL parameters: backend=webgpu|webgl|auto picks the graphics backend;
 // gait=<base64url gait JSON>, vx=, vy=, wz= set the gait and the command (a
@@ -18,6 +18,7 @@ import { bindCamera, bindShortcuts, createCommand } from './input.js';
 import { bindSimulationPanel, showRobot, togglePanels } from './panels.js';
 import { restoreGait, restoreRobot } from './persistence.js';
 import { createPlots } from './plots.js';
+import { createSearch } from './search.js';
 import { createSpeedCheck } from './speed-check.js';
 import { showStatus } from './status.js';
 import { LEGS } from './timeline.js';
@@ -56,7 +57,8 @@ async function main() {
   bindShortcuts({ togglePanels, undo: gaitPanel.undo, redo: gaitPanel.redo });
   const sim = bindSimulationPanel(designer, command.command);
   const speedCheck = createSpeedCheck(designer, command.sliders);
-  const robotChanged = () => { showRobot(designer); verdict.wanted(); };
+  const search = createSearch(designer, gaitPanel, command.sliders);
+  const robotChanged = () => { showRobot(designer); verdict.wanted(); search.robotChanged(); };
   const files = bindFiles(designer, { gaitPanel, command, onRobot: robotChanged });
 
   // What the last visit left and the link brings: the robot, then the link's
@@ -145,6 +147,7 @@ async function main() {
     shareUrl: files.shareUrl,
     verdict: verdict.state,
     speedCheck,
+    search: search.state,
     encodeGait: encode_share_gait,
     decodeGait: decode_share_gait,
     fps: () => fps,

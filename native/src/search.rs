@@ -233,17 +233,7 @@ fn space_of(a: &Args, base: quadcore::gait::Gait) -> SearchSpace {
             phase: a.phase,
         };
     }
-    let [dmin, dmax] = quadcore::search::DUTY_LIMITS;
-    let duties: Vec<f64> = (0..4).map(|l| base.stance_fraction(l)).collect();
-    let lo = duties.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = duties.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let cycle = base.cycle;
-    SearchSpace {
-        cycle: Some([0.6 * cycle, (1.5 * cycle).min(quadcore::gait::MAX_CYCLE)]),
-        duty: Some([(lo - 0.2).max(dmin), (hi + 0.2).min(dmax)]),
-        phase: Some(0.15),
-        base,
-    }
+    SearchSpace::around(base, true, true, true)
 }
 
 /// Reads a results file: its header and its results. A line cut short by

@@ -450,7 +450,10 @@ fn out_of_range_flags_are_refused_naming_the_flag_and_its_range() {
         ),
         (&["plan", "--wz", "4"], &["--wz", "[-1, 1] rad/s"]),
         (&["search", "--budget", "0"], &["--budget", "[1, 1000000]"]),
-        (&["search", "--population", "1"], &["--population", "[2, 4096]"]),
+        (
+            &["search", "--population", "1"],
+            &["--population", "[2, 4096]"],
+        ),
         (&["search", "--phase", "0.7"], &["--phase", "(0, 0.5]"]),
         (&["search", "--cycle", "0.8"], &["--cycle", "LO,HI"]),
         (&["search", "--cycle", "0.9,0.4"], &["cycle bounds", "0.9"]),

@@ -27,7 +27,7 @@ const WWW = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '..');
 const QUADCTL = path.join(WWW, '..', 'target', 'release', 'quadctl');
 const SCREENSHOT_DIR = path.resolve(process.env.SCREENSHOT_DIR || path.join(WWW, '..', 'target', 'screenshots'));
 const CASE_TIMEOUT_MS = 60_000;
-const TOTAL_TIMEOUT_MS = 720_000;
+const TOTAL_TIMEOUT_MS = 900_000;
 const VIEWPORT = { width: 960, height: 640 };
 
 // Colours the renderer uses (display-referred, written unchanged to a non-sRGB target).
@@ -35,7 +35,7 @@ const BACKGROUND = [214, 222, 232]; // web/src/render.rs BACKGROUND = [0.84, 0.8
 const DEFAULT_ROBOT = 'quadcore_dog';
 
 const CASES = [
-  { name: 'webgl2', query: 'backend=webgl', flags: BASE_FLAGS, expect: 'webgl2', needsGpu: false, full: true, budgetMs: 420_000 },
+  { name: 'webgl2', query: 'backend=webgl', flags: BASE_FLAGS, expect: 'webgl2', needsGpu: false, full: true, budgetMs: 600_000 },
   { name: 'webgpu', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], expect: 'webgpu', needsGpu: true, full: false, budgetMs: 180_000 },
 ];
 
@@ -863,6 +863,53 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     const stopped = await page.evaluate(() => window.quadcore.speedCheck());
     assert(!stopped.running && stopped.trials.length === 0, `after the change: ${JSON.stringify(stopped)}`);
     assert(await page.getByRole('button', { name: 'Check speeds' }).isVisible(), 'the button still says Stop check');
+  }, async () => {
+    await page.getByLabel('Gait preset').selectOption('trot');
+  });
+
+  await check(results, `${c.name}: a search runs its variants in a worker beside the view, and a point of its plot loads that gait as one edit`, async () => {
+    await restart(page, 'trot');
+    await setCommand(page, 0);
+    await page.getByLabel('Search: forward speed (m/s)').fill('0.5');
+    await page.getByLabel('Search: variants').selectOption('8');
+    const live = page.evaluate(async () => {
+      const q = window.quadcore;
+      const [t0, w0] = [q.state().time, performance.now()];
+      document.getElementById('search-start').click();
+      const stopOffered = document.getElementById('search-start').textContent === 'Stop search';
+      await new Promise((done) => {
+        const poll = setInterval(() => { if (!q.search().running) { clearInterval(poll); done(); } }, 100);
+      });
+      return { simS: q.state().time - t0, wallS: (performance.now() - w0) / 1000, stopOffered };
+    });
+    const l = await withTimeout(live, 300_000, 'the search');
+    const r = await page.evaluate(() => window.quadcore.search());
+    console.log(`  ${c.name}: search: ${r.text} (in ${l.wallS.toFixed(1)} s; the live simulation went on ${l.simS.toFixed(1)} s meanwhile)`);
+    assert(l.stopOffered, 'the button does not offer to stop the search');
+    assert(!r.error && r.done === 8 && r.budget === 8 && r.ranking.length === 8, `search state: ${JSON.stringify({ done: r.done, error: r.error, n: r.ranking.length })}`);
+    // The first variant is the starting gait, and the trot walks 0.5 m/s.
+    const start = r.ranking.find((v) => v.id === 0);
+    assert(start && start.walks && start.cost_of_transport > 0.05 && start.cost_of_transport < 5, `the starting trot: ${JSON.stringify(start)}`);
+    // Gait files compared leg by leg (the keys' order is the writer's).
+    const sameGait = (a, b) => a.cycle_s === b.cycle_s && ['LF', 'RF', 'LH', 'RH'].every((k) => a.legs[k].touchdown === b.legs[k].touchdown && a.legs[k].liftoff === b.legs[k].liftoff);
+    assert(sameGait(start.gait, JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()))), 'variant 0 is not the gait searched from');
+    // Best first; the front holds walking variants only; every walking one is drawn.
+    for (let i = 1; i < r.ranking.length; i++) assert(r.ranking[i - 1].objective <= r.ranking[i].objective, 'the ranking is not sorted');
+    const walking = r.ranking.filter((v) => v.walks);
+    assert(r.front.length > 0 && r.front.every((id) => walking.some((v) => v.id === id)), `front ${r.front}`);
+    assert(r.points.length === walking.length, `${r.points.length} points drawn for ${walking.length} walking variants`);
+    assert(l.simS > 0.3 * l.wallS, `the live simulation advanced ${l.simS.toFixed(2)} s in the search's ${l.wallS.toFixed(2)} s`);
+    // A click on the plot's best point loads that variant's gait: one edit, undone by Undo.
+    const before = await page.evaluate(() => window.quadcore.gaitJson());
+    // A point other than the starting gait's (loading that one changes nothing).
+    const target = r.points.find((p) => p.id !== 0 && r.front.includes(p.id)) ?? r.points.find((p) => p.id !== 0);
+    assert(target, `no walking variant but the start: ${JSON.stringify(r.points)}`);
+    await page.locator('#search-plot').click({ position: { x: target.x, y: target.y } });
+    const loaded = JSON.parse(await page.evaluate(() => window.quadcore.gaitJson()));
+    const chosen = r.ranking.find((v) => v.id === target.id);
+    assert(sameGait(loaded, chosen.gait), `loaded ${JSON.stringify(loaded)} for variant ${JSON.stringify(chosen.gait)}`);
+    await page.getByRole('button', { name: 'Undo' }).click();
+    assert(await page.evaluate(() => window.quadcore.gaitJson()) === before, 'Undo did not bring the gait back');
   }, async () => {
     await page.getByLabel('Gait preset').selectOption('trot');
   });

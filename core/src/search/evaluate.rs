@@ -140,13 +140,14 @@ pub const OBJECTIVE_FELL: f64 = 200.0;
 pub const OBJECTIVE_UNTRACKED: f64 = 100.0;
 
 /// A variant: a point of the search space and its gait.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Variant {
     /// The variant's number within its search (0, 1, 2, ... in proposal order).
     pub id: usize,
     pub generation: usize,
     /// Its point in the unit cube ([`super::SearchSpace::gait`]).
     pub z: Vec<f64>,
+    #[serde(serialize_with = "gait_to_value", deserialize_with = "gait_from_value")]
     pub gait: Gait,
 }
 

@@ -35,6 +35,24 @@ pub struct SearchSpace {
 }
 
 impl SearchSpace {
+    /// The default freedom around `base` for the timings asked free: the
+    /// cycle within 0.6 to 1.5 times its own, each duty within 0.2 of the
+    /// range the legs have (inside [`DUTY_LIMITS`]), the phases 0.15 of the
+    /// cycle either way. What `quadctl search` and the page start from.
+    pub fn around(base: Gait, cycle: bool, duty: bool, phase: bool) -> SearchSpace {
+        let [dmin, dmax] = DUTY_LIMITS;
+        let duties = (0..4).map(|l| base.stance_fraction(l));
+        let lo = duties.clone().fold(f64::INFINITY, f64::min);
+        let hi = duties.fold(f64::NEG_INFINITY, f64::max);
+        let c = base.cycle;
+        SearchSpace {
+            cycle: cycle.then(|| [0.6 * c, (1.5 * c).min(crate::gait::MAX_CYCLE)]),
+            duty: duty.then(|| [(lo - 0.2).clamp(dmin, dmax), (hi + 0.2).clamp(dmin, dmax)]),
+            phase: phase.then_some(0.15),
+            base,
+        }
+    }
+
     /// Checks the bounds: a cycle within (0, [`crate::gait::MAX_CYCLE`]]
     /// with `lo <= hi`, duties within [`DUTY_LIMITS`], a phase range in
     /// (0, 0.5], and at least one timing free.

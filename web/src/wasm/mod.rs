@@ -1,10 +1,12 @@
 //! The JavaScript API (wasm32 only): the page's free functions here, the
-//! speed check and the live designer in their modules.
+//! speed check, the gait search and the live designer in their modules.
 
 mod designer_js;
+mod search_js;
 mod speed_check_js;
 
 pub use designer_js::GaitDesigner;
+pub use search_js::{evaluate_search_variant, GaitSearchJs};
 pub use speed_check_js::SpeedCheckJs;
 
 use quadcore::gait::share::{decode_gait, encode_gait};
