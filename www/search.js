@@ -10,8 +10,10 @@ import { GaitSearch } from './pkg/web.js';
 import { $, errText } from './dom.js';
 
 const PAD = { l: 34, r: 6, t: 6, b: 20 };
-// The view keeps the page's own core: the other cores, at most four, search.
-const WORKERS = Math.max(1, Math.min(4, (navigator.hardwareConcurrency || 2) - 1));
+// The view keeps the page's own core: the other cores, at most four, search
+// (`?searchWorkers=N` sets it, as the benchmark does).
+const ASKED = Number(new URLSearchParams(window.location.search).get('searchWorkers'));
+const WORKERS = ASKED >= 1 && ASKED <= 16 ? Math.floor(ASKED) : Math.max(1, Math.min(4, (navigator.hardwareConcurrency || 2) - 1));
 
 /// `gaitPanel.useGaitFile` loads a gait as one edit; `command()` is the set command.
 export function createSearch(designer, gaitPanel, command) {

@@ -54,10 +54,10 @@ USAGE:
     quadctl search [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
                    [--budget N] [--population P] [--seed S] [--threads T] [--out FILE.jsonl]
                    [--cycle LO,HI] [--duty LO,HI] [--phase R] [--quick] [--walk S] [--probes N]
-                   [--push V] [--no-noise] [--no-filter] [--top K] [--best FILE]
+                   [--push V] [--no-noise] [--no-filter] [--top K] [--best FILE] [--front DIR]
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
 Without --cycle, --duty and --phase all three timings are free: the cycle within 0.6 to 1.5 times
 the starting gait's, the duties within 0.2 of the starting gait's (in [0.05, 0.95]), the phases
 0.15 of the cycle either way. Given any of them, only those are free.
@@ -124,6 +124,10 @@ EXIT STATUS:
         ),
         line("--best FILE", "write the best walking variant's gait file"),
         line(
+            "--front DIR",
+            "write each Pareto-front variant's gait file into DIR (created), as variant-ID.gait.json"
+        ),
+        line(
             "",
             "each JSON line's `gait` is a gait file too: the page and --gait load it"
         ),
@@ -143,6 +147,7 @@ struct Args {
     evaluation: EvaluationSettings,
     top: usize,
     best: Option<String>,
+    front: Option<String>,
 }
 
 /// `LO,HI` as two finite numbers.
@@ -171,6 +176,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         evaluation: EvaluationSettings::default(),
         top: 10,
         best: None,
+        front: None,
     };
     let (mut walk_s, mut probes, mut push, mut quick) = (None, None, None, false);
     let (mut noise, mut filter) = (true, true);
@@ -195,6 +201,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--no-filter" => filter = false,
             "--top" => a.top = f.whole_in(TOP)? as usize,
             "--best" => a.best = Some(f.value()?),
+            "--front" => a.front = Some(f.value()?),
             _ => return Ok(false),
         }
         Ok(true)
@@ -465,6 +472,20 @@ pub fn run(args: &[String]) -> Result<(), String> {
         std::fs::write(path, best.gait.to_json())
             .map_err(|e| format!("search: cannot write '{path}': {e}"))?;
         let _ = writeln!(s, "the best walking gait written to '{path}'");
+    }
+    if let Some(dir) = &a.front {
+        std::fs::create_dir_all(dir).map_err(|e| format!("search: cannot create '{dir}': {e}"))?;
+        let front = search.pareto_front();
+        for r in &front {
+            let path = std::path::Path::new(dir).join(format!("variant-{}.gait.json", r.id));
+            std::fs::write(&path, r.gait.to_json())
+                .map_err(|e| format!("search: cannot write '{}': {e}", path.display()))?;
+        }
+        let _ = writeln!(
+            s,
+            "the Pareto front's {} gait files written to '{dir}'",
+            front.len()
+        );
     }
     crate::write_stdout(&s)
 }

@@ -35,6 +35,10 @@ const ALL_CASES = [
   { name: 'webgpu view only', query: 'backend=webgpu', flags: [...BASE_FLAGS, ...WEBGPU_FLAGS], resolution: 'auto', settleMs: 15000, hidePanels: true },
   // The speed check (four trials in a Web Worker) while the trot runs live.
   { name: 'speed check', query: 'backend=webgl', flags: BASE_FLAGS, speedCheck: true },
+  // A search of 8 quick variants in one Web Worker (searchWorkers=1) beside
+  // the live trot: the view's frame rate before and during it, and the
+  // worker's variants per second.
+  { name: 'search', query: 'backend=webgl&searchWorkers=1', flags: BASE_FLAGS, search: true },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
@@ -101,6 +105,44 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
       const r = q.speedCheck();
       const simS = r.trials.reduce((a, t) => a + t.walk_start + t.walked_s, 0);
       return { wallS, simS, trials: r.trials.length, summary: r.summary, fps: frames / wallS, liveRtf: (q.state().time - t0) / wallS };
+    });
+  } finally {
+    await browser.close();
+  }
+}
+
+/// The live view's frame rate over 15 s, then while a search of 8 quick
+/// variants runs in one worker, and the worker's variants per second.
+async function runSearch(browserPath, baseUrl, c) {
+  const browser = await chromium.launch({ executablePath: browserPath, headless: true, args: c.flags });
+  try {
+    const page = await (await browser.newContext({ viewport: VIEWPORT, deviceScaleFactor: 1 })).newPage();
+    await page.goto(`${baseUrl}/index.html?${c.query}`, { waitUntil: 'load' });
+    await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
+    await page.getByLabel('Gait preset').selectOption('trot');
+    await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+    await page.getByLabel('Search: forward speed (m/s)').fill('0.5');
+    await page.getByLabel('Search: variants').selectOption('8');
+    await sleep(3000);
+    return await page.evaluate(async () => {
+      const q = window.quadcore;
+      let frames = 0;
+      let counting = true;
+      const tick = () => { frames++; if (counting) requestAnimationFrame(tick); };
+      requestAnimationFrame(tick);
+      const w0 = performance.now();
+      await new Promise((done) => setTimeout(done, 15_000));
+      const before = frames / ((performance.now() - w0) / 1000);
+      frames = 0;
+      const w1 = performance.now();
+      document.getElementById('search-start').click();
+      await new Promise((done) => {
+        const poll = setInterval(() => { if (!q.search().running) { clearInterval(poll); done(); } }, 100);
+      });
+      counting = false;
+      const wallS = (performance.now() - w1) / 1000;
+      const r = q.search();
+      return { before, during: frames / wallS, wallS, done: r.done, workers: 1, walking: r.ranking.filter((v) => v.walks).length, error: r.error };
     });
   } finally {
     await browser.close();
@@ -268,6 +310,18 @@ async function main() {
         try {
           const r = await withTimeout(runSpeedCheck(browserPath, baseUrl, c), 180_000, `page-bench ${c.name}`);
           console.log(`page-bench: speed check: ${r.trials} trials (${r.simS.toFixed(1)} s simulated) in ${r.wallS.toFixed(1)} s, ${(r.simS / r.wallS).toFixed(1)}x real time in the worker; meanwhile the live view ${r.fps.toFixed(1)} fps at real-time factor ${r.liveRtf.toFixed(2)}; "${r.summary}"`);
+        } catch (err) {
+          failed++;
+          console.log(`page-bench: ${c.name}: could not run: ${err.message}`);
+        }
+        continue;
+      }
+      if (c.search) {
+        try {
+          const r = await withTimeout(runSearch(browserPath, baseUrl, c), 400_000, `page-bench ${c.name}`);
+          if (r.error) throw new Error(r.error);
+          console.log(`page-bench: search: ${r.done} quick variants in ${r.wallS.toFixed(1)} s in one Web Worker, ${(r.done / r.wallS).toFixed(3)} variants/s (${r.walking} walk)`);
+          console.log(`page-bench: search: the live view ${r.before.toFixed(1)} fps before, ${r.during.toFixed(1)} fps during the search (${(100 * (r.during / r.before - 1)).toFixed(1)} %; goal within 10 %)`);
         } catch (err) {
           failed++;
           console.log(`page-bench: ${c.name}: could not run: ${err.message}`);
