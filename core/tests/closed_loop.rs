@@ -138,14 +138,7 @@ fn assert_within_limits(sim: &ClosedLoop, what: &str) {
 /// Plant settings with the sensor noise of the real robot's data path (seed `seed`).
 fn noisy_plant(seed: u64) -> PlantSettings {
     PlantSettings {
-        noise: quadcore::sim::NoiseSettings {
-            encoder_position_std: 1e-3,
-            encoder_velocity_std: 0.05,
-            gyro_std: 0.01,
-            accel_std: 0.1,
-            orientation_std: 0.002,
-            seed,
-        },
+        noise: quadcore::sim::NoiseSettings::real_robot(seed),
         ..PlantSettings::default()
     }
 }

@@ -221,14 +221,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let joints = crate::robot_arg::standing_joints(&robot, is_default);
     let mut settings = PlantSettings::default();
     if a.noise {
-        settings.noise = NoiseSettings {
-            encoder_position_std: 1e-3,
-            encoder_velocity_std: 0.05,
-            gyro_std: 0.01,
-            accel_std: 0.1,
-            orientation_std: 0.002,
-            seed: 11,
-        };
+        settings.noise = NoiseSettings::real_robot(11);
     }
     let mut plant = Plant::new(&robot, settings).map_err(|e| e.to_string())?;
     let q0 = robot.standing_configuration(&joints, 0.005);

@@ -75,10 +75,8 @@ function percentile(xs, p) {
   return s[Math.min(s.length - 1, Math.round((s.length - 1) * p))];
 }
 
-/// The speed check up to 1 m/s (four trials of 4.5 s simulated each) beside
-/// the live trot: its wall time, its trials' real-time factor in the worker,
-/// and the live view's frame rate and real-time factor meanwhile.
-async function runSpeedCheck(browserPath, baseUrl, c) {
+/// Runs `fn(page)` on the page of case `c`, the trot at 0.5 m/s set, in a browser of its own.
+async function withTrotPage(browserPath, baseUrl, c, fn) {
   const browser = await chromium.launch({ executablePath: browserPath, headless: true, args: c.flags });
   try {
     const page = await (await browser.newContext({ viewport: VIEWPORT, deviceScaleFactor: 1 })).newPage();
@@ -86,6 +84,17 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
     await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
     await page.getByLabel('Gait preset').selectOption('trot');
     await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+    return await fn(page);
+  } finally {
+    await browser.close();
+  }
+}
+
+/// The speed check up to 1 m/s (four trials of 4.5 s simulated each) beside
+/// the live trot: its wall time, its trials' real-time factor in the worker,
+/// and the live view's frame rate and real-time factor meanwhile.
+async function runSpeedCheck(browserPath, baseUrl, c) {
+  return withTrotPage(browserPath, baseUrl, c, async (page) => {
     await page.getByLabel('Speed check: up to (m/s or rad/s)').selectOption('1');
     await sleep(3000);
     return await page.evaluate(async () => {
@@ -106,21 +115,13 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
       const simS = r.trials.reduce((a, t) => a + t.walk_start + t.walked_s, 0);
       return { wallS, simS, trials: r.trials.length, summary: r.summary, fps: frames / wallS, liveRtf: (q.state().time - t0) / wallS };
     });
-  } finally {
-    await browser.close();
-  }
+  });
 }
 
 /// The live view's frame rate over 15 s, then while a search of 8 quick
 /// variants runs in one worker, and the worker's variants per second.
 async function runSearch(browserPath, baseUrl, c) {
-  const browser = await chromium.launch({ executablePath: browserPath, headless: true, args: c.flags });
-  try {
-    const page = await (await browser.newContext({ viewport: VIEWPORT, deviceScaleFactor: 1 })).newPage();
-    await page.goto(`${baseUrl}/index.html?${c.query}`, { waitUntil: 'load' });
-    await page.waitForFunction(() => window.quadcore && (window.quadcore.ready || window.quadcore.error), null, { timeout: 60_000 });
-    await page.getByLabel('Gait preset').selectOption('trot');
-    await page.getByLabel('Forward velocity (m/s)', { exact: true }).fill('0.5');
+  return withTrotPage(browserPath, baseUrl, c, async (page) => {
     await page.getByLabel('Search: forward speed (m/s)').fill('0.5');
     await page.getByLabel('Search: variants').selectOption('8');
     await sleep(3000);
@@ -144,9 +145,7 @@ async function runSearch(browserPath, baseUrl, c) {
       const r = q.search();
       return { before, during: frames / wallS, wallS, done: r.done, workers: 1, walking: r.ranking.filter((v) => v.walks).length, error: r.error };
     });
-  } finally {
-    await browser.close();
-  }
+  });
 }
 
 async function runCase(browserPath, baseUrl, c) {

@@ -66,8 +66,9 @@ impl Default for EvaluationSettings {
             walk_s: 9.0,
             measured_s: 4.0,
             control_rate: 400.0,
-            relative_tolerance: 0.1,
-            absolute_tolerance: 0.05,
+            // The agreement trials' tolerance: one rule for "walks the command".
+            relative_tolerance: TrialSettings::default().relative_tolerance,
+            absolute_tolerance: TrialSettings::default().absolute_tolerance,
             sensor_noise: true,
             push_speed: 0.2,
             push_at: 3.0,
@@ -294,14 +295,7 @@ fn noisy_loop(
 ) -> Result<ClosedLoop, String> {
     let plant = if settings.sensor_noise {
         PlantSettings {
-            noise: NoiseSettings {
-                encoder_position_std: 1e-3,
-                encoder_velocity_std: 0.05,
-                gyro_std: 0.01,
-                accel_std: 0.1,
-                orientation_std: 0.002,
-                seed,
-            },
+            noise: NoiseSettings::real_robot(seed),
             ..PlantSettings::default()
         }
     } else {

@@ -78,6 +78,23 @@ impl Default for NoiseSettings {
     }
 }
 
+impl NoiseSettings {
+    /// The noise of a real robot's data path, seeded with `seed`: encoders
+    /// 1 mrad and 0.05 rad/s, gyro 0.01 rad/s, accelerometer 0.1 m/s^2,
+    /// attitude 2 mrad. What `quadctl emulate --noise`, the search's trials
+    /// and the closed-loop tests on the state estimate read.
+    pub fn real_robot(seed: u64) -> Self {
+        Self {
+            encoder_position_std: 1e-3,
+            encoder_velocity_std: 0.05,
+            gyro_std: 0.01,
+            accel_std: 0.1,
+            orientation_std: 0.002,
+            seed,
+        }
+    }
+}
+
 /// Plant parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlantSettings {
