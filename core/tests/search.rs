@@ -8,8 +8,8 @@ use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::search::{
-    evaluate_variant, pareto_front, rank, run_local, EvaluationSettings, Search, SearchSettings,
-    SearchSpace, Variant, VariantResult, DUTY_LIMITS, OBJECTIVE_INFEASIBLE,
+    evaluate_over, evaluate_variant, pareto_front, rank, run_local, EvaluationSettings, Search,
+    SearchSettings, SearchSpace, Variant, VariantResult, DUTY_LIMITS, OBJECTIVE_INFEASIBLE,
 };
 use quadcore::sim::NoiseRng;
 
@@ -25,6 +25,7 @@ fn space(base: GaitPreset) -> SearchSpace {
 fn settings(budget: usize, population: usize) -> SearchSettings {
     SearchSettings {
         command: [0.5, 0.0, 0.0],
+        speeds: vec![],
         budget,
         population,
         seed: 5,
@@ -123,6 +124,7 @@ fn fake_result(v: &Variant) -> VariantResult {
         push_margins: vec![v.z[0]; 3],
         cop_margin: Some(0.01),
         objective,
+        per_command: vec![],
     }
 }
 
@@ -239,6 +241,7 @@ fn the_pareto_front_holds_exactly_the_undominated_walkers() {
         push_margins: vec![],
         cop_margin: None,
         objective: if walks { cot } else { 200.0 + cot },
+        per_command: vec![],
     };
     let results = vec![
         r(0, true, 1.0, 10.0),
@@ -373,7 +376,7 @@ fn a_search_on_two_threads_equals_one_on_one_and_a_stop_keeps_what_finished() {
     set.evaluation.margin_probes = 0;
     let never = AtomicBool::new(false);
     let run = |threads: usize| {
-        let mut s = Search::new(space.clone(), set).expect("search");
+        let mut s = Search::new(space.clone(), set.clone()).expect("search");
         let mut seen = 0;
         let finished =
             run_local(&mut s, &robot, &j, threads, &never, |_, _| seen += 1).expect("ran");
@@ -388,7 +391,58 @@ fn a_search_on_two_threads_equals_one_on_one_and_a_stop_keeps_what_finished() {
     assert!(one.iter().any(|r| r.walks), "{one:?}");
     // A stop set before the start evaluates nothing and reports nothing.
     let stop = AtomicBool::new(true);
-    let mut s = Search::new(space.clone(), set).expect("search");
+    let mut s = Search::new(space.clone(), set.clone()).expect("search");
     let finished = run_local(&mut s, &robot, &j, 2, &stop, |_, _| {}).expect("ran");
     assert!(!finished && s.done() == 0);
+}
+
+/// Over a range of speeds a variant walks when it walks each; its cost of
+/// transport is their mean and its margin the least. It stops at the first
+/// speed it does not walk, and takes that speed's objective.
+#[test]
+fn over_a_range_of_speeds_a_variant_must_walk_each() {
+    let robot = default_robot();
+    let j = DEFAULT_STANDING_JOINTS;
+    // No trial push: its sideways drift, in a quick trial's short window,
+    // would decide the slower speed.
+    let s = EvaluationSettings {
+        margin_probes: 1,
+        push_speed: 0.0,
+        ..EvaluationSettings::quick()
+    };
+    let v = trot_variant();
+    let at = |vx: f64| evaluate_variant(&robot, &j, &v, [vx, 0.0, 0.0], 1, &s);
+    let (slow, mid) = (at(0.3), at(0.5));
+    assert!(slow.walks && mid.walks, "{slow:?} {mid:?}");
+    let both = evaluate_over(&robot, &j, &v, &[[0.3, 0.0, 0.0], [0.5, 0.0, 0.0]], 1, &s);
+    assert!(both.walks && both.per_command.len() == 2, "{both:?}");
+    let mean = |a: Option<f64>, b: Option<f64>| 0.5 * (a.expect("a") + b.expect("b"));
+    assert!(
+        (both.cost_of_transport.expect("cot")
+            - mean(slow.cost_of_transport, mid.cost_of_transport))
+        .abs()
+            < 1e-12
+    );
+    assert_eq!(both.objective, 0.5 * (slow.objective + mid.objective));
+    assert_eq!(
+        both.push_margin,
+        slow.push_margin.zip(mid.push_margin).map(|(a, b)| a.min(b))
+    );
+    // The 0.8 s trot does not walk 1.3 m/s (its stride is beyond the legs):
+    // the range fails there, with that speed's objective; tried first, the
+    // slower speeds are not tried at all.
+    let fast = at(1.3);
+    assert!(!fast.walks, "{fast:?}");
+    let up = evaluate_over(&robot, &j, &v, &[[0.5, 0.0, 0.0], [1.3, 0.0, 0.0]], 1, &s);
+    assert!(
+        !up.walks && up.per_command.len() == 2 && up.objective == fast.objective,
+        "{up:?}"
+    );
+    let down = evaluate_over(&robot, &j, &v, &[[1.3, 0.0, 0.0], [0.5, 0.0, 0.0]], 1, &s);
+    assert!(!down.walks && down.per_command.len() == 1, "{down:?}");
+    // One command is evaluate_variant itself.
+    assert_eq!(
+        evaluate_over(&robot, &j, &v, &[[0.5, 0.0, 0.0]], 1, &s),
+        mid
+    );
 }

@@ -54,10 +54,11 @@ USAGE:
     quadctl search [--robot ROBOT] [--gait G | --link URL] [--vx V] [--vy V] [--wz W]
                    [--budget N] [--population P] [--seed S] [--threads T] [--out FILE.jsonl]
                    [--cycle LO,HI] [--duty LO,HI] [--phase R] [--quick] [--walk S] [--probes N]
-                   [--push V] [--no-noise] [--no-filter] [--top K] [--best FILE] [--front DIR]
+                   [--speeds V1,V2,...] [--push V] [--no-noise] [--no-filter] [--top K]
+                   [--best FILE] [--front DIR]
 
 FLAGS:
-{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}{}
 Without --cycle, --duty and --phase all three timings are free: the cycle within 0.6 to 1.5 times
 the starting gait's, the duties within 0.2 of the starting gait's (in [0.05, 0.95]), the phases
 0.15 of the cycle either way. Given any of them, only those are free.
@@ -84,6 +85,11 @@ EXIT STATUS:
             "--out FILE",
             "the JSON-lines results file: created with a header line, or resumed when it holds \
              this search (the same robot, gait, command, bounds, seed and settings; the budget may differ)"
+        ),
+        line(
+            "--speeds V1,V2,...",
+            "score each variant at each of these forward speeds (m/s, with --vy and --wz): it walks \
+             when it walks them all, its cost of transport is their mean, its push margin the least"
         ),
         line("--cycle LO,HI", "the cycle may change within [LO, HI] s"),
         line(
@@ -148,6 +154,7 @@ struct Args {
     top: usize,
     best: Option<String>,
     front: Option<String>,
+    speeds: Vec<f64>,
 }
 
 /// `LO,HI` as two finite numbers.
@@ -160,6 +167,29 @@ fn pair(flag: &str, text: &str) -> Result<[f64; 2], String> {
             "search: {flag} takes LO,HI (two numbers), not '{text}'"
         )),
     }
+}
+
+/// `V1,V2,...`: forward speeds within the command's range.
+fn speeds(text: &str) -> Result<Vec<f64>, String> {
+    let (_, _, range) = crate::flags::COMMAND[0];
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("search: --speeds takes numbers, not '{p}'"))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.is_empty() || v.len() > 16 {
+        return Err(format!(
+            "search: --speeds takes 1 to 16 speeds, not {}",
+            v.len()
+        ));
+    }
+    for x in &v {
+        range.check("search", "--speeds", *x)?;
+    }
+    Ok(v)
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -177,6 +207,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         top: 10,
         best: None,
         front: None,
+        speeds: Vec::new(),
     };
     let (mut walk_s, mut probes, mut push, mut quick) = (None, None, None, false);
     let (mut noise, mut filter) = (true, true);
@@ -202,6 +233,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--top" => a.top = f.whole_in(TOP)? as usize,
             "--best" => a.best = Some(f.value()?),
             "--front" => a.front = Some(f.value()?),
+            "--speeds" => a.speeds = speeds(&f.value()?)?,
             _ => return Ok(false),
         }
         Ok(true)
@@ -337,12 +369,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let space = space_of(&a, base);
     let settings = SearchSettings {
         command: a.walk.v,
+        speeds: a.speeds.clone(),
         budget: a.budget,
         population: a.population,
         seed: a.seed,
         evaluation: a.evaluation,
     };
-    let mut search = Search::new(space.clone(), settings).map_err(|e| format!("search: {e}"))?;
+    let mut search =
+        Search::new(space.clone(), settings.clone()).map_err(|e| format!("search: {e}"))?;
     let header = Header {
         format: FORMAT.into(),
         version: 1,

@@ -190,6 +190,116 @@ pub struct VariantResult {
     /// variant, else a penalty ([`OBJECTIVE_INFEASIBLE`], [`OBJECTIVE_FELL`],
     /// [`OBJECTIVE_UNTRACKED`]).
     pub objective: f64,
+    /// Scored over several commands ([`evaluate_over`]): each command's own
+    /// scores, in order, up to the first at which the variant does not walk
+    /// (empty for one command).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub per_command: Vec<CommandScore>,
+}
+
+/// A variant's scores at one of several commands ([`evaluate_over`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CommandScore {
+    pub command: [f64; 3],
+    pub feasible: bool,
+    pub walks: bool,
+    pub fell_at: Option<f64>,
+    pub reached: [f64; 3],
+    pub cost_of_transport: Option<f64>,
+    pub push_margin: Option<f64>,
+    pub objective: f64,
+}
+
+/// Scores `variant` at each of `commands` ([`evaluate_variant`] at each, in
+/// order, stopping at the first it does not walk: it no longer walks the
+/// whole range). A variant walks when it walks every command; its cost of
+/// transport, mean power, CoP margin and objective are the means over the
+/// commands, its push margins the least at each phase. One that fails has
+/// the failing command's objective, its reasons, fall and error. With one
+/// command, [`evaluate_variant`]'s result itself.
+pub fn evaluate_over(
+    robot: &Quadruped,
+    joints: &[f64; 12],
+    variant: &Variant,
+    commands: &[[f64; 3]],
+    seed: u64,
+    settings: &EvaluationSettings,
+) -> VariantResult {
+    let Some((first, rest)) = commands.split_first() else {
+        let mut r = evaluate_variant(robot, joints, variant, [0.0; 3], seed, settings);
+        r.error = Some("no command to score the variant at".into());
+        r.walks = false;
+        return r;
+    };
+    let mut all = vec![evaluate_variant(
+        robot, joints, variant, *first, seed, settings,
+    )];
+    if rest.is_empty() {
+        return all.swap_remove(0);
+    }
+    for c in rest {
+        if !all.last().is_some_and(|r| r.walks) {
+            break;
+        }
+        all.push(evaluate_variant(robot, joints, variant, *c, seed, settings));
+    }
+    let mean = |f: &dyn Fn(&VariantResult) -> Option<f64>| {
+        let v: Option<Vec<f64>> = all.iter().map(f).collect();
+        v.map(|v| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let last = &all[all.len() - 1];
+    let walks = all.len() == commands.len() && all.iter().all(|r| r.walks);
+    let mut r = VariantResult {
+        walks,
+        feasible: all.iter().all(|r| r.feasible),
+        simulated: all.iter().any(|r| r.simulated),
+        reasons: last.reasons.clone(),
+        fell_at: last.fell_at,
+        error: last.error.clone(),
+        reached: last.reached,
+        cost_of_transport: mean(&|r| r.cost_of_transport),
+        mean_power: mean(&|r| r.mean_power),
+        cop_margin: mean(&|r| r.cop_margin),
+        push_margin: None,
+        push_margins: Vec::new(),
+        objective: if walks {
+            all.iter().map(|r| r.objective).sum::<f64>() / all.len() as f64
+        } else {
+            last.objective
+        },
+        per_command: Vec::new(),
+        ..all[0].clone()
+    };
+    if walks {
+        r.push_margins = (0..3)
+            .map(|k| {
+                all.iter()
+                    .filter_map(|x| x.push_margins.get(k).copied())
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .filter(|m| m.is_finite())
+            .collect();
+        r.push_margin = all
+            .iter()
+            .map(|x| x.push_margin)
+            .collect::<Option<Vec<f64>>>()
+            .and_then(|v| v.into_iter().reduce(f64::min));
+    }
+    r.per_command = all
+        .iter()
+        .zip(commands)
+        .map(|(x, c)| CommandScore {
+            command: *c,
+            feasible: x.feasible,
+            walks: x.walks,
+            fell_at: x.fell_at,
+            reached: x.reached,
+            cost_of_transport: x.cost_of_transport,
+            push_margin: x.push_margin,
+            objective: x.objective,
+        })
+        .collect();
+    r
 }
 
 /// Simulates and scores `variant` for `robot` standing on `joints`, at
@@ -223,6 +333,7 @@ pub fn evaluate_variant(
         push_margins: Vec::new(),
         cop_margin: None,
         objective: OBJECTIVE_INFEASIBLE,
+        per_command: Vec::new(),
     };
     if let Err(e) = settings.validate() {
         r.error = Some(e);

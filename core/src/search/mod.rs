@@ -28,8 +28,8 @@ use serde::{Deserialize, Serialize};
 
 pub use cem::{Cem, CemSettings};
 pub use evaluate::{
-    evaluate_variant, EvaluationSettings, Variant, VariantResult, OBJECTIVE_FELL,
-    OBJECTIVE_INFEASIBLE, OBJECTIVE_UNTRACKED,
+    evaluate_over, evaluate_variant, CommandScore, EvaluationSettings, Variant, VariantResult,
+    OBJECTIVE_FELL, OBJECTIVE_INFEASIBLE, OBJECTIVE_UNTRACKED,
 };
 pub use space::{SearchSpace, DUTY_LIMITS};
 
@@ -48,10 +48,15 @@ impl std::fmt::Display for SearchError {
 impl std::error::Error for SearchError {}
 
 /// What is searched for and how long.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SearchSettings {
     /// Forward, lateral (m/s) and yaw rate (rad/s), in the heading frame.
     pub command: [f64; 3],
+    /// A range of forward speeds instead of the command's (m/s): each
+    /// variant is scored at each of them, with the command's lateral speed
+    /// and yaw rate ([`evaluate_over`]). Empty: the command alone.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub speeds: Vec<f64>,
     /// How many variants in all.
     pub budget: usize,
     /// Variants per generation.
@@ -62,7 +67,24 @@ pub struct SearchSettings {
 }
 
 impl SearchSettings {
+    /// The commands a variant is scored at: the command, or each of the
+    /// speeds with its lateral speed and yaw rate.
+    pub fn commands(&self) -> Vec<[f64; 3]> {
+        if self.speeds.is_empty() {
+            vec![self.command]
+        } else {
+            let [_, vy, wz] = self.command;
+            self.speeds.iter().map(|&v| [v, vy, wz]).collect()
+        }
+    }
+
     pub fn validate(&self) -> Result<(), SearchError> {
+        if self.speeds.iter().any(|x| !x.is_finite()) || self.speeds.len() > 16 {
+            return Err(SearchError(format!(
+                "the speeds must be at most 16 finite numbers: {:?}",
+                self.speeds
+            )));
+        }
         if self.command.iter().any(|x| !x.is_finite()) {
             return Err(SearchError(format!(
                 "the command is not finite: {:?}",
@@ -283,19 +305,19 @@ impl Search {
         pareto_front(&self.results)
     }
 
-    /// Evaluates a variant of this search ([`evaluate_variant`] with its
-    /// command, seed and settings).
+    /// Evaluates a variant of this search ([`evaluate_over`] with its
+    /// commands, seed and settings).
     pub fn evaluate(
         &self,
         robot: &Quadruped,
         joints: &[f64; 12],
         variant: &Variant,
     ) -> VariantResult {
-        evaluate_variant(
+        evaluate_over(
             robot,
             joints,
             variant,
-            self.settings.command,
+            &self.settings.commands(),
             self.settings.seed,
             &self.settings.evaluation,
         )
@@ -359,13 +381,11 @@ pub fn run_local(
     stop: &AtomicBool,
     mut on_result: impl FnMut(&Search, &VariantResult),
 ) -> Result<bool, SearchError> {
-    let SearchSettings {
-        command,
-        seed,
-        evaluation,
-        ..
-    } = search.settings;
-    let evaluate = |v: &Variant| evaluate_variant(robot, joints, v, command, seed, &evaluation);
+    let (commands, seed, evaluation) = {
+        let s = &search.settings;
+        (s.commands(), s.seed, s.evaluation)
+    };
+    let evaluate = |v: &Variant| evaluate_over(robot, joints, v, &commands, seed, &evaluation);
     loop {
         if stop.load(Ordering::Relaxed) {
             return Ok(false);

@@ -5,8 +5,7 @@
 
 use quadcore::gait::Gait;
 use quadcore::search::{
-    evaluate_variant, EvaluationSettings, Search, SearchSettings, SearchSpace, Variant,
-    VariantResult,
+    evaluate_over, EvaluationSettings, Search, SearchSettings, SearchSpace, Variant, VariantResult,
 };
 use wasm_bindgen::prelude::*;
 
@@ -42,6 +41,7 @@ impl GaitSearchJs {
         let space = SearchSpace::around(base, cycle, duty, phase);
         let settings = SearchSettings {
             command: [vx, vy, wz],
+            speeds: Vec::new(),
             budget,
             population,
             seed: u64::from(seed),
@@ -118,11 +118,11 @@ pub fn evaluate_search_variant(
     let settings: SearchSettings = serde_wasm_bindgen::from_value(settings)
         .map_err(|e| js_err(format!("not a search's settings: {e}")))?;
     settings.validate().map_err(js_err)?;
-    let r = evaluate_variant(
+    let r = evaluate_over(
         &robot,
         &joints,
         &variant,
-        settings.command,
+        &settings.commands(),
         settings.seed,
         &settings.evaluation,
     );
