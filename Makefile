@@ -100,7 +100,7 @@ python: setup-python-test
 	@built=$$(ls $${CARGO_TARGET_DIR:-target}/release/deps/quadcore-*.d 2>/dev/null | wc -l); \
 	  VIRTUAL_ENV=$(VENV) $(VENV)/bin/maturin develop --release --manifest-path python/Cargo.toml 2>&1 | tee target/maturin.log; \
 	  if [ "$$built" -gt 0 ] && grep -q 'Compiling quadcore v' target/maturin.log; then \
-	    echo "note: maturin compiled quadcore again although a release build of it was there: the feature pins in python/Cargo.toml may no longer match the workspace's (see there)"; \
+	    echo "note: maturin compiled quadcore although a release build of it was there: the core changed since, or the feature pins in python/Cargo.toml no longer match the workspace's (see there)"; \
 	  fi
 
 run: wasm

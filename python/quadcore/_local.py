@@ -10,6 +10,7 @@ def search(
     vy=0.0,
     wz=0.0,
     *,
+    speeds=None,
     robot=None,
     budget=64,
     population=8,
@@ -27,7 +28,8 @@ def search(
     variants at a time (the CPUs when None), and returns the finished
     ``Search`` (its ``ranking()``, ``pareto_front()``, ``results()``).
 
-    ``out``: a JSON-lines results file, one line per variant as each
+    ``speeds``: forward speeds to score every variant at (with ``vy``,
+    ``wz``) instead of ``vx``. ``out``: a JSON-lines results file, one line per variant as each
     finishes (the format of ``quadctl search --out``); a file that holds the
     same search is resumed, its variants not simulated again. ``robot_name``
     names the robot in the file's header (``default`` or the URDF's name
@@ -40,6 +42,7 @@ def search(
         vx,
         vy,
         wz,
+        speeds=speeds,
         budget=budget,
         population=population,
         seed=seed,

@@ -110,6 +110,7 @@ class Search:
         vy: float = 0.0,
         wz: float = 0.0,
         *,
+        speeds: Optional[Sequence[float]] = None,
         budget: int = 64,
         population: int = 8,
         seed: int = 1,
@@ -146,9 +147,7 @@ class Search:
 def evaluation_settings(preset: Literal["default", "quick"] = "default", **overrides: Any) -> dict[str, Any]: ...
 def evaluate_variant(
     variant: Variant,
-    command: Tuple[float, float, float],
-    seed: int,
-    evaluation: Evaluation = None,
+    settings: Mapping[str, Any],
     robot: Optional[Robot] = None,
     *,
     line: bool = False,

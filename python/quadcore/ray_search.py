@@ -28,10 +28,10 @@ from .results import ResultsFile
 
 
 @ray.remote
-def _evaluate(robot, variant, command, seed, evaluation):
+def _evaluate(robot, variant, settings):
     # The JSON line, not the dict: the results file gets the core's own
     # serialization, the same bytes a single-machine run writes.
-    return evaluate_variant(variant, command, seed, evaluation, robot, line=True)
+    return evaluate_variant(variant, settings, robot, line=True)
 
 
 class VariantFailed(RuntimeError):
@@ -44,6 +44,7 @@ def search(
     vy=0.0,
     wz=0.0,
     *,
+    speeds=None,
     robot=None,
     budget=64,
     population=8,
@@ -75,6 +76,7 @@ def search(
         vx,
         vy,
         wz,
+        speeds=speeds,
         budget=budget,
         population=population,
         seed=seed,
@@ -84,7 +86,6 @@ def search(
         evaluation=evaluation,
     )
     settings = s.settings
-    command = tuple(settings["command"])
     results = ResultsFile(out, s, robot, robot_name) if out is not None else None
     if results is not None:
         results.open()
@@ -92,7 +93,7 @@ def search(
     task = _evaluate.options(max_retries=max_retries)
 
     def submit(variant):
-        return task.remote(robot_ref, variant, command, settings["seed"], settings["evaluation"])
+        return task.remote(robot_ref, variant, settings)
 
     try:
         while True:

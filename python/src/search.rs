@@ -14,14 +14,14 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 use quadcore::gait::Gait;
 use quadcore::search::{
-    run_local, EvaluationSettings, Search as CoreSearch, SearchSettings, SearchSpace,
-    Variant as CoreVariant, VariantResult, DUTY_LIMITS,
+    evaluate_over, run_local, EvaluationSettings, Search as CoreSearch, SearchSettings,
+    SearchSpace, Variant as CoreVariant, VariantResult, DUTY_LIMITS,
 };
 use serde_json::Value;
 
 use crate::convert::{from_py, to_py, value_error};
 use crate::robot::{robot_or_default, Robot};
-use crate::walk::{command_of, gait_of, gait_value};
+use crate::walk::{command_check, command_of, gait_of, gait_value};
 
 /// One gait variant a search proposed: its number, its generation, its
 /// point in the search's unit cube and its gait. Picklable, for a worker.
@@ -251,18 +251,20 @@ impl Search {
     /// the least cost of transport. `cycle` = (lo, hi) s, `duty` = (lo, hi)
     /// and `phase` = r (a fraction of the cycle RF, LH and RH may move
     /// their touchdown) free those timings; with none given all three are
-    /// free around the starting gait, as in `quadctl search`. `budget`
-    /// variants in all, `population` per generation; `seed` seeds the
+    /// free around the starting gait, as in `quadctl search`. `speeds`:
+    /// forward speeds (m/s) to score each variant at instead of `vx` (with
+    /// `vy` and `wz`), walking when it walks them all. `budget` variants in all, `population` per generation; `seed` seeds the
     /// optimizer and the sensor noise; `evaluation`: see
     /// `evaluation_settings`.
     #[new]
-    #[pyo3(signature = (gait, vx=0.0, vy=0.0, wz=0.0, *, budget=64, population=8, seed=1, cycle=None, duty=None, phase=None, evaluation=None))]
+    #[pyo3(signature = (gait, vx=0.0, vy=0.0, wz=0.0, *, speeds=None, budget=64, population=8, seed=1, cycle=None, duty=None, phase=None, evaluation=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         gait: &Bound<'_, PyAny>,
         vx: f64,
         vy: f64,
         wz: f64,
+        speeds: Option<Vec<f64>>,
         budget: usize,
         population: usize,
         seed: u64,
@@ -273,8 +275,13 @@ impl Search {
     ) -> PyResult<Search> {
         let base = gait_of(gait)?;
         let space = space_of(base, cycle.map(Into::into), duty.map(Into::into), phase);
+        let speeds = speeds.unwrap_or_default();
+        for &v in &speeds {
+            command_check(v, vy, wz).map_err(|e| value_error(format!("speeds: {e}")))?;
+        }
         let settings = SearchSettings {
             command: command_of(vx, vy, wz)?,
+            speeds,
             budget,
             population,
             seed,
@@ -464,31 +471,38 @@ impl Search {
 }
 
 /// Simulates and scores one variant, as a worker of a distributed search
-/// does: `robot` (the default robot when None) standing on its stance, the
-/// command (vx, vy, wz), the search's `seed` and `evaluation` settings (a
-/// dict such as `Search.settings["evaluation"]`, or `"quick"`...).
-/// Deterministic: the same on any thread, process or machine of the same
-/// build. The result as a dict (id, generation, gait, feasible, reasons,
-/// simulated, walks, fell_at, reached, error, cost_of_transport,
-/// mean_power, push_margin, push_margins, cop_margin, objective), or with
-/// `line=True` as the JSON line a results file holds.
+/// does: `robot` (the default robot when None) standing on its stance, at
+/// the command (or each of the speeds), seed and evaluation settings of
+/// `settings` (the search's `Search.settings` dict). Deterministic: the
+/// same on any thread, process or machine of the same build, and what
+/// `Search.evaluate` gives. The result as a dict (id, generation, gait,
+/// feasible, reasons, simulated, walks, fell_at, reached, error,
+/// cost_of_transport, mean_power, push_margin, push_margins, cop_margin,
+/// objective; per_command with several speeds), or with `line=True` as
+/// the JSON line a results file holds.
 #[pyfunction]
-#[pyo3(signature = (variant, command, seed, evaluation=None, robot=None, *, line=false))]
+#[pyo3(signature = (variant, settings, robot=None, *, line=false))]
 pub fn evaluate_variant<'py>(
     py: Python<'py>,
     variant: &Variant,
-    command: (f64, f64, f64),
-    seed: u64,
-    evaluation: Option<&Bound<'py, PyAny>>,
+    settings: &Bound<'py, PyAny>,
     robot: Option<PyRef<'py, Robot>>,
     line: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let command = command_of(command.0, command.1, command.2)?;
-    let evaluation = evaluation_arg(evaluation)?;
+    let settings: SearchSettings = serde_json::from_value(from_py(settings)?)
+        .map_err(|e| value_error(format!("not a search's settings: {e}")))?;
+    settings.validate().map_err(value_error)?;
     let robot = robot_or_default(robot)?;
     let (r, joints) = (&robot.robot, robot.joints);
     let result = py.detach(|| {
-        quadcore::search::evaluate_variant(r, &joints, &variant.variant, command, seed, &evaluation)
+        evaluate_over(
+            r,
+            &joints,
+            &variant.variant,
+            &settings.commands(),
+            settings.seed,
+            &settings.evaluation,
+        )
     });
     result_out(py, &result, line)
 }

@@ -10,7 +10,7 @@ use quadcore::plan::motion::{plan_motion, MotionPlan, PlanStart, VelocityCommand
 use quadcore::plan::verdict::{judge, judge_gait, Verdict, VerdictSettings};
 use serde_json::{json, Value};
 
-use crate::convert::{array1, finite, fixed, from_py, quads, rows, to_py, value_error};
+use crate::convert::{array1, fixed, from_py, quads, rows, to_py, value_error};
 use crate::robot::{robot_or_default, Robot};
 
 const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
@@ -64,18 +64,26 @@ pub fn gait_value(gait: &Gait) -> Value {
 /// A velocity command (forward, lateral m/s, yaw rate rad/s in the yaw
 /// frame) within the loop's limits, as `quadctl` checks its flags.
 pub fn command_of(vx: f64, vy: f64, wz: f64) -> PyResult<[f64; 3]> {
+    command_check(vx, vy, wz).map_err(value_error)
+}
+
+pub fn command_check(vx: f64, vy: f64, wz: f64) -> Result<[f64; 3], String> {
     let v = [vx, vy, wz];
     let limits = CommandLimits::DEFAULT.as_array();
     if let Some(i) = CommandLimits::DEFAULT.first_outside(v) {
         let (name, unit) = [("vx", "m/s"), ("vy", "m/s"), ("wz", "rad/s")][i];
-        return Err(value_error(format!(
+        return Err(format!(
             "{name} must be in [-{l}, {l}] {unit}, not {}",
             v[i],
             l = limits[i]
-        )));
+        ));
     }
-    for (name, x) in ["vx", "vy", "wz"].iter().zip(v) {
-        finite(name, x)?;
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(format!(
+            "{} must be finite, not {}",
+            ["vx", "vy", "wz"][i],
+            v[i]
+        ));
     }
     Ok(v)
 }

@@ -102,8 +102,7 @@ def test_the_pieces_a_driver_uses(local):
 
     copy = pickle.loads(pickle.dumps(batch[1]))
     assert (copy.id, copy.generation, copy.z, copy.gait) == (batch[1].id, batch[1].generation, batch[1].z, batch[1].gait)
-    settings = fresh.settings
-    line = quadcore.evaluate_variant(copy, tuple(settings["command"]), settings["seed"], settings["evaluation"], line=True)
+    line = quadcore.evaluate_variant(copy, fresh.settings, line=True)
     # A worker's evaluation is the single-machine run's, number for number.
     known = {r["id"]: r for r in s.results()}
     assert json.loads(line) == known[1]
@@ -119,6 +118,17 @@ def test_the_pieces_a_driver_uses(local):
         fresh.report("{}")
 
 
+def test_a_search_over_speeds_scores_each_variant_at_each():
+    s = quadcore.Search("trot", 0.5, speeds=[0.3, 0.5], **SEARCH)
+    assert s.settings["speeds"] == [0.3, 0.5]
+    r = s.evaluate(s.next_batch()[0])
+    assert [c["command"] for c in r["per_command"]] == [[0.3, 0.0, 0.0], [0.5, 0.0, 0.0]]
+    # Walking at both, its cost of transport is their mean.
+    assert r["walks"] and all(c["walks"] for c in r["per_command"])
+    cots = [c["cost_of_transport"] for c in r["per_command"]]
+    assert r["cost_of_transport"] == pytest.approx(sum(cots) / 2)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -130,6 +140,7 @@ def test_the_pieces_a_driver_uses(local):
         (dict(evaluation={"walk_s": -1.0}), "invalid evaluation settings"),
         (dict(evaluation={"walks": 1.0}), "no evaluation setting 'walks'"),
         (dict(evaluation="slow"), "default"),
+        (dict(speeds=[0.5, 2.0]), r"speeds: vx must be in \[-1.5, 1.5\]"),
     ],
 )
 def test_bad_searches_raise_value_error(kwargs, message):
