@@ -163,9 +163,11 @@ test-reference: setup-python
 	$(PY) tests/reference/check_mcap.py --quadctl $(QUADCTL)
 
 # The Python package: dynamics against Pinocchio, plans and verdicts, the closed loop,
-# a tiny search on this machine and one over a local Ray cluster that loses a node.
+# a tiny search on this machine and one over a local Ray cluster that loses a node;
+# quadctl search resumes the package's results file and the package quadctl's.
 test-python: python
-	cd python && $(PY) -m pytest -q tests
+	$(CARGO) build --release -p quadctl
+	cd python && QUADCTL=$(QUADCTL) $(PY) -m pytest -q tests
 
 test-e2e: wasm setup-chromium setup-node setup-python
 	$(CARGO) build --release -p quadctl

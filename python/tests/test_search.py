@@ -1,6 +1,8 @@
 """The gait search through the package, on this machine: a tiny one (short
 walks, one push probe), its results file, its resume and its bookkeeping."""
 import json
+import os
+import subprocess
 
 import pytest
 
@@ -146,3 +148,25 @@ def test_a_search_over_speeds_scores_each_variant_at_each():
 def test_bad_searches_raise_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
         quadcore.Search("trot", 0.5, **kwargs)
+
+
+QUADCTL = os.environ.get("QUADCTL", "")
+
+
+@pytest.mark.skipif(not os.access(QUADCTL, os.X_OK), reason="no quadctl built (QUADCTL, as make test-python passes)")
+def test_quadctl_and_the_package_resume_each_others_files(tmp_path):
+    out = tmp_path / "shared.jsonl"
+    # The package's SEARCH as quadctl's flags say it (--quick, --walk 2:
+    # the last second measured, the push at 0.5 s, a 1 s stand).
+    flags = ["--gait", "trot", "--vx", "0.5", "--population", "3", "--seed", "7", "--cycle", "0.5,1.0",
+             "--duty", "0.4,0.7", "--quick", "--walk", "2", "--threads", "2", "--out", str(out)]
+    subprocess.run([QUADCTL, "search", "--budget", "3"] + flags, check=True, capture_output=True)
+    evaluation = quadcore.evaluation_settings("quick", walk_s=2.0, measured_s=1.0, push_at=0.5)
+    simulated = []
+    s = quadcore.search("trot", 0.5, budget=4, population=3, seed=7, cycle=(0.5, 1.0), duty=(0.4, 0.7),
+                        evaluation=evaluation, out=out, threads=2, on_result=lambda r: simulated.append(r["id"]))
+    assert simulated == [3] and s.done == 4
+    done = subprocess.run([QUADCTL, "search", "--budget", "5"] + flags, check=True, capture_output=True, text=True)
+    assert "4 variants done" in done.stderr
+    ids = [json.loads(line)["id"] for line in lines_of(out)[1:]]
+    assert sorted(ids) == [0, 1, 2, 3, 4]
