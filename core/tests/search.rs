@@ -9,7 +9,8 @@ use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::motion::VelocityCommand;
 use quadcore::search::{
     evaluate_over, evaluate_variant, pareto_front, rank, run_local, EvaluationSettings, Search,
-    SearchSettings, SearchSpace, Variant, VariantResult, DUTY_LIMITS, OBJECTIVE_INFEASIBLE,
+    SearchSettings, SearchSpace, Variant, VariantEvaluation, VariantResult, DUTY_LIMITS,
+    OBJECTIVE_INFEASIBLE,
 };
 use quadcore::sim::NoiseRng;
 
@@ -329,6 +330,18 @@ fn a_trot_walks_with_a_cost_of_transport_and_margins_and_the_same_score_twice() 
     assert!(cop > -0.01 && cop < 0.3, "{cop}");
     let again = evaluate_variant(&robot, &j, &trot_variant(), [0.5, 0.0, 0.0], 1, &s);
     assert_eq!(again, r);
+    // Run a slice at a time, as the page's worker runs it, it is the same.
+    let mut e = VariantEvaluation::new(&robot, &j, &trot_variant(), &[[0.5, 0.0, 0.0]], 1, &s);
+    let mut slices = 1;
+    let sliced = loop {
+        if let Some(x) = e.advance(37) {
+            break x;
+        }
+        slices += 1;
+    };
+    assert_eq!(sliced, r);
+    // 1 s standing and 4 s walking at 400 Hz, then three phases of probes.
+    assert!(slices > 2000 / 37, "{slices} slices");
     // Its file line reads back to the same result.
     let line = serde_json::to_string(&r).expect("json");
     let back: VariantResult = serde_json::from_str(&line).expect("reads back");

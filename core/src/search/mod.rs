@@ -19,6 +19,7 @@
 
 mod cem;
 mod evaluate;
+mod evaluation;
 mod space;
 
 use std::collections::BTreeMap;
@@ -28,9 +29,10 @@ use serde::{Deserialize, Serialize};
 
 pub use cem::{Cem, CemSettings};
 pub use evaluate::{
-    evaluate_over, evaluate_variant, CommandScore, EvaluationSettings, Variant, VariantResult,
-    OBJECTIVE_FELL, OBJECTIVE_INFEASIBLE, OBJECTIVE_UNTRACKED,
+    CommandScore, EvaluationSettings, Variant, VariantResult, OBJECTIVE_FELL, OBJECTIVE_INFEASIBLE,
+    OBJECTIVE_UNTRACKED,
 };
+pub use evaluation::{evaluate_over, evaluate_variant, VariantEvaluation};
 pub use space::{SearchSpace, DUTY_LIMITS};
 
 use crate::model::Quadruped;
