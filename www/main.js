@@ -57,7 +57,7 @@ async function main() {
   bindShortcuts({ togglePanels, undo: gaitPanel.undo, redo: gaitPanel.redo });
   const sim = bindSimulationPanel(designer, command.command);
   const speedCheck = createSpeedCheck(designer, command.sliders);
-  const search = createSearch(designer, gaitPanel, command.sliders);
+  const search = createSearch(designer, gaitPanel, command.sliders, () => fps);
   const robotChanged = () => { showRobot(designer); verdict.wanted(); search.robotChanged(); };
   const files = bindFiles(designer, { gaitPanel, command, onRobot: robotChanged });
 

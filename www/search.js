@@ -15,13 +15,36 @@ const PAD = { l: 34, r: 6, t: 6, b: 20 };
 const ASKED = Number(new URLSearchParams(window.location.search).get('searchWorkers'));
 const WORKERS = ASKED >= 1 && ASKED <= 16 ? Math.floor(ASKED) : Math.max(1, Math.min(4, (navigator.hardwareConcurrency || 2) - 1));
 
-/// `gaitPanel.useGaitFile` loads a gait as one edit; `command()` is the set command.
-export function createSearch(designer, gaitPanel, command) {
+// The workers' pace: slices of this many control ticks, the pause between
+// them held so that the view keeps at least PACE_KEEP of the frame rate it
+// had when the search started (checked every PACE_EVERY_MS).
+const PACE_TICKS = 40;
+const PACE_KEEP = 0.93;
+const PACE_EVERY_MS = 500;
+const MAX_PAUSE_MS = 2000;
+
+/// `gaitPanel.useGaitFile` loads a gait as one edit; `command()` is the set
+/// command; `fps()` the view's frame rate over the last second.
+export function createSearch(designer, gaitPanel, command, fps) {
   const canvas = $('search-plot');
   const ctx = canvas.getContext('2d', { willReadFrequently: true });
   const box = $('search-status');
   const button = $('search-start');
-  const run = { search: null, job: 0, workers: [], queue: [], busy: 0, urdf: null, note: '', started: 0, ranking: [], front: [], points: [], error: '' };
+  const run = { search: null, job: 0, workers: [], queue: [], busy: 0, urdf: null, note: '', started: 0, ranking: [], front: [], points: [], error: '', baseline: 0, pauseMs: 0, pacer: null };
+
+  /// Holds the view's frame rate: a longer pause between the workers' slices
+  /// while the view runs below PACE_KEEP of its rate before the search, a
+  /// shorter one while it keeps it.
+  function pace() {
+    if (!$('search-keep-fps').checked || !run.baseline) {
+      run.pauseMs = 0;
+    } else {
+      const ratio = fps() / run.baseline;
+      if (ratio < PACE_KEEP) run.pauseMs = Math.min(MAX_PAUSE_MS, Math.max(10, run.pauseMs * 1.5));
+      else if (ratio > PACE_KEEP + 0.04) run.pauseMs = run.pauseMs < 5 ? 0 : run.pauseMs / 1.25;
+    }
+    for (const w of run.workers) w.postMessage({ pace: { ticks: PACE_TICKS, pauseMs: run.pauseMs } });
+  }
 
   function fmt(x, digits) { return x == null ? '-' : x.toFixed(digits); }
 
@@ -81,7 +104,8 @@ export function createSearch(designer, gaitPanel, command) {
       const best = run.ranking.find((r) => r.walks);
       const start = run.ranking.find((r) => r.id === 0);
       const perS = s.done() / Math.max(1e-3, (performance.now() - run.started) / 1000);
-      lines.push(`${s.done()} of ${s.budget()} variants${running ? ` (${perS.toFixed(2)}/s on ${run.workers.length} worker${run.workers.length > 1 ? 's' : ''})` : ''}; ${run.ranking.filter((r) => r.walks).length} walk.`);
+      const paced = running && run.pauseMs > 0 ? `, paused ${run.pauseMs.toFixed(0)} ms a slice for the view` : '';
+      lines.push(`${s.done()} of ${s.budget()} variants${running ? ` (${perS.toFixed(2)}/s on ${run.workers.length} worker${run.workers.length > 1 ? 's' : ''}${paced})` : ''}; ${run.ranking.filter((r) => r.walks).length} walk.`);
       if (best) lines.push(`Best: variant ${best.id}, cost of transport ${fmt(best.cost_of_transport, 3)}, push margin ${fmt(best.push_margin, 1)} N s${start && start.walks ? `; the starting gait ${fmt(start.cost_of_transport, 3)}` : ''}.`);
       else if (s.done()) lines.push('No variant walks yet.');
     }
@@ -91,6 +115,8 @@ export function createSearch(designer, gaitPanel, command) {
   }
 
   function stop(note = '') {
+    clearInterval(run.pacer);
+    run.pacer = null;
     for (const w of run.workers) w.terminate();
     run.workers = [];
     run.queue = [];
@@ -135,6 +161,8 @@ export function createSearch(designer, gaitPanel, command) {
     run.note = '';
     run.error = '';
     run.started = performance.now();
+    run.baseline = fps();
+    run.pauseMs = 0;
     run.job++;
     const job = run.job;
     for (let i = 0; i < WORKERS; i++) {
@@ -156,6 +184,8 @@ export function createSearch(designer, gaitPanel, command) {
       w.onerror = (e) => stop(`The search failed: ${e.message || 'its worker could not run'}`);
       run.workers.push(w);
     }
+    pace();
+    run.pacer = setInterval(pace, PACE_EVERY_MS);
     dispatch();
     show();
   }
@@ -199,6 +229,8 @@ export function createSearch(designer, gaitPanel, command) {
     points: run.points,
     text: box.textContent,
     error: run.error,
+    baselineFps: run.baseline,
+    pauseMs: run.pauseMs,
   });
   return { state, robotChanged };
 }

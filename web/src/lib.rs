@@ -25,9 +25,8 @@ pub const PAGE_SETTINGS: [&str; 1] = ["backend"];
 
 #[cfg(target_arch = "wasm32")]
 pub use wasm::{
-    decode_share_gait, default_robot_urdf, encode_share_gait, evaluate_search_variant,
-    gait_presets, plan_verdict, read_share_link, speed_trial, GaitDesigner, GaitSearchJs,
-    SpeedCheckJs,
+    decode_share_gait, default_robot_urdf, encode_share_gait, gait_presets, plan_verdict,
+    read_share_link, speed_trial, GaitDesigner, GaitSearchJs, SearchEvaluationJs, SpeedCheckJs,
 };
 
 #[cfg(target_arch = "wasm32")]

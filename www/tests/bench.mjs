@@ -38,7 +38,8 @@ const ALL_CASES = [
   // A search of 8 quick variants in one Web Worker (searchWorkers=1) beside
   // the live trot: the view's frame rate before and during it, and the
   // worker's variants per second.
-  { name: 'search', query: 'backend=webgl&searchWorkers=1', flags: BASE_FLAGS, search: true },
+  { name: 'search', query: 'backend=webgl&searchWorkers=1', flags: BASE_FLAGS, search: true, paced: true },
+  { name: 'search at full speed', query: 'backend=webgl&searchWorkers=1', flags: BASE_FLAGS, search: true, paced: false },
 ];
 // BENCH_CASES="webgl2 full,webgpu auto" runs only the cases named.
 const WANTED = (process.env.BENCH_CASES || '').split(',').map((s) => s.trim()).filter(Boolean);
@@ -119,11 +120,13 @@ async function runSpeedCheck(browserPath, baseUrl, c) {
 }
 
 /// The live view's frame rate over 15 s, then while a search of 8 quick
-/// variants runs in one worker, and the worker's variants per second.
+/// variants runs in one worker (paced to keep the view's frame rate, or at
+/// full speed), and the worker's variants per second.
 async function runSearch(browserPath, baseUrl, c) {
   return withTrotPage(browserPath, baseUrl, c, async (page) => {
     await page.getByLabel('Search: forward speed (m/s)').fill('0.5');
     await page.getByLabel('Search: variants').selectOption('8');
+    if (!c.paced) await page.getByLabel("keep the view's fps").uncheck();
     await sleep(3000);
     return await page.evaluate(async () => {
       const q = window.quadcore;
@@ -317,10 +320,10 @@ async function main() {
       }
       if (c.search) {
         try {
-          const r = await withTimeout(runSearch(browserPath, baseUrl, c), 400_000, `page-bench ${c.name}`);
+          const r = await withTimeout(runSearch(browserPath, baseUrl, c), 900_000, `page-bench ${c.name}`);
           if (r.error) throw new Error(r.error);
-          console.log(`page-bench: search: ${r.done} quick variants in ${r.wallS.toFixed(1)} s in one Web Worker, ${(r.done / r.wallS).toFixed(3)} variants/s (${r.walking} walk)`);
-          console.log(`page-bench: search: the live view ${r.before.toFixed(1)} fps before, ${r.during.toFixed(1)} fps during the search (${(100 * (r.during / r.before - 1)).toFixed(1)} %; goal within 10 %)`);
+          console.log(`page-bench: ${c.name}: ${r.done} quick variants in ${r.wallS.toFixed(1)} s in one Web Worker, ${(r.done / r.wallS).toFixed(3)} variants/s (${r.walking} walk)`);
+          console.log(`page-bench: ${c.name}: the live view ${r.before.toFixed(1)} fps before, ${r.during.toFixed(1)} fps during the search (${(100 * (r.during / r.before - 1)).toFixed(1)} %; goal within 10 %)`);
         } catch (err) {
           failed++;
           console.log(`page-bench: ${c.name}: could not run: ${err.message}`);

@@ -872,6 +872,8 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await setCommand(page, 0);
     await page.getByLabel('Search: forward speed (m/s)').fill('0.5');
     await page.getByLabel('Search: variants').selectOption('8');
+    // At full speed: the pacing that keeps the view's frame rate is the benchmark's to measure.
+    await page.getByLabel("keep the view's fps").uncheck();
     const live = page.evaluate(async () => {
       const q = window.quadcore;
       const [t0, w0] = [q.state().time, performance.now()];
@@ -911,6 +913,7 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
     await page.getByRole('button', { name: 'Undo' }).click();
     assert(await page.evaluate(() => window.quadcore.gaitJson()) === before, 'Undo did not bring the gait back');
   }, async () => {
+    await page.getByLabel("keep the view's fps").check();
     await page.getByLabel('Gait preset').selectOption('trot');
   });
 

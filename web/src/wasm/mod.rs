@@ -6,7 +6,7 @@ mod search_js;
 mod speed_check_js;
 
 pub use designer_js::GaitDesigner;
-pub use search_js::{evaluate_search_variant, GaitSearchJs};
+pub use search_js::{GaitSearchJs, SearchEvaluationJs};
 pub use speed_check_js::SpeedCheckJs;
 
 use quadcore::gait::share::{decode_gait, encode_gait};

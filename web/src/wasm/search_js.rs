@@ -5,7 +5,8 @@
 
 use quadcore::gait::Gait;
 use quadcore::search::{
-    evaluate_over, EvaluationSettings, Search, SearchSettings, SearchSpace, Variant, VariantResult,
+    EvaluationSettings, Search, SearchSettings, SearchSpace, Variant, VariantEvaluation,
+    VariantResult,
 };
 use wasm_bindgen::prelude::*;
 
@@ -100,31 +101,49 @@ impl GaitSearchJs {
     }
 }
 
-/// Evaluates one variant (`next_batch`'s) of a search with `settings`
-/// (`GaitSearch.settings()`) for the robot of `urdf` (none: the default
-/// robot on its own stance): its `VariantResult`. What the page's search
-/// workers call; deterministic, so a worker's result is the one `quadctl
-/// search` gives the same variant.
-#[wasm_bindgen]
-pub fn evaluate_search_variant(
-    urdf: Option<String>,
-    variant: JsValue,
-    settings: JsValue,
-) -> Result<JsValue, JsValue> {
-    let (robot, stance) = robot_of(urdf.as_deref())?;
-    let joints = robot.standing_joints(stance);
-    let variant: Variant = serde_wasm_bindgen::from_value(variant)
-        .map_err(|e| js_err(format!("not a search variant: {e}")))?;
-    let settings: SearchSettings = serde_wasm_bindgen::from_value(settings)
-        .map_err(|e| js_err(format!("not a search's settings: {e}")))?;
-    settings.validate().map_err(js_err)?;
-    let r = evaluate_over(
-        &robot,
-        &joints,
-        &variant,
-        &settings.commands(),
-        settings.seed,
-        &settings.evaluation,
-    );
-    to_js(&r)
+/// One variant's evaluation (`next_batch`'s variant, with `settings` from
+/// `GaitSearch.settings()`) for the robot of `urdf` (none: the default robot
+/// on its own stance), run a slice at a time: the page's search worker
+/// advances it and pauses between slices, so that the live view keeps its
+/// frame rate. Deterministic, and the same however it is sliced: its result
+/// is the one `quadctl search` gives the same variant.
+#[wasm_bindgen(js_name = SearchEvaluation)]
+pub struct SearchEvaluationJs {
+    evaluation: VariantEvaluation,
+}
+
+#[wasm_bindgen(js_class = SearchEvaluation)]
+impl SearchEvaluationJs {
+    #[wasm_bindgen(constructor)]
+    pub fn new(
+        urdf: Option<String>,
+        variant: JsValue,
+        settings: JsValue,
+    ) -> Result<SearchEvaluationJs, JsValue> {
+        let (robot, stance) = robot_of(urdf.as_deref())?;
+        let joints = robot.standing_joints(stance);
+        let variant: Variant = serde_wasm_bindgen::from_value(variant)
+            .map_err(|e| js_err(format!("not a search variant: {e}")))?;
+        let settings: SearchSettings = serde_wasm_bindgen::from_value(settings)
+            .map_err(|e| js_err(format!("not a search's settings: {e}")))?;
+        settings.validate().map_err(js_err)?;
+        let evaluation = VariantEvaluation::new(
+            &robot,
+            &joints,
+            &variant,
+            &settings.commands(),
+            settings.seed,
+            &settings.evaluation,
+        );
+        Ok(SearchEvaluationJs { evaluation })
+    }
+
+    /// Runs at most `ticks` control ticks; the `VariantResult` once done,
+    /// else `undefined`.
+    pub fn advance(&mut self, ticks: usize) -> Result<JsValue, JsValue> {
+        match self.evaluation.advance(ticks) {
+            Some(r) => to_js(&r),
+            None => Ok(JsValue::UNDEFINED),
+        }
+    }
 }
