@@ -1274,3 +1274,38 @@ fn every_preset_walks_within_five_centimetres_a_second() {
         assert!((v - cmd.v).norm() <= 0.05, "{what}: mean velocity {v}");
     }
 }
+
+/// A walk commanded nothing stays where it is: its drift is corrected as a
+/// moving walk's is (the correction's limit taken of at least
+/// `LocomotionSettings::velocity_correction_min_speed`). A pronk drawn with
+/// uneven duties (the agreement cases' pronk~63) drifted 0.07 m/s backward
+/// in place, the flying trot 0.08 on ANYmal C, before the floor.
+#[test]
+fn walks_in_place_without_drifting() {
+    use quadcore::gait::LegPhases;
+    let pronk = Gait::new(
+        "pronk~63",
+        0.61,
+        [
+            LegPhases::new(0.06, 0.735),
+            LegPhases::new(0.025, 0.601),
+            LegPhases::new(0.961, 0.507),
+            LegPhases::new(0.022, 0.541),
+        ],
+    )
+    .expect("a gait");
+    for gait in [pronk, Gait::preset(GaitPreset::FlyingTrot)] {
+        let robot = default_robot();
+        let mut sim = ClosedLoop::standing(&robot, &DEFAULT_STANDING_JOINTS, gait.clone(), 0.0025)
+            .expect("the loop");
+        let mut r = stand_then_walk(&mut sim);
+        r.run(&mut sim, 21.0, &VelocityCommand::default());
+        assert_upright(&r, &gait.name);
+        let (v, w) = r.mean_motion(11.0, 21.0);
+        println!(
+            "{} in place: mean velocity ({:.3}, {:.3}) m/s, yaw rate {w:.3} rad/s",
+            gait.name, v.x, v.y
+        );
+        assert!(v.norm() < 0.03, "{} drifts at {v} m/s in place", gait.name);
+    }
+}

@@ -52,10 +52,10 @@ walked once in the plant (the truth). Deterministic: the results do not depend o
 
 USAGE:
     quadctl agree [--cases N] [--seed S] [--threads T] [--robots default,anymal_c,go1] [--erd DIR]
-                  [--jsonl FILE] [--point-mass-loop]
+                  [--jsonl FILE] [--point-mass-loop] [--only I,J,...]
 
 FLAGS:
-{}{}{}{}{}{}{}
+{}{}{}{}{}{}{}{}
 EXIT STATUS:
     0  measured; 1  a flag was refused, a robot could not be read, or a case could not be written
 ",
@@ -81,6 +81,10 @@ EXIT STATUS:
             "--point-mass-loop",
             "the point-mass loop and its verdict (LocomotionSettings::point_mass) instead of the body plan's"
         ),
+        line(
+            "--only I,J,...",
+            "run only these of the --cases cases (their numbers, as printed): a case looked at again"
+        ),
     )
 }
 
@@ -92,6 +96,7 @@ struct Args {
     erd: Option<String>,
     jsonl: Option<String>,
     point_mass_loop: bool,
+    only: Option<Vec<usize>>,
 }
 
 fn parse(args: &[String]) -> Result<Args, String> {
@@ -103,6 +108,7 @@ fn parse(args: &[String]) -> Result<Args, String> {
         erd: None,
         jsonl: None,
         point_mass_loop: false,
+        only: None,
     };
     crate::flags::each("agree", args, |f, flag| {
         match flag {
@@ -120,6 +126,14 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--erd" => a.erd = Some(f.value()?),
             "--jsonl" => a.jsonl = Some(f.value()?),
             "--point-mass-loop" => a.point_mass_loop = true,
+            "--only" => {
+                let v = f.value()?;
+                let list: Result<Vec<usize>, _> =
+                    v.split(',').map(|x| x.trim().parse::<usize>()).collect();
+                a.only = Some(list.map_err(|_| {
+                    format!("agree: --only takes case numbers separated by commas, not '{v}'")
+                })?);
+            }
             _ => return Ok(false),
         }
         Ok(true)
@@ -338,7 +352,16 @@ pub fn run(args: &[String]) -> Result<(), String> {
         .map(|r| (r.choice.clone(), r.name.clone()))
         .collect();
     let choices: Vec<RobotChoice> = sources.iter().map(|r| r.choice.clone()).collect();
-    let cases = generate_cases(a.seed, a.cases, &choices);
+    let mut cases = generate_cases(a.seed, a.cases, &choices);
+    if let Some(only) = &a.only {
+        if let Some(i) = only.iter().find(|&&i| i >= cases.len()) {
+            return Err(format!(
+                "agree: --only names case {i}, beyond the {} cases",
+                cases.len()
+            ));
+        }
+        cases.retain(|c| only.contains(&c.index));
+    }
     let mut jsonl = match &a.jsonl {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path)
@@ -394,7 +417,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         let mut pending: BTreeMap<usize, CaseResult> = BTreeMap::new();
         for r in rx {
             pending.insert(r.case.index, r);
-            while let Some(r) = pending.remove(&results.len()) {
+            while let Some(r) = cases
+                .get(results.len())
+                .and_then(|c| pending.remove(&c.index))
+            {
                 let line = case_line(&r, &names[&r.case.robot]);
                 if let Err(e) = crate::write_stdout(&(line + "\n")) {
                     io_error.get_or_insert(e);

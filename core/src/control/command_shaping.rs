@@ -178,7 +178,9 @@ impl CommandShaper {
 
     /// Integrates the cycle-averaged velocity error into the planner's
     /// velocity correction at `rate` (1/s), each axis within `limit_share`
-    /// of the commanded speed. The average is taken in the yaw frame of the
+    /// of the commanded speed, or of `min_speed` where the command is
+    /// slower (a walk in place drifts too, and a zero share of zero would
+    /// leave it uncorrected). The average is taken in the yaw frame of the
     /// cycle's middle heading (the chord of a circular arc points there), so
     /// a walk on a curve compares like with like.
     pub fn update_correction(
@@ -189,6 +191,7 @@ impl CommandShaper {
         cycle: f64,
         rate: f64,
         limit_share: f64,
+        min_speed: f64,
     ) {
         let Some(CycleDisplacement {
             base: d,
@@ -215,7 +218,7 @@ impl CommandShaper {
         let rate = rate * dt;
         for ax in 0..2 {
             // max / min rather than clamp: a NaN or negative limit must not panic.
-            let limit = (limit_share * command.v.norm()).max(0.0);
+            let limit = (limit_share * command.v.norm().max(min_speed)).max(0.0);
             let c = self.correction[ax] + (expected[ax] - average[ax]) * rate;
             // A non-finite command leaves no correction.
             self.correction[ax] = if c.is_finite() {
@@ -311,7 +314,7 @@ mod tests {
             let t = k as f64 * dt;
             let m = at(t, 0.5 * t);
             s.record(&m, &cmd, dt);
-            s.update_correction(&m, &cmd, dt, 0.5, 0.5, 0.3);
+            s.update_correction(&m, &cmd, dt, 0.5, 0.5, 0.3, 0.0);
         }
         let c = s.planner_command(&cmd).v - cmd.v;
         assert!((c.x - 0.3).abs() < 1e-9, "held to 0.3 of the speed: {c}");

@@ -582,6 +582,7 @@ impl Locomotion {
             self.gait.cycle,
             self.settings.velocity_correction_rate,
             self.settings.velocity_correction_limit,
+            self.settings.velocity_correction_min_speed,
         );
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [docs/ALGORITHMS.md 2.2]: the liftoff would

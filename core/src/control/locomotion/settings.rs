@@ -60,6 +60,11 @@ pub struct LocomotionSettings {
     /// At 0.3 of the speed the gallop at 0.3 m/s drifted 0.048 m/s sideways,
     /// its correction at the limit all the while; at 0.5 it drifts 0.019.
     pub velocity_correction_limit: f64,
+    /// The correction's limit is taken of at least this speed (m/s), so
+    /// that a walk commanded slower than it, in place included, still
+    /// corrects its drift: at zero command the pronk drifted 0.07 m/s
+    /// backward and the flying trot 0.08, neither corrected at all.
+    pub velocity_correction_min_speed: f64,
     /// Time constant (s) of the low-pass filter on the measured base
     /// velocity's planar deviation from the tracked CoM reference, which a
     /// body plan starts from beyond the tracked plan's velocity (see
@@ -127,6 +132,7 @@ impl LocomotionSettings {
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.5,
+            velocity_correction_min_speed: 0.2,
             velocity_offset_time: 3.0,
             swing_reach: 0.55,
             track_body_plan: LocomotionSettings::TRACKS_BODY_PLAN,
