@@ -31,6 +31,16 @@ struct CycleDisplacement {
     yaw_at_start: f64,
 }
 
+/// How the planner's velocity correction integrates
+/// ([`CommandShaper::update_correction`]): its rate (1/s), its limit as a
+/// share of the commanded speed, and the least speed that share is taken of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CorrectionGains {
+    pub rate: f64,
+    pub limit_share: f64,
+    pub min_speed: f64,
+}
+
 /// The command-shaping state of one walk (sized once: a tick allocates nothing).
 #[derive(Clone, Debug)]
 pub struct CommandShaper {
@@ -176,7 +186,7 @@ impl CommandShaper {
             .unwrap_or(command.v)
     }
 
-    /// Integrates the cycle-averaged velocity error into the planner's
+    /// Integrates (see [`CorrectionGains`]) the cycle-averaged velocity error into the planner's
     /// velocity correction at `rate` (1/s), each axis within `limit_share`
     /// of the commanded speed, or of `min_speed` where the command is
     /// slower (a walk in place drifts too, and a zero share of zero would
@@ -189,10 +199,13 @@ impl CommandShaper {
         command: &VelocityCommand,
         dt: f64,
         cycle: f64,
-        rate: f64,
-        limit_share: f64,
-        min_speed: f64,
+        gains: CorrectionGains,
     ) {
+        let CorrectionGains {
+            rate,
+            limit_share,
+            min_speed,
+        } = gains;
         let Some(CycleDisplacement {
             base: d,
             commanded,
@@ -314,7 +327,17 @@ mod tests {
             let t = k as f64 * dt;
             let m = at(t, 0.5 * t);
             s.record(&m, &cmd, dt);
-            s.update_correction(&m, &cmd, dt, 0.5, 0.5, 0.3, 0.0);
+            s.update_correction(
+                &m,
+                &cmd,
+                dt,
+                0.5,
+                CorrectionGains {
+                    rate: 0.5,
+                    limit_share: 0.3,
+                    min_speed: 0.0,
+                },
+            );
         }
         let c = s.planner_command(&cmd).v - cmd.v;
         assert!((c.x - 0.3).abs() < 1e-9, "held to 0.3 of the speed: {c}");

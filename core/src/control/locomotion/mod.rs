@@ -580,9 +580,11 @@ impl Locomotion {
             command,
             dt,
             self.gait.cycle,
-            self.settings.velocity_correction_rate,
-            self.settings.velocity_correction_limit,
-            self.settings.velocity_correction_min_speed,
+            crate::control::command_shaping::CorrectionGains {
+                rate: self.settings.velocity_correction_rate,
+                limit_share: self.settings.velocity_correction_limit,
+                min_speed: self.settings.velocity_correction_min_speed,
+            },
         );
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [docs/ALGORITHMS.md 2.2]: the liftoff would
