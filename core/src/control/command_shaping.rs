@@ -186,9 +186,10 @@ impl CommandShaper {
             .unwrap_or(command.v)
     }
 
-    /// Integrates (see [`CorrectionGains`]) the cycle-averaged velocity error into the planner's
-    /// velocity correction at `rate` (1/s), each axis within `limit_share`
-    /// of the commanded speed, or of `min_speed` where the command is
+    /// Integrates the cycle-averaged velocity error into the planner's
+    /// velocity correction with `gains` ([`CorrectionGains`]): at its `rate`
+    /// (1/s), each axis within `limit_share` of the commanded speed, or of
+    /// `min_speed` where the command is
     /// slower (a walk in place drifts too, and a zero share of zero would
     /// leave it uncorrected). The average is taken in the yaw frame of the
     /// cycle's middle heading (the chord of a circular arc points there), so
