@@ -203,6 +203,9 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	target/release/quadctl agree --cases 210 --seed 1 --point-mass-loop
 	@echo "== the gait search: variants per second, the presets and the best found at 0.5 and 1.0 m/s"
 	tests/bench-search.sh $(QUADCTL)
+	@echo "== the gait search over a local Ray cluster, 1 and 2 worker nodes, beside this machine's threads"
+	$(MAKE) python
+	cd python && $(PY) bench_ray.py
 	@echo "== the bridge over a pseudo-terminal: 400 Hz for 30 s against the emulator"
 	tests/bench-bridge.sh $(QUADCTL)
 	@echo "== the same with an MCAP log (--log FILE.mcap): the lateness beside the run above"

@@ -114,7 +114,7 @@ class Cluster:
     def alive_cpus(self):
         return sum(n["Resources"].get("CPU", 0) for n in ray.nodes() if n["Alive"])
 
-    def up(self):
+    def up(self, workers=2):
         head_ports, _ = node_ports()
         self.start(
             ["--head", "--port", str(self.port), "--num-cpus", "0", "--include-dashboard", "false",
@@ -122,7 +122,7 @@ class Cluster:
             "head.log",
         )
         deadline = time.monotonic() + START_TIMEOUT
-        for k in range(2):
+        for k in range(workers):
             ports, manager = node_ports()
             # One at a time: each waits for the head (and the one before).
             self.workers[manager] = self.start(
