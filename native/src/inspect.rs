@@ -1,8 +1,7 @@
 //! `quadctl inspect`: what the model loader understood of a URDF.
 
 use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
-use quadcore::model::quadruped::JOINT_ROLES;
-use quadcore::model::{Quadruped, BASE};
+use quadcore::model::Quadruped;
 use serde_json::{json, Value};
 
 use crate::robot_arg::load_robot;
@@ -56,76 +55,12 @@ pub fn run(args: &[String]) -> Result<(), String> {
 }
 
 fn report(robot: &Quadruped, is_default: bool) -> Value {
-    let m = &robot.model;
-    let legs: Vec<Value> = robot
-        .legs
-        .iter()
-        .map(|leg| {
-            let joints: Vec<Value> = leg
-                .bodies
-                .iter()
-                .zip(JOINT_ROLES)
-                .map(|(&b, role)| {
-                    let body = &m.bodies[b];
-                    json!({
-                        "role": role,
-                        "name": body.joint_name,
-                        "child_link": body.name,
-                        "kind": body.kind,
-                        "axis": [body.axis.x, body.axis.y, body.axis.z],
-                        "lower": finite_or_null(body.limits.lower),
-                        "upper": finite_or_null(body.limits.upper),
-                        "effort": body.limits.effort,
-                        "velocity": body.limits.velocity,
-                        "q_index": 7 + b - 1,
-                        "u_index": 6 + b - 1,
-                    })
-                })
-                .collect();
-            json!({
-                "leg": leg.id.name(),
-                "joints": joints,
-                "hip_in_base": [leg.hip_in_base.x, leg.hip_in_base.y, leg.hip_in_base.z],
-                "foot": {
-                    "body_link": m.bodies[leg.foot_body].name,
-                    "offset": [leg.foot_offset.x, leg.foot_offset.y, leg.foot_offset.z],
-                    "radius": leg.foot_radius,
-                    "source": leg.foot_source,
-                },
-            })
-        })
-        .collect();
-    let links: Vec<Value> = m
-        .frames
-        .iter()
-        .map(|f| json!({"name": f.name, "body_link": m.bodies[f.body].name, "mass": f.mass}))
-        .collect();
-    let zero = [0.0; 12];
-    let mut out = json!({
-        "name": m.name,
-        "base_link": m.bodies[BASE].name,
-        "base_mass": m.bodies[BASE].inertia.m,
-        "total_mass": m.total_mass(),
-        "nq": m.nq(),
-        "nv": m.nv(),
-        "joint_names": robot.joint_names(),
-        "legs": legs,
-        "links": links,
-        "standing_height_zero_joints": robot.standing_height(&zero),
-    });
+    let mut out = quadcore::model::report::robot_report(robot);
     if is_default {
         out["nominal_joints"] = json!(DEFAULT_STANDING_JOINTS);
         out["standing_height"] = json!(robot.standing_height(&DEFAULT_STANDING_JOINTS));
     }
     out
-}
-
-fn finite_or_null(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
-    }
 }
 
 fn render_text(r: &Value) -> String {

@@ -212,28 +212,10 @@ fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
             })
         })
         .collect();
-    let reasons: Vec<Value> = verdict
-        .reasons
-        .iter()
-        .map(|r| {
-            json!({
-                "kind": r.kind.name(),
-                "leg": r.leg.map(|l| LEGS[l]),
-                "time": r.time,
-                "phase": r.phase,
-                "phase_from": r.phase_from,
-                "phase_to": r.phase_to,
-                "amount": r.amount,
-                "unit": r.unit,
-                "message": r.message,
-                "velocity_shortfall": r.velocity_shortfall,
-            })
-        })
-        .collect();
     json!({
         "format": "quadcore-plan",
         "version": 1,
-        "verdict": {"feasible": verdict.feasible, "summary": verdict.summary(), "reasons": reasons, "notes": verdict.notes},
+        "verdict": verdict.report(),
         "start": {"phase": plan.start.phase, "com": [plan.start.com.p.x, plan.start.com.p.y, plan.start.com.p.z], "com_velocity": [plan.start.com.v.x, plan.start.com.v.y, plan.start.com.v.z]},
         "gait": plan.gait.name,
         "gait_definition": serde_json::from_str::<Value>(&plan.gait.to_json()).unwrap_or(Value::Null),

@@ -10,13 +10,12 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use quadcore::model::config::{check_state, check_vector};
 use quadcore::model::default_robot::{DEFAULT_ROBOT_URDF, DEFAULT_STANDING_JOINTS};
-use quadcore::model::quadruped::JOINT_ROLES;
 use quadcore::model::spatial::Pose;
 use quadcore::model::{
     aba, center_of_mass, crba, forward_kinematics, nonlinear_effects, point_jacobian, rnea, Data,
-    FootKinematics, Quadruped, BASE,
+    FootKinematics, Quadruped,
 };
-use serde_json::{json, Value};
+use serde_json::json;
 
 use crate::convert::{array1, fixed, floats, matrix, to_py, value_error, vec3, Floats};
 
@@ -99,15 +98,6 @@ impl Robot {
         joints
             .map(|j| fixed::<12>("standing_joints", &floats(&j)))
             .transpose()
-    }
-}
-
-/// JSON cannot carry infinities; the report says `None` for an unlimited joint.
-fn finite_or_null(x: f64) -> Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        Value::Null
     }
 }
 
@@ -287,65 +277,10 @@ impl Robot {
     /// their joints (name, axis, limits, index in `q` and `u`), feet (link,
     /// offset, radius), masses, the stance.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let m = &self.robot.model;
-        let legs: Vec<Value> = self
-            .robot
-            .legs
-            .iter()
-            .map(|leg| {
-                let joints: Vec<Value> = leg
-                    .bodies
-                    .iter()
-                    .zip(JOINT_ROLES)
-                    .map(|(&b, role)| {
-                        let body = &m.bodies[b];
-                        json!({
-                            "role": role,
-                            "name": body.joint_name,
-                            "child_link": body.name,
-                            "kind": body.kind,
-                            "axis": [body.axis.x, body.axis.y, body.axis.z],
-                            "lower": finite_or_null(body.limits.lower),
-                            "upper": finite_or_null(body.limits.upper),
-                            "effort": body.limits.effort,
-                            "velocity": body.limits.velocity,
-                            "q_index": 7 + b - 1,
-                            "u_index": 6 + b - 1,
-                        })
-                    })
-                    .collect();
-                json!({
-                    "leg": leg.id.name(),
-                    "joints": joints,
-                    "hip_in_base": [leg.hip_in_base.x, leg.hip_in_base.y, leg.hip_in_base.z],
-                    "foot": {
-                        "body_link": m.bodies[leg.foot_body].name,
-                        "offset": [leg.foot_offset.x, leg.foot_offset.y, leg.foot_offset.z],
-                        "radius": leg.foot_radius,
-                        "source": leg.foot_source,
-                    },
-                })
-            })
-            .collect();
-        let links: Vec<Value> = m
-            .frames
-            .iter()
-            .map(|f| json!({"name": f.name, "body_link": m.bodies[f.body].name, "mass": f.mass}))
-            .collect();
-        let v = json!({
-            "name": m.name,
-            "base_link": m.bodies[BASE].name,
-            "base_mass": m.bodies[BASE].inertia.m,
-            "total_mass": m.total_mass(),
-            "nq": m.nq(),
-            "nv": m.nv(),
-            "joint_names": self.robot.joint_names(),
-            "legs": legs,
-            "links": links,
-            "is_default": self.is_default,
-            "standing_joints": self.joints,
-            "standing_height": self.robot.standing_height(&self.joints),
-        });
+        let mut v = quadcore::model::report::robot_report(&self.robot);
+        v["is_default"] = json!(self.is_default);
+        v["standing_joints"] = json!(self.joints);
+        v["standing_height"] = json!(self.robot.standing_height(&self.joints));
         to_py(py, &v)
     }
 

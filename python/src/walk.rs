@@ -110,31 +110,7 @@ pub fn gait<'py>(py: Python<'py>, gait: &Bound<'py, PyAny>) -> PyResult<Bound<'p
 }
 
 fn verdict_value(verdict: &Verdict) -> Value {
-    let reasons: Vec<Value> = verdict
-        .reasons
-        .iter()
-        .map(|r| {
-            json!({
-                "kind": r.kind.name(),
-                "leg": r.leg.map(|l| LEGS[l]),
-                "time": r.time,
-                "phase": r.phase,
-                "phase_from": r.phase_from,
-                "phase_to": r.phase_to,
-                "amount": r.amount,
-                "unit": r.unit,
-                "message": r.message,
-                "velocity_shortfall": r.velocity_shortfall,
-            })
-        })
-        .collect();
-    json!({
-        "feasible": verdict.feasible,
-        "summary": verdict.summary(),
-        "kinds": verdict.kinds().iter().map(|k| k.name()).collect::<Vec<_>>(),
-        "reasons": reasons,
-        "notes": verdict.notes,
-    })
+    verdict.report()
 }
 
 fn plan_value(plan: &MotionPlan, verdict: &Verdict) -> Value {

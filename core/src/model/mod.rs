@@ -10,6 +10,7 @@ pub mod default_robot;
 pub mod error;
 pub mod kinematics;
 pub mod quadruped;
+pub mod report;
 pub mod rnea;
 pub mod robot;
 pub mod spatial;

@@ -122,6 +122,38 @@ impl Verdict {
         kinds
     }
 
+    /// The verdict as JSON, the one shape `quadctl plan --json` prints under
+    /// `verdict` and the Python package returns: `feasible`, `summary`,
+    /// `kinds`, `reasons` (each with its kind, leg by name, times, phases,
+    /// amount, unit, message and velocity shortfall) and `notes`.
+    pub fn report(&self) -> serde_json::Value {
+        let reasons: Vec<serde_json::Value> = self
+            .reasons
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "kind": r.kind.name(),
+                    "leg": r.leg.map(crate::gait::leg_name),
+                    "time": r.time,
+                    "phase": r.phase,
+                    "phase_from": r.phase_from,
+                    "phase_to": r.phase_to,
+                    "amount": r.amount,
+                    "unit": r.unit,
+                    "message": r.message,
+                    "velocity_shortfall": r.velocity_shortfall,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "feasible": self.feasible,
+            "summary": self.summary(),
+            "kinds": self.kinds().iter().map(|k| k.name()).collect::<Vec<_>>(),
+            "reasons": reasons,
+            "notes": self.notes,
+        })
+    }
+
     /// The verdict in words, one line (the first thing `quadctl plan` prints).
     pub fn summary(&self) -> String {
         if self.feasible {
