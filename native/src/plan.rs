@@ -175,43 +175,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
 /// What `plan` says on its error stream, after the plan, when the verdict is
 /// "infeasible" (the exit status is then 3: planned, but not walkable).
 pub const INFEASIBLE: &str = "the plan is infeasible (see its verdict)";
-
-const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
-
 fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
-    let segments: Vec<Value> = plan
-        .support
-        .segments()
-        .iter()
-        .zip(&plan.com.splines)
-        .map(|(seg, spline)| {
-            let stance: Vec<&str> = (0..4).filter(|&l| seg.stance[l]).map(|l| LEGS[l]).collect();
-            let mut v = json!({
-                "start": seg.start,
-                "duration": seg.duration,
-                "stance": stance,
-                "flight": seg.polygon.is_flight(),
-                "support": format!("{:?}", seg.polygon.kind).to_lowercase(),
-                "polygon": seg.polygon.vertices.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
-                "ballistic": spline.ballistic,
-            });
-            if !spline.ballistic {
-                v["spline"] =
-                    json!({"x": spline.coeffs[0], "y": spline.coeffs[1], "z": spline.coeffs[2]});
-            }
-            v
-        })
-        .collect();
-    let footholds: Vec<Value> = (0..4)
-        .map(|l| {
-            json!({
-                "leg": LEGS[l],
-                "touchdowns": plan.touchdown_times[l].iter().zip(&plan.footholds[l])
-                    .map(|(t, p)| json!({"time": t, "position": [p.x, p.y, p.z]}))
-                    .collect::<Vec<_>>(),
-            })
-        })
-        .collect();
     json!({
         "format": "quadcore-plan",
         "version": 1,
@@ -222,8 +186,8 @@ fn report(plan: &MotionPlan, verdict: &Verdict, solve_ms: f64) -> Value {
         "command": {"vx": plan.command.v.x, "vy": plan.command.v.y, "wz": plan.command.omega_z},
         "horizon": plan.horizon(),
         "coefficient_order": "a5 a4 a3 a2 a1 a0, local time from the segment start",
-        "segments": segments,
-        "footholds": footholds,
+        "segments": plan.segments_report(true),
+        "footholds": plan.footholds_report(),
         "zmp_slack": plan.com.zmp_slack,
         "zmp_outside_support": plan.zmp_outside_support,
         "height_slack": plan.com.height_slack,

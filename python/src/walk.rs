@@ -13,8 +13,6 @@ use serde_json::{json, Value};
 use crate::convert::{array1, fixed, from_py, quads, rows, to_py, value_error};
 use crate::robot::{robot_or_default, Robot};
 
-const LEGS: [&str; 4] = ["LF", "RF", "LH", "RH"];
-
 /// A gait from what Python gave: a preset's name, a gait file's JSON text,
 /// a gait file as a dict, or a path (str or `os.PathLike`) to a gait file.
 pub fn gait_of(obj: &Bound<'_, PyAny>) -> PyResult<Gait> {
@@ -114,42 +112,14 @@ fn verdict_value(verdict: &Verdict) -> Value {
 }
 
 fn plan_value(plan: &MotionPlan, verdict: &Verdict) -> Value {
-    let segments: Vec<Value> = plan
-        .support
-        .segments()
-        .iter()
-        .zip(&plan.com.splines)
-        .map(|(seg, spline)| {
-            let stance: Vec<&str> = (0..4).filter(|&l| seg.stance[l]).map(|l| LEGS[l]).collect();
-            json!({
-                "start": seg.start,
-                "duration": seg.duration,
-                "stance": stance,
-                "flight": seg.polygon.is_flight(),
-                "support": format!("{:?}", seg.polygon.kind).to_lowercase(),
-                "polygon": seg.polygon.vertices.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
-                "ballistic": spline.ballistic,
-            })
-        })
-        .collect();
-    let footholds: Vec<Value> = (0..4)
-        .map(|l| {
-            json!({
-                "leg": LEGS[l],
-                "touchdowns": plan.touchdown_times[l].iter().zip(&plan.footholds[l])
-                    .map(|(t, p)| json!({"time": t, "position": [p.x, p.y, p.z]}))
-                    .collect::<Vec<_>>(),
-            })
-        })
-        .collect();
     json!({
         "verdict": verdict_value(verdict),
         "gait": gait_value(&plan.gait),
         "command": [plan.command.v.x, plan.command.v.y, plan.command.omega_z],
         "start_phase": plan.start.phase,
         "horizon": plan.horizon(),
-        "segments": segments,
-        "footholds": footholds,
+        "segments": plan.segments_report(false),
+        "footholds": plan.footholds_report(),
         "zmp_slack": plan.com.zmp_slack,
         "zmp_outside_support": plan.zmp_outside_support,
         "height_slack": plan.com.height_slack,

@@ -703,6 +703,59 @@ impl PlanStart {
 }
 
 impl MotionPlan {
+    /// The support segments as JSON, the shape `quadctl plan --json` and the
+    /// Python package's `plan()` give: start, duration, stance feet by name,
+    /// flight, support kind, the polygon's vertices, whether the CoM flies
+    /// ballistically; with `splines`, a stance segment's spline coefficients
+    /// per axis (`a5 .. a0`, local time).
+    pub fn segments_report(&self, splines: bool) -> serde_json::Value {
+        let segments: Vec<serde_json::Value> = self
+            .support
+            .segments()
+            .iter()
+            .zip(&self.com.splines)
+            .map(|(seg, spline)| {
+                let stance: Vec<&str> = (0..4)
+                    .filter(|&l| seg.stance[l])
+                    .map(crate::gait::leg_name)
+                    .collect();
+                let mut v = serde_json::json!({
+                    "start": seg.start,
+                    "duration": seg.duration,
+                    "stance": stance,
+                    "flight": seg.polygon.is_flight(),
+                    "support": format!("{:?}", seg.polygon.kind).to_lowercase(),
+                    "polygon": seg.polygon.vertices.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+                    "ballistic": spline.ballistic,
+                });
+                if splines && !spline.ballistic {
+                    v["spline"] = serde_json::json!({
+                        "x": spline.coeffs[0],
+                        "y": spline.coeffs[1],
+                        "z": spline.coeffs[2],
+                    });
+                }
+                v
+            })
+            .collect();
+        serde_json::Value::Array(segments)
+    }
+
+    /// Each leg's footholds as JSON (`quadctl plan --json`, the Python
+    /// package): the leg by name and its touchdowns' times and positions.
+    pub fn footholds_report(&self) -> serde_json::Value {
+        (0..4)
+            .map(|l| {
+                serde_json::json!({
+                    "leg": crate::gait::leg_name(l),
+                    "touchdowns": self.touchdown_times[l].iter().zip(&self.footholds[l])
+                        .map(|(t, p)| serde_json::json!({"time": t, "position": [p.x, p.y, p.z]}))
+                        .collect::<Vec<_>>(),
+                })
+            })
+            .collect()
+    }
+
     pub fn horizon(&self) -> f64 {
         self.schedule.horizon()
     }
