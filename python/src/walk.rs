@@ -107,13 +107,9 @@ pub fn gait<'py>(py: Python<'py>, gait: &Bound<'py, PyAny>) -> PyResult<Bound<'p
     to_py(py, &gait_value(&gait_of(gait)?))
 }
 
-fn verdict_value(verdict: &Verdict) -> Value {
-    verdict.report()
-}
-
 fn plan_value(plan: &MotionPlan, verdict: &Verdict) -> Value {
     json!({
-        "verdict": verdict_value(verdict),
+        "verdict": verdict.report(),
         "gait": gait_value(&plan.gait),
         "command": [plan.command.v.x, plan.command.v.y, plan.command.omega_z],
         "start_phase": plan.start.phase,
@@ -223,7 +219,7 @@ pub fn verdict<'py>(
     let v = py
         .detach(|| quadcore::assess::gait_verdict(r, &joints, &gait, command, !point_mass))
         .map_err(value_error)?;
-    to_py(py, &verdict_value(&v))
+    to_py(py, &v.report())
 }
 
 /// One control tick of the log, in the order of [`TickLog`]'s fields.
