@@ -1137,8 +1137,9 @@ fn check_latency_runs(vx: f64, seeds: &[u64], track_body_plan: bool) {
 /// The bound (published 0.4 s stride, 0.6 swing fraction: two flights) at
 /// 0.3 to 1 m/s from a standstill. The base pitches as the body plan's
 /// forces turn it (docs/ALGORITHMS.md 10), the walk starts at the gait's
-/// entry phase, the command ramps at 0.5 m/s^2 and swing references stay
-/// within the legs' reach of the hips.
+/// entry phase, the command ramps at every gait's 1 m/s^2 (the point-mass
+/// loop needed 0.5 for the bound: `end_support_command_acceleration`) and
+/// swing references stay within the legs' reach of the hips.
 #[test]
 fn bounds() {
     for vx in [0.3, 0.5, 0.6, 0.7, 1.0] {

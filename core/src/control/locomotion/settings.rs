@@ -38,12 +38,14 @@ pub struct LocomotionSettings {
     /// plant, 1.3 m/s^2 walks). NaN or not positive: no limit.
     pub max_command_acceleration: f64,
     /// For gaits that stand on one end's feet (forward in [`crate::plan::motion::oscillating_axes`]:
-    /// the bound), the planar limit is at most this (m/s^2). Each pair pushes
-    /// for 0.16 s of the bound's 0.4 s cycle; from rest at 1 m/s^2 the knees
-    /// ran at their 80 N m limit through the first strides (tilt 0.38 rad,
-    /// base down to 0.454 m at 0.5 m/s; 2 m/s^2 fell at 1 m/s), at 0.5 m/s^2
-    /// they stay below it (tilt 0.31 rad, 0.48 m, 0 to 1 m/s). NaN or not
-    /// positive: `max_command_acceleration` alone.
+    /// the bound), the planar limit is at most this (m/s^2); NaN or not
+    /// positive (0, the default): `max_command_acceleration` alone. The
+    /// point-mass loop ([`LocomotionSettings::point_mass`]) sets 0.5: each
+    /// pair pushes for 0.16 s of the bound's 0.4 s cycle, and from rest at
+    /// 1 m/s^2 its knees ran at their 80 N m limit through the first strides
+    /// (tilt 0.38 rad). The body-plan loop bounds from rest to 1 m/s at
+    /// 1 m/s^2 (its forces are planned within the knees' limits), so it
+    /// needs no per-gait ramp.
     pub end_support_command_acceleration: f64,
     /// The same for the yaw rate (rad/s^2).
     pub max_yaw_acceleration: f64,
@@ -128,7 +130,7 @@ impl LocomotionSettings {
             nominal_joints: *joints,
             cycle_average_gain: 1.0,
             max_command_acceleration: 1.0,
-            end_support_command_acceleration: 0.5,
+            end_support_command_acceleration: 0.0,
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.5,
@@ -150,6 +152,7 @@ impl LocomotionSettings {
     /// comparison (`quadctl sim --point-mass`, `quadctl agree --point-mass-loop`).
     pub fn point_mass(mut self) -> Self {
         self.track_body_plan = false;
+        self.end_support_command_acceleration = 0.5;
         self.planner = self.planner.with_point_mass_patches();
         self.planner.body = None;
         self
