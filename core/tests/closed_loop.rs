@@ -430,7 +430,11 @@ fn the_loop_holds_the_command_to_its_limits() {
         omega_z: 3.0,
     };
     let mut peak = [0.0f64; 3];
-    sim.run_until(3.5, &cmd, |l, _| {
+    // Long enough for the reference's ramp to reach the planar limits.
+    let [vx, vy, _] = limits.as_array();
+    let ramp = vx.hypot(vy) / sim.control.settings.max_command_acceleration;
+    let until = sim.plant.time() + ramp + 0.3;
+    sim.run_until(until, &cmd, |l, _| {
         let r = l.control.last.command_reference;
         for (p, x) in peak.iter_mut().zip([r.v.x, r.v.y, r.omega_z]) {
             *p = p.max(x.abs());
@@ -669,7 +673,7 @@ fn switches_between_trot_and_flying_trot() {
 
 /// The published trot (0.8 s cycle: 0.8 m strides, 0.4 m steps at this speed)
 /// at 1.0 m/s from a standstill. The command reference accelerates at
-/// 1 m/s^2 (`max_command_acceleration`), and a foot that lands early stays down
+/// 0.5 m/s^2 (`max_command_acceleration`), and a foot that lands early stays down
 /// until its planned stance.
 #[test]
 fn trots_at_one_metre_per_second() {
@@ -1137,9 +1141,8 @@ fn check_latency_runs(vx: f64, seeds: &[u64], track_body_plan: bool) {
 /// The bound (published 0.4 s stride, 0.6 swing fraction: two flights) at
 /// 0.3 to 1 m/s from a standstill. The base pitches as the body plan's
 /// forces turn it (docs/ALGORITHMS.md 10), the walk starts at the gait's
-/// entry phase, the command ramps at every gait's 1 m/s^2 (the point-mass
-/// loop needed 0.5 for the bound: `end_support_command_acceleration`) and
-/// swing references stay within the legs' reach of the hips.
+/// entry phase, the command ramps at every gait's 0.5 m/s^2 and swing
+/// references stay within the legs' reach of the hips.
 #[test]
 fn bounds() {
     for vx in [0.3, 0.5, 0.6, 0.7, 1.0] {
@@ -1148,8 +1151,8 @@ fn bounds() {
 }
 
 /// The point-mass loop's bound: its command reference stays at rest while the
-/// base leans on four feet, then rises at `end_support_command_acceleration`,
-/// not faster.
+/// base leans on four feet, then rises at `max_command_acceleration`, not
+/// faster.
 #[test]
 fn the_point_mass_bound_ramps_its_command_from_the_end_of_the_lean() {
     let robot = default_robot();
@@ -1165,8 +1168,8 @@ fn the_point_mass_bound_ramps_its_command_from_the_end_of_the_lean() {
     .expect("the loop");
     stand_then_walk(&mut sim);
     let lean_end = sim.plant.time() + sim.control.settings.entry_lean_duration;
-    let a = sim.control.settings.end_support_command_acceleration;
-    assert!(a > 0.0 && a < sim.control.settings.max_command_acceleration);
+    let a = sim.control.settings.max_command_acceleration;
+    assert!(a > 0.0 && a.is_finite());
     let cmd = forward(1.0);
     let mut refs = Vec::new();
     sim.run_until(lean_end + 1.0 / a + 0.5, &cmd, |l, log| {

@@ -399,6 +399,101 @@ fn precomputed_factor_gives_the_same_answer() {
     assert_eq!(b.x, &x[..]);
 }
 
+/// Inequality rows with at most three nonzeros each (the CoM plan's ZMP rows
+/// touch one spline of the horizon's): the solver then scans their nonzeros
+/// only, and must find what clarabel finds.
+#[test]
+fn sparse_inequality_rows_match_clarabel() {
+    let mut rng = Rng(211);
+    let mut solver = ActiveSetSolver::new(2, 0, 0);
+    for &n in &[12usize, 20, 40] {
+        for _ in 0..60 {
+            let m_eq = rng.below(n / 2);
+            let m_in = 3 * n;
+            let mut qp = random_qp(&mut rng, n, m_eq, m_in);
+            let x0 = qp.a_in.clone();
+            for i in 0..m_in {
+                let keep = [rng.below(n), rng.below(n), rng.below(n)];
+                for k in 0..n {
+                    if !keep.contains(&k) {
+                        qp.a_in[(i, k)] = 0.0;
+                    }
+                }
+            }
+            // Still feasible: shift each row's bound by what was zeroed at the
+            // fixture's feasible point, found again from clarabel's answer
+            // to the problem without inequalities.
+            let mut free = qp.clone();
+            free.a_in = DMatrix::zeros(0, n);
+            free.b_in = DVector::zeros(0);
+            let centre = reference(&free).x;
+            qp.b_in = &qp.a_in * &centre
+                + DVector::from_fn(m_in, |i, _| (x0.row(i).sum().abs() * 0.1).min(0.5));
+            let expected = reference(&qp);
+            let s = solver.solve(&qp).expect("active set solves a feasible QP");
+            let what = format!("sparse rows, n {n} m_eq {m_eq} m_in {m_in}");
+            assert_same_objective(s.objective, expected.objective, 1e-8, &what);
+            assert_kkt(&qp, &s, 1e-8, &what);
+        }
+    }
+}
+
+/// A sequence of problems that share the Hessian and `A_eq` (an SQP's
+/// linearizations): with the equalities kept, every solve after the first
+/// starts from their stored elimination and answers as a fresh solver does,
+/// positive definite or regularized; off again, a problem with other
+/// equalities is solved from scratch.
+#[test]
+fn kept_equalities_give_the_answers_of_fresh_solves() {
+    let mut rng = Rng(223);
+    for semidefinite in [false, true] {
+        let (n, m_eq, m_in) = (24, 10, 40);
+        let mut first = random_qp(&mut rng, n, m_eq, m_in);
+        if semidefinite {
+            let z = rng.matrix(n, n - m_eq);
+            first.hessian = &z * z.transpose();
+        }
+        let settings = ActiveSetSettings::default();
+        let factor = HessianFactor::from_hessian(&first.hessian, &settings).expect("factor");
+        let mut kept = ActiveSetSolver::new(n, m_eq, m_in);
+        kept.keep_equalities(true);
+        let mut working_set: Vec<usize> = Vec::new();
+        for round in 0..6 {
+            let mut qp = first.clone();
+            if round > 0 {
+                let x0 = rng.vector(n);
+                qp.b_eq = &qp.a_eq * &x0;
+                qp.gradient = rng.vector(n) * 3.0;
+                qp.a_in = rng.matrix(m_in, n);
+                qp.b_in = &qp.a_in * &x0 + DVector::from_fn(m_in, |_, _| rng.uniform());
+            }
+            let expected = ActiveSetSolver::new(n, m_eq, m_in)
+                .solve(&qp)
+                .expect("fresh solve")
+                .to_qp_solution();
+            let s = kept
+                .solve_with_factor(&qp, &factor, &working_set)
+                .expect("kept solve");
+            let what = format!("semidefinite {semidefinite}, round {round}");
+            assert_same_objective(s.objective, expected.objective, 1e-9, &what);
+            let dx = (DVector::from_column_slice(s.x) - &expected.x).amax();
+            assert!(
+                dx < 1e-7 * (1.0 + expected.x.amax()),
+                "{what}: x differs by {dx}"
+            );
+            assert_kkt(&qp, &s, 1e-7, &what);
+            working_set = s.active_set.to_vec();
+        }
+        kept.keep_equalities(false);
+        let other = random_qp(&mut rng, n, m_eq, m_in);
+        let expected = reference(&other);
+        let s = kept
+            .solve(&other)
+            .expect("solved after the equalities changed");
+        assert_same_objective(s.objective, expected.objective, 1e-8, "other equalities");
+    }
+}
+
 #[test]
 fn solves_do_not_allocate() {
     let mut rng = Rng(97);
@@ -412,6 +507,16 @@ fn solves_do_not_allocate() {
     let factor = HessianFactor::from_hessian(&qp.hessian, &settings).expect("SPD");
     let mut refactor = HessianFactor::new(30);
     let active: Vec<usize> = solver.solve(&qp).expect("solved").active_set.to_vec();
+    let mut kept = ActiveSetSolver::new(30, 18, 40);
+    kept.keep_equalities(true);
+    assert!(kept.solve_with_factor(&qp, &factor, &[]).is_ok());
+    let mut sparse = qp.clone();
+    for i in 0..40 {
+        for k in 3..30 {
+            sparse.a_in[(i, (i + k) % 30)] = 0.0;
+        }
+    }
+    sparse.b_in = DVector::from_element(40, 10.0);
     // Sanity: the counter does see allocations.
     assert!(count(|| drop(std::hint::black_box(vec![1u8; 16]))) >= 1);
     let n = count(|| {
@@ -420,6 +525,8 @@ fn solves_do_not_allocate() {
             assert!(solver.solve_warm(&qp, &active).is_ok());
             assert!(solver.solve_from_last(&qp).is_ok());
             assert!(solver.solve_with_factor(&qp, &factor, &active).is_ok());
+            assert!(kept.solve_with_factor(&qp, &factor, &active).is_ok());
+            assert!(solver.solve(&sparse).is_ok());
             assert!(solver.solve(&small).is_ok());
             assert!(solver.solve(&psd).is_ok());
             assert!(refactor.factor(&qp.hessian, &settings).is_ok());

@@ -28,7 +28,7 @@ use super::wbc::{MotionReference, WbcError, WbcOutput, WholeBodyController};
 use crate::gait::Gait;
 use crate::math::heading_yaw as yaw_of;
 use crate::model::{Data, FootKinematics, Quadruped};
-use crate::plan::motion::{oscillating_axes, MotionPlan, PlanError, VelocityCommand};
+use crate::plan::motion::{MotionPlan, PlanError, VelocityCommand};
 use crate::plan::swing::SwingPoint;
 use crate::plan::tilt::tilt_acceleration;
 use entry::Entry;
@@ -351,17 +351,14 @@ impl Locomotion {
     /// accelerations times `dt`.
     /// A non-finite command passes unchanged (the planner rejects it) and
     /// leaves the reference as it was.
-    /// The command rate limited (`max_command_acceleration`, or for the
-    /// gaits that stand on one end's pair `end_support_command_acceleration`).
+    /// The command rate limited (`max_command_acceleration`, `max_yaw_acceleration`).
     fn limit_command(&mut self, command: &VelocityCommand, dt: f64) -> VelocityCommand {
-        let unlimited = |a: f64| a.is_nan() || a <= 0.0;
-        let mut a = self.settings.max_command_acceleration;
-        let end = self.settings.end_support_command_acceleration;
-        if end > 0.0 && (unlimited(a) || a > end) && oscillating_axes(&self.gait)[0] {
-            a = end;
-        }
-        self.command
-            .rate_limited(command, dt, a, self.settings.max_yaw_acceleration)
+        self.command.rate_limited(
+            command,
+            dt,
+            self.settings.max_command_acceleration,
+            self.settings.max_yaw_acceleration,
+        )
     }
 
     /// One control tick.

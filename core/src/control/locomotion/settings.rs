@@ -33,20 +33,15 @@ pub struct LocomotionSettings {
     pub cycle_average_gain: f64,
     /// The walk tracks the command through a reference that changes by at most
     /// this much per second (m/s^2, norm of the planar velocity), as a real
-    /// robot accelerates: from a standstill straight to 1 m/s, the first
-    /// strides of the 0.8 s trot pitch the body over (2 m/s^2 falls in the
-    /// plant, 1.3 m/s^2 walks). NaN or not positive: no limit.
+    /// robot accelerates; one rate for every gait. From a standstill straight
+    /// to 1 m/s the first strides of the 0.8 s trot pitch the body over (2 m/s^2
+    /// fell in the plant, 1.3 walked). Over the 210 agreement cases, 1 m/s^2
+    /// for every gait walked 93; with the bound-like gaits (standing on one
+    /// end's pair) held to 0.5, 98; 0.5 for every gait walks 98 as well,
+    /// without the per-gait rule (the perturbed pronks and free gaits with an
+    /// end-pair phase needed the slower start as much as the bound), and
+    /// agrees with the verdict on 1.9 % more. NaN or not positive: no limit.
     pub max_command_acceleration: f64,
-    /// For gaits that stand on one end's feet (forward in [`crate::plan::motion::oscillating_axes`]:
-    /// the bound), the planar limit is at most this (m/s^2); NaN or not
-    /// positive (0, the default): `max_command_acceleration` alone. The
-    /// point-mass loop ([`LocomotionSettings::point_mass`]) sets 0.5: each
-    /// pair pushes for 0.16 s of the bound's 0.4 s cycle, and from rest at
-    /// 1 m/s^2 its knees ran at their 80 N m limit through the first strides
-    /// (tilt 0.38 rad). The body-plan loop bounds from rest to 1 m/s at
-    /// 1 m/s^2 (its forces are planned within the knees' limits), so it
-    /// needs no per-gait ramp.
-    pub end_support_command_acceleration: f64,
     /// The same for the yaw rate (rad/s^2).
     pub max_yaw_acceleration: f64,
     /// Integral rate (1/s) of the planner's velocity correction: each second the
@@ -129,8 +124,7 @@ impl LocomotionSettings {
             early_touchdown_progress: 0.6,
             nominal_joints: *joints,
             cycle_average_gain: 1.0,
-            max_command_acceleration: 1.0,
-            end_support_command_acceleration: 0.0,
+            max_command_acceleration: 0.5,
             max_yaw_acceleration: 2.0,
             velocity_correction_rate: 0.5,
             velocity_correction_limit: 0.5,
@@ -152,7 +146,6 @@ impl LocomotionSettings {
     /// comparison (`quadctl sim --point-mass`, `quadctl agree --point-mass-loop`).
     pub fn point_mass(mut self) -> Self {
         self.track_body_plan = false;
-        self.end_support_command_acceleration = 0.5;
         self.planner = self.planner.with_point_mass_patches();
         self.planner.body = None;
         self

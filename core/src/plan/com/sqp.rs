@@ -2,7 +2,7 @@
 //! QP (cost Hessian only: the indefinite constraint Hessian [2-18] is dropped),
 //! repeat until no sample moves (docs/ALGORITHMS.md 3.6).
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use super::problem::{
     base_problem, layout, sample_state, splines_from, zmp_rows, Linearization, Sample, Variables,
@@ -184,6 +184,11 @@ fn dense_violations(
     out
 }
 
+/// The most edges any segment's polygon has (the ZMP rows per sample).
+fn max_edges(segments: &[ComSegment]) -> usize {
+    segments.iter().map(|s| s.edges.len()).max().unwrap_or(0)
+}
+
 fn run_sqp(
     segments: &[ComSegment],
     vars: &Variables,
@@ -194,6 +199,23 @@ fn run_sqp(
     warm: Option<(&ComPlan, f64)>,
 ) -> Result<Solved, QpError> {
     let settings = QpSettings::default();
+    // The cost, and with it the Hessian's factor, is the same for every
+    // linearization: factored once. Each QP starts from the working set of
+    // the one before (the base rows keep their indices, and the ZMP rows
+    // theirs: refinement samples are appended), so after the first only the
+    // rows that the new linearization moves change.
+    let mut solver = (options.backend == QpBackend::ActiveSet).then(|| {
+        let m_in = base.a_in.nrows() + 2 * samples.len() * max_edges(segments);
+        let mut solver = active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), m_in);
+        solver.keep_equalities(true);
+        solver
+    });
+    let factor = match &solver {
+        Some(s) => active_set::HessianFactor::from_hessian(&base.hessian, s.settings()).ok(),
+        None => None,
+    };
+    let mut working_set: Vec<usize> = Vec::new();
+    let mut qp = base.clone();
     let mut iterate: Option<DVector<f64>> = None;
     let mut iterations = 0;
     let mut n_in = 0;
@@ -208,22 +230,44 @@ fn run_sqp(
             (None, None) => Linearization::InvertedPendulum,
         };
         let (za, zb) = zmp_rows(segments, vars, &zmp_samples, at, height, options.gravity);
-        let mut qp = base.clone();
-        let m0 = qp.a_in.nrows();
-        qp.a_in = qp.a_in.clone().resize_vertically(m0 + za.nrows(), 0.0);
-        qp.a_in.rows_mut(m0, za.nrows()).copy_from(&za);
-        qp.b_in = qp.b_in.clone().resize_vertically(m0 + zb.len(), 0.0);
-        qp.b_in.rows_mut(m0, zb.len()).copy_from(&zb);
+        // The base rows, then this linearization's ZMP rows.
+        let m0 = base.a_in.nrows();
+        qp.a_in = DMatrix::from_fn(m0 + za.nrows(), vars.n, |i, k| {
+            if i < m0 {
+                base.a_in[(i, k)]
+            } else {
+                za[(i - m0, k)]
+            }
+        });
+        qp.b_in = DVector::from_fn(m0 + zb.len(), |i, _| {
+            if i < m0 {
+                base.b_in[i]
+            } else {
+                zb[i - m0]
+            }
+        });
         n_in = qp.a_in.nrows();
-        let sol = match options.backend {
-            QpBackend::ActiveSet => match active_set::solve_dense(&qp) {
-                Ok(s) => s,
-                Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
-                    qp::solve(&qp, &settings)?
+        let dense = match (solver.as_mut(), factor.as_ref()) {
+            (Some(solver), Some(factor)) => {
+                match solver.solve_with_factor(&qp, factor, &working_set) {
+                    Ok(s) => {
+                        working_set.clear();
+                        working_set.extend_from_slice(s.active_set);
+                        Ok(s.to_qp_solution())
+                    }
+                    Err(e) => Err(e),
                 }
-                Err(e) => return Err(e),
-            },
-            QpBackend::Clarabel => qp::solve(&qp, &settings)?,
+            }
+            (Some(_), None) => Err(QpError::Failed("the cost's Hessian has no factor".into())),
+            (None, _) => Err(QpError::InvalidInput("clarabel chosen".into())),
+        };
+        let sol = match dense {
+            Ok(s) => s,
+            Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
+                working_set.clear();
+                qp::solve(&qp, &settings)?
+            }
+            Err(e) => return Err(e),
         };
         iterations += 1;
         let converged = iterate

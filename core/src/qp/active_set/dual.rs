@@ -16,21 +16,24 @@ impl Workspace {
     /// starting from `J = j0` (the Hessian factor's `L^-T`).
     fn inner(&mut self, p: &QpView<'_>, j0: &[f64], st: &ActiveSetSettings) -> Result<(), QpError> {
         let (n, meq, min) = (self.n, self.m_eq, self.m_in);
-        self.j[..n * n].copy_from_slice(&j0[..n * n]);
-        self.active.clear();
-        self.u.clear();
         self.active_flag[..min].fill(false);
-        self.skipped_eq.clear();
         let dep2 = st.dependency_tolerance * st.dependency_tolerance;
-        for c in 0..meq {
-            self.load_normal(p, c);
-            let (all, free) = self.compute_d();
-            let independent = free > dep2 * all;
-            if !independent || self.active.len() >= n {
-                self.skipped_eq.push(c);
-                continue;
+        if !self.restore_equalities() {
+            self.j[..n * n].copy_from_slice(&j0[..n * n]);
+            self.active.clear();
+            self.u.clear();
+            self.skipped_eq.clear();
+            for c in 0..meq {
+                self.load_normal(p, c);
+                let (all, free) = self.compute_d();
+                let independent = free > dep2 * all;
+                if !independent || self.active.len() >= n {
+                    self.skipped_eq.push(c);
+                    continue;
+                }
+                self.add(c, 0.0);
             }
-            self.add(c, 0.0);
+            self.store_equalities();
         }
         let q_eq = self.active.len();
         for idx in 0..self.warm.len() {
@@ -88,7 +91,7 @@ impl Workspace {
                 if self.active_flag[i] {
                     continue;
                 }
-                let s = dot(&self.a_in_rows[i * n..(i + 1) * n], x) - self.b_in_eff[i];
+                let s = self.row_times(i, x) - self.b_in_eff[i];
                 let inv_norm = self.row_norm[i];
                 if inv_norm == 0.0 {
                     if s > st.feasibility_tolerance {
@@ -181,21 +184,7 @@ impl Workspace {
         self.m_eq = meq;
         self.m_in = min;
         self.iterations = 0;
-        {
-            let a = p.a_in;
-            let rows = &mut self.a_in_rows[..min * n];
-            for k in 0..n {
-                for (i, aik) in a[k * min..(k + 1) * min].iter().enumerate() {
-                    rows[i * n + k] = *aik;
-                }
-            }
-            for (i, v) in self.row_norm[..min].iter_mut().enumerate() {
-                let row = &rows[i * n..(i + 1) * n];
-                let s = dot(row, row);
-                // Stored as inverse norms (0 for a zero row).
-                *v = if s > 0.0 { 1.0 / s.sqrt() } else { 0.0 };
-            }
-        }
+        self.load_rows(p.a_in, n, min);
         self.g_eff[..n].copy_from_slice(p.gradient);
         self.b_eq_eff[..meq].copy_from_slice(p.b_eq);
         self.b_in_eff[..min].copy_from_slice(p.b_in);
@@ -260,6 +249,42 @@ impl Workspace {
         }
         self.objective = obj;
         Ok(())
+    }
+
+    /// Takes the working set back to its equalities, where the stage is kept
+    /// for this problem's size; false where they must be added. `J` and `R`
+    /// need no restoring: the equalities enter first and never leave, so
+    /// every later change rotated only `J`'s free columns and `R`'s later
+    /// columns, and the free columns of any solve's final `J` span what those
+    /// of the stage did (the start `x = -J2 J2^T g + ...` depends only on that span).
+    fn restore_equalities(&mut self) -> bool {
+        let (n, meq) = (self.n, self.m_eq);
+        let e = &self.equalities;
+        if !(e.fixed && e.cached == Some((n, meq))) {
+            return false;
+        }
+        let q = e.active.len();
+        self.active.clear();
+        self.active.extend_from_slice(&e.active);
+        self.u.clear();
+        self.u.resize(q, 0.0);
+        self.skipped_eq.clear();
+        self.skipped_eq.extend_from_slice(&e.skipped);
+        true
+    }
+
+    /// Keeps the working set after the equalities, where the caller fixed them.
+    fn store_equalities(&mut self) {
+        let (n, meq) = (self.n, self.m_eq);
+        let e = &mut self.equalities;
+        if !e.fixed {
+            return;
+        }
+        e.active.clear();
+        e.active.extend_from_slice(&self.active);
+        e.skipped.clear();
+        e.skipped.extend_from_slice(&self.skipped_eq);
+        e.cached = Some((n, meq));
     }
 
     pub(super) fn solution(&self, rho: f64) -> ActiveSetSolution<'_> {

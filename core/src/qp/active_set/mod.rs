@@ -160,6 +160,19 @@ impl ActiveSetSolver {
         &mut self.settings
     }
 
+    /// With `on`, the solves that follow promise the same Hessian factor and
+    /// the same equality rows `A_eq` (their right sides may change) as the
+    /// first of them: the equalities are eliminated once, at that first
+    /// solve, and the later ones start from the working set it left after
+    /// them. Off (the default) forgets that state. An SQP whose
+    /// linearizations change only the inequalities saves the equalities' share
+    /// of every solve after its first (the CoM plan's 72 of a static walk's
+    /// 147 variables).
+    pub fn keep_equalities(&mut self, on: bool) {
+        self.ws.equalities.fixed = on;
+        self.ws.equalities.cached = None;
+    }
+
     /// Inequality rows active at the last successful solve (empty after a failure).
     pub fn active_set(&self) -> &[usize] {
         &self.ws.active_out

@@ -38,6 +38,17 @@ pub(super) struct Workspace {
     pub(super) row_norm: Vec<f64>,
     /// `a_in` row-major (row `i` at `i * n`): contiguous rows for the violations.
     pub(super) a_in_rows: Vec<f64>,
+    /// The same rows' nonzeros (row `i`'s at `sparse_start[i]..sparse_start[i + 1]`),
+    /// kept where `a_in` is mostly zeros ([`Workspace::sparse`]): the
+    /// violation scan after every working-set change then reads only them
+    /// (the CoM plan's ZMP rows touch one spline of the horizon's).
+    pub(super) sparse_start: Vec<usize>,
+    pub(super) sparse_col: Vec<usize>,
+    pub(super) sparse_val: Vec<f64>,
+    pub(super) sparse: bool,
+    /// The working set's state after the equalities, kept while the caller
+    /// promises the same Hessian factor and `A_eq` ([`Workspace::equalities`]).
+    pub(super) equalities: EqualityStage,
     pub(super) b_eq_eff: Vec<f64>,
     pub(super) b_in_eff: Vec<f64>,
     pub(super) skipped_eq: Vec<usize>,
@@ -47,6 +58,20 @@ pub(super) struct Workspace {
     pub(super) y_in: Vec<f64>,
     pub(super) iterations: usize,
     pub(super) objective: f64,
+}
+
+/// The working set once the equalities are in. It depends only on the
+/// Hessian's factor and `A_eq`, so a sequence of problems that share both (an
+/// SQP's linearizations, a regularized solve's refinements) adds its
+/// equalities once; `J` and `R` keep their part in the workspace.
+#[derive(Clone, Debug, Default)]
+pub(super) struct EqualityStage {
+    /// The caller keeps the factor and `A_eq` fixed ([`super::ActiveSetSolver::keep_equalities`]).
+    pub(super) fixed: bool,
+    /// The stage below is that of the fixed factor and `A_eq`, for `n` and `m_eq`.
+    pub(super) cached: Option<(usize, usize)>,
+    pub(super) active: Vec<usize>,
+    pub(super) skipped: Vec<usize>,
 }
 
 impl Workspace {
@@ -89,6 +114,67 @@ impl Workspace {
         }
         if self.a_in_rows.len() < self.cap_n * self.cap_in {
             self.a_in_rows.resize(self.cap_n * self.cap_in, 0.0);
+            // Room for every entry, so no sparse problem that fits grows them.
+            let entries = self.cap_n * self.cap_in;
+            self.sparse_col
+                .reserve(entries.saturating_sub(self.sparse_col.len()));
+            self.sparse_val
+                .reserve(entries.saturating_sub(self.sparse_val.len()));
+        }
+        self.sparse_start
+            .reserve((self.cap_in + 1).saturating_sub(self.sparse_start.len()));
+    }
+
+    /// Stores `a_in`'s rows (column-major `a`, `min` rows): dense, and as
+    /// their nonzeros where fewer than a third of the entries are nonzero
+    /// (a sparse dot product costs about three dense ones per entry read).
+    pub(super) fn load_rows(&mut self, a: &[f64], n: usize, min: usize) {
+        let rows = &mut self.a_in_rows[..min * n];
+        let mut nonzeros = 0;
+        for k in 0..n {
+            for (i, aik) in a[k * min..(k + 1) * min].iter().enumerate() {
+                rows[i * n + k] = *aik;
+                nonzeros += usize::from(*aik != 0.0);
+            }
+        }
+        for (i, v) in self.row_norm[..min].iter_mut().enumerate() {
+            let row = &rows[i * n..(i + 1) * n];
+            let s = dot(row, row);
+            // Stored as inverse norms (0 for a zero row).
+            *v = if s > 0.0 { 1.0 / s.sqrt() } else { 0.0 };
+        }
+        self.sparse = 3 * nonzeros < min * n;
+        if !self.sparse {
+            return;
+        }
+        self.sparse_start.clear();
+        self.sparse_col.clear();
+        self.sparse_val.clear();
+        self.sparse_start.push(0);
+        for i in 0..min {
+            for (k, &v) in rows[i * n..(i + 1) * n].iter().enumerate() {
+                if v != 0.0 {
+                    self.sparse_col.push(k);
+                    self.sparse_val.push(v);
+                }
+            }
+            self.sparse_start.push(self.sparse_col.len());
+        }
+    }
+
+    /// `a_i x` of inequality row `i`.
+    #[inline]
+    pub(super) fn row_times(&self, i: usize, x: &[f64]) -> f64 {
+        if self.sparse {
+            let (a, b) = (self.sparse_start[i], self.sparse_start[i + 1]);
+            self.sparse_col[a..b]
+                .iter()
+                .zip(&self.sparse_val[a..b])
+                .map(|(&k, &v)| v * x[k])
+                .sum()
+        } else {
+            let n = self.n;
+            dot(&self.a_in_rows[i * n..(i + 1) * n], x)
         }
     }
 
