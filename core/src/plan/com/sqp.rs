@@ -247,27 +247,24 @@ fn run_sqp(
             }
         });
         n_in = qp.a_in.nrows();
-        let dense = match (solver.as_mut(), factor.as_ref()) {
+        let sol = match (solver.as_mut(), factor.as_ref()) {
+            // The active set, falling back to clarabel should it fail numerically.
             (Some(solver), Some(factor)) => {
                 match solver.solve_with_factor(&qp, factor, &working_set) {
                     Ok(s) => {
                         working_set.clear();
                         working_set.extend_from_slice(s.active_set);
-                        Ok(s.to_qp_solution())
+                        s.to_qp_solution()
                     }
-                    Err(e) => Err(e),
+                    Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
+                        working_set.clear();
+                        qp::solve(&qp, &settings)?
+                    }
+                    Err(e) => return Err(e),
                 }
             }
-            (Some(_), None) => Err(QpError::Failed("the cost's Hessian has no factor".into())),
-            (None, _) => Err(QpError::InvalidInput("clarabel chosen".into())),
-        };
-        let sol = match dense {
-            Ok(s) => s,
-            Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
-                working_set.clear();
-                qp::solve(&qp, &settings)?
-            }
-            Err(e) => return Err(e),
+            // clarabel chosen, or a Hessian the active set could not factor.
+            _ => qp::solve(&qp, &settings)?,
         };
         iterations += 1;
         let converged = iterate
