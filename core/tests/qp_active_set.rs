@@ -406,12 +406,13 @@ fn precomputed_factor_gives_the_same_answer() {
 fn sparse_inequality_rows_match_clarabel() {
     let mut rng = Rng(211);
     let mut solver = ActiveSetSolver::new(2, 0, 0);
+    let mut with_active = 0;
+    let mut cases = 0;
     for &n in &[12usize, 20, 40] {
         for _ in 0..60 {
             let m_eq = rng.below(n / 2);
             let m_in = 3 * n;
             let mut qp = random_qp(&mut rng, n, m_eq, m_in);
-            let x0 = qp.a_in.clone();
             for i in 0..m_in {
                 let keep = [rng.below(n), rng.below(n), rng.below(n)];
                 for k in 0..n {
@@ -420,22 +421,31 @@ fn sparse_inequality_rows_match_clarabel() {
                     }
                 }
             }
-            // Still feasible: shift each row's bound by what was zeroed at the
-            // fixture's feasible point, found again from clarabel's answer
-            // to the problem without inequalities.
-            let mut free = qp.clone();
-            free.a_in = DMatrix::zeros(0, n);
-            free.b_in = DVector::zeros(0);
-            let centre = reference(&free).x;
-            qp.b_in = &qp.a_in * &centre
-                + DVector::from_fn(m_in, |i, _| (x0.row(i).sum().abs() * 0.1).min(0.5));
+            // Feasible at a point of its own, a third of the rows tight there.
+            let x0 = rng.vector(n);
+            qp.b_eq = &qp.a_eq * &x0;
+            let margins = DVector::from_fn(m_in, |_, _| {
+                if rng.uniform() < 0.33 {
+                    0.0
+                } else {
+                    rng.uniform()
+                }
+            });
+            qp.b_in = &qp.a_in * &x0 + margins;
             let expected = reference(&qp);
             let s = solver.solve(&qp).expect("active set solves a feasible QP");
             let what = format!("sparse rows, n {n} m_eq {m_eq} m_in {m_in}");
             assert_same_objective(s.objective, expected.objective, 1e-8, &what);
             assert_kkt(&qp, &s, 1e-8, &what);
+            with_active += usize::from(!s.active_set.is_empty());
+            cases += 1;
         }
     }
+    // The scan must have found violated rows, not only confirmed a free optimum.
+    assert!(
+        2 * with_active > cases,
+        "{with_active} of {cases} with active rows"
+    );
 }
 
 /// A sequence of problems that share the Hessian and `A_eq` (an SQP's

@@ -184,11 +184,6 @@ fn dense_violations(
     out
 }
 
-/// The most edges any segment's polygon has (the ZMP rows per sample).
-fn max_edges(segments: &[ComSegment]) -> usize {
-    segments.iter().map(|s| s.edges.len()).max().unwrap_or(0)
-}
-
 fn run_sqp(
     segments: &[ComSegment],
     vars: &Variables,
@@ -205,8 +200,9 @@ fn run_sqp(
     // theirs: refinement samples are appended), so after the first only the
     // rows that the new linearization moves change.
     let mut solver = (options.backend == QpBackend::ActiveSet).then(|| {
-        let m_in = base.a_in.nrows() + 2 * samples.len() * max_edges(segments);
-        let mut solver = active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), m_in);
+        // Sized for the base rows; the first solve grows it to the ZMP rows.
+        let mut solver =
+            active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), base.a_in.nrows());
         solver.keep_equalities(true);
         solver
     });
