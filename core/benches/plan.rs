@@ -1,9 +1,11 @@
 //! One planned horizon per gait preset (0.5 m/s forward from standing): the
 //! point-mass planner and its CoM SQP, cold and warm-started from the
-//! previous plan; then the body plan of that horizon alone (its sparse QP and
-//! the legs' inverse kinematics, docs/ALGORITHMS.md 10), which `plan_motion`
-//! adds where `PlannerSettings::body` is set. Prints one JSON line per preset
-//! and mode: median and p99 in milliseconds.
+//! previous plan; then the body plan alone (its sparse QP and the legs'
+//! inverse kinematics, docs/ALGORITHMS.md 10), which `plan_motion` adds where
+//! `PlannerSettings::body` is set, of a horizon re-planned 50 ms into the
+//! settled walk: by clarabel and by the sparse active-set method, cold and
+//! warm-started from the plan before (the control loop's case). Prints one
+//! JSON line per preset and mode: median and p99 in milliseconds.
 
 use std::time::Instant;
 
@@ -12,7 +14,8 @@ use quadcore::gait::{Gait, GaitPreset};
 use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::QpBackend;
 use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
-use quadcore::plan::srb::plan_srb;
+use quadcore::plan::srb::{plan_srb, SrbSettings};
+use quadcore::plan::verdict::settle;
 
 fn stats(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -67,23 +70,48 @@ fn main() {
     let (model, body) = settings.body.expect("a body model by default");
     for preset in GaitPreset::ALL {
         let gait = Gait::preset(preset);
-        let Ok(plan) = plan_motion(&robot, &gait, &start, &cmd, &settings, None) else {
+        // The control loop's case: the walk settled, re-planned 50 ms after
+        // the plan before, whose working set starts the active-set method.
+        let Ok(s) = settle(&robot, &DEFAULT_STANDING_JOINTS, &gait, &cmd, &settings) else {
             continue;
         };
-        let runs = 30;
-        let mut times = Vec::with_capacity(runs);
-        let mut steps = 0;
-        for _ in 0..runs {
-            let t = Instant::now();
-            let b = plan_srb(&robot, &model, &body, settings.com_height, &plan, None)
-                .expect("a body plan");
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-            steps = b.steps();
+        let Ok(plan) = plan_motion(
+            &robot,
+            &gait,
+            &s.start,
+            &cmd,
+            &settings,
+            Some((&s.previous, s.shift)),
+        ) else {
+            continue;
+        };
+        for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
+            let body = SrbSettings { backend, ..body };
+            for warm in [false, true] {
+                let previous = s
+                    .previous
+                    .body
+                    .as_ref()
+                    .filter(|_| warm)
+                    .map(|b| (b, s.shift));
+                let runs = 30;
+                let mut times = Vec::with_capacity(runs);
+                let (mut steps, mut iterations) = (0, 0);
+                for _ in 0..runs {
+                    let t = Instant::now();
+                    let b = plan_srb(&robot, &model, &body, settings.com_height, &plan, previous)
+                        .expect("a body plan");
+                    times.push(t.elapsed().as_secs_f64() * 1e3);
+                    steps = b.steps();
+                    iterations = b.iterations;
+                }
+                let (median, p99) = stats(times);
+                println!(
+                    "{{\"gait\":\"{}\",\"body_plan\":true,\"backend\":\"{backend:?}\",\"start\":\"{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"steps\":{steps},\"iterations\":{iterations}}}",
+                    preset.name(),
+                    if warm { "warm" } else { "cold" },
+                );
+            }
         }
-        let (median, p99) = stats(times);
-        println!(
-            "{{\"gait\":\"{}\",\"body_plan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"steps\":{steps}}}",
-            preset.name()
-        );
     }
 }

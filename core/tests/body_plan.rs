@@ -61,7 +61,8 @@ fn standing_forces_hold_the_weight() {
             torque_per_force: model.torque_per_force,
         })
         .collect();
-    let plan = plan_steps(&model, &body, settings.com_height, &steps, &x0, &None).expect("solved");
+    let plan =
+        plan_steps(&model, &body, settings.com_height, &steps, &x0, &None, &[]).expect("solved");
     for (k, f) in plan.forces.iter().enumerate() {
         let total: Vector3<f64> = f.iter().sum();
         let moment: Vector3<f64> = f
@@ -244,5 +245,98 @@ fn plans_obey_their_model_and_their_limits() {
             assert!(err < 1e-6, "{p:?} step {k}: {err}");
         }
         assert_eq!(plan.states.len(), plan.steps() + 1);
+    }
+}
+
+/// The sparse active-set method against clarabel on every preset's body
+/// plan: planned from standing (cold), and re-planned 50 ms into the
+/// settled walk from the plan before (warm, the control loop's case). The
+/// two solve the same QP, so the plans agree to the interior-point
+/// method's accuracy.
+#[test]
+fn active_set_and_clarabel_give_the_same_body_plan() {
+    use quadcore::plan::com::QpBackend;
+    use quadcore::plan::srb::plan_srb;
+    use quadcore::plan::verdict::settle;
+    let (robot, settings, model, body) = setup();
+    let clarabel = SrbSettings {
+        backend: QpBackend::Clarabel,
+        ..body
+    };
+    assert_eq!(body.backend, QpBackend::ActiveSet, "the default");
+    let command = VelocityCommand {
+        v: Vector2::new(0.5, 0.0),
+        omega_z: 0.0,
+    };
+    let weight = model.weight();
+    for preset in GaitPreset::ALL {
+        let gait = Gait::preset(preset);
+        let s =
+            settle(&robot, &DEFAULT_STANDING_JOINTS, &gait, &command, &settings).expect("settles");
+        let plan = plan_motion(
+            &robot,
+            &gait,
+            &s.start,
+            &command,
+            &settings,
+            Some((&s.previous, s.shift)),
+        )
+        .expect("planned");
+        let previous = s.previous.body.as_ref().map(|b| (b, s.shift));
+        for (mode, prev) in [("cold", None), ("warm", previous)] {
+            let a = plan_srb(&robot, &model, &body, settings.com_height, &plan, prev)
+                .expect("active set");
+            let c = plan_srb(&robot, &model, &clarabel, settings.com_height, &plan, prev)
+                .expect("clarabel");
+            assert_eq!(a.steps(), c.steps());
+            // The forces are weighed lightly (their cost is 1e-3 of the
+            // weight squared): a diagonal pair's squeeze along its diagonal
+            // moves nothing and costs almost nothing, and clarabel's
+            // tolerance left the trot's feet 57 N apart from the optimum.
+            // The costs say which plan is the optimum: never the active
+            // set's above clarabel's.
+            let gap = (a.cost - c.cost) / c.cost.abs().max(1.0);
+            assert!(
+                gap < 1e-8,
+                "{preset:?} {mode}: the active set's cost {} above clarabel's {}",
+                a.cost,
+                c.cost
+            );
+            assert!(
+                gap > -1e-4,
+                "{preset:?} {mode}: clarabel's cost {} far above {}",
+                c.cost,
+                a.cost
+            );
+            let mut worst_leg = 0.0f64;
+            for k in 0..a.steps() {
+                // What the dynamics fix, the net force, agrees closely; how
+                // it is split between the feet is what the light force cost
+                // leaves loose.
+                let net = |f: &[Vector3<f64>; 4]| f.iter().sum::<Vector3<f64>>();
+                let off = (net(&a.forces[k]) - net(&c.forces[k])).norm();
+                assert!(
+                    off < 2e-3 * weight,
+                    "{preset:?} {mode} step {k}: net force {off} N apart"
+                );
+                for leg in 0..4 {
+                    worst_leg = worst_leg.max((a.forces[k][leg] - c.forces[k][leg]).norm());
+                }
+                let (xa, xc) = (a.states[k + 1], c.states[k + 1]);
+                assert!((xa.p - xc.p).norm() < 1e-4, "{preset:?} {mode} step {k}");
+                assert!(
+                    (xa.theta - xc.theta).norm() < 1e-4,
+                    "{preset:?} {mode} step {k}"
+                );
+            }
+            eprintln!("{preset:?} {mode}: cost gap {gap:e}, feet up to {worst_leg:.2} N apart, {} factorizations", a.iterations);
+            // Clarabel's own plan carries no working set; the active set's does.
+            assert!(c.active_rows.iter().all(|&m| m == 0));
+            let rows: u32 = a.active_rows.iter().map(|m| m.count_ones()).sum();
+            assert!(
+                preset == GaitPreset::Trot || rows > 0 || mode == "cold",
+                "{preset:?}: rows held"
+            );
+        }
     }
 }

@@ -10,6 +10,7 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 
 pub mod active_set;
+pub mod sparse_active_set;
 
 /// A dense convex QP.
 #[derive(Clone, Debug)]

@@ -61,8 +61,11 @@ pub struct PathReference {
 /// Which QP solver the SQP uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum QpBackend {
-    /// The dense Goldfarb-Idnani active-set solver ([`crate::qp::active_set`]), falling back
-    /// to clarabel should it fail numerically.
+    /// An active-set method warm-started from the previous QP: for the CoM
+    /// SQP the dense Goldfarb-Idnani solver ([`crate::qp::active_set`]), for
+    /// the body plan the sparse primal-dual one
+    /// ([`crate::qp::sparse_active_set`]); each falls back to clarabel
+    /// should it fail numerically or not settle.
     ActiveSet,
     /// clarabel's interior-point method only.
     Clarabel,

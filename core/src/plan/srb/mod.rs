@@ -18,6 +18,7 @@ pub use model::{SrbModel, SrbState};
 pub use problem::{SrbStep, SrbWeights};
 
 use crate::model::Quadruped;
+use crate::plan::com::QpBackend;
 use crate::plan::motion::MotionPlan;
 use crate::plan::stance::StanceKinematics;
 use crate::qp::QpError;
@@ -36,6 +37,8 @@ pub struct SrbSettings {
     /// The share of each joint's torque limit the plan's forces may use: the
     /// rest is the controller's, for its feedback and the legs' own dynamics.
     pub torque_share: f64,
+    /// The force plan's QP solver (docs/ALGORITHMS.md 10.6).
+    pub backend: QpBackend,
 }
 
 impl SrbSettings {
@@ -47,6 +50,7 @@ impl SrbSettings {
             landing_below: 0.2 * com_height,
             landing_above: 0.05 * com_height,
             torque_share: 0.85,
+            backend: QpBackend::ActiveSet,
         }
     }
 }
@@ -77,7 +81,14 @@ pub struct SrbPlan {
     yaws: Vec<f64>,
     /// The largest miss of a landing's height band (m); 0 when every flight lands in it.
     pub landing_miss: f64,
+    /// The QP's factorizations (its interior-point iterations where the
+    /// active set did not settle).
     pub iterations: u32,
+    /// Per step, the mask of the force plan's rows that were active
+    /// (`problem::row_bit`): the next re-plan's start, matched by time.
+    pub active_rows: Vec<u64>,
+    /// The force plan's QP objective (relative: for comparing solvers).
+    pub cost: f64,
 }
 
 impl SrbPlan {
@@ -281,7 +292,31 @@ pub fn start_of(plan: &MotionPlan) -> SrbState {
     }
 }
 
-/// Plans the body's motion and forces over `steps` from `x0` [10-4..10-7].
+/// The active rows `previous` (a body plan and the time shift to it, as
+/// for [`steps_of`]) had at each of `steps`' middles: where a re-plan's QP
+/// starts. Empty without a previous plan.
+pub fn warm_rows(steps: &[SrbStep], previous: Option<(&SrbPlan, f64)>) -> Vec<u64> {
+    let Some((prev, shift)) = previous else {
+        return Vec::new();
+    };
+    let end = prev.times.last().copied().unwrap_or(0.0);
+    let mut t = 0.0;
+    steps
+        .iter()
+        .map(|s| {
+            let mid = t + 0.5 * s.duration + shift;
+            t += s.duration;
+            if mid > end || prev.active_rows.is_empty() {
+                0
+            } else {
+                prev.active_rows[prev.step_at(mid)]
+            }
+        })
+        .collect()
+}
+
+/// Plans the body's motion and forces over `steps` from `x0` [10-4..10-7];
+/// `warm` as for [`problem::solve`] ([`warm_rows`]).
 pub fn plan_steps(
     model: &SrbModel,
     settings: &SrbSettings,
@@ -289,6 +324,7 @@ pub fn plan_steps(
     steps: &[SrbStep],
     x0: &SrbState,
     previous: &Option<[Vector3<f64>; 4]>,
+    warm: &[u64],
 ) -> Result<SrbPlan, QpError> {
     if steps.is_empty() || !x0.is_finite() {
         return Err(QpError::InvalidInput(
@@ -307,6 +343,10 @@ pub fn plan_steps(
         steps,
         x0,
         previous,
+        match settings.backend {
+            QpBackend::ActiveSet => Some(warm),
+            QpBackend::Clarabel => None,
+        },
     )?;
     let mut times = Vec::with_capacity(steps.len() + 1);
     let mut t = 0.0;
@@ -337,6 +377,8 @@ pub fn plan_steps(
         yaws: steps.iter().map(|s| s.reference.theta.z).collect(),
         landing_miss: solved.landing_miss,
         iterations: solved.iterations,
+        active_rows: solved.active_rows,
+        cost: solved.cost,
     })
 }
 
@@ -358,5 +400,6 @@ pub fn plan_srb(
         &steps,
         &start_of(plan),
         &plan.start.contact_forces,
+        &warm_rows(&steps, previous),
     )
 }

@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, SVector, Vector3};
 
 use super::dynamics::transition;
 use super::model::{SrbModel, SrbState, STATE};
+use crate::qp::sparse_active_set::{solve_sparse_warm, SparseActiveSetSettings};
 use crate::qp::{solve_sparse, QpError, QpSettings, SparseQp};
 
 /// One step of the horizon: the forces are held over it.
@@ -75,7 +76,21 @@ struct Layout {
     /// The landing slack of each landing step.
     slack: Vec<(usize, usize)>,
     n: usize,
+    /// Per inequality row, in the order added: its step and its bit in that
+    /// step's row mask ([`row_bit`]).
+    rows: Vec<(usize, u8)>,
 }
+
+/// A row's bit in its step's mask of active rows: per leg ten (the
+/// pyramid's four faces, then each joint's torque row up and down), then
+/// the landing's three rows. The masks carry a plan's active set to the
+/// next re-plan by time ([`super::SrbPlan::active_rows`]).
+pub(crate) fn row_bit(leg: usize, row: usize) -> u8 {
+    (10 * leg + row) as u8
+}
+
+/// The landing rows' first bit.
+const LANDING_BIT: u8 = 40;
 
 impl Layout {
     /// States `x_1..x_N` first, then the stance forces, then the slacks.
@@ -106,12 +121,44 @@ impl Layout {
             force,
             slack,
             n,
+            rows: Vec::new(),
         }
     }
 
     /// Index of state `x_k` (k = 1..=N).
     fn state(&self, k: usize) -> usize {
         STATE * (k - 1)
+    }
+
+    /// The KKT system's elimination order, step by step in time: step
+    /// `k`'s contact rows, its forces, the state it reaches (and a
+    /// landing's slack and rows there), then its dynamics rows. Each
+    /// elimination then touches only the next step's unknowns, as a Riccati
+    /// recursion does, and the factor grows linearly with the horizon: for
+    /// the static walk's 36 steps 20 thousand nonzeros, against 18 thousand
+    /// by minimum degree (which costs more to find than a factorization)
+    /// and 28 thousand with the dynamics rows before the state.
+    fn elimination_order(&self) -> Vec<u32> {
+        let key = |k: usize, part: u32| 4 * k as u32 + part;
+        let mut order = vec![0u32; self.n + STATE * self.steps + self.rows.len()];
+        for k in 0..self.steps {
+            for j in 0..STATE {
+                order[self.state(k + 1) + j] = key(k, 2);
+                order[self.n + STATE * k + j] = key(k, 3);
+            }
+            for i in self.force[k].iter().flatten() {
+                for a in 0..3 {
+                    order[i + a] = key(k, 1);
+                }
+            }
+        }
+        for &(k, s) in &self.slack {
+            order[s] = key(k - 1, 2);
+        }
+        for (r, &(k, bit)) in self.rows.iter().enumerate() {
+            order[self.n + STATE * self.steps + r] = key(k, if bit >= LANDING_BIT { 2 } else { 0 });
+        }
+        order
     }
 }
 
@@ -207,18 +254,20 @@ fn add_dynamics(
 /// the step's stance [10-6]: `|T f| <= share` row by row.
 fn add_contact_constraints(
     qp: &mut SparseQp,
-    l: &Layout,
+    l: &mut Layout,
     steps: &[SrbStep],
     model: &SrbModel,
     torque_share: f64,
 ) {
     let mu = model.mu;
-    for (forces, step) in l.force.iter().zip(steps) {
-        for (leg, i) in forces.iter().enumerate() {
-            let Some(i) = *i else { continue };
+    for (k, step) in steps.iter().enumerate() {
+        for leg in 0..4 {
+            let Some(i) = l.force[k][leg] else { continue };
             for a in 0..2 {
                 qp.inequality(&[(i + a, 1.0), (i + 2, -mu)], 0.0);
                 qp.inequality(&[(i + a, -1.0), (i + 2, -mu)], 0.0);
+                l.rows.push((k, row_bit(leg, 2 * a)));
+                l.rows.push((k, row_bit(leg, 2 * a + 1)));
             }
             let t = step.torque_per_force[leg];
             for r in 0..3 {
@@ -230,18 +279,25 @@ fn add_contact_constraints(
                 let down = up.map(|(c, v)| (c, -v));
                 qp.inequality(&up, torque_share);
                 qp.inequality(&down, torque_share);
+                l.rows.push((k, row_bit(leg, 4 + 2 * r)));
+                l.rows.push((k, row_bit(leg, 5 + 2 * r)));
             }
         }
     }
 }
 
 /// A landing's CoM height within `band` (m, world), up to its slack [10-7].
-fn add_landing_constraints(qp: &mut SparseQp, l: &Layout, band: (f64, f64)) {
-    for &(k, s) in &l.slack {
+fn add_landing_constraints(qp: &mut SparseQp, l: &mut Layout, band: (f64, f64)) {
+    for j in 0..l.slack.len() {
+        let (k, s) = l.slack[j];
         let z = l.state(k) + super::model::POSITION + 2;
         qp.inequality(&[(z, -1.0), (s, -1.0)], -band.0);
         qp.inequality(&[(z, 1.0), (s, -1.0)], band.1);
         qp.inequality(&[(s, -1.0)], 0.0);
+        // The landing's rows belong to the step that ends at it.
+        for b in 0..3 {
+            l.rows.push((k - 1, LANDING_BIT + b));
+        }
     }
 }
 
@@ -277,9 +333,16 @@ pub struct Solved {
     pub forces: Vec<[Vector3<f64>; 4]>,
     pub landing_miss: f64,
     pub iterations: u32,
+    /// Per step, the mask of its rows that ended active ([`row_bit`]).
+    pub active_rows: Vec<u64>,
+    /// The QP's objective at the solution (scaled by its `COST_SCALE`).
+    pub cost: f64,
 }
 
-/// Plans the forces over `steps` from `x0`.
+/// Plans the forces over `steps` from `x0`. With `warm`, a mask per step of
+/// the rows expected active ([`row_bit`]; shorter or empty: none), the
+/// sparse active-set method solves the QP from there; without, clarabel.
+#[allow(clippy::too_many_arguments)]
 pub fn solve(
     model: &SrbModel,
     weights: &SrbWeights,
@@ -288,16 +351,36 @@ pub fn solve(
     steps: &[SrbStep],
     x0: &SrbState,
     previous: &Option<[Vector3<f64>; 4]>,
+    warm: Option<&[u64]>,
 ) -> Result<Solved, QpError> {
-    let l = Layout::of(steps);
+    let mut l = Layout::of(steps);
     let mut qp = SparseQp::new(l.n);
     add_costs(&mut qp, &l, steps, model, weights);
     add_continuity(&mut qp, &l, model, weights, previous);
     add_dynamics(&mut qp, &l, steps, model, &x0.to_vector());
-    add_contact_constraints(&mut qp, &l, steps, model, torque_share);
-    add_landing_constraints(&mut qp, &l, landing_band);
-    let sol = solve_sparse(&qp, &QpSettings::default())?;
-    let x = &sol.x;
+    add_contact_constraints(&mut qp, &mut l, steps, model, torque_share);
+    add_landing_constraints(&mut qp, &mut l, landing_band);
+    let (x, iterations, active) = match warm {
+        Some(warm) => {
+            let start: Vec<bool> = l
+                .rows
+                .iter()
+                .map(|&(k, bit)| warm.get(k).is_some_and(|m| m & (1 << bit) != 0))
+                .collect();
+            let order = l.elimination_order();
+            let sol = solve_sparse_warm(&qp, &start, &order, &SparseActiveSetSettings::default())?;
+            (sol.x, sol.iterations, sol.active)
+        }
+        None => {
+            let sol = solve_sparse(&qp, &QpSettings::default())?;
+            (sol.x.iter().copied().collect(), sol.iterations, Vec::new())
+        }
+    };
+    let mut active_rows = vec![0u64; l.steps];
+    for (&(k, bit), _) in l.rows.iter().zip(&active).filter(|(_, &a)| a) {
+        active_rows[k] |= 1 << bit;
+    }
+    let x = &x;
     let states = (1..=l.steps)
         .map(|k| {
             let i = l.state(k);
@@ -319,6 +402,8 @@ pub fn solve(
         states,
         forces,
         landing_miss,
-        iterations: sol.iterations,
+        iterations,
+        active_rows,
+        cost: qp.objective(x),
     })
 }
