@@ -126,6 +126,10 @@ fn matches_clarabel_cold_and_warm() {
         active_rows > 40 * 5,
         "the cases have active rows ({active_rows})"
     );
+    // Random problems far from their start are where the method can swap
+    // rows for ever; it gives up early (17 of these 80 starts) and clarabel
+    // answers. A method that never settled would fail here.
+    assert!(fell_back <= 20, "{fell_back} of 80 starts did not settle");
 }
 
 #[test]
