@@ -249,10 +249,10 @@ fn plans_obey_their_model_and_their_limits() {
 }
 
 /// The sparse active-set method against clarabel on every preset's body
-/// plan: planned from standing (cold), and re-planned 50 ms into the
-/// settled walk from the plan before (warm, the control loop's case). The
-/// two solve the same QP, so the plans agree to the interior-point
-/// method's accuracy.
+/// plan re-planned 50 ms into the settled walk from the plan before (warm,
+/// the control loop's case): the two solve the same QP, so the plans agree
+/// to the interior-point method's accuracy. Without a plan before (cold)
+/// the default backend is clarabel itself.
 #[test]
 fn active_set_and_clarabel_give_the_same_body_plan() {
     use quadcore::plan::com::QpBackend;
@@ -295,6 +295,10 @@ fn active_set_and_clarabel_give_the_same_body_plan() {
             // tolerance left the trot's feet 57 N apart from the optimum.
             // The costs say which plan is the optimum: never the active
             // set's above clarabel's.
+            if mode == "cold" {
+                assert_eq!(a.cost, c.cost, "{preset:?}: the first plan is clarabel's");
+                assert_eq!(a.iterations, c.iterations);
+            }
             let gap = (a.cost - c.cost) / c.cost.abs().max(1.0);
             assert!(
                 gap < 1e-8,
@@ -330,8 +334,12 @@ fn active_set_and_clarabel_give_the_same_body_plan() {
                 );
             }
             eprintln!("{preset:?} {mode}: cost gap {gap:e}, feet up to {worst_leg:.2} N apart, {} factorizations", a.iterations);
-            // Clarabel's own plan carries no working set; the active set's does.
-            assert!(c.active_rows.iter().all(|&m| m == 0));
+            // Re-planned from the plan before, every preset's working set
+            // settles (the gallop's took partial steps to).
+            assert!(
+                mode == "cold" || !a.fell_back,
+                "{preset:?}: fell back to clarabel"
+            );
             let rows: u32 = a.active_rows.iter().map(|m| m.count_ones()).sum();
             assert!(
                 preset == GaitPreset::Trot || rows > 0 || mode == "cold",

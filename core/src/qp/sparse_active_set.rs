@@ -18,10 +18,11 @@
 //! the same for every working set, and a change of `W` is a numeric
 //! refactorization. The next working set keeps the rows whose multipliers
 //! are positive and adds the rows the solution violates (Hintermueller, Ito
-//! and Kunisch's semismooth Newton step); from a nearly right working set
-//! this ends in one to three factorizations, where an interior-point method
-//! needs fifteen or more. Where the set does not settle, clarabel solves the
-//! problem, so the answer never depends on the method converging.
+//! and Kunisch's semismooth Newton step), moving only the clearly wrong
+//! ones; from a nearly right working set this ends in one to six
+//! factorizations, where an interior-point method needs fifteen or more.
+//! Where the set does not settle, clarabel solves the problem, so the
+//! answer never depends on the method converging.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
@@ -36,6 +37,10 @@ pub struct SparseActiveSetSettings {
     /// Clarabel takes over once this many iterations in a row have moved
     /// no fewer rows than the fewest before them.
     pub patience: u32,
+    /// Each iteration moves only the rows whose violation (or negative
+    /// multiplier), relative to its size, is at least this share of the
+    /// largest: 0 is Hintermueller, Ito and Kunisch's full step.
+    pub step_share: f64,
     /// A row outside `W` counts as violated beyond `tolerance (1 + |b| +
     /// sum |a x|)`; a row in `W` is dropped when its multiplier is below
     /// `-tolerance (1 + max |y_W|)`.
@@ -51,11 +56,12 @@ pub struct SparseActiveSetSettings {
 impl Default for SparseActiveSetSettings {
     fn default() -> Self {
         Self {
-            max_iterations: 15,
+            max_iterations: 20,
             patience: 4,
+            step_share: 0.3,
             tolerance: 1e-11,
             regularization: 1e-10,
-            refinement_steps: 8,
+            refinement_steps: 4,
         }
     }
 }
@@ -74,6 +80,7 @@ pub struct WarmSolution {
 }
 
 /// Rows of a sparse matrix, each sorted by column with repeats summed.
+#[derive(Clone)]
 struct Rows {
     start: Vec<usize>,
     col: Vec<usize>,
@@ -81,27 +88,49 @@ struct Rows {
 }
 
 impl Rows {
+    /// From `(row, column, value)` entries in any order: bucketed by row
+    /// (the problems add theirs row by row, a few entries each), each row's
+    /// few entries then sorted by column.
     fn of(rows: usize, entries: &[(usize, usize, f64)]) -> Self {
-        let mut t: Vec<(usize, usize, f64)> = entries.to_vec();
-        t.sort_unstable_by_key(|&(r, c, _)| (r, c));
-        let mut start = Vec::with_capacity(rows + 1);
-        let (mut col, mut val) = (Vec::with_capacity(t.len()), Vec::with_capacity(t.len()));
-        let mut k = 0;
-        for r in 0..rows {
-            start.push(col.len());
-            while k < t.len() && t[k].0 == r {
-                let c = t[k].1;
-                let mut v = 0.0;
-                while k < t.len() && t[k].0 == r && t[k].1 == c {
-                    v += t[k].2;
-                    k += 1;
-                }
-                col.push(c);
-                val.push(v);
-            }
+        let mut start = vec![0usize; rows + 1];
+        for &(r, _, _) in entries {
+            start[r + 1] += 1;
         }
-        start.push(col.len());
-        Self { start, col, val }
+        for r in 0..rows {
+            start[r + 1] += start[r];
+        }
+        let mut next = start.clone();
+        let mut bucket = vec![(0usize, 0.0f64); entries.len()];
+        for &(r, c, v) in entries {
+            bucket[next[r]] = (c, v);
+            next[r] += 1;
+        }
+        let (mut col, mut val) = (
+            Vec::with_capacity(entries.len()),
+            Vec::with_capacity(entries.len()),
+        );
+        let mut merged = Vec::with_capacity(rows + 1);
+        merged.push(0);
+        for r in 0..rows {
+            let row = &mut bucket[start[r]..start[r + 1]];
+            row.sort_unstable_by_key(|e| e.0);
+            for &(c, v) in row.iter() {
+                if col.len() > merged[r] && col.last() == Some(&c) {
+                    if let Some(last) = val.last_mut() {
+                        *last += v;
+                    }
+                } else {
+                    col.push(c);
+                    val.push(v);
+                }
+            }
+            merged.push(col.len());
+        }
+        Self {
+            start: merged,
+            col,
+            val,
+        }
     }
 
     fn len(&self) -> usize {
@@ -173,18 +202,16 @@ struct Scaled {
 impl Scaled {
     fn of(p: &SparseQp) -> Self {
         let n = p.n;
-        let mut upper: Vec<(usize, usize, f64)> = p
+        // The upper triangle by columns: as rows of the transpose.
+        let by_column: Vec<(usize, usize, f64)> = p
             .hessian
             .iter()
-            .map(|&(r, c, v)| if r > c { (c, r, v) } else { (r, c, v) })
+            .map(|&(r, c, v)| if r > c { (r, c, v) } else { (c, r, v) })
             .collect();
-        upper.sort_unstable_by_key(|&(r, c, _)| (c, r));
-        let mut hessian: Vec<(usize, usize, f64)> = Vec::with_capacity(upper.len());
-        for (r, c, v) in upper {
-            match hessian.last_mut() {
-                Some(last) if last.0 == r && last.1 == c => last.2 += v,
-                _ => hessian.push((r, c, v)),
-            }
+        let columns = Rows::of(n, &by_column);
+        let mut hessian: Vec<(usize, usize, f64)> = Vec::with_capacity(columns.col.len());
+        for c in 0..n {
+            hessian.extend(columns.row(c).map(|(r, v)| (r, c, v)));
         }
         let mut scale = vec![1.0; n];
         for &(r, c, v) in &hessian {
@@ -199,7 +226,7 @@ impl Scaled {
         let (meq, min) = (p.b_eq.len(), p.b_in.len());
         let ineq_original = Rows::of(min, &p.a_in);
         let mut eq = Rows::of(meq, &p.a_eq);
-        let mut ineq = Rows::of(min, &p.a_in);
+        let mut ineq = ineq_original.clone();
         let mut b_eq = p.b_eq.clone();
         let mut b_in = p.b_in.clone();
         eq.equilibrate(&scale, &mut b_eq);
@@ -349,6 +376,16 @@ fn residual(p: &Scaled, active: &[bool], z: &[f64], r: &mut [f64]) {
 /// regularized compromise between rows that contradict each other.
 const CONSISTENT: f64 = 1e-6;
 
+/// The inequality rows of `problem` that `x` (an interior-point solution)
+/// meets to within 1e-6 of their size: the working set to start the next
+/// problem of a sequence from.
+pub fn tight_rows(problem: &SparseQp, x: &[f64]) -> Vec<bool> {
+    let rows = Rows::of(problem.b_in.len(), &problem.a_in);
+    (0..problem.b_in.len())
+        .map(|i| rows.relative_slack(&problem.b_in, i, x) > -1e-6)
+        .collect()
+}
+
 /// Solves `problem` from the working set `warm` (one flag per inequality
 /// row; shorter or empty: the missing rows start outside it). `order`
 /// gives the elimination order of the KKT system: a key per variable, then
@@ -384,10 +421,7 @@ pub fn solve_sparse_warm(
     }
     let sol = solve_sparse(problem, &QpSettings::default())?;
     let x: Vec<f64> = sol.x.iter().copied().collect();
-    let rows = &scaled.ineq_original;
-    let active = (0..min)
-        .map(|i| rows.relative_slack(&problem.b_in, i, &x) > -1e-6)
-        .collect();
+    let active = tight_rows(problem, &x);
     Ok(WarmSolution {
         x,
         active,
@@ -412,8 +446,20 @@ fn active_set_iterations(
     let mut builder = QDLDLSettingsBuilder::default();
     builder.Dsigns(signs);
     if !order.is_empty() {
-        let mut perm: Vec<usize> = (0..dim).collect();
-        perm.sort_by_key(|&i| order[i]);
+        // Bucketed by key, ties in index order.
+        let keys = order.iter().copied().max().map_or(0, |k| k as usize + 1);
+        let mut start = vec![0usize; keys + 1];
+        for &k in order {
+            start[k as usize + 1] += 1;
+        }
+        for k in 0..keys {
+            start[k + 1] += start[k];
+        }
+        let mut perm = vec![0usize; dim];
+        for (i, &k) in order.iter().enumerate() {
+            perm[start[k as usize]] = i;
+            start[k as usize] += 1;
+        }
         builder.perm(perm);
     }
     let opts = builder.build().ok()?;
@@ -438,7 +484,7 @@ fn active_set_iterations(
             z.iter_mut().zip(&r).for_each(|(zi, ri)| *zi += ri);
             residual(p, active, &z, &mut r);
             let now = max_abs(&r);
-            if now <= 1e-15 * (1.0 + size) || now > 0.5 * last {
+            if now <= 1e-13 * (1.0 + size) || now > 0.5 * last {
                 break;
             }
             last = now;
@@ -482,6 +528,16 @@ fn active_set_iterations(
         // number of rows it moves has not reached a new low for `patience`
         // iterations, clarabel is cheaper.
         let moves = add.len() + drop.len();
+        // Only the clearly wrong rows move: a full step swaps the rows
+        // that are barely wrong back and forth (the gallop's single feet
+        // never settled that way; 17 of the tests' 80 random starts fell
+        // back to clarabel, 6 with this).
+        let big = add
+            .iter()
+            .chain(drop.iter())
+            .fold(0.0f64, |m, e| m.max(e.1));
+        add.retain(|e| e.1 >= s.step_share * big);
+        drop.retain(|e| e.1 >= s.step_share * big);
         if moves < fewest.0 {
             fewest = (moves, iteration);
         } else if iteration - fewest.1 >= s.patience {

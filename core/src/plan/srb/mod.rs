@@ -89,6 +89,8 @@ pub struct SrbPlan {
     pub active_rows: Vec<u64>,
     /// The force plan's QP objective (relative: for comparing solvers).
     pub cost: f64,
+    /// The active set did not settle and clarabel solved the QP.
+    pub fell_back: bool,
 }
 
 impl SrbPlan {
@@ -294,9 +296,9 @@ pub fn start_of(plan: &MotionPlan) -> SrbState {
 
 /// The active rows `previous` (a body plan and the time shift to it, as
 /// for [`steps_of`]) had at each of `steps`' middles: where a re-plan's QP
-/// starts. Empty without a previous plan.
+/// starts. Empty without a previous plan (or one without masks).
 pub fn warm_rows(steps: &[SrbStep], previous: Option<(&SrbPlan, f64)>) -> Vec<u64> {
-    let Some((prev, shift)) = previous else {
+    let Some((prev, shift)) = previous.filter(|(p, _)| !p.active_rows.is_empty()) else {
         return Vec::new();
     };
     let end = prev.times.last().copied().unwrap_or(0.0);
@@ -306,7 +308,7 @@ pub fn warm_rows(steps: &[SrbStep], previous: Option<(&SrbPlan, f64)>) -> Vec<u6
         .map(|s| {
             let mid = t + 0.5 * s.duration + shift;
             t += s.duration;
-            if mid > end || prev.active_rows.is_empty() {
+            if mid > end {
                 0
             } else {
                 prev.active_rows[prev.step_at(mid)]
@@ -343,9 +345,14 @@ pub fn plan_steps(
         steps,
         x0,
         previous,
+        // From standing (no plan before) the active set has nothing to start
+        // from: from no rows it took up to 20 factorizations (the flying
+        // trot's did not settle, 6.2 ms against clarabel's 4.6) and the
+        // page's first pace plan twice clarabel's time. Clarabel makes the
+        // first plan, and its tight rows start the next.
         match settings.backend {
-            QpBackend::ActiveSet => Some(warm),
-            QpBackend::Clarabel => None,
+            QpBackend::ActiveSet if !warm.is_empty() => Some(warm),
+            _ => None,
         },
     )?;
     let mut times = Vec::with_capacity(steps.len() + 1);
@@ -379,6 +386,7 @@ pub fn plan_steps(
         iterations: solved.iterations,
         active_rows: solved.active_rows,
         cost: solved.cost,
+        fell_back: solved.fell_back,
     })
 }
 

@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, SVector, Vector3};
 
 use super::dynamics::transition;
 use super::model::{SrbModel, SrbState, STATE};
-use crate::qp::sparse_active_set::{solve_sparse_warm, SparseActiveSetSettings};
+use crate::qp::sparse_active_set::{solve_sparse_warm, tight_rows, SparseActiveSetSettings};
 use crate::qp::{solve_sparse, QpError, QpSettings, SparseQp};
 
 /// One step of the horizon: the forces are held over it.
@@ -337,11 +337,14 @@ pub struct Solved {
     pub active_rows: Vec<u64>,
     /// The QP's objective at the solution (scaled by its `COST_SCALE`).
     pub cost: f64,
+    /// The active set did not settle and clarabel solved the QP.
+    pub fell_back: bool,
 }
 
 /// Plans the forces over `steps` from `x0`. With `warm`, a mask per step of
-/// the rows expected active ([`row_bit`]; shorter or empty: none), the
-/// sparse active-set method solves the QP from there; without, clarabel.
+/// the rows expected active ([`row_bit`]; shorter: none), the sparse
+/// active-set method solves the QP from there; without, clarabel, whose
+/// tight rows are the plan's active rows for the next plan to start from.
 #[allow(clippy::too_many_arguments)]
 pub fn solve(
     model: &SrbModel,
@@ -360,7 +363,7 @@ pub fn solve(
     add_dynamics(&mut qp, &l, steps, model, &x0.to_vector());
     add_contact_constraints(&mut qp, &mut l, steps, model, torque_share);
     add_landing_constraints(&mut qp, &mut l, landing_band);
-    let (x, iterations, active) = match warm {
+    let (x, iterations, active, fell_back) = match warm {
         Some(warm) => {
             let start: Vec<bool> = l
                 .rows
@@ -369,11 +372,13 @@ pub fn solve(
                 .collect();
             let order = l.elimination_order();
             let sol = solve_sparse_warm(&qp, &start, &order, &SparseActiveSetSettings::default())?;
-            (sol.x, sol.iterations, sol.active)
+            (sol.x, sol.iterations, sol.active, sol.fell_back)
         }
         None => {
             let sol = solve_sparse(&qp, &QpSettings::default())?;
-            (sol.x.iter().copied().collect(), sol.iterations, Vec::new())
+            let x: Vec<f64> = sol.x.iter().copied().collect();
+            let tight = tight_rows(&qp, &x);
+            (x, sol.iterations, tight, false)
         }
     };
     let mut active_rows = vec![0u64; l.steps];
@@ -405,5 +410,6 @@ pub fn solve(
         iterations,
         active_rows,
         cost: qp.objective(x),
+        fell_back,
     })
 }
