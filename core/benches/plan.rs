@@ -85,6 +85,29 @@ fn main() {
         ) else {
             continue;
         };
+        // The whole re-plan as the control loop makes it (point-mass CoM
+        // SQP and body plan, both warm): what the real-time budget asks.
+        let runs = 30;
+        let mut times = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let t = Instant::now();
+            let p = plan_motion(
+                &robot,
+                &gait,
+                &s.start,
+                &cmd,
+                &settings,
+                Some((&s.previous, s.shift)),
+            )
+            .expect("plans again");
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            assert!(p.body.is_some());
+        }
+        let (median, p99) = stats(times);
+        println!(
+            "{{\"gait\":\"{}\",\"replan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
+            preset.name()
+        );
         for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
             let body = SrbSettings { backend, ..body };
             for warm in [false, true] {

@@ -87,6 +87,35 @@ fn wasm_timings() {
             preset.name()
         );
     }
+    // Every preset re-planned as the control loop does: the walk settled,
+    // planned again 50 ms after the plan before, warm from it.
+    for preset in GaitPreset::ALL {
+        let gait = Gait::preset(preset);
+        let s = quadcore::plan::verdict::settle(
+            &robot,
+            &DEFAULT_STANDING_JOINTS,
+            &gait,
+            &cmd,
+            &settings,
+        )
+        .expect("settles");
+        let warm = Some((&s.previous, s.shift));
+        let n = 30;
+        let mut times = Vec::with_capacity(n);
+        for _ in 0..n {
+            let t0 = now_ms();
+            let plan = plan_motion(&robot, &gait, &s.start, &cmd, &settings, warm).expect("plans");
+            times.push(now_ms() - t0);
+            assert!(plan.body.is_some());
+        }
+        times.sort_by(f64::total_cmp);
+        let median = times[n / 2];
+        let p99 = times[((n - 1) as f64 * 0.99).round() as usize];
+        console_log!(
+            "wasm-bench {{\"name\":\"replan_{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
+            preset.name()
+        );
+    }
     let q = robot.standing_configuration(&DEFAULT_STANDING_JOINTS, 0.0);
     let u = vec![0.0; 18];
     let mut wbc = WholeBodyController::new(&robot, WbcSettings::default());
