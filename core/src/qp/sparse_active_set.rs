@@ -18,7 +18,7 @@
 //! the same for every working set, and a change of `W` is a numeric
 //! refactorization. The next working set keeps the rows whose multipliers
 //! are positive and adds the rows the solution violates (Hintermueller, Ito
-//! and Kunisch's semismooth Newton step), moving only the clearly wrong
+//! and Kunisch's semismooth Newton step), adding only the clearly violated
 //! ones; from a nearly right working set this ends in one to six
 //! factorizations, where an interior-point method needs fifteen or more.
 //! Where the set does not settle, clarabel solves the problem, so the
@@ -37,9 +37,9 @@ pub struct SparseActiveSetSettings {
     /// Clarabel takes over once this many iterations in a row have moved
     /// no fewer rows than the fewest before them.
     pub patience: u32,
-    /// Each iteration moves only the rows whose violation (or negative
-    /// multiplier), relative to its size, is at least this share of the
-    /// largest: 0 is Hintermueller, Ito and Kunisch's full step.
+    /// Each iteration adds only the rows whose violation, relative to its
+    /// size, is at least this share of the largest violation or negative
+    /// multiplier: 0 is Hintermueller, Ito and Kunisch's full step.
     pub step_share: f64,
     /// A row outside `W` counts as violated beyond `tolerance (1 + |b| +
     /// sum |a x|)`; a row in `W` is dropped when its multiplier is below
@@ -528,16 +528,17 @@ fn active_set_iterations(
         // number of rows it moves has not reached a new low for `patience`
         // iterations, clarabel is cheaper.
         let moves = add.len() + drop.len();
-        // Only the clearly wrong rows move: a full step swaps the rows
+        // Only the clearly violated rows join: a full step swaps the rows
         // that are barely wrong back and forth (the gallop's single feet
         // never settled that way; 17 of the tests' 80 random starts fell
-        // back to clarabel, 6 with this).
+        // back to clarabel, 9 with this). Every row with a negative
+        // multiplier leaves: held back too, the pace took 5 factorizations
+        // instead of 3 and the gallop 15 instead of 10.
         let big = add
             .iter()
             .chain(drop.iter())
             .fold(0.0f64, |m, e| m.max(e.1));
         add.retain(|e| e.1 >= s.step_share * big);
-        drop.retain(|e| e.1 >= s.step_share * big);
         if moves < fewest.0 {
             fewest = (moves, iteration);
         } else if iteration - fewest.1 >= s.patience {
