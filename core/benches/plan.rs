@@ -17,13 +17,24 @@ use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCo
 use quadcore::plan::srb::{plan_srb, SrbSettings};
 use quadcore::plan::verdict::settle;
 
-fn stats(mut v: Vec<f64>) -> (f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (
-        v[v.len() / 2],
-        v[((v.len() - 1) as f64 * 0.99).round() as usize],
-    )
+/// Calls `f` `RUNS` times: the median and p99 of its wall time (ms) and
+/// its last result.
+fn timed<T>(mut f: impl FnMut() -> T) -> (f64, f64, T) {
+    let mut times = Vec::with_capacity(RUNS);
+    let mut last = None;
+    for _ in 0..RUNS {
+        let t = Instant::now();
+        let r = f();
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        last = Some(r);
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[RUNS / 2];
+    let p99 = times[((RUNS - 1) as f64 * 0.99).round() as usize];
+    (median, p99, last.expect("RUNS > 0"))
 }
+
+const RUNS: usize = 30;
 
 fn main() {
     let robot = default_robot();
@@ -42,19 +53,13 @@ fn main() {
                 println!("{{\"gait\":\"{}\",\"error\":true}}", preset.name());
                 continue;
             };
-            let runs = 30;
             for warm in [false, true] {
-                let mut times = Vec::with_capacity(runs);
-                let mut iterations = 0;
-                for _ in 0..runs {
-                    let t = Instant::now();
-                    let w = if warm { Some((&first, 0.0)) } else { None };
-                    let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, w)
-                        .expect("plans once, plans again");
-                    times.push(t.elapsed().as_secs_f64() * 1e3);
-                    iterations = plan.com.iterations;
-                }
-                let (median, p99) = stats(times);
+                let w = if warm { Some((&first, 0.0)) } else { None };
+                let (median, p99, plan) = timed(|| {
+                    plan_motion(&robot, &gait, &start, &cmd, &settings, w)
+                        .expect("plans once, plans again")
+                });
+                let iterations = plan.com.iterations;
                 println!(
                     "{{\"gait\":\"{}\",\"backend\":\"{backend:?}\",\"start\":\"{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"sqp_iterations\":{iterations},\"variables\":{},\"equalities\":{},\"inequalities\":{}}}",
                     preset.name(),
@@ -87,11 +92,8 @@ fn main() {
         };
         // The whole re-plan as the control loop makes it (point-mass CoM
         // SQP and body plan, both warm): what the real-time budget asks.
-        let runs = 30;
-        let mut times = Vec::with_capacity(runs);
-        for _ in 0..runs {
-            let t = Instant::now();
-            let p = plan_motion(
+        let (median, p99, replanned) = timed(|| {
+            plan_motion(
                 &robot,
                 &gait,
                 &s.start,
@@ -99,11 +101,9 @@ fn main() {
                 &settings,
                 Some((&s.previous, s.shift)),
             )
-            .expect("plans again");
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-            assert!(p.body.is_some());
-        }
-        let (median, p99) = stats(times);
+            .expect("plans again")
+        });
+        assert!(replanned.body.is_some());
         println!(
             "{{\"gait\":\"{}\",\"replan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
             preset.name()
@@ -117,18 +117,11 @@ fn main() {
                     .as_ref()
                     .filter(|_| warm)
                     .map(|b| (b, s.shift));
-                let runs = 30;
-                let mut times = Vec::with_capacity(runs);
-                let (mut steps, mut iterations) = (0, 0);
-                for _ in 0..runs {
-                    let t = Instant::now();
-                    let b = plan_srb(&robot, &model, &body, settings.com_height, &plan, previous)
-                        .expect("a body plan");
-                    times.push(t.elapsed().as_secs_f64() * 1e3);
-                    steps = b.steps();
-                    iterations = b.iterations;
-                }
-                let (median, p99) = stats(times);
+                let (median, p99, b) = timed(|| {
+                    plan_srb(&robot, &model, &body, settings.com_height, &plan, previous)
+                        .expect("a body plan")
+                });
+                let (steps, iterations) = (b.steps(), b.iterations);
                 println!(
                     "{{\"gait\":\"{}\",\"body_plan\":true,\"backend\":\"{backend:?}\",\"start\":\"{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"steps\":{steps},\"iterations\":{iterations}}}",
                     preset.name(),

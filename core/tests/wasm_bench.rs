@@ -36,6 +36,24 @@ fn now_ms() -> f64 {
     }
 }
 
+/// Calls `f` 30 times: the median and p99 of its wall time (ms) and its
+/// last result.
+fn timed<T>(mut f: impl FnMut() -> T) -> (f64, f64, T) {
+    const N: usize = 30;
+    let mut times = Vec::with_capacity(N);
+    let mut last = None;
+    for _ in 0..N {
+        let t0 = now_ms();
+        let r = f();
+        times.push(now_ms() - t0);
+        last = Some(r);
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[N / 2];
+    let p99 = times[((N - 1) as f64 * 0.99).round() as usize];
+    (median, p99, last.expect("N > 0"))
+}
+
 #[wasm_bindgen_test]
 fn wasm_timings() {
     let (robot, start, settings) = default_planning();
@@ -70,18 +88,9 @@ fn wasm_timings() {
     // Every preset, cold (no warm start), per call: median and p99, SQP iterations.
     for preset in GaitPreset::ALL {
         let gait = Gait::preset(preset);
-        let n = 30;
-        let mut times = Vec::with_capacity(n);
-        let mut iterations = 0;
-        for _ in 0..n {
-            let t0 = now_ms();
-            let plan = plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("plans");
-            times.push(now_ms() - t0);
-            iterations = plan.com.iterations;
-        }
-        times.sort_by(f64::total_cmp);
-        let median = times[n / 2];
-        let p99 = times[((n - 1) as f64 * 0.99).round() as usize];
+        let (median, p99, plan) =
+            timed(|| plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("plans"));
+        let iterations = plan.com.iterations;
         console_log!(
             "wasm-bench {{\"name\":\"plan_{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3},\"sqp_iterations\":{iterations}}}",
             preset.name()
@@ -100,17 +109,9 @@ fn wasm_timings() {
         )
         .expect("settles");
         let warm = Some((&s.previous, s.shift));
-        let n = 30;
-        let mut times = Vec::with_capacity(n);
-        for _ in 0..n {
-            let t0 = now_ms();
-            let plan = plan_motion(&robot, &gait, &s.start, &cmd, &settings, warm).expect("plans");
-            times.push(now_ms() - t0);
-            assert!(plan.body.is_some());
-        }
-        times.sort_by(f64::total_cmp);
-        let median = times[n / 2];
-        let p99 = times[((n - 1) as f64 * 0.99).round() as usize];
+        let (median, p99, plan) =
+            timed(|| plan_motion(&robot, &gait, &s.start, &cmd, &settings, warm).expect("plans"));
+        assert!(plan.body.is_some());
         console_log!(
             "wasm-bench {{\"name\":\"replan_{}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
             preset.name()

@@ -159,22 +159,21 @@ impl Rows {
     }
 
     /// Each column `c` times `scale[c]`, each row then divided by its
-    /// largest entry (returned, 1 for an empty row) with `b`.
-    fn equilibrate(&mut self, scale: &[f64], b: &mut [f64]) -> Vec<f64> {
-        (0..self.len())
-            .map(|r| {
-                let span = self.start[r]..self.start[r + 1];
-                let mut big = 0.0f64;
-                for k in span.clone() {
-                    self.val[k] *= scale[self.col[k]];
-                    big = big.max(self.val[k].abs());
-                }
-                let w = if big > 0.0 { 1.0 / big } else { 1.0 };
+    /// largest entry (an empty row left as it is), with `b`.
+    fn equilibrate(&mut self, scale: &[f64], b: &mut [f64]) {
+        for (r, b) in b.iter_mut().enumerate().take(self.len()) {
+            let span = self.start[r]..self.start[r + 1];
+            let mut big = 0.0f64;
+            for k in span.clone() {
+                self.val[k] *= scale[self.col[k]];
+                big = big.max(self.val[k].abs());
+            }
+            if big > 0.0 {
+                let w = 1.0 / big;
                 self.val[span].iter_mut().for_each(|v| *v *= w);
-                b[r] *= w;
-                w
-            })
-            .collect()
+                *b *= w;
+            }
+        }
     }
 }
 
@@ -430,6 +429,25 @@ pub fn solve_sparse_warm(
     })
 }
 
+/// The indices sorted by their keys, ties in index order (bucketed: the
+/// keys are a horizon's few stages): the permutation QDLDL eliminates in.
+fn permutation_of(order: &[u32]) -> Vec<usize> {
+    let keys = order.iter().copied().max().map_or(0, |k| k as usize + 1);
+    let mut start = vec![0usize; keys + 1];
+    for &k in order {
+        start[k as usize + 1] += 1;
+    }
+    for k in 0..keys {
+        start[k + 1] += start[k];
+    }
+    let mut perm = vec![0usize; order.len()];
+    for (i, &k) in order.iter().enumerate() {
+        perm[start[k as usize]] = i;
+        start[k as usize] += 1;
+    }
+    perm
+}
+
 /// The iterations from `active`; `None` where they do not settle within
 /// the settings' count or the factorization fails.
 fn active_set_iterations(
@@ -446,21 +464,7 @@ fn active_set_iterations(
     let mut builder = QDLDLSettingsBuilder::default();
     builder.Dsigns(signs);
     if !order.is_empty() {
-        // Bucketed by key, ties in index order.
-        let keys = order.iter().copied().max().map_or(0, |k| k as usize + 1);
-        let mut start = vec![0usize; keys + 1];
-        for &k in order {
-            start[k as usize + 1] += 1;
-        }
-        for k in 0..keys {
-            start[k + 1] += start[k];
-        }
-        let mut perm = vec![0usize; dim];
-        for (i, &k) in order.iter().enumerate() {
-            perm[start[k as usize]] = i;
-            start[k as usize] += 1;
-        }
-        builder.perm(perm);
+        builder.perm(permutation_of(order));
     }
     let opts = builder.build().ok()?;
     let mut ldl = QDLDLFactorisation::new(&kkt.matrix, Some(opts)).ok()?;
@@ -528,6 +532,11 @@ fn active_set_iterations(
         // number of rows it moves has not reached a new low for `patience`
         // iterations, clarabel is cheaper.
         let moves = add.len() + drop.len();
+        if moves < fewest.0 {
+            fewest = (moves, iteration);
+        } else if iteration - fewest.1 >= s.patience {
+            return None;
+        }
         // Only the clearly violated rows join: a full step swaps the rows
         // that are barely wrong back and forth (the gallop's single feet
         // never settled that way; 17 of the tests' 80 random starts fell
@@ -539,11 +548,6 @@ fn active_set_iterations(
             .chain(drop.iter())
             .fold(0.0f64, |m, e| m.max(e.1));
         add.retain(|e| e.1 >= s.step_share * big);
-        if moves < fewest.0 {
-            fewest = (moves, iteration);
-        } else if iteration - fewest.1 >= s.patience {
-            return None;
-        }
         indices.clear();
         values.clear();
         for &(i, _) in add.iter().chain(drop.iter()) {

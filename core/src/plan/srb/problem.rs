@@ -85,7 +85,7 @@ struct Layout {
 /// pyramid's four faces, then each joint's torque row up and down), then
 /// the landing's three rows. The masks carry a plan's active set to the
 /// next re-plan by time ([`super::SrbPlan::active_rows`]).
-pub(crate) fn row_bit(leg: usize, row: usize) -> u8 {
+fn row_bit(leg: usize, row: usize) -> u8 {
     (10 * leg + row) as u8
 }
 
