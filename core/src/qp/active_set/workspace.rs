@@ -46,6 +46,9 @@ pub(super) struct Workspace {
     pub(super) sparse_col: Vec<usize>,
     pub(super) sparse_val: Vec<f64>,
     pub(super) sparse: bool,
+    /// The inequality row `np` holds, where its nonzeros are kept
+    /// (`sparse`): `J^T np` then reads only their rows of `J`.
+    pub(super) np_row: Option<usize>,
     /// The working set's state after the equalities, kept while the caller
     /// promises the same Hessian factor and `A_eq` ([`Workspace::equalities`]).
     pub(super) equalities: EqualityStage,
@@ -182,6 +185,7 @@ impl Workspace {
     #[inline]
     pub(super) fn load_normal(&mut self, p: &QpView<'_>, c: usize) {
         let n = self.n;
+        self.np_row = (self.sparse && c >= self.m_eq).then(|| c - self.m_eq);
         if c < self.m_eq {
             let m = self.m_eq;
             let a = p.a_eq;
@@ -215,9 +219,21 @@ impl Workspace {
         let q = self.active.len();
         let np = &self.np[..n];
         let (mut all, mut free) = (0.0, 0.0);
+        // A sparse row's nonzeros (negated: `np` is in `n^T x >= b` form).
+        let nonzeros = self.np_row.map(|i| {
+            let span = self.sparse_start[i]..self.sparse_start[i + 1];
+            (&self.sparse_col[span.clone()], &self.sparse_val[span])
+        });
         for k in 0..n {
             let col = &self.j[k * n..(k + 1) * n];
-            let v: f64 = dot(col, np);
+            let v: f64 = match nonzeros {
+                Some((cols, vals)) => -cols
+                    .iter()
+                    .zip(vals)
+                    .map(|(&i, &a)| col[i] * a)
+                    .sum::<f64>(),
+                None => dot(col, np),
+            };
             self.d[k] = v;
             all += v * v;
             if k >= q {
