@@ -37,11 +37,11 @@
 //! touchdown. If `h >= l_max` (or the hip is below the terrain) the radius is
 //! [`FootholdParams::min_radius`] and [`FootholdPlan::height_warning`] is set.
 //!
-//! [`optimize_footholds`] solves the QP with `quadcore::qp` (clarabel). The
-//! cost is separable per foot and isotropic, so the optimum is also the
+//! The cost is separable per foot and isotropic, so the optimum is the
 //! Euclidean projection of each `r_k` onto its polygon:
-//! [`optimize_footholds_projection`] computes that in closed form (a fast path
-//! that agrees with the QP to its tolerance).
+//! [`optimize_footholds_projection`] computes that in closed form, and the
+//! planner calls it. [`optimize_footholds`] solves the same QP with
+//! `quadcore::qp` (clarabel), the independent check the tests hold it to.
 
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};

@@ -7,7 +7,9 @@ use nalgebra::{Vector2, Vector3};
 use super::com::{
     plan_com_warm, ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference,
 };
-use super::foothold::{optimize_footholds, FootholdError, FootholdInput, FootholdParams};
+use super::foothold::{
+    optimize_footholds_projection, FootholdError, FootholdInput, FootholdParams,
+};
 use super::srb::{plan_srb, SrbModel, SrbPlan, SrbSettings};
 use super::swing::{SwingError, SwingPoint, SwingTrajectory};
 use super::tilt::{TiltModel, TiltPlan};
@@ -456,7 +458,7 @@ pub fn plan_motion(
             previous: None,
             terrain_height: 0.0,
         };
-        let plan = optimize_footholds(&input, &foothold_params)?;
+        let plan = optimize_footholds_projection(&input, &foothold_params)?;
         for leg in 0..4 {
             if k < touchdown_times[leg].len() {
                 // A foot already down that "touches down" at the very start stays where it is.
