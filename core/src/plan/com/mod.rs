@@ -98,7 +98,7 @@ pub struct ComOptions {
     pub max_iterations: usize,
     /// SQP stops when no sample moves by more than this (m).
     pub step_tolerance: f64,
-    /// After convergence the ZMP is checked on a grid eight times finer than the
+    /// After each QP the ZMP is checked on a grid eight times finer than the
     /// samples; where it leaves its polygon by more than `dense_tolerance` (m)
     /// the time becomes a new constraint sample, at most `max_refinements` rounds.
     pub dense_tolerance: f64,

@@ -268,28 +268,38 @@ fn run_sqp(
             .map(|prev| step_size(vars, samples, prev, &sol.x) < options.step_tolerance)
             .unwrap_or(false);
         iterate = Some(sol.x);
-        if converged || iterations >= options.max_iterations.max(1) + refinements {
-            if refinements >= options.max_refinements {
-                break;
+        // The dense check runs after every QP, not only once the SQP has
+        // converged: the times it adds then shape the iterations still to
+        // come instead of starting a round of their own (each round took
+        // two more QPs: one to move, one to confirm).
+        let mut refined = false;
+        if refinements < options.max_refinements {
+            if let Some(x) = iterate.as_ref() {
+                let extra: Vec<Sample> = dense_violations(
+                    segments,
+                    vars,
+                    samples,
+                    x,
+                    options.gravity,
+                    8,
+                    options.dense_tolerance,
+                )
+                .into_iter()
+                .filter(|e| {
+                    !zmp_samples
+                        .iter()
+                        .any(|s| s.segment == e.segment && (s.t - e.t).abs() < 1e-9)
+                })
+                .collect();
+                if !extra.is_empty() {
+                    zmp_samples.extend(extra);
+                    refinements += 1;
+                    refined = true;
+                }
             }
-            let x = iterate
-                .as_ref()
-                .map(|x| x.clone_owned())
-                .unwrap_or_else(|| DVector::zeros(vars.n));
-            let extra = dense_violations(
-                segments,
-                vars,
-                samples,
-                &x,
-                options.gravity,
-                8,
-                options.dense_tolerance,
-            );
-            if extra.is_empty() {
-                break;
-            }
-            zmp_samples.extend(extra);
-            refinements += 1;
+        }
+        if !refined && (converged || iterations >= options.max_iterations.max(1) + refinements) {
+            break;
         }
     }
     Ok(Solved {
