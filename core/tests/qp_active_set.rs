@@ -448,6 +448,50 @@ fn sparse_inequality_rows_match_clarabel() {
     );
 }
 
+/// Equality rows with at most three nonzeros each (the CoM plan's junctions
+/// touch two splines): the solver reads their nonzeros only when it brings
+/// them into the working set, and must find what clarabel finds, with sparse
+/// and with dense inequality rows.
+#[test]
+fn sparse_equality_rows_match_clarabel() {
+    let mut rng = Rng(227);
+    let mut solver = ActiveSetSolver::new(2, 0, 0);
+    for &n in &[12usize, 20, 40] {
+        for case in 0..40 {
+            let m_eq = 1 + rng.below(n / 2);
+            let m_in = 2 * n;
+            let mut qp = random_qp(&mut rng, n, m_eq, m_in);
+            for i in 0..m_eq {
+                let keep = [rng.below(n), rng.below(n), rng.below(n)];
+                for k in 0..n {
+                    if !keep.contains(&k) {
+                        qp.a_eq[(i, k)] = 0.0;
+                    }
+                }
+            }
+            if case % 2 == 0 {
+                for i in 0..m_in {
+                    let keep = [rng.below(n), rng.below(n), rng.below(n)];
+                    for k in 0..n {
+                        if !keep.contains(&k) {
+                            qp.a_in[(i, k)] = 0.0;
+                        }
+                    }
+                }
+            }
+            let x0 = rng.vector(n);
+            qp.b_eq = &qp.a_eq * &x0;
+            let margins = DVector::from_fn(m_in, |_, _| rng.uniform() - 0.2);
+            qp.b_in = &qp.a_in * &x0 + margins.map(|v: f64| v.max(0.0));
+            let expected = reference(&qp);
+            let s = solver.solve(&qp).expect("active set solves a feasible QP");
+            let what = format!("sparse equalities, n {n} m_eq {m_eq} m_in {m_in}");
+            assert_same_objective(s.objective, expected.objective, 1e-8, &what);
+            assert_kkt(&qp, &s, 1e-8, &what);
+        }
+    }
+}
+
 /// A sequence of problems that share the Hessian and `A_eq` (an SQP's
 /// linearizations): with the equalities kept, every solve after the first
 /// starts from their stored elimination and answers as a fresh solver does,

@@ -19,6 +19,7 @@ impl Workspace {
         self.active_flag[..min].fill(false);
         let dep2 = st.dependency_tolerance * st.dependency_tolerance;
         if !self.restore_equalities() {
+            self.load_equality_rows(p.a_eq, n, meq);
             self.j[..n * n].copy_from_slice(&j0[..n * n]);
             self.active.clear();
             self.u.clear();

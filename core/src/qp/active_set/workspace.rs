@@ -13,6 +13,8 @@ pub(super) struct Workspace {
     pub(super) cap_n: usize,
     pub(super) cap_eq: usize,
     pub(super) cap_in: usize,
+    /// The `n` the equality rows' nonzeros have room for.
+    pub(super) cap_n_eq: usize,
     pub(super) n: usize,
     pub(super) m_eq: usize,
     pub(super) m_in: usize,
@@ -46,9 +48,15 @@ pub(super) struct Workspace {
     pub(super) sparse_col: Vec<usize>,
     pub(super) sparse_val: Vec<f64>,
     pub(super) sparse: bool,
-    /// The inequality row `np` holds, where its nonzeros are kept
-    /// (`sparse`): `J^T np` then reads only their rows of `J`.
-    pub(super) np_row: Option<usize>,
+    /// The equality rows' nonzeros, kept as the inequalities' are where the
+    /// rows are mostly zeros (`eq_sparse`, loaded with the equalities).
+    pub(super) eq_start: Vec<usize>,
+    pub(super) eq_col: Vec<usize>,
+    pub(super) eq_val: Vec<f64>,
+    pub(super) eq_sparse: bool,
+    /// Where the nonzeros of the constraint `np` holds are kept, if they
+    /// are: `J^T np` then reads only their rows of `J`.
+    pub(super) np_sparse: SparseNormal,
     /// The working set's state after the equalities, kept while the caller
     /// promises the same Hessian factor and `A_eq` ([`Workspace::equalities`]).
     pub(super) equalities: EqualityStage,
@@ -61,6 +69,15 @@ pub(super) struct Workspace {
     pub(super) y_in: Vec<f64>,
     pub(super) iterations: usize,
     pub(super) objective: f64,
+}
+
+/// The constraint normal `np` as stored nonzeros, or not.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) enum SparseNormal {
+    #[default]
+    Dense,
+    Inequality(usize),
+    Equality(usize),
 }
 
 /// The working set once the equalities are in. It depends only on the
@@ -99,6 +116,18 @@ impl Workspace {
             }
             self.u.reserve(n + 1);
             self.active.reserve(n + 1);
+        }
+        if m_eq > self.cap_eq || n > self.cap_n_eq {
+            // Room for every entry of the equality rows: no problem that
+            // fits grows them.
+            self.cap_n_eq = self.cap_n_eq.max(n);
+            let entries = self.cap_n_eq * m_eq.max(self.cap_eq);
+            self.eq_col
+                .reserve(entries.saturating_sub(self.eq_col.len()));
+            self.eq_val
+                .reserve(entries.saturating_sub(self.eq_val.len()));
+            self.eq_start
+                .reserve((m_eq.max(self.cap_eq) + 1).saturating_sub(self.eq_start.len()));
         }
         if m_eq > self.cap_eq {
             self.cap_eq = m_eq;
@@ -165,6 +194,30 @@ impl Workspace {
         }
     }
 
+    /// Stores the nonzeros of `A_eq` (column-major `a`, `meq` rows) where
+    /// fewer than a third of its entries are nonzero (as [`Self::load_rows`]).
+    pub(super) fn load_equality_rows(&mut self, a: &[f64], n: usize, meq: usize) {
+        let nonzeros = a[..n * meq].iter().filter(|v| **v != 0.0).count();
+        self.eq_sparse = 3 * nonzeros < meq * n;
+        if !self.eq_sparse {
+            return;
+        }
+        self.eq_start.clear();
+        self.eq_col.clear();
+        self.eq_val.clear();
+        self.eq_start.push(0);
+        for c in 0..meq {
+            for k in 0..n {
+                let v = a[c + k * meq];
+                if v != 0.0 {
+                    self.eq_col.push(k);
+                    self.eq_val.push(v);
+                }
+            }
+            self.eq_start.push(self.eq_col.len());
+        }
+    }
+
     /// `a_i x` of inequality row `i`.
     #[inline]
     pub(super) fn row_times(&self, i: usize, x: &[f64]) -> f64 {
@@ -185,7 +238,17 @@ impl Workspace {
     #[inline]
     pub(super) fn load_normal(&mut self, p: &QpView<'_>, c: usize) {
         let n = self.n;
-        self.np_row = (self.sparse && c >= self.m_eq).then(|| c - self.m_eq);
+        self.np_sparse = if c < self.m_eq {
+            if self.eq_sparse {
+                SparseNormal::Equality(c)
+            } else {
+                SparseNormal::Dense
+            }
+        } else if self.sparse {
+            SparseNormal::Inequality(c - self.m_eq)
+        } else {
+            SparseNormal::Dense
+        };
         if c < self.m_eq {
             let m = self.m_eq;
             let a = p.a_eq;
@@ -219,19 +282,29 @@ impl Workspace {
         let q = self.active.len();
         let np = &self.np[..n];
         let (mut all, mut free) = (0.0, 0.0);
-        // A sparse row's nonzeros (negated: `np` is in `n^T x >= b` form).
-        let nonzeros = self.np_row.map(|i| {
-            let span = self.sparse_start[i]..self.sparse_start[i + 1];
-            (&self.sparse_col[span.clone()], &self.sparse_val[span])
-        });
+        // A sparse row's nonzeros, with the sign `np` has: an inequality's
+        // is negated (`np` is in `n^T x >= b` form), an equality's is not.
+        let nonzeros = match self.np_sparse {
+            SparseNormal::Dense => None,
+            SparseNormal::Inequality(i) => {
+                let span = self.sparse_start[i]..self.sparse_start[i + 1];
+                Some((&self.sparse_col[span.clone()], &self.sparse_val[span], -1.0))
+            }
+            SparseNormal::Equality(c) => {
+                let span = self.eq_start[c]..self.eq_start[c + 1];
+                Some((&self.eq_col[span.clone()], &self.eq_val[span], 1.0))
+            }
+        };
         for k in 0..n {
             let col = &self.j[k * n..(k + 1) * n];
             let v: f64 = match nonzeros {
-                Some((cols, vals)) => -cols
-                    .iter()
-                    .zip(vals)
-                    .map(|(&i, &a)| col[i] * a)
-                    .sum::<f64>(),
+                Some((cols, vals, sign)) => {
+                    sign * cols
+                        .iter()
+                        .zip(vals)
+                        .map(|(&i, &a)| col[i] * a)
+                        .sum::<f64>()
+                }
                 None => dot(col, np),
             };
             self.d[k] = v;
