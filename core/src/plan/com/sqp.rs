@@ -200,9 +200,14 @@ fn run_sqp(
     // theirs: refinement samples are appended), so after the first only the
     // rows that the new linearization moves change.
     let mut solver = (options.backend == QpBackend::ActiveSet).then(|| {
-        // Sized for the base rows; the first solve grows it to the ZMP rows.
-        let mut solver =
-            active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), base.a_in.nrows());
+        // Sized for the base rows, the samples' ZMP rows and a round of
+        // refinement samples: each growth fills the row buffers anew.
+        let zmp: usize = samples
+            .iter()
+            .map(|s| segments[s.segment].edges.len())
+            .sum();
+        let rows = base.a_in.nrows() + zmp + zmp / 8;
+        let mut solver = active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), rows);
         solver.keep_equalities(true);
         solver
     });
