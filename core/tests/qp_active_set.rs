@@ -399,6 +399,19 @@ fn precomputed_factor_gives_the_same_answer() {
     assert_eq!(b.x, &x[..]);
 }
 
+/// Zeroes each row of `a` but for (at most) three random entries.
+fn keep_three_per_row(rng: &mut Rng, a: &mut DMatrix<f64>) {
+    let n = a.ncols();
+    for i in 0..a.nrows() {
+        let keep = [rng.below(n), rng.below(n), rng.below(n)];
+        for k in 0..n {
+            if !keep.contains(&k) {
+                a[(i, k)] = 0.0;
+            }
+        }
+    }
+}
+
 /// Inequality rows with at most three nonzeros each (the CoM plan's ZMP rows
 /// touch one spline of the horizon's): the solver then scans their nonzeros
 /// only, and must find what clarabel finds.
@@ -413,14 +426,7 @@ fn sparse_inequality_rows_match_clarabel() {
             let m_eq = rng.below(n / 2);
             let m_in = 3 * n;
             let mut qp = random_qp(&mut rng, n, m_eq, m_in);
-            for i in 0..m_in {
-                let keep = [rng.below(n), rng.below(n), rng.below(n)];
-                for k in 0..n {
-                    if !keep.contains(&k) {
-                        qp.a_in[(i, k)] = 0.0;
-                    }
-                }
-            }
+            keep_three_per_row(&mut rng, &mut qp.a_in);
             // Feasible at a point of its own, a third of the rows tight there.
             let x0 = rng.vector(n);
             qp.b_eq = &qp.a_eq * &x0;
@@ -461,23 +467,9 @@ fn sparse_equality_rows_match_clarabel() {
             let m_eq = 1 + rng.below(n / 2);
             let m_in = 2 * n;
             let mut qp = random_qp(&mut rng, n, m_eq, m_in);
-            for i in 0..m_eq {
-                let keep = [rng.below(n), rng.below(n), rng.below(n)];
-                for k in 0..n {
-                    if !keep.contains(&k) {
-                        qp.a_eq[(i, k)] = 0.0;
-                    }
-                }
-            }
+            keep_three_per_row(&mut rng, &mut qp.a_eq);
             if case % 2 == 0 {
-                for i in 0..m_in {
-                    let keep = [rng.below(n), rng.below(n), rng.below(n)];
-                    for k in 0..n {
-                        if !keep.contains(&k) {
-                            qp.a_in[(i, k)] = 0.0;
-                        }
-                    }
-                }
+                keep_three_per_row(&mut rng, &mut qp.a_in);
             }
             let x0 = rng.vector(n);
             qp.b_eq = &qp.a_eq * &x0;

@@ -179,19 +179,16 @@ impl Workspace {
         if !self.sparse {
             return;
         }
-        self.sparse_start.clear();
-        self.sparse_col.clear();
-        self.sparse_val.clear();
-        self.sparse_start.push(0);
-        for i in 0..min {
-            for (k, &v) in rows[i * n..(i + 1) * n].iter().enumerate() {
-                if v != 0.0 {
-                    self.sparse_col.push(k);
-                    self.sparse_val.push(v);
-                }
-            }
-            self.sparse_start.push(self.sparse_col.len());
-        }
+        store_nonzeros(
+            (
+                &mut self.sparse_start,
+                &mut self.sparse_col,
+                &mut self.sparse_val,
+            ),
+            min,
+            n,
+            |i, k| rows[i * n + k],
+        );
     }
 
     /// Stores the nonzeros of `A_eq` (column-major `a`, `meq` rows) where
@@ -202,20 +199,12 @@ impl Workspace {
         if !self.eq_sparse {
             return;
         }
-        self.eq_start.clear();
-        self.eq_col.clear();
-        self.eq_val.clear();
-        self.eq_start.push(0);
-        for c in 0..meq {
-            for k in 0..n {
-                let v = a[c + k * meq];
-                if v != 0.0 {
-                    self.eq_col.push(k);
-                    self.eq_val.push(v);
-                }
-            }
-            self.eq_start.push(self.eq_col.len());
-        }
+        store_nonzeros(
+            (&mut self.eq_start, &mut self.eq_col, &mut self.eq_val),
+            meq,
+            n,
+            |c, k| a[c + k * meq],
+        );
     }
 
     /// `a_i x` of inequality row `i`.
@@ -477,6 +466,31 @@ impl Workspace {
             )));
         }
         Ok(())
+    }
+}
+
+/// The nonzeros of the `rows x n` matrix whose entry `(i, k)` is
+/// `entry(i, k)`, row by row: row `i`'s columns and values at
+/// `start[i]..start[i + 1]` (the buffers keep their capacity).
+fn store_nonzeros(
+    (start, col, val): (&mut Vec<usize>, &mut Vec<usize>, &mut Vec<f64>),
+    rows: usize,
+    n: usize,
+    entry: impl Fn(usize, usize) -> f64,
+) {
+    start.clear();
+    col.clear();
+    val.clear();
+    start.push(0);
+    for i in 0..rows {
+        for k in 0..n {
+            let v = entry(i, k);
+            if v != 0.0 {
+                col.push(k);
+                val.push(v);
+            }
+        }
+        start.push(col.len());
     }
 }
 
