@@ -268,17 +268,23 @@ fn run_sqp(
             _ => qp::solve(&qp, &settings)?,
         };
         iterations += 1;
-        let converged = iterate
+        let step = iterate
             .as_ref()
-            .map(|prev| step_size(vars, samples, prev, &sol.x) < options.step_tolerance)
-            .unwrap_or(false);
+            .map(|prev| step_size(vars, samples, prev, &sol.x));
+        let converged = step.is_some_and(|s| s < options.step_tolerance);
+        // Near the answer: a step within ten tolerances, or the first QP of
+        // a warm start (linearized at the plan before).
+        let near = step.map_or(warm.is_some(), |s| s < 10.0 * options.step_tolerance);
         iterate = Some(sol.x);
-        // The dense check runs after every QP, not only once the SQP has
-        // converged: the times it adds then shape the iterations still to
-        // come instead of starting a round of their own (each round took
-        // two more QPs: one to move, one to confirm).
+        // The dense check runs after every QP near the answer, not only once
+        // the SQP has converged: the times it adds then shape the iterations
+        // still to come instead of starting a round of their own (each round
+        // took two more QPs: one to move, one to confirm). Far from it (a
+        // cold start's first steps) the rounds would be spent on times the
+        // answer does not need: the gallop planned from standing ended 4 mm
+        // outside its support between samples.
         let mut refined = false;
-        if refinements < options.max_refinements {
+        if refinements < options.max_refinements && (near || converged) {
             if let Some(x) = iterate.as_ref() {
                 let extra: Vec<Sample> = dense_violations(
                     segments,
