@@ -80,18 +80,9 @@ fn main() {
         let Ok(s) = settle(&robot, &DEFAULT_STANDING_JOINTS, &gait, &cmd, &settings) else {
             continue;
         };
-        let Ok(plan) = plan_motion(
-            &robot,
-            &gait,
-            &s.start,
-            &cmd,
-            &settings,
-            Some((&s.previous, s.shift)),
-        ) else {
-            continue;
-        };
         // The whole re-plan as the control loop makes it (point-mass CoM
         // SQP and body plan, both warm): what the real-time budget asks.
+        // Its plan is the one the body plans below are timed on.
         let (median, p99, replanned) = timed(|| {
             plan_motion(
                 &robot,
@@ -101,9 +92,11 @@ fn main() {
                 &settings,
                 Some((&s.previous, s.shift)),
             )
-            .expect("plans again")
         });
-        assert!(replanned.body.is_some());
+        let Ok(plan) = replanned else {
+            continue;
+        };
+        assert!(plan.body.is_some());
         println!(
             "{{\"gait\":\"{}\",\"replan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
             preset.name()

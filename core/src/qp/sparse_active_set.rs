@@ -379,9 +379,17 @@ const CONSISTENT: f64 = 1e-6;
 /// meets to within 1e-6 of their size: the working set to start the next
 /// problem of a sequence from.
 pub fn tight_rows(problem: &SparseQp, x: &[f64]) -> Vec<bool> {
-    let rows = Rows::of(problem.b_in.len(), &problem.a_in);
-    (0..problem.b_in.len())
-        .map(|i| rows.relative_slack(&problem.b_in, i, x) > -1e-6)
+    tight(
+        &Rows::of(problem.b_in.len(), &problem.a_in),
+        &problem.b_in,
+        x,
+    )
+}
+
+/// [`tight_rows`] of rows already gathered.
+fn tight(rows: &Rows, b: &[f64], x: &[f64]) -> Vec<bool> {
+    (0..rows.len())
+        .map(|i| rows.relative_slack(b, i, x) > -1e-6)
         .collect()
 }
 
@@ -420,7 +428,7 @@ pub fn solve_sparse_warm(
     }
     let sol = solve_sparse(problem, &QpSettings::default())?;
     let x: Vec<f64> = sol.x.iter().copied().collect();
-    let active = tight_rows(problem, &x);
+    let active = tight(&scaled.ineq_original, &problem.b_in, &x);
     Ok(WarmSolution {
         x,
         active,

@@ -275,7 +275,6 @@ fn run_sqp(
         // Near the answer: a step within ten tolerances, or the first QP of
         // a warm start (linearized at the plan before).
         let near = step.map_or(warm.is_some(), |s| s < 10.0 * options.step_tolerance);
-        iterate = Some(sol.x);
         // The dense check runs after every QP near the answer, not only once
         // the SQP has converged: the times it adds then shape the iterations
         // still to come instead of starting a round of their own (each round
@@ -285,30 +284,29 @@ fn run_sqp(
         // outside its support between samples.
         let mut refined = false;
         if refinements < options.max_refinements && (near || converged) {
-            if let Some(x) = iterate.as_ref() {
-                let extra: Vec<Sample> = dense_violations(
-                    segments,
-                    vars,
-                    samples,
-                    x,
-                    options.gravity,
-                    8,
-                    options.dense_tolerance,
-                )
-                .into_iter()
-                .filter(|e| {
-                    !zmp_samples
-                        .iter()
-                        .any(|s| s.segment == e.segment && (s.t - e.t).abs() < 1e-9)
-                })
-                .collect();
-                if !extra.is_empty() {
-                    zmp_samples.extend(extra);
-                    refinements += 1;
-                    refined = true;
-                }
+            let extra: Vec<Sample> = dense_violations(
+                segments,
+                vars,
+                samples,
+                &sol.x,
+                options.gravity,
+                8,
+                options.dense_tolerance,
+            )
+            .into_iter()
+            .filter(|e| {
+                !zmp_samples
+                    .iter()
+                    .any(|s| s.segment == e.segment && (s.t - e.t).abs() < 1e-9)
+            })
+            .collect();
+            if !extra.is_empty() {
+                zmp_samples.extend(extra);
+                refinements += 1;
+                refined = true;
             }
         }
+        iterate = Some(sol.x);
         if !refined && (converged || iterations >= options.max_iterations.max(1) + refinements) {
             break;
         }

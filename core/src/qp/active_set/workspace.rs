@@ -13,8 +13,6 @@ pub(super) struct Workspace {
     pub(super) cap_n: usize,
     pub(super) cap_eq: usize,
     pub(super) cap_in: usize,
-    /// The `n` the equality rows' nonzeros have room for.
-    pub(super) cap_n_eq: usize,
     pub(super) n: usize,
     pub(super) m_eq: usize,
     pub(super) m_in: usize,
@@ -117,24 +115,21 @@ impl Workspace {
             self.u.reserve(n + 1);
             self.active.reserve(n + 1);
         }
-        if m_eq > self.cap_eq || n > self.cap_n_eq {
-            // Room for every entry of the equality rows: no problem that
-            // fits grows them.
-            self.cap_n_eq = self.cap_n_eq.max(n);
-            let entries = self.cap_n_eq * m_eq.max(self.cap_eq);
-            self.eq_col
-                .reserve(entries.saturating_sub(self.eq_col.len()));
-            self.eq_val
-                .reserve(entries.saturating_sub(self.eq_val.len()));
-            self.eq_start
-                .reserve((m_eq.max(self.cap_eq) + 1).saturating_sub(self.eq_start.len()));
-        }
         if m_eq > self.cap_eq {
             self.cap_eq = m_eq;
             self.b_eq_eff.resize(m_eq, 0.0);
             self.y_eq.resize(m_eq, 0.0);
             self.skipped_eq.reserve(m_eq);
         }
+        // Room for every entry of the equality rows, as for the
+        // inequalities' below: no problem that fits grows them.
+        let entries = self.cap_n * self.cap_eq;
+        self.eq_col
+            .reserve(entries.saturating_sub(self.eq_col.len()));
+        self.eq_val
+            .reserve(entries.saturating_sub(self.eq_val.len()));
+        self.eq_start
+            .reserve((self.cap_eq + 1).saturating_sub(self.eq_start.len()));
         if m_in > self.cap_in {
             self.cap_in = m_in;
             self.active_flag.resize(m_in, false);
@@ -194,8 +189,15 @@ impl Workspace {
     /// Stores the nonzeros of `A_eq` (column-major `a`, `meq` rows) where
     /// fewer than a third of its entries are nonzero (as [`Self::load_rows`]).
     pub(super) fn load_equality_rows(&mut self, a: &[f64], n: usize, meq: usize) {
-        let nonzeros = a[..n * meq].iter().filter(|v| **v != 0.0).count();
-        self.eq_sparse = 3 * nonzeros < meq * n;
+        // The count stops at the third that makes the rows dense (the
+        // whole-body controller's, about half nonzeros, every tick).
+        let dense_at = (meq * n).div_ceil(3);
+        let nonzeros = a[..n * meq]
+            .iter()
+            .filter(|v| **v != 0.0)
+            .take(dense_at)
+            .count();
+        self.eq_sparse = nonzeros < dense_at;
         if !self.eq_sparse {
             return;
         }
