@@ -15,7 +15,7 @@ use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::QpBackend;
 use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
 use quadcore::plan::srb::{plan_srb, SrbSettings};
-use quadcore::plan::verdict::settle;
+use quadcore::plan::verdict::{settle, SETTLING_REPLAN_PERIOD};
 
 /// Calls `f` `RUNS` times: the median and p99 of its wall time (ms) and
 /// its last result.
@@ -35,6 +35,9 @@ fn timed<T>(mut f: impl FnMut() -> T) -> (f64, f64, T) {
 }
 
 const RUNS: usize = 30;
+
+/// Cycles of the settled walk the re-plan chain runs.
+const CHAIN_CYCLES: f64 = 4.0;
 
 fn main() {
     let robot = default_robot();
@@ -122,5 +125,45 @@ fn main() {
                 );
             }
         }
+    }
+    // The walk the control loop plans: a chain of re-plans, each warm from
+    // the one before, over CHAIN_CYCLES cycles of the settled walk. One
+    // re-plan above is one working set; along the chain the body plan's
+    // active set now and then does not settle and clarabel solves it,
+    // which is what the real-time budget's worst case is made of.
+    for preset in GaitPreset::ALL {
+        let gait = Gait::preset(preset);
+        let Ok(mut s) = settle(&robot, &DEFAULT_STANDING_JOINTS, &gait, &cmd, &settings) else {
+            continue;
+        };
+        let replans = (CHAIN_CYCLES * gait.cycle / SETTLING_REPLAN_PERIOD).ceil() as usize;
+        let mut times = Vec::with_capacity(replans);
+        let (mut fallbacks, mut iterations) = (0usize, 0u64);
+        for _ in 0..replans {
+            let t = Instant::now();
+            let Ok(next) = s.replan(&robot, &gait, &cmd, &settings) else {
+                break;
+            };
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            s = next;
+            if let Some(b) = &s.previous.body {
+                fallbacks += usize::from(b.fell_back);
+                iterations += u64::from(b.iterations);
+            }
+        }
+        if times.is_empty() {
+            continue;
+        }
+        let n = times.len();
+        times.sort_by(f64::total_cmp);
+        let at = |q: f64| times[((n - 1) as f64 * q).round() as usize];
+        println!(
+            "{{\"gait\":\"{}\",\"replan_chain\":true,\"replans\":{n},\"median_ms\":{:.3},\"p90_ms\":{:.3},\"max_ms\":{:.3},\"body_fallbacks\":{fallbacks},\"body_iterations_mean\":{:.1}}}",
+            preset.name(),
+            at(0.5),
+            at(0.9),
+            times[n - 1],
+            iterations as f64 / n as f64
+        );
     }
 }
