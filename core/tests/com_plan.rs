@@ -316,3 +316,59 @@ fn switching_finds_the_closest_point_of_the_new_plan() {
     let t = switch_time(&plan, &early, 0.1, 0.5, &Matrix3::identity());
     assert!((t - 0.1).abs() < 1e-6, "{t}");
 }
+
+/// The active set solves the QP in junction states (`plan::com::hermite`),
+/// clarabel in the spline coefficients: the same plan, on a horizon that
+/// starts and ends in flight, with polygons, lines whose accelerations may
+/// jump and a flight between.
+#[test]
+fn junction_states_and_coefficients_give_the_same_plan() {
+    use quadcore::plan::com::QpBackend;
+    let lf = Vector2::new(0.3, 0.15);
+    let rf = Vector2::new(0.3, -0.15);
+    let lh = Vector2::new(-0.3, 0.15);
+    let rh = Vector2::new(-0.3, -0.15);
+    let seg = |duration: f64, edges: Vec<(Vector2<f64>, f64)>, jump: bool| ComSegment {
+        duration,
+        edges,
+        acceleration_may_jump: jump,
+    };
+    let segs = vec![
+        seg(0.05, vec![], true),
+        seg(0.25, square(), false),
+        seg(0.02, square(), true),
+        seg(0.3, line(lf, rh, 0.0025), true),
+        seg(0.3, line(rf, lh, 0.0025), true),
+        seg(0.1, vec![], true),
+        seg(0.3, square(), false),
+        seg(0.08, vec![], true),
+    ];
+    let mut start = standing(0.5);
+    start.v = Vector3::new(0.2, 0.05, 0.3);
+    let plan = |backend| {
+        let options = ComOptions {
+            backend,
+            ..ComOptions::default()
+        };
+        plan_com(&segs, &start, &reference(0.3), &options).expect("plan")
+    };
+    let (states, coefficients) = (plan(QpBackend::ActiveSet), plan(QpBackend::Clarabel));
+    let horizon: f64 = segs.iter().map(|s| s.duration).sum();
+    let (mut worst, mut worst_a): (f64, f64) = (0.0, 0.0);
+    for i in 0..=400 {
+        let t = horizon * i as f64 / 400.0;
+        worst = worst.max((states.position(t) - coefficients.position(t)).amax());
+        worst_a = worst_a.max((states.acceleration(t) - coefficients.acceleration(t)).amax());
+    }
+    assert!(worst < 1e-4, "the plans differ by {worst} m");
+    assert!(
+        worst_a < 1e-3,
+        "the accelerations differ by {worst_a} m/s^2"
+    );
+    let (jp, jv) = continuity(&states);
+    assert!(jp < 1e-9 && jv < 1e-9, "{jp} {jv}");
+    // The start holds exactly, carried over the first flight.
+    let tf = 0.05;
+    let p = start.p + start.v * tf + Vector3::new(0.0, 0.0, -0.5 * 9.81 * tf * tf);
+    assert!((states.position(tf) - p).amax() < 1e-9);
+}

@@ -5,6 +5,7 @@
 //! Variables, costs and constraints are stated separately ([`problem`]); the
 //! SQP loop ([`sqp`]) owns the solver plumbing through [`crate::qp`].
 
+pub mod hermite;
 pub mod problem;
 pub mod spline;
 pub mod sqp;

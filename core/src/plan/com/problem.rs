@@ -237,19 +237,8 @@ pub fn base_problem(
         }
         eq.push((row, rhs));
     };
-    let first_stance = vars.block.iter().position(|b| b.is_some());
-    if let Some(j) = first_stance {
+    if let Some((j, [p0, v0, a0])) = first_stance_start(segments, vars, initial, options.gravity) {
         let b = vars.block[j].unwrap_or(0);
-        let tf: f64 = segments[..j].iter().map(|s| s.duration).sum();
-        let (p0, v0, a0) = if j == 0 {
-            (initial.p, initial.v, initial.a)
-        } else {
-            (
-                initial.p + initial.v * tf + g * (0.5 * tf * tf),
-                initial.v + g * tf,
-                g,
-            )
-        };
         for ax in 0..3 {
             add(&[(b, ax, eta(0.0), 1.0)], p0[ax]);
             add(&[(b, ax, deta(0.0), 1.0)], v0[ax]);
@@ -301,6 +290,32 @@ pub fn base_problem(
     qp.a_eq = DMatrix::from_fn(eq.len(), n, |r, c| eq[r].0[c]);
     qp.b_eq = DVector::from_iterator(eq.len(), eq.iter().map(|r| r.1));
     qp
+}
+
+/// The first stance segment and the state it starts in (position,
+/// velocity, acceleration): the start state, carried ballistically over a
+/// flight the horizon starts in (docs/ALGORITHMS.md 3.3).
+pub fn first_stance_start(
+    segments: &[ComSegment],
+    vars: &Variables,
+    initial: &ComState,
+    gravity: f64,
+) -> Option<(usize, [Vector3<f64>; 3])> {
+    let j = vars.block.iter().position(|b| b.is_some())?;
+    let g = Vector3::new(0.0, 0.0, -gravity);
+    let tf: f64 = segments[..j].iter().map(|s| s.duration).sum();
+    Some(if j == 0 {
+        (j, [initial.p, initial.v, initial.a])
+    } else {
+        (
+            j,
+            [
+                initial.p + initial.v * tf + g * (0.5 * tf * tf),
+                initial.v + g * tf,
+                g,
+            ],
+        )
+    })
 }
 
 /// CoM position and acceleration of segment `seg` at local time `t` for the coefficients `x`.

@@ -4,8 +4,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::hermite::HermiteMap;
 use super::problem::{
-    base_problem, layout, sample_state, splines_from, zmp_rows, Linearization, Sample, Variables,
+    base_problem, first_stance_start, layout, sample_state, splines_from, zmp_rows, Linearization,
+    Sample, Variables,
 };
 use super::zmp::outside_distance;
 use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference, QpBackend};
@@ -184,11 +186,46 @@ fn dense_violations(
     out
 }
 
+/// `top` over `bottom` (the same number of columns).
+fn stack_rows(top: &DMatrix<f64>, bottom: &DMatrix<f64>) -> DMatrix<f64> {
+    let m0 = top.nrows();
+    DMatrix::from_fn(m0 + bottom.nrows(), top.ncols(), |i, k| {
+        if i < m0 {
+            top[(i, k)]
+        } else {
+            bottom[(i - m0, k)]
+        }
+    })
+}
+
+fn stack_values(top: &DVector<f64>, bottom: &DVector<f64>) -> DVector<f64> {
+    let m0 = top.len();
+    DVector::from_fn(m0 + bottom.len(), |i, _| {
+        if i < m0 {
+            top[i]
+        } else {
+            bottom[i - m0]
+        }
+    })
+}
+
+/// The QP over the spline coefficients: the base problem with the ZMP rows
+/// `za x <= zb` after its own inequalities.
+fn with_rows(base: &DenseQp, za: &DMatrix<f64>, zb: &DVector<f64>) -> DenseQp {
+    DenseQp {
+        a_in: stack_rows(&base.a_in, za),
+        b_in: stack_values(&base.b_in, zb),
+        ..base.clone()
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run_sqp(
     segments: &[ComSegment],
     vars: &Variables,
     samples: &[Sample],
     base: &DenseQp,
+    initial: &ComState,
     options: &ComOptions,
     height: f64,
     warm: Option<(&ComPlan, f64)>,
@@ -199,7 +236,16 @@ fn run_sqp(
     // the one before (the base rows keep their indices, and the ZMP rows
     // theirs: refinement samples are appended), so after the first only the
     // rows that the new linearization moves change.
-    let mut solver = (options.backend == QpBackend::ActiveSet).then(|| {
+    // The active set solves in junction states (hermite.rs): the same QP
+    // without the junction equalities, in about half the variables.
+    let mut hermite = (options.backend == QpBackend::ActiveSet)
+        .then(|| {
+            let start = first_stance_start(segments, vars, initial, options.gravity);
+            HermiteMap::new(segments, vars, start)
+        })
+        .flatten();
+    let mut reduced = hermite.as_mut().map(|h| h.reduce(base));
+    let mut solver = reduced.as_ref().map(|r| {
         // Sized for the base rows, the samples' ZMP rows and a round of
         // refinement samples: each growth fills the row buffers anew.
         let zmp: usize = samples
@@ -207,16 +253,24 @@ fn run_sqp(
             .map(|s| segments[s.segment].edges.len())
             .sum();
         let rows = base.a_in.nrows() + zmp + zmp / 8;
-        let mut solver = active_set::ActiveSetSolver::new(vars.n, base.a_eq.nrows(), rows);
+        let mut solver = active_set::ActiveSetSolver::new(r.hessian.nrows(), r.a_eq.nrows(), rows);
         solver.keep_equalities(true);
         solver
     });
-    let factor = match &solver {
-        Some(s) => active_set::HessianFactor::from_hessian(&base.hessian, s.settings()).ok(),
-        None => None,
+    let factor = match (&solver, &reduced) {
+        (Some(s), Some(r)) => {
+            active_set::HessianFactor::from_hessian(&r.hessian, s.settings()).ok()
+        }
+        _ => None,
     };
+    // The base rows over the states, once: only the ZMP rows change.
+    let base_rows = hermite.as_ref().map(|h| {
+        let m0 = base.a_in.nrows();
+        let (mut a, mut b) = (DMatrix::zeros(m0, h.n), DVector::zeros(m0));
+        h.inequalities_into(&base.a_in, &base.b_in, 0, &mut a, &mut b);
+        (a, b)
+    });
     let mut working_set: Vec<usize> = Vec::new();
-    let mut qp = base.clone();
     let mut iterate: Option<DVector<f64>> = None;
     let mut iterations = 0;
     let mut n_in = 0;
@@ -231,41 +285,43 @@ fn run_sqp(
             (None, None) => Linearization::InvertedPendulum,
         };
         let (za, zb) = zmp_rows(segments, vars, &zmp_samples, at, height, options.gravity);
-        // The base rows, then this linearization's ZMP rows.
-        let m0 = base.a_in.nrows();
-        qp.a_in = DMatrix::from_fn(m0 + za.nrows(), vars.n, |i, k| {
-            if i < m0 {
-                base.a_in[(i, k)]
-            } else {
-                za[(i - m0, k)]
-            }
-        });
-        qp.b_in = DVector::from_fn(m0 + zb.len(), |i, _| {
-            if i < m0 {
-                base.b_in[i]
-            } else {
-                zb[i - m0]
-            }
-        });
-        n_in = qp.a_in.nrows();
-        let sol = match (solver.as_mut(), factor.as_ref()) {
+        n_in = base.a_in.nrows() + za.nrows();
+        let sol = match (
+            solver.as_mut(),
+            factor.as_ref(),
+            reduced.as_mut(),
+            &hermite,
+            &base_rows,
+        ) {
             // The active set, falling back to clarabel should it fail numerically.
-            (Some(solver), Some(factor)) => {
-                match solver.solve_with_factor(&qp, factor, &working_set) {
+            (Some(solver), Some(factor), Some(reduced), Some(hermite), Some((a0, b0))) => {
+                // The base rows (copied where the row count changed), then
+                // this linearization's ZMP rows.
+                let m0 = a0.nrows();
+                if reduced.a_in.nrows() != n_in {
+                    reduced.a_in = DMatrix::zeros(n_in, hermite.n);
+                    reduced.a_in.rows_mut(0, m0).copy_from(a0);
+                    reduced.b_in = DVector::zeros(n_in);
+                    reduced.b_in.rows_mut(0, m0).copy_from(b0);
+                }
+                hermite.inequalities_into(&za, &zb, m0, &mut reduced.a_in, &mut reduced.b_in);
+                match solver.solve_with_factor(reduced, factor, &working_set) {
                     Ok(s) => {
                         working_set.clear();
                         working_set.extend_from_slice(s.active_set);
-                        s.to_qp_solution()
+                        let mut sol = s.to_qp_solution();
+                        sol.x = hermite.coefficients(sol.x.as_slice());
+                        sol
                     }
                     Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
                         working_set.clear();
-                        qp::solve(&qp, &settings)?
+                        qp::solve(&with_rows(base, &za, &zb), &settings)?
                     }
                     Err(e) => return Err(e),
                 }
             }
             // clarabel chosen, or a Hessian the active set could not factor.
-            _ => qp::solve(&qp, &settings)?,
+            _ => qp::solve(&with_rows(base, &za, &zb), &settings)?,
         };
         iterations += 1;
         let step = iterate
@@ -359,6 +415,7 @@ pub fn plan_com_warm(
             &vars,
             &samples,
             &base,
+            initial,
             options,
             reference.height,
             warm,
