@@ -3,10 +3,11 @@
 //! acceleration at both ends (a quintic Hermite arc), so consecutive stance
 //! segments that share their junction state meet by construction. The QP is
 //! stated in spline coefficients `alpha` (`problem.rs`) and solved in the
-//! states `beta`, with `alpha = T beta`: the junction equalities [2-6]
-//! become `0 = 0` and are dropped, and the variables shrink from 18 per
-//! stance segment to 9 per junction (plus an acceleration of its own on
-//! each side of a junction where it may jump).
+//! states `beta`, with `alpha = T beta + offset` (the offset the start
+//! state, which is not a variable): the junction equalities [2-6] and the
+//! initial-state rows become `0 = 0` and are dropped, and the variables
+//! shrink from 18 per stance segment to 9 per junction (plus an
+//! acceleration of its own on each side of a junction where it may jump).
 
 use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 
@@ -64,10 +65,22 @@ fn hermite_inverse(duration: f64) -> Option<Matrix6<f64>> {
 impl HermiteMap {
     /// The map for `segments` laid out as `vars`, the first stance segment
     /// starting in `start` (its position, velocity and acceleration, as
-    /// [`super::problem::first_stance_start`] gives them). `None` where a
-    /// stance segment's duration gives no quintic (not positive or not
-    /// finite).
-    pub fn new(
+    /// [`super::problem::first_stance_start`] gives them), and `qp` (over
+    /// alpha) in its states ([`Self::reduce`]). `None` where a stance
+    /// segment's duration gives no quintic (not positive or not finite).
+    pub fn reduced(
+        segments: &[ComSegment],
+        vars: &Variables,
+        start: Option<(usize, [Vector3<f64>; 3])>,
+        qp: &DenseQp,
+    ) -> Option<(Self, DenseQp)> {
+        let mut map = Self::new(segments, vars, start)?;
+        let reduced = map.reduce(qp);
+        Some((map, reduced))
+    }
+
+    /// The map before its states are scaled ([`Self::reduce`] scales them).
+    fn new(
         segments: &[ComSegment],
         vars: &Variables,
         start: Option<(usize, [Vector3<f64>; 3])>,
@@ -192,15 +205,10 @@ impl HermiteMap {
         }
     }
 
-    /// `A T` for the rows of `a` (over alpha); with `drop_vanishing`, the
-    /// rows that vanish (every entry rounding, a zero right-hand side:
-    /// the junctions the states share) are left out. Returns the rows kept.
-    fn rows_of(
-        &self,
-        a: &DMatrix<f64>,
-        b: &DVector<f64>,
-        drop_vanishing: bool,
-    ) -> (DMatrix<f64>, DVector<f64>) {
+    /// The equality rows `a x = b` (over alpha) over beta, without the rows
+    /// that vanish (every entry rounding and a zero right-hand side: the
+    /// junctions the states share, the start they fix).
+    fn equalities(&self, a: &DMatrix<f64>, b: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
         let mut kept: Vec<(Vec<f64>, f64)> = Vec::with_capacity(a.nrows());
         let (mut out, mut size) = (vec![0.0; self.n], vec![0.0; self.n]);
         let mut touched = Vec::new();
@@ -210,7 +218,7 @@ impl HermiteMap {
             let rhs = b[r] - shift;
             let vanishes = rhs.abs() <= ROUNDING * (b[r].abs() + magnitude)
                 && touched.iter().all(|&j| out[j] == 0.0);
-            if !(drop_vanishing && vanishes) {
+            if !vanishes {
                 kept.push((out.clone(), rhs));
             }
             for &j in &touched {
@@ -255,7 +263,7 @@ impl HermiteMap {
     /// scaled here so that `T^T H T` has a unit diagonal (`beta` are the
     /// junction states in those units from then on). The inequalities are
     /// left empty ([`Self::inequalities_into`] fills them per linearization).
-    pub fn reduce(&mut self, qp: &DenseQp) -> DenseQp {
+    fn reduce(&mut self, qp: &DenseQp) -> DenseQp {
         let na = self.rows.len();
         // H T, then T^T (H T).
         // H is block diagonal but for a few couplings: its columns' nonzeros.
@@ -323,7 +331,7 @@ impl HermiteMap {
                 gradient[j] += w * shifted[i];
             }
         }
-        let (a_eq, b_eq) = self.rows_of(&qp.a_eq, &qp.b_eq, true);
+        let (a_eq, b_eq) = self.equalities(&qp.a_eq, &qp.b_eq);
         DenseQp {
             hessian,
             gradient,

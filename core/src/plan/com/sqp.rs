@@ -238,13 +238,13 @@ fn run_sqp(
     // rows that the new linearization moves change.
     // The active set solves in junction states (hermite.rs): the same QP
     // without the junction equalities, in about half the variables.
-    let mut hermite = (options.backend == QpBackend::ActiveSet)
+    let (hermite, mut reduced) = (options.backend == QpBackend::ActiveSet)
         .then(|| {
             let start = first_stance_start(segments, vars, initial, options.gravity);
-            HermiteMap::new(segments, vars, start)
+            HermiteMap::reduced(segments, vars, start, base)
         })
-        .flatten();
-    let mut reduced = hermite.as_mut().map(|h| h.reduce(base));
+        .flatten()
+        .unzip();
     let mut solver = reduced.as_ref().map(|r| {
         // Sized for the base rows, the samples' ZMP rows and a round of
         // refinement samples: each growth fills the row buffers anew.
