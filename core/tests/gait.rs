@@ -1180,35 +1180,84 @@ fn fuzz_random_feet_polygons_are_convex_and_contain_their_feet() {
     }
 }
 
-/// A walk from four feet starts in the middle of the interval where the most
-/// legs stay down, the longest such interval, the first of equals: worked out
-/// from the presets' timings.
+/// A walk from four feet starts at the liftoff that opens the longest
+/// stretch without another liftoff (the first of equals), and each leg stays
+/// down until its own first liftoff from there: worked out from the timings.
 #[test]
-fn entry_phase_keeps_the_most_feet_down() {
+fn a_walk_from_standing_starts_where_no_foot_lifts_for_longest() {
     let entry = |p| Gait::preset(p).entry_phase();
     let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
-    // Trot: two pairs of equal length, the first over [0, 0.5).
-    assert!(near(entry(GaitPreset::Trot), 0.25));
-    // Bound: the fore pair over [0, 0.4), the hind pair over [0.5, 0.9).
-    assert!(near(entry(GaitPreset::Bound), 0.2));
-    // Pace: all four down over [0, 0.1) and [0.5, 0.6).
-    assert!(near(entry(GaitPreset::Pace), 0.05));
-    // Static walk: four down only over [0.2, 0.25) (LH lands, LF not yet lifted).
-    assert!(near(entry(GaitPreset::StaticWalk), 0.225));
-    // Gallop: the hind pair over [0.1, 0.38) and the fore pair over [0.6, 0.88).
-    assert!(near(entry(GaitPreset::Gallop), 0.24));
-    // Three legs down over [0.4, 0.6) (LF RF RH) and [0.6, 0.85) (RF LH RH),
-    // fewer elsewhere: the longer of the two three-leg intervals, not the first.
+    // Static walk: liftoffs at 0, 0.25, 0.5, 0.75 (LH, LF, RH, RF).
+    assert!(near(entry(GaitPreset::StaticWalk), 0.0));
+    // Trot: pairs lift at 0 and 0.5; pace at 0.1 and 0.6; bound at 0.4 and 0.9.
+    assert!(near(entry(GaitPreset::Trot), 0.0));
+    assert!(near(entry(GaitPreset::Pace), 0.1));
+    assert!(near(entry(GaitPreset::Bound), 0.4));
+    // Pronk: all four lift at 0.6, a whole cycle apart.
+    assert!(near(entry(GaitPreset::Pronk), 0.6));
+    // Gallop: liftoffs at 0.38, 0.48, 0.88, 0.98; gaps of 0.4 open at 0.48
+    // and 0.98.
+    assert!(near(entry(GaitPreset::Gallop), 0.48));
+    let first = Gait::preset(GaitPreset::Gallop).first_liftoffs(0.48);
+    for (got, want) in first.iter().zip([0.5, 0.4, 0.9, 1.0]) {
+        assert!(near(*got, want), "{first:?}");
+    }
+    // A gallop with a three-legged interval a thousandth of its cycle long
+    // (where the old rule, the most legs down, entered): the hind pair lifts
+    // 0.003 apart, and the longest gap, 0.515, opens at LF's liftoff.
     let g = Gait::new(
-        "three then two",
-        1.0,
+        "thin three",
+        0.33,
         [
-            LegPhases::new(0.0, 0.6),
-            LegPhases::new(0.4, 0.0),
-            LegPhases::new(0.6, 0.1),
-            LegPhases::new(0.3, 0.85),
+            LegPhases::new(0.678, 0.968),
+            LegPhases::new(0.482, 0.826),
+            LegPhases::new(0.069, 0.486),
+            LegPhases::new(0.045, 0.483),
         ],
     )
     .expect("valid");
-    assert!(near(g.entry_phase(), 0.725), "{}", g.entry_phase());
+    assert!(near(g.entry_phase(), 0.968), "{}", g.entry_phase());
+    let first = g.first_liftoffs(0.968);
+    for (got, want) in first.iter().zip([1.0, 0.858, 0.518, 0.515]) {
+        assert!((got - want).abs() < 1e-9, "{first:?}");
+    }
+}
+
+/// Held legs stay down over their holds and follow the clock from their
+/// liftoff on: a trot from phase 0 (its entry) holds the pair lifting there
+/// for a cycle, so the walk stands on four feet until the other pair lifts.
+#[test]
+fn held_legs_stay_down_until_their_first_liftoff() {
+    let gait = Gait::preset(GaitPreset::Trot);
+    let held = gait.first_liftoffs(0.0).map(|d| d * gait.cycle);
+    assert_eq!(held, [0.4, 0.8, 0.8, 0.4]);
+    let s = ContactSchedule::with_held_legs(&gait, 0.0, 1.2, DEFAULT_MIN_SEGMENT, &held)
+        .expect("a schedule");
+    let seg: Vec<_> = s.segments().iter().map(|g| (g.start, g.stance)).collect();
+    assert_eq!(
+        seg,
+        vec![
+            (0.0, [true; 4]),
+            (0.4, [false, true, true, false]),
+            (0.8, [true, false, false, true]),
+        ],
+        "{seg:?}"
+    );
+    // The held pair's clock touchdown at 0.4 is gone; the others' remain.
+    assert!(s.touchdown_times(1).is_empty() && s.touchdown_times(2).is_empty());
+    assert_eq!(s.touchdown_times(0), &[0.8]);
+    // Held past the horizon: down throughout, no event.
+    let s = ContactSchedule::with_held_legs(&gait, 0.0, 0.3, DEFAULT_MIN_SEGMENT, &held)
+        .expect("a schedule");
+    assert_eq!(s.segments().len(), 1);
+    assert_eq!(s.segments()[0].stance, [true; 4]);
+    assert!(s.events().is_empty());
+    // No hold: the clock's schedule.
+    let free = ContactSchedule::with_held_legs(&gait, 0.0, 1.2, DEFAULT_MIN_SEGMENT, &[0.0; 4])
+        .expect("a schedule");
+    assert_eq!(
+        free,
+        ContactSchedule::new(&gait, 0.0, 1.2, DEFAULT_MIN_SEGMENT).unwrap()
+    );
+    assert_eq!(free.segments()[0].stance, [true, false, false, true]);
 }

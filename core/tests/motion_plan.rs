@@ -422,3 +422,66 @@ fn single_foot_supports_keep_the_zmp_near_the_foot() {
     let b = plan_motion(&robot, &bound_gait, &start, &cmd, &wide, None).expect("plans");
     assert_eq!(a.com, b.com, "the bound's plan");
 }
+
+/// A re-plan moves a swinging foot's foothold no further than the leg can
+/// follow in the time left, `a_max T^2 / 5.77` from where the last plan put
+/// it, whatever the body does meanwhile; with no bound the same re-plan moves
+/// it further (the bound is what holds it). The bound is what the default
+/// robot's legs give a foot, a few hundred m/s^2.
+#[test]
+fn a_late_reaim_stays_within_what_the_swing_can_follow() {
+    use quadcore::model::default_robot::DEFAULT_STANDING_JOINTS;
+    use quadcore::plan::com::ComState;
+    use quadcore::plan::motion::foot_acceleration_limit;
+    let (robot, start, settings) = default_planning();
+    let a_max = foot_acceleration_limit(&robot, &DEFAULT_STANDING_JOINTS);
+    assert!((100.0..1000.0).contains(&a_max), "{a_max}");
+    assert_eq!(settings.swing_retarget_acceleration, a_max);
+    let gait = Gait::preset(GaitPreset::Trot);
+    let cmd = commands()[1].1;
+    let first = plan_motion(&robot, &gait, &start, &cmd, &settings, None).expect("first plan");
+    // 40 ms before the first pair's touchdown, pushed sideways at 0.5 m/s.
+    let t = 0.36;
+    let mut next = start;
+    next.phase = t / gait.cycle;
+    next.com = ComState {
+        p: first.com_position(t),
+        v: first.com_velocity(t) + nalgebra::Vector3::new(0.0, 0.5, 0.0),
+        a: first.com_acceleration(t),
+    };
+    next.base_velocity = next.com.v;
+    for leg in 0..4 {
+        next.feet[leg] = first.foot(leg, t).p;
+    }
+    let replan = |s: &PlannerSettings| {
+        plan_motion(&robot, &gait, &next, &cmd, s, Some((&first, t))).expect("re-plan")
+    };
+    let bounded = replan(&settings);
+    let free = replan(&PlannerSettings {
+        swing_retarget_acceleration: f64::INFINITY,
+        ..settings
+    });
+    let mut checked = 0;
+    for leg in 0..4 {
+        if bounded.in_stance(leg, 0.0) {
+            continue;
+        }
+        let td = bounded.touchdown_times[leg][0];
+        let j = first.touchdown_times[leg]
+            .iter()
+            .position(|&x| (x - t - td).abs() < 0.02)
+            .expect("the same touchdown");
+        let old = first.footholds[leg][j].xy();
+        let reach = a_max * td * td / (10.0 * 3f64.sqrt() / 3.0);
+        let moved = (bounded.footholds[leg][0].xy() - old).norm();
+        let unbounded = (free.footholds[leg][0].xy() - old).norm();
+        println!("leg {leg}: {td:.3} s to touchdown, moved {moved:.4} m of {unbounded:.4} m, bound {reach:.4} m");
+        assert!(moved <= reach + 1e-9, "leg {leg}: {moved} > {reach}");
+        assert!(
+            unbounded > reach + 1e-3,
+            "leg {leg}: the push moves it {unbounded}"
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 2, "the trot's pair in the air");
+}

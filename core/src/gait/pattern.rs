@@ -47,6 +47,17 @@ pub const GAIT_FORMAT: &str = "quadcore-gait";
 pub const GAIT_FORMAT_VERSION: u64 = 1;
 
 /// Wraps a phase into [0, 1) (`rem_euclid` can round up to exactly 1 for tiny negatives).
+/// Cycles from phase `from` to the next phase `to` strictly after it, in
+/// (0, 1]: the same phase is a whole cycle on.
+fn cycles_after(from: f64, to: f64) -> f64 {
+    let d = wrap01(to - from);
+    if d < 1e-9 {
+        1.0
+    } else {
+        d
+    }
+}
+
 pub(crate) fn wrap01(x: f64) -> f64 {
     let r = x.rem_euclid(1.0);
     if r >= 1.0 {
@@ -356,27 +367,40 @@ impl Gait {
         (out, n)
     }
 
-    /// The phase a walk from standing starts at: the middle of the stance
-    /// interval with the most legs down (the longest of those, then the
-    /// first). From four feet the legs in swing there lift at once: starting
-    /// where fewest lift leaves the body the most support for its first steps.
-    /// The middle, because the body starts at rest: in a periodic walk it
-    /// turns slowest in the middle of a stance (the stance's moment reverses
-    /// the turn), and at its start fastest; a walk started at rest at the
-    /// start of a bound's front stance pitched to 0.56 rad in its first
-    /// stride, against 0.27 from the middle (0.36 and 0.23 for the gallop;
-    /// both 0.24 and 0.16 later in the walk).
+    /// The phase a walk from standing starts at: the liftoff that opens the
+    /// longest stretch of the cycle without another liftoff (the first of
+    /// equals). The walk starts on four feet and each leg stays down until its
+    /// own first liftoff ([`Gait::first_liftoffs`]; docs/ALGORITHMS.md 2.1), so
+    /// from here the body has the longest time on four feet before a foot
+    /// leaves: the time to put its CoM where the gait's first support needs it
+    /// (the pace's sway onto one side's pair, a bound's pitch, a pronk's
+    /// launch). Entered where the most legs stand instead, the legs in swing
+    /// there lifted at once: an ANYmal C gallop whose three-legged interval
+    /// lasted a thousandth of its cycle stood on one foot at once and fell
+    /// 0.43 s into the walk, and Go1's pace in place had 0.05 s to start its
+    /// sway and fell sideways 0.85 s in.
     pub fn entry_phase(&self) -> f64 {
-        let (intervals, n) = self.stance_intervals();
-        let count = |s: &[bool; 4]| s.iter().filter(|&&c| c).count();
-        let mut best = intervals[0];
-        for i in &intervals[1..n] {
-            let better = (count(&i.stance), i.length) > (count(&best.stance), best.length + 1e-9);
-            if better {
-                best = *i;
+        let lifts: [f64; 4] = std::array::from_fn(|leg| wrap01(self.legs[leg].liftoff));
+        let mut best = (lifts[0], -1.0);
+        for &a in &lifts {
+            let gap = lifts
+                .iter()
+                .map(|&b| cycles_after(a, b))
+                .fold(1.0, f64::min);
+            if gap > best.1 + 1e-9 || (gap > best.1 - 1e-9 && a < best.0) {
+                best = (a, gap);
             }
         }
-        wrap01(best.start + 0.5 * best.length)
+        best.0
+    }
+
+    /// For a walk from standing started at `phase`: each leg's first liftoff,
+    /// in cycles from `phase` (in (0, 1]; a leg lifting at `phase` itself
+    /// lifts a cycle later). Until then the leg stays down, whatever the
+    /// gait's clock says: a foot that the clock has in swing at the start
+    /// skips that swing rather than leave the ground at once.
+    pub fn first_liftoffs(&self, phase: f64) -> [f64; 4] {
+        std::array::from_fn(|leg| cycles_after(phase, self.legs[leg].liftoff))
     }
 
     /// The gait as a version-1 gait file (see the module docs). Non-finite numbers, which only

@@ -129,6 +129,21 @@ impl ContactSchedule {
         horizon: f64,
         min_segment: f64,
     ) -> Result<ContactSchedule, GaitError> {
+        Self::with_held_legs(gait, start_phase, horizon, min_segment, &[0.0; 4])
+    }
+
+    /// As [`ContactSchedule::new`], with leg `i` down over `[0, held[i])`
+    /// whatever the gait's clock says: its events before then are dropped
+    /// (a walk from standing, [`Gait::first_liftoffs`]; `held[i]` is where its
+    /// clock has a liftoff, so from then on it follows the clock). A hold
+    /// that is not a positive number holds nothing.
+    pub fn with_held_legs(
+        gait: &Gait,
+        start_phase: f64,
+        horizon: f64,
+        min_segment: f64,
+        held: &[f64; 4],
+    ) -> Result<ContactSchedule, GaitError> {
         gait.validate()?;
         if !horizon.is_finite() || horizon <= 0.0 {
             return Err(GaitError::InvalidHorizon { horizon });
@@ -169,13 +184,21 @@ impl ContactSchedule {
             }
         }
         raw.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // A held leg keeps no event before its first liftoff at or after the hold.
+        let mut waiting: [bool; 4] = std::array::from_fn(|leg| held[leg] > 0.0);
+        raw.retain(|&(t, leg, kind)| {
+            if waiting[leg] && kind == EventKind::Liftoff && t >= held[leg] - 1e-9 {
+                waiting[leg] = false;
+            }
+            !waiting[leg]
+        });
 
         // Stance just before t = 0: the opposite of each leg's first event's result.
         let mut before = [false; 4];
         for (leg, b) in before.iter_mut().enumerate() {
             *b = match raw.iter().find(|e| e.1 == leg) {
                 Some(e) => e.2 == EventKind::Liftoff,
-                None => gait.in_stance(leg, s + 0.5 * horizon / cycle),
+                None => held[leg] > 0.0 || gait.in_stance(leg, s + 0.5 * horizon / cycle),
             };
         }
 

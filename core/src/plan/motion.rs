@@ -32,6 +32,12 @@ pub struct PlannerSettings {
     /// a millimetre of height error shifts the touchdown by 1 mm / speed
     /// instead of the ~10 ms a foot coming to rest takes for its last millimetre.
     pub swing_touchdown_speed: f64,
+    /// The most a re-plan may add to a swinging foot's acceleration (m/s^2)
+    /// by moving its foothold: the foothold of a foot in the air moves at
+    /// most `a T^2 / 5.77` from where the last plan put it, `T` the time to
+    /// its touchdown (docs/ALGORITHMS.md 4.5). [`PlannerSettings::for_robot`]
+    /// takes what the legs' joints can give a foot ([`foot_acceleration_limit`]).
+    pub swing_retarget_acceleration: f64,
     /// CoM height above the ground the plan keeps (m).
     pub com_height: f64,
     /// Contact segments shorter than this are merged (s).
@@ -158,6 +164,7 @@ impl PlannerSettings {
             polygon: PolygonOptions::default(),
             swing_apex: 0.08,
             swing_touchdown_speed: 0.3,
+            swing_retarget_acceleration: foot_acceleration_limit(robot, joints),
             com_height: start.com.p.z,
             min_segment: DEFAULT_MIN_SEGMENT,
             horizon_cycles: 1.0,
@@ -207,6 +214,11 @@ pub struct PlanStart {
     pub feet: [Vector3<f64>; 4],
     /// Gait phase at the start of the horizon.
     pub phase: f64,
+    /// Per leg, the time (s from the start) until which it stays down
+    /// whatever the gait's clock says, its first liftoff of a walk from
+    /// standing ([`Gait::first_liftoffs`], docs/ALGORITHMS.md 2.1); 0: the
+    /// clock's stance.
+    pub held: [f64; 4],
 }
 
 /// High-level velocity command in the torso's yaw frame.
@@ -340,6 +352,40 @@ fn next_touchdown(gait: &Gait, start_phase: f64, leg: usize, t: f64) -> f64 {
     t + d * gait.cycle
 }
 
+/// The foothold `p` of `leg`, in the air and touching down `t` from now,
+/// moved toward the foothold the last plan (`warm`) gave the same touchdown
+/// no further than the swing can still follow: a re-aim by `d` in the time
+/// `t` left asks the foot for `5.77 d / t^2` more acceleration (the peak of a
+/// quintic from rest to rest, `10 sqrt(3) / 3`), which
+/// [`PlannerSettings::swing_retarget_acceleration`] bounds. Unbounded, a
+/// foothold moved 14 cm 46 ms before touchdown (the 25 N s push, caught by
+/// the swinging fore foot) was more than the leg could follow: the foot
+/// lagged, overshot its target by 18 cm and landed with 3.3 kN.
+fn within_swing_reach(
+    p: Vector2<f64>,
+    leg: usize,
+    t: f64,
+    warm: Option<(&MotionPlan, f64)>,
+    settings: &PlannerSettings,
+) -> Vector2<f64> {
+    let Some((prev, shift)) = warm else { return p };
+    let tolerance = settings.min_segment.max(1e-6);
+    let j = prev.touchdown_times[leg]
+        .iter()
+        .position(|&td| (td - shift - t).abs() <= tolerance);
+    let Some(old) = j.and_then(|j| prev.footholds[leg].get(j)).map(|f| f.xy()) else {
+        return p;
+    };
+    let reach = settings.swing_retarget_acceleration.max(0.0) * t * t / (10.0 * 3f64.sqrt() / 3.0);
+    let d = p - old;
+    let n = d.norm();
+    if n > reach && n.is_finite() {
+        old + d * (reach / n)
+    } else {
+        p
+    }
+}
+
 fn finite3(v: &Vector3<f64>) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -353,6 +399,7 @@ fn check_start(start: &PlanStart, command: &VelocityCommand) -> Result<(), PlanE
         && finite3(&start.com.a)
         && start.feet.iter().all(finite3)
         && start.phase.is_finite()
+        && start.held.iter().all(|h| h.is_finite())
         && command.v.iter().all(|x| x.is_finite())
         && command.omega_z.is_finite();
     if ok {
@@ -384,12 +431,20 @@ pub fn plan_motion(
         )));
     }
     let horizon = settings.horizon_cycles * gait.cycle;
-    let schedule = ContactSchedule::new(gait, start.phase, horizon, settings.min_segment)?;
+    let schedule = ContactSchedule::with_held_legs(
+        gait,
+        start.phase,
+        horizon,
+        settings.min_segment,
+        &start.held,
+    )?;
 
-    // Touchdown times: those in the horizon (after merging) and the next one after it.
+    // Touchdown times: those in the horizon (after merging) and the next one
+    // after it (after the hold, for a leg held beyond the horizon).
     let touchdown_times: [Vec<f64>; 4] = std::array::from_fn(|leg| {
         let mut t = schedule.touchdown_times(leg).to_vec();
-        t.push(next_touchdown(gait, schedule.start_phase(), leg, horizon));
+        let from = horizon.max(start.held[leg]);
+        t.push(next_touchdown(gait, schedule.start_phase(), leg, from));
         t
     });
 
@@ -464,6 +519,14 @@ pub fn plan_motion(
                 // A foot already down that "touches down" at the very start stays where it is.
                 let p = if k == 0 && touchdown_times[leg][0] < 1e-9 && start_in_stance(leg) {
                     start.feet[leg].xy()
+                } else if k == 0 && !start_in_stance(leg) {
+                    within_swing_reach(
+                        plan.footholds[leg],
+                        leg,
+                        touchdown_times[leg][0],
+                        warm,
+                        settings,
+                    )
                 } else {
                     plan.footholds[leg]
                 };
@@ -657,6 +720,48 @@ fn path_reference(
     }
 }
 
+/// The horizontal acceleration every foot can be given in the air, from
+/// its leg's joints' effort limits, standing on `joints` (m/s^2): per leg and
+/// per horizontal axis `d` of the base, the operational-space torques
+/// `tau = J^T Lambda d` of a unit foot acceleration, `Lambda = (J M^-1 J^T)^-1`
+/// with `J` the foot Jacobian and `M` the leg's block of the mass matrix (the
+/// base held), scaled up to the first joint at its limit; the least over the
+/// legs and axes (gravity and speed terms left out). The default robot's is
+/// 239 m/s^2 (its hip abduction sets it), ANYmal C's 118, Go1's 320.
+/// Infinite where no joint has a limit; 0 where a leg's matrices are singular.
+pub fn foot_acceleration_limit(robot: &Quadruped, joints: &[f64; 12]) -> f64 {
+    use crate::model::{config, crba, forward_kinematics, point_jacobian, Data};
+    use nalgebra::Matrix3;
+    let model = &robot.model;
+    let mut q = config::neutral(model);
+    q.as_mut_slice()[7..19].copy_from_slice(joints);
+    let mut data = Data::new(model);
+    crba(model, &mut data, q.as_slice());
+    forward_kinematics(model, &mut data, q.as_slice());
+    let mut jac = nalgebra::DMatrix::zeros(3, model.nv());
+    let mut least = f64::INFINITY;
+    for leg in &robot.legs {
+        point_jacobian(model, &data, leg.foot_body, &leg.foot_offset, &mut jac);
+        let dofs = leg.bodies.map(|b| model.dof_of(b));
+        let j = Matrix3::from_fn(|r, c| jac[(r, dofs[c])]);
+        let m = Matrix3::from_fn(|r, c| data.mass_matrix[(dofs[r], dofs[c])]);
+        let lambda = m
+            .try_inverse()
+            .and_then(|mi| (j * mi * j.transpose()).try_inverse());
+        let Some(lambda) = lambda else { return 0.0 };
+        for axis in [Vector3::x(), Vector3::y()] {
+            let tau = j.transpose() * lambda * axis;
+            for (k, &b) in leg.bodies.iter().enumerate() {
+                let effort = model.bodies[b].limits.effort;
+                if effort.is_finite() && effort > 0.0 && tau[k].abs() > 0.0 {
+                    least = least.min(effort / tau[k].abs());
+                }
+            }
+        }
+    }
+    least
+}
+
 /// Rotational inertia of the whole robot about its CoM, base frame, with the
 /// joints locked at `joints` (the composite inertia of the CRBA's root).
 pub fn locked_inertia(robot: &Quadruped, joints: &[f64; 12]) -> nalgebra::Matrix3<f64> {
@@ -700,6 +805,7 @@ impl PlanStart {
             },
             feet,
             phase: 0.0,
+            held: [0.0; 4],
         }
     }
 }
@@ -783,6 +889,7 @@ impl MotionPlan {
     pub fn in_stance(&self, leg: usize, t: f64) -> bool {
         match self.schedule.stance_at(t) {
             Some(s) => s[leg],
+            None if t < self.start.held[leg] => true,
             None => self.gait.in_stance(
                 leg,
                 (self.schedule.start_phase() + t / self.gait.cycle).rem_euclid(1.0),

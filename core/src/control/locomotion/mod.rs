@@ -132,6 +132,9 @@ pub struct Locomotion {
     mode_start: f64,
     stand_from: [f64; 12],
     gait_start: f64,
+    /// Per leg, the time until which a walk from standing keeps it down
+    /// ([`crate::gait::Gait::first_liftoffs`]); minus infinity: none.
+    held_until: [f64; 4],
     plan: Option<(Arc<MotionPlan>, f64)>,
     legs: Legs,
     /// The command on its way to the planner (reference, correction, averages).
@@ -185,6 +188,7 @@ impl Locomotion {
             mode_start: 0.0,
             stand_from: settings.nominal_joints,
             gait_start: 0.0,
+            held_until: [f64::NEG_INFINITY; 4],
             plan: None,
             legs: Legs::default(),
             command: CommandShaper::new(),
@@ -232,10 +236,15 @@ impl Locomotion {
     pub fn walk(&mut self, m: &Measurement) {
         if self.mode != Mode::Walk {
             self.mode = Mode::Walk;
-            // Tracking the body plan, from four feet where the fewest legs
-            // lift at once (the point-mass loop enters through its lean).
+            // Tracking the body plan, from four feet, each leg down until
+            // its first liftoff, where the gait lifts none for longest (the
+            // point-mass loop enters through its lean at phase 0).
+            self.held_until = [f64::NEG_INFINITY; 4];
             let entry = if self.settings.track_body_plan {
-                self.gait.entry_phase()
+                let entry = self.gait.entry_phase();
+                let first = self.gait.first_liftoffs(entry);
+                self.held_until = first.map(|d| m.time + d * self.gait.cycle);
+                entry
             } else {
                 0.0
             };
@@ -303,6 +312,9 @@ impl Locomotion {
     /// The new gait's clock reads `phase` at time `at`.
     fn install_gait(&mut self, gait: Arc<Gait>, at: f64, phase: f64) {
         self.gait = gait;
+        // The new gait's clock holds its legs; the feet down stay down by
+        // the switch's choice of phase.
+        self.held_until = [f64::NEG_INFINITY; 4];
         if at.is_finite() && phase.is_finite() {
             self.gait_start = at - phase * self.gait.cycle;
         }
@@ -586,11 +598,15 @@ impl Locomotion {
         // A re-plan less than a minimum segment before a contact event would
         // merge that event to the plan's start [docs/ALGORITHMS.md 2.2]: the liftoff would
         // come up to 20 ms early, before the incoming feet are down (a flight
-        // the trot does not plan). It waits for the event instead.
+        // the trot does not plan). It waits for the event instead. The period
+        // is compared with a rounding margin: twenty 2.5 ms ticks sum to a
+        // hair under 50 ms, and without it every re-plan came a tick late,
+        // 52.5 ms apart, drifting against the gait's events (the 1 m/s trot
+        // then re-aimed its swing feet by 4 cm 21 ms before touchdown).
         let due = match &self.plan {
             None => true,
             Some((_, t0)) => {
-                m.time - t0 >= self.settings.replan_period
+                m.time - t0 >= self.settings.replan_period - 1e-9
                     && self.time_to_next_event(m.time) >= self.settings.planner.min_segment
             }
         };

@@ -156,6 +156,7 @@ impl Locomotion {
             },
             feet: self.feet.position,
             phase: self.phase(m.time),
+            held: self.held_until.map(|t| (t - m.time).max(0.0)),
         };
         self.next_job_id += 1;
         PlanJob {

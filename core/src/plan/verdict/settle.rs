@@ -91,6 +91,9 @@ impl Settled {
             com,
             feet: std::array::from_fn(|l| plan.foot(l, dt).p),
             phase: (plan.schedule.start_phase() + dt / gait.cycle).rem_euclid(1.0),
+            // The chain starts moving at the command, its legs on the clock:
+            // no walk from standing to hold them down.
+            held: [0.0; 4],
         };
         Settled {
             start,
