@@ -981,8 +981,11 @@ mod tests {
 
     /// The page says which joints run at their torque limit: none standing;
     /// with the 0.8 s trot pushed to 1.2 m/s, where it falls (README), the
-    /// first joints to saturate are named well before the base leaves its
-    /// height band, and not every joint at once.
+    /// first joints to saturate are named well before the fall (the loop's
+    /// fall rule, `fallen`), and not every joint at once. (Against the base
+    /// leaving a 0.5-0.6 m band instead: since the walk from standing the
+    /// base first leaves it upward, launched by a saturated knee, 0.16 s
+    /// after the first warning, which comes 0.47 s before the fall.)
     #[test]
     fn reports_the_joints_at_their_torque_limit_before_a_fall() {
         let frozen = || 0.0;
@@ -999,13 +1002,13 @@ mod tests {
             if first.is_none() && !s.torque_limited_joints.is_empty() {
                 first = Some((s.time, s.torque_limited_joints));
             }
-            if !(0.5..0.6).contains(&s.base_position[2]) {
+            if s.fallen {
                 fell_at = Some(s.time);
             }
         }
         let (warned_at, joints) = first.expect("some joint reaches its torque limit");
         let fell_at = fell_at.expect("the 0.8 s trot falls at 1.2 m/s");
-        println!("at the torque limit at {warned_at:.2} s: {joints:?}; base out of its band at {fell_at:.2} s");
+        println!("at the torque limit at {warned_at:.2} s: {joints:?}; fallen at {fell_at:.2} s");
         assert!(
             warned_at + 0.2 < fell_at,
             "warned at {warned_at}, fell at {fell_at}"
