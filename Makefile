@@ -195,6 +195,8 @@ bench: setup-python setup-bench-cpp setup-wasm wasm setup-chromium setup-node
 	$(PY) tests/reference/bench_qp.py $${CARGO_TARGET_DIR:-target}/qp_problems.json
 	@echo "== whole-body controller tick (us)"
 	$(CARGO) bench -q -p quadcore --bench wbc
+	@echo "== the trot pushed sideways (25 N s) at 64 moments through two strides: how many fall"
+	$(CARGO) bench -q -p quadcore --bench pushes
 	@echo "== the closed loop in the plant: quadctl sim, trot 0.5 m/s, 20 s"
 	target/release/quadctl sim --gait trot --vx 0.5 --duration 20 | grep -E '"(real_time_factor|fell)"'
 	@echo "== the planner's verdict against the closed loop: 210 seeded gaits and commands, 20 s each"
