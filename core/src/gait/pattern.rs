@@ -46,7 +46,6 @@ pub const GAIT_FORMAT: &str = "quadcore-gait";
 /// The gait file version this code writes and reads.
 pub const GAIT_FORMAT_VERSION: u64 = 1;
 
-/// Wraps a phase into [0, 1) (`rem_euclid` can round up to exactly 1 for tiny negatives).
 /// Cycles from phase `from` to the next phase `to` strictly after it, in
 /// (0, 1]: the same phase is a whole cycle on.
 fn cycles_after(from: f64, to: f64) -> f64 {
@@ -58,6 +57,7 @@ fn cycles_after(from: f64, to: f64) -> f64 {
     }
 }
 
+/// Wraps a phase into [0, 1) (`rem_euclid` can round up to exactly 1 for tiny negatives).
 pub(crate) fn wrap01(x: f64) -> f64 {
     let r = x.rem_euclid(1.0);
     if r >= 1.0 {
@@ -370,7 +370,7 @@ impl Gait {
     /// The phase a walk from standing starts at: the liftoff that opens the
     /// longest stretch of the cycle without another liftoff (the first of
     /// equals). The walk starts on four feet and each leg stays down until its
-    /// own first liftoff ([`Gait::first_liftoffs`]; docs/ALGORITHMS.md 2.1), so
+    /// own first liftoff ([`Gait::first_liftoffs`]; docs/ALGORITHMS.md 7.3), so
     /// from here the body has the longest time on four feet before a foot
     /// leaves: the time to put its CoM where the gait's first support needs it
     /// (the pace's sway onto one side's pair, a bound's pitch, a pronk's

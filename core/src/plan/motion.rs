@@ -216,7 +216,7 @@ pub struct PlanStart {
     pub phase: f64,
     /// Per leg, the time (s from the start) until which it stays down
     /// whatever the gait's clock says, its first liftoff of a walk from
-    /// standing ([`Gait::first_liftoffs`], docs/ALGORITHMS.md 2.1); 0: the
+    /// standing ([`Gait::first_liftoffs`], docs/ALGORITHMS.md 7.3); 0: the
     /// clock's stance.
     pub held: [f64; 4],
 }
