@@ -6,6 +6,13 @@
 //! settled walk: by clarabel and by the sparse active-set method, cold and
 //! warm-started from the plan before (the control loop's case). Prints one
 //! JSON line per preset and mode: median and p99 in milliseconds.
+//!
+//! The whole re-plan is timed first with glibc's default heap (`"heap":
+//! "default"`), then everything runs with freed memory kept, as `quadctl`
+//! runs (`native/src/heap.rs`, `"heap": "kept"`).
+
+#[path = "../../native/src/heap.rs"]
+mod heap;
 
 use std::time::Instant;
 
@@ -15,7 +22,7 @@ use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 use quadcore::plan::com::QpBackend;
 use quadcore::plan::motion::{plan_motion, PlanStart, PlannerSettings, VelocityCommand};
 use quadcore::plan::srb::{plan_srb, SrbSettings};
-use quadcore::plan::verdict::{settle, SETTLING_REPLAN_PERIOD};
+use quadcore::plan::verdict::{settle, Settled, SETTLING_REPLAN_PERIOD};
 
 /// Calls `f` `RUNS` times: the median and p99 of its wall time (ms) and
 /// its last result.
@@ -39,6 +46,35 @@ const RUNS: usize = 30;
 /// Cycles of the settled walk the re-plan chain runs.
 const CHAIN_CYCLES: f64 = 4.0;
 
+/// The whole re-plan as the control loop makes it (point-mass CoM SQP and
+/// body plan, both warm) 50 ms into the settled walk: what the real-time
+/// budget asks. Prints its line; returns the walk and the plan.
+fn time_replan(
+    robot: &quadcore::model::quadruped::Quadruped,
+    gait: &Gait,
+    cmd: &VelocityCommand,
+    settings: &PlannerSettings,
+    heap: &str,
+) -> Option<(Settled, quadcore::plan::motion::MotionPlan)> {
+    let s = settle(robot, &DEFAULT_STANDING_JOINTS, gait, cmd, settings).ok()?;
+    let (median, p99, replanned) = timed(|| {
+        plan_motion(
+            robot,
+            gait,
+            &s.start,
+            cmd,
+            settings,
+            Some((&s.previous, s.shift)),
+        )
+    });
+    let plan = replanned.ok()?;
+    println!(
+        "{{\"gait\":\"{}\",\"replan\":true,\"heap\":\"{heap}\",\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
+        gait.name
+    );
+    Some((s, plan))
+}
+
 fn main() {
     let robot = default_robot();
     let start = PlanStart::standing(&robot, &DEFAULT_STANDING_JOINTS);
@@ -46,6 +82,13 @@ fn main() {
         v: Vector2::new(0.5, 0.0),
         omega_z: 0.0,
     };
+    {
+        let settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
+        for preset in GaitPreset::ALL {
+            time_replan(&robot, &Gait::preset(preset), &cmd, &settings, "default");
+        }
+    }
+    heap::keep_freed_memory();
     for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
         let mut settings = PlannerSettings::for_robot(&robot, &DEFAULT_STANDING_JOINTS);
         settings.com.backend = backend;
@@ -79,31 +122,12 @@ fn main() {
     for preset in GaitPreset::ALL {
         let gait = Gait::preset(preset);
         // The control loop's case: the walk settled, re-planned 50 ms after
-        // the plan before, whose working set starts the active-set method.
-        let Ok(s) = settle(&robot, &DEFAULT_STANDING_JOINTS, &gait, &cmd, &settings) else {
-            continue;
-        };
-        // The whole re-plan as the control loop makes it (point-mass CoM
-        // SQP and body plan, both warm): what the real-time budget asks.
-        // Its plan is the one the body plans below are timed on.
-        let (median, p99, replanned) = timed(|| {
-            plan_motion(
-                &robot,
-                &gait,
-                &s.start,
-                &cmd,
-                &settings,
-                Some((&s.previous, s.shift)),
-            )
-        });
-        let Ok(plan) = replanned else {
+        // the plan before, whose working set starts the active-set method;
+        // its plan is the one the body plans below are timed on.
+        let Some((s, plan)) = time_replan(&robot, &gait, &cmd, &settings, "kept") else {
             continue;
         };
         assert!(plan.body.is_some());
-        println!(
-            "{{\"gait\":\"{}\",\"replan\":true,\"median_ms\":{median:.3},\"p99_ms\":{p99:.3}}}",
-            preset.name()
-        );
         for backend in [QpBackend::Clarabel, QpBackend::ActiveSet] {
             let body = SrbSettings { backend, ..body };
             for warm in [false, true] {

@@ -372,3 +372,96 @@ fn junction_states_and_coefficients_give_the_same_plan() {
     let p = start.p + start.v * tf + Vector3::new(0.0, 0.0, -0.5 * 9.81 * tf * tf);
     assert!((states.position(tf) - p).amax() < 1e-9);
 }
+
+#[test]
+fn a_replan_starts_from_the_rows_that_held_and_ends_where_a_cold_one_does() {
+    use quadcore::plan::com::plan_com_warm;
+    use quadcore::plan::com::problem::RowKind;
+    use quadcore::plan::com::zmp::edge_constraint;
+    let (lf, rf) = (Vector2::new(0.3, 0.15), Vector2::new(0.3, -0.15));
+    let (lh, rh) = (Vector2::new(-0.3, 0.15), Vector2::new(-0.3, -0.15));
+    let segs: Vec<ComSegment> = [line(lf, rh, 0.0025), line(rf, lh, 0.0025)]
+        .iter()
+        .cycle()
+        .take(3)
+        .map(|edges| ComSegment {
+            duration: 0.4,
+            edges: edges.clone(),
+            acceleration_may_jump: true,
+        })
+        .collect();
+    let opts = ComOptions::default();
+    let cold = plan_com(&segs, &standing(0.5), &reference(0.3), &opts).expect("cold");
+    // The tags name the rows that hold: each active ZMP row past the
+    // softened start has the ZMP on its edge (a tag one row off would name
+    // an edge of a sample the ZMP is inside of).
+    let zmp: Vec<_> = cold
+        .active_rows
+        .iter()
+        .filter_map(|r| match r.kind {
+            RowKind::Zmp { normal, offset } if r.time > 0.1 => Some((r.time, normal, offset)),
+            _ => None,
+        })
+        .collect();
+    assert!(zmp.len() >= 4, "{} active ZMP rows", zmp.len());
+    for (t, d, r) in zmp {
+        // At a segment's end the acceleration may jump: the row is the end
+        // sample's of one segment or the first of the next.
+        let h = [t - 1e-9, t + 1e-9]
+            .map(|t| edge_constraint(&d, r, &cold.position(t), &cold.acceleration(t), 9.81).abs());
+        let h = h[0].min(h[1]);
+        assert!(h < 1e-3, "the row at {t} s is {h} off its edge");
+    }
+    assert!(cold.active_rows.windows(2).all(|w| w[0].time <= w[1].time));
+    // Started from those rows or from none, a re-plan finds the same plan.
+    let mut bare = cold.clone();
+    bare.active_rows.clear();
+    let replan = |from: &ComPlan| {
+        plan_com_warm(
+            &segs,
+            &standing(0.5),
+            &reference(0.3),
+            &opts,
+            Some((from, 0.0)),
+        )
+        .expect("re-plan")
+    };
+    let (warm, unwarmed) = (replan(&cold), replan(&bare));
+    for t in [0.1, 0.35, 0.6, 0.95, 1.15] {
+        let d = (warm.position(t) - unwarmed.position(t)).amax();
+        assert!(d < 1e-7, "{d} m apart at {t} s");
+    }
+}
+
+#[test]
+fn a_replan_matches_rows_by_kind_edge_and_shifted_time() {
+    use quadcore::plan::com::problem::{warm_rows, RowKind, RowTag};
+    let edge = |x: f64, offset: f64| RowKind::Zmp {
+        normal: Vector2::new(x, (1.0 - x * x).sqrt()),
+        offset,
+    };
+    let tag = |time: f64, kind: RowKind| RowTag {
+        time,
+        window: 0.01,
+        kind,
+    };
+    // Active in the plan before, 0.05 s older.
+    let previous = [
+        tag(0.0, RowKind::BandCap),
+        tag(0.10, edge(1.0, 0.2)),
+        tag(0.20, RowKind::HeightBelowBand),
+    ];
+    let rows = [
+        tag(0.05, edge(1.0, 0.2)),  // the same edge at the same instant
+        tag(0.05, edge(1.0, 0.25)), // a foothold moved 5 cm: within 10
+        tag(0.08, edge(1.0, 0.2)),  // 0.03 s off
+        tag(0.05, edge(0.0, 0.2)),  // another edge
+        tag(0.15, RowKind::HeightBelowBand),
+        tag(0.15, RowKind::HeightAboveBand),
+        tag(0.20, RowKind::HeightBelowBand), // unshifted: 0.05 s off
+        tag(0.0, RowKind::BandCap),          // the whole horizon's
+        tag(0.0, RowKind::BandNonNegative),
+    ];
+    assert_eq!(warm_rows(&rows, &previous, 0.05), vec![0, 1, 4, 7]);
+    assert!(warm_rows(&rows, &[], 0.05).is_empty());
+}

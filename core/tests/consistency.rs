@@ -120,6 +120,36 @@ fn foot_jacobians_and_bias_match_finite_differences() {
 }
 
 #[test]
+fn a_legs_kinematics_alone_are_those_of_the_whole_robot() {
+    use quadcore::model::kinematics::{forward_kinematics, forward_kinematics_to, point_jacobian};
+    let robot = common::robot();
+    let model = &robot.model;
+    let (mut whole, mut one) = (Data::new(model), Data::new(model));
+    let mut rng = Rng::new(9);
+    let (mut jw, mut jo) = (
+        nalgebra::DMatrix::zeros(3, model.nv()),
+        nalgebra::DMatrix::zeros(3, model.nv()),
+    );
+    for _ in 0..10 {
+        let (q, _) = random_state(&mut rng, model);
+        forward_kinematics(model, &mut whole, &q);
+        for leg in &robot.legs {
+            // From another configuration's poses: each the leg needs is redone.
+            let (stale, _) = random_state(&mut rng, model);
+            forward_kinematics(model, &mut one, &stale);
+            forward_kinematics_to(model, &mut one, &q, leg.foot_body);
+            point_jacobian(model, &whole, leg.foot_body, &leg.foot_offset, &mut jw);
+            point_jacobian(model, &one, leg.foot_body, &leg.foot_offset, &mut jo);
+            assert_eq!(jw, jo);
+            assert_eq!(
+                whole.x_world[leg.foot_body].trans,
+                one.x_world[leg.foot_body].trans
+            );
+        }
+    }
+}
+
+#[test]
 fn com_jacobian_matches_finite_differences() {
     let eps = 1e-6;
     for_random_states(5, 10, |robot, data, _, q, u| {

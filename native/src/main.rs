@@ -6,6 +6,9 @@ mod dynamics;
 mod emulate;
 mod flags;
 mod gait_arg;
+mod heap;
+#[cfg(all(test, target_os = "linux", target_env = "gnu"))]
+mod heap_tests;
 mod inspect;
 mod keyboard;
 mod link;
@@ -116,6 +119,9 @@ pub(crate) fn write_stdout(text: &str) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    // Every subcommand that plans re-plans in a loop (the bridge in real
+    // time); none needs its freed memory handed back while it runs.
+    heap::keep_freed_memory();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let find = |name: &str| SUBCOMMANDS.iter().find(|c| c.name == name);
     let result = match args.first().map(String::as_str) {

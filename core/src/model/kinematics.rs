@@ -74,6 +74,23 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     }
 }
 
+/// [`forward_kinematics`] of the base and the bodies from it to `tip` only:
+/// what a point Jacobian of `tip` reads (the other bodies' poses are left
+/// as they were). A leg's inverse kinematics iterates on it.
+pub fn forward_kinematics_to(model: &Model, data: &mut Data, q: &[f64], tip: usize) {
+    if tip == BASE {
+        let base = Pose::new(base_rotation(q), base_position(q));
+        data.x_parent[BASE] = base;
+        data.x_world[BASE] = base;
+        return;
+    }
+    let b = &model.bodies[tip];
+    forward_kinematics_to(model, data, q, b.parent);
+    data.x_parent[tip] = joint_pose(b, q[7 + tip - 1]);
+    data.s[tip] = joint_subspace(b);
+    data.x_world[tip] = data.x_world[b.parent].compose(&data.x_parent[tip]);
+}
+
 /// [`forward_kinematics`] plus body twists `v` and the velocity-product
 /// accelerations `a_bias` (the spatial accelerations at `du = 0`, no gravity).
 pub fn forward_kinematics_velocity(model: &Model, data: &mut Data, q: &[f64], u: &[f64]) {

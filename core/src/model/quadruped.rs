@@ -295,7 +295,8 @@ impl Quadruped {
     /// included, which stays) by damped Gauss-Newton on the foot's 3 x 3
     /// Jacobian until the foot is at `target` (inertial frame), at most 0.3 rad
     /// per joint and step. Returns the distance left; `data` then holds the
-    /// kinematics and `jac` (3 x nv) the foot Jacobian at the final `q`.
+    /// kinematics of the base and this leg (the other bodies' are left as
+    /// they were) and `jac` (3 x nv) the foot Jacobian at the final `q`.
     pub fn solve_leg(
         &self,
         leg: usize,
@@ -309,7 +310,7 @@ impl Quadruped {
         let l = &self.legs[leg];
         let cols = l.bodies.map(|b| model.dof_of(b));
         for step in 0..=ik.iterations {
-            super::kinematics::forward_kinematics(model, data, q);
+            super::kinematics::forward_kinematics_to(model, data, q, l.foot_body);
             let e = target - point_position(data, l.foot_body, &l.foot_offset);
             point_jacobian(model, data, l.foot_body, &l.foot_offset, jac);
             if e.norm() < ik.tolerance || step == ik.iterations {

@@ -11,7 +11,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 
-use super::problem::Variables;
+use super::problem::{SparseRows, Variables};
 use super::spline::{ddeta, deta, eta};
 use super::ComSegment;
 use crate::qp::DenseQp;
@@ -162,33 +162,28 @@ impl HermiteMap {
         )
     }
 
-    /// `a . offset` and the magnitude it is made of, for row `r` of `a`.
-    fn offset_of(&self, a: &DMatrix<f64>, r: usize) -> (f64, f64) {
-        (0..a.ncols())
-            .filter(|&c| self.offset[c] != 0.0)
-            .fold((0.0, 0.0), |(s, m), c| {
-                let v = a[(r, c)] * self.offset[c];
+    /// `a . offset` and the magnitude it is made of, for the row `a`.
+    fn offset_of(&self, a: &[(usize, f64)]) -> (f64, f64) {
+        a.iter()
+            .filter(|&&(c, _)| self.offset[c] != 0.0)
+            .fold((0.0, 0.0), |(s, m), &(c, v)| {
+                let v = v * self.offset[c];
                 (s + v, m + v.abs())
             })
     }
 
-    /// Row `r` of `a` (over alpha) as a row over beta, `a T`, into `out`
-    /// (zero on entry, and zero again but for the entries it names in
-    /// `touched`), its rounding-level entries zeroed.
+    /// The row `a` (over alpha, its nonzeros) as a row over beta, `a T`,
+    /// into `out` (zero on entry, and zero again but for the entries it
+    /// names in `touched`), its rounding-level entries zeroed.
     fn row_into(
         &self,
-        a: &DMatrix<f64>,
-        r: usize,
+        a: &[(usize, f64)],
         out: &mut [f64],
         size: &mut [f64],
         touched: &mut Vec<usize>,
     ) {
         touched.clear();
-        for c in 0..a.ncols() {
-            let v = a[(r, c)];
-            if v == 0.0 {
-                continue;
-            }
+        for &(c, v) in a {
             for &(j, w) in &self.rows[c] {
                 if size[j] == 0.0 {
                     touched.push(j);
@@ -208,15 +203,15 @@ impl HermiteMap {
     /// The equality rows `a x = b` (over alpha) over beta, without the rows
     /// that vanish (every entry rounding and a zero right-hand side: the
     /// junctions the states share, the start they fix).
-    fn equalities(&self, a: &DMatrix<f64>, b: &DVector<f64>) -> (DMatrix<f64>, DVector<f64>) {
-        let mut kept: Vec<(Vec<f64>, f64)> = Vec::with_capacity(a.nrows());
+    fn equalities(&self, a: &SparseRows) -> (DMatrix<f64>, DVector<f64>) {
+        let mut kept: Vec<(Vec<f64>, f64)> = Vec::with_capacity(a.len());
         let (mut out, mut size) = (vec![0.0; self.n], vec![0.0; self.n]);
         let mut touched = Vec::new();
-        for r in 0..a.nrows() {
-            self.row_into(a, r, &mut out, &mut size, &mut touched);
-            let (shift, magnitude) = self.offset_of(a, r);
-            let rhs = b[r] - shift;
-            let vanishes = rhs.abs() <= ROUNDING * (b[r].abs() + magnitude)
+        for r in 0..a.len() {
+            self.row_into(a.row(r), &mut out, &mut size, &mut touched);
+            let (shift, magnitude) = self.offset_of(a.row(r));
+            let rhs = a.b[r] - shift;
+            let vanishes = rhs.abs() <= ROUNDING * (a.b[r].abs() + magnitude)
                 && touched.iter().all(|&j| out[j] == 0.0);
             if !vanishes {
                 kept.push((out.clone(), rhs));
@@ -237,24 +232,21 @@ impl HermiteMap {
     /// working sets' indices hold.
     pub fn inequalities_into(
         &self,
-        a: &DMatrix<f64>,
-        b: &DVector<f64>,
+        a: &SparseRows,
         from: usize,
         out: &mut DMatrix<f64>,
         out_b: &mut DVector<f64>,
     ) {
         let (mut row, mut size) = (vec![0.0; self.n], vec![0.0; self.n]);
         let mut touched = Vec::new();
-        for r in 0..a.nrows() {
-            for c in 0..self.n {
-                out[(from + r, c)] = 0.0;
-            }
-            self.row_into(a, r, &mut row, &mut size, &mut touched);
+        out.rows_mut(from, a.len()).fill(0.0);
+        for r in 0..a.len() {
+            self.row_into(a.row(r), &mut row, &mut size, &mut touched);
             for &j in &touched {
                 out[(from + r, j)] = row[j];
                 row[j] = 0.0;
             }
-            out_b[from + r] = b[r] - self.offset_of(a, r).0;
+            out_b[from + r] = a.b[r] - self.offset_of(a.row(r)).0;
         }
     }
 
@@ -331,7 +323,7 @@ impl HermiteMap {
                 gradient[j] += w * shifted[i];
             }
         }
-        let (a_eq, b_eq) = self.equalities(&qp.a_eq, &qp.b_eq);
+        let (a_eq, b_eq) = self.equalities(&SparseRows::of_dense(&qp.a_eq, &qp.b_eq));
         DenseQp {
             hessian,
             gradient,

@@ -151,6 +151,10 @@ pub struct ComPlan {
     pub n_variables: usize,
     pub n_equalities: usize,
     pub n_inequalities: usize,
+    /// The inequality rows active at the optimum, by time: the start of the
+    /// next re-plan's working set (not part of the plan's JSON).
+    #[serde(skip)]
+    pub active_rows: Vec<problem::RowTag>,
 }
 
 impl ComPlan {

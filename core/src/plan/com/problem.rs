@@ -29,6 +29,126 @@ pub struct Sample {
     pub slack: Option<usize>,
 }
 
+/// What an inequality row of the CoM QP bounds. A plan keeps the tags of
+/// the rows active at its optimum, so that a re-plan starts its first QP
+/// from the rows that held there (docs/ALGORITHMS.md 3.7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RowKind {
+    /// The CoM height at most the band above the reference [2-3].
+    HeightBelowBand,
+    /// The CoM height at least the band below the reference [2-3].
+    HeightAboveBand,
+    /// The feet push: `g0 + a_z >= 0`.
+    Push,
+    /// The band's half-width is not negative.
+    BandNonNegative,
+    /// The band's half-width within its bound.
+    BandCap,
+    /// A softened sample's slack is not negative.
+    Slack,
+    /// The ZMP on the inner side of the support edge `normal . p <= offset`
+    /// [2-16].
+    Zmp { normal: Vector2<f64>, offset: f64 },
+}
+
+/// An inequality row's kind and the instant it bounds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowTag {
+    /// Horizon time of the row's sample (s; 0 for the band's rows, which
+    /// hold over the whole horizon).
+    pub time: f64,
+    /// Half the spacing of the samples around it (s): how far apart two
+    /// plans' samples of one instant can lie.
+    pub window: f64,
+    pub kind: RowKind,
+}
+
+impl RowKind {
+    /// Whether the row bounds one instant (not the whole horizon).
+    fn timed(&self) -> bool {
+        !matches!(self, RowKind::BandNonNegative | RowKind::BandCap)
+    }
+
+    /// Whether `other` bounds the same quantity: for a ZMP row the same
+    /// edge, within 0.5 degrees and 10 cm (a swing foot's foothold moves
+    /// between re-plans).
+    fn same(&self, other: &RowKind) -> bool {
+        match (self, other) {
+            (
+                RowKind::Zmp { normal, offset },
+                RowKind::Zmp {
+                    normal: n,
+                    offset: o,
+                },
+            ) => normal.dot(n) >= 0.99996 && (offset - o).abs() <= 0.1,
+            (a, b) => std::mem::discriminant(a) == std::mem::discriminant(b),
+        }
+    }
+}
+
+/// The rows among `tags` to start a re-plan's first QP from: each row for
+/// which a row active in the plan before (`previous`, sorted by time, of a
+/// plan `shift` seconds older) bounds the same quantity within the row's
+/// window.
+pub fn warm_rows(tags: &[RowTag], previous: &[RowTag], shift: f64) -> Vec<usize> {
+    tags.iter()
+        .enumerate()
+        .filter(|(_, tag)| {
+            if !tag.kind.timed() {
+                return previous.iter().any(|p| tag.kind.same(&p.kind));
+            }
+            let from = previous.partition_point(|p| p.time - shift < tag.time - tag.window);
+            previous[from..]
+                .iter()
+                .take_while(|p| p.time - shift <= tag.time + tag.window)
+                .any(|p| tag.kind.same(&p.kind))
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Half the gap from each sample to its nearest neighbour in the same
+/// segment (s), for samples in order of segment and time.
+pub fn sample_windows(samples: &[Sample]) -> Vec<f64> {
+    (0..samples.len())
+        .map(|i| {
+            let gap = |j: Option<usize>| {
+                j.and_then(|j| samples.get(j))
+                    .filter(|o| o.segment == samples[i].segment)
+                    .map_or(f64::INFINITY, |o| (o.time - samples[i].time).abs())
+            };
+            let nearest = gap(i.checked_sub(1)).min(gap(Some(i + 1)));
+            if nearest.is_finite() {
+                0.5 * nearest
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The tags of [`zmp_rows`]' rows for `samples`, each sample's window from
+/// `windows` (0 past its end: the refinement samples, appended out of order).
+pub fn zmp_row_tags(
+    segments: &[ComSegment],
+    samples: &[Sample],
+    windows: &[f64],
+    tags: &mut Vec<RowTag>,
+) {
+    for (i, smp) in samples.iter().enumerate() {
+        for (d, off) in &segments[smp.segment].edges {
+            tags.push(RowTag {
+                time: smp.time,
+                window: windows.get(i).copied().unwrap_or(0.0),
+                kind: RowKind::Zmp {
+                    normal: *d,
+                    offset: *off,
+                },
+            });
+        }
+    }
+}
+
 pub fn layout(
     segments: &[ComSegment],
     options: &ComOptions,
@@ -136,7 +256,8 @@ pub fn path_reference(r: &PathReference, horizon: f64, t: f64) -> (Vector3<f64>,
     )
 }
 
-/// Costs and equality constraints: everything but the ZMP rows, which change per SQP iteration.
+/// Costs and equality constraints: everything but the ZMP rows, which
+/// change per SQP iteration; with the tag of each inequality row.
 #[allow(clippy::too_many_arguments)]
 pub fn base_problem(
     segments: &[ComSegment],
@@ -145,7 +266,7 @@ pub fn base_problem(
     initial: &ComState,
     reference: &PathReference,
     options: &ComOptions,
-) -> DenseQp {
+) -> (DenseQp, Vec<RowTag>) {
     let n = vars.n;
     let mut qp = DenseQp::new(n);
     let g = Vector3::new(0.0, 0.0, -options.gravity);
@@ -168,7 +289,14 @@ pub fn base_problem(
     }
     // Path regularizer on x, y; height band |z - pi_z| <= eps_z [2-3..2-5].
     let mut band_rows: Vec<(Vec<f64>, f64)> = Vec::new();
-    for smp in samples {
+    let mut tags = Vec::new();
+    let windows = sample_windows(samples);
+    let tag = |i: usize, kind: RowKind| RowTag {
+        time: samples[i].time,
+        window: windows[i],
+        kind,
+    };
+    for (i, smp) in samples.iter().enumerate() {
         let b = vars.block[smp.segment].unwrap_or(0);
         let (pi, dpi) = path_reference(reference, horizon, smp.time);
         let (e, de) = (eta(smp.t), deta(smp.t));
@@ -194,21 +322,31 @@ pub fn base_problem(
         down[vars.eps_z] = -1.0;
         band_rows.push((up, pi.z));
         band_rows.push((down, -pi.z));
+        tags.push(tag(i, RowKind::HeightBelowBand));
+        tags.push(tag(i, RowKind::HeightAboveBand));
         // Unilateral contact: the feet can push, not pull (g0 + a_z >= 0); the
         // softened start may need to, when the measured state asks for it.
         if smp.slack.is_none() {
             let mut push = vec![0.0; n];
             put(&mut push, b, 2, &ddeta(smp.t), -1.0);
             band_rows.push((push, options.gravity));
+            tags.push(tag(i, RowKind::Push));
         }
     }
     let mut eps_row = vec![0.0; n];
     eps_row[vars.eps_z] = -1.0;
     band_rows.push((eps_row, 0.0));
+    let untimed = |kind: RowKind| RowTag {
+        time: 0.0,
+        window: 0.0,
+        kind,
+    };
+    tags.push(untimed(RowKind::BandNonNegative));
     if options.max_height_deviation.is_finite() {
         let mut cap = vec![0.0; n];
         cap[vars.eps_z] = 1.0;
         band_rows.push((cap, options.max_height_deviation.max(0.0)));
+        tags.push(untimed(RowKind::BandCap));
     }
     qp.hessian[(vars.eps_z, vars.eps_z)] += 2.0 * options.lambda_height_quad;
     qp.gradient[vars.eps_z] += options.lambda_height_lin;
@@ -218,6 +356,8 @@ pub fn base_problem(
         let mut row = vec![0.0; n];
         row[s] = -1.0;
         band_rows.push((row, 0.0));
+        let owner = samples.iter().position(|m| m.slack == Some(s)).unwrap_or(0);
+        tags.push(tag(owner, RowKind::Slack));
     }
     // A little Tikhonov regularization makes the Hessian strictly positive definite:
     // the active-set solver then factors it once instead of iterating proximal
@@ -289,7 +429,7 @@ pub fn base_problem(
     }
     qp.a_eq = DMatrix::from_fn(eq.len(), n, |r, c| eq[r].0[c]);
     qp.b_eq = DVector::from_iterator(eq.len(), eq.iter().map(|r| r.1));
-    qp
+    (qp, tags)
 }
 
 /// The first stance segment and the state it starts in (position,
@@ -343,6 +483,63 @@ pub enum Linearization<'a> {
     Plan(&'a super::ComPlan, f64),
 }
 
+/// Constraint rows `a x <= b` (or `= b`) by their nonzeros: each row's
+/// `(column, value)` entries in increasing column order.
+#[derive(Clone, Debug, Default)]
+pub struct SparseRows {
+    /// Where each row's entries start in `entries` (one more than rows).
+    start: Vec<usize>,
+    entries: Vec<(usize, f64)>,
+    pub b: Vec<f64>,
+}
+
+impl SparseRows {
+    /// The rows of a dense `a` and their right-hand sides `b`.
+    pub fn of_dense(a: &DMatrix<f64>, b: &DVector<f64>) -> Self {
+        let mut rows = Self {
+            start: Vec::with_capacity(a.nrows() + 1),
+            entries: Vec::new(),
+            b: b.iter().copied().collect(),
+        };
+        rows.start.push(0);
+        for r in 0..a.nrows() {
+            rows.entries.extend(
+                a.row(r)
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v != 0.0)
+                    .map(|(c, v)| (c, *v)),
+            );
+            rows.start.push(rows.entries.len());
+        }
+        rows
+    }
+
+    pub fn len(&self) -> usize {
+        self.b.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.b.is_empty()
+    }
+
+    /// Row `r`'s nonzeros.
+    pub fn row(&self, r: usize) -> &[(usize, f64)] {
+        &self.entries[self.start[r]..self.start[r + 1]]
+    }
+
+    /// The rows as a dense matrix of `n` columns.
+    pub fn to_dense(&self, n: usize) -> (DMatrix<f64>, DVector<f64>) {
+        let mut a = DMatrix::zeros(self.len(), n);
+        for r in 0..self.len() {
+            for &(c, v) in self.row(r) {
+                a[(r, c)] = v;
+            }
+        }
+        (a, DVector::from_column_slice(&self.b))
+    }
+}
+
 /// Linearized ZMP rows [2-16, 2-17] in `A x <= b` form: `-grad h . x - g0 xi <= h(x0) - grad h . x0`.
 /// Without an iterate the first QP uses the linear-inverted-pendulum form
 /// (height fixed at the reference, vertical acceleration zero).
@@ -354,13 +551,29 @@ pub fn zmp_rows(
     height: f64,
     g0: f64,
 ) -> (DMatrix<f64>, DVector<f64>) {
+    zmp_rows_sparse(segments, vars, samples, linearize_at, height, g0).to_dense(vars.n)
+}
+
+/// [`zmp_rows`] by their nonzeros: each row touches one segment's 18
+/// coefficients and its sample's slack.
+pub fn zmp_rows_sparse(
+    segments: &[ComSegment],
+    vars: &Variables,
+    samples: &[Sample],
+    linearize_at: Linearization,
+    height: f64,
+    g0: f64,
+) -> SparseRows {
     let rows: usize = samples
         .iter()
         .map(|s| segments[s.segment].edges.len())
         .sum();
-    let mut a = DMatrix::zeros(rows, vars.n);
-    let mut b = DVector::zeros(rows);
-    let mut r = 0;
+    let mut out = SparseRows {
+        start: Vec::with_capacity(rows + 1),
+        entries: Vec::with_capacity(19 * rows),
+        b: Vec::with_capacity(rows),
+    };
+    out.start.push(0);
     for smp in samples {
         let blk = vars.block[smp.segment].unwrap_or(0);
         let (e, dde) = (eta(smp.t), ddeta(smp.t));
@@ -388,18 +601,22 @@ pub fn zmp_rows(
             // h ~ gp . p + ga . a + rhs >= -xi  <=>  -(gp . p + ga . a) - xi <= rhs
             for ax in 0..3 {
                 for i in 0..6 {
-                    a[(r, blk + 6 * ax + i)] = -(gp[ax] * e[i] + ga[ax] * dde[i]);
+                    let v = -(gp[ax] * e[i] + ga[ax] * dde[i]);
+                    if v != 0.0 {
+                        out.entries.push((blk + 6 * ax + i, v));
+                    }
                 }
             }
-            // Slack in metres of polygon growth: h is (g0 + a_z) times the edge distance.
+            // Slack in metres of polygon growth: h is (g0 + a_z) times the
+            // edge distance. The slacks' columns follow every block's.
             if let Some(s) = smp.slack {
-                a[(r, s)] = -g0;
+                out.entries.push((s, -g0));
             }
-            b[r] = rhs;
-            r += 1;
+            out.b.push(rhs);
+            out.start.push(out.entries.len());
         }
     }
-    (a, b)
+    out
 }
 
 /// Splines of the whole horizon from a solution (ballistic arcs filled in).

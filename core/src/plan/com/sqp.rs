@@ -6,8 +6,8 @@ use nalgebra::{DMatrix, DVector};
 
 use super::hermite::HermiteMap;
 use super::problem::{
-    base_problem, first_stance_start, layout, sample_state, splines_from, zmp_rows, Linearization,
-    Sample, Variables,
+    base_problem, first_stance_start, layout, sample_state, sample_windows, splines_from,
+    warm_rows, zmp_row_tags, zmp_rows_sparse, Linearization, RowTag, Sample, SparseRows, Variables,
 };
 use super::zmp::outside_distance;
 use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference, QpBackend};
@@ -132,6 +132,8 @@ struct Solved {
     x: DVector<f64>,
     iterations: usize,
     n_in: usize,
+    /// The tags of the rows active at the last QP's optimum, by time.
+    active_rows: Vec<RowTag>,
 }
 
 /// Times between the samples where the ZMP leaves its polygon by more than
@@ -211,10 +213,11 @@ fn stack_values(top: &DVector<f64>, bottom: &DVector<f64>) -> DVector<f64> {
 
 /// The QP over the spline coefficients: the base problem with the ZMP rows
 /// `za x <= zb` after its own inequalities.
-fn with_rows(base: &DenseQp, za: &DMatrix<f64>, zb: &DVector<f64>) -> DenseQp {
+fn with_rows(base: &DenseQp, zmp: &SparseRows, n: usize) -> DenseQp {
+    let (za, zb) = zmp.to_dense(n);
     DenseQp {
-        a_in: stack_rows(&base.a_in, za),
-        b_in: stack_values(&base.b_in, zb),
+        a_in: stack_rows(&base.a_in, &za),
+        b_in: stack_values(&base.b_in, &zb),
         ..base.clone()
     }
 }
@@ -225,6 +228,7 @@ fn run_sqp(
     vars: &Variables,
     samples: &[Sample],
     base: &DenseQp,
+    base_tags: &[RowTag],
     initial: &ComState,
     options: &ComOptions,
     height: f64,
@@ -267,10 +271,32 @@ fn run_sqp(
     let base_rows = hermite.as_ref().map(|h| {
         let m0 = base.a_in.nrows();
         let (mut a, mut b) = (DMatrix::zeros(m0, h.n), DVector::zeros(m0));
-        h.inequalities_into(&base.a_in, &base.b_in, 0, &mut a, &mut b);
+        h.inequalities_into(
+            &SparseRows::of_dense(&base.a_in, &base.b_in),
+            0,
+            &mut a,
+            &mut b,
+        );
         (a, b)
     });
-    let mut working_set: Vec<usize> = Vec::new();
+    // The tags of every row for the samples, the first QP's rows: a
+    // re-plan starts that QP from the rows that held in the plan before
+    // (the same bound within half a sample spacing), not from none (the
+    // dual method then adds them one by one, each a pass over every row:
+    // 45 for the static walk's first QP, 64 for the gallop's).
+    let row_tags = |zmp_samples: &[Sample]| {
+        let mut tags = base_tags.to_vec();
+        zmp_row_tags(segments, zmp_samples, &sample_windows(samples), &mut tags);
+        tags
+    };
+    let mut working_set: Vec<usize> = match (warm, &solver) {
+        (Some((plan, shift)), Some(_)) if !plan.active_rows.is_empty() => {
+            warm_rows(&row_tags(samples), &plan.active_rows, shift)
+        }
+        _ => Vec::new(),
+    };
+    // How many of the ZMP samples the last active-set solve had rows for.
+    let mut solved_samples = None;
     let mut iterate: Option<DVector<f64>> = None;
     let mut iterations = 0;
     let mut n_in = 0;
@@ -284,8 +310,8 @@ fn run_sqp(
             (None, Some((plan, shift))) => Linearization::Plan(plan, shift),
             (None, None) => Linearization::InvertedPendulum,
         };
-        let (za, zb) = zmp_rows(segments, vars, &zmp_samples, at, height, options.gravity);
-        n_in = base.a_in.nrows() + za.nrows();
+        let zmp = zmp_rows_sparse(segments, vars, &zmp_samples, at, height, options.gravity);
+        n_in = base.a_in.nrows() + zmp.len();
         let sol = match (
             solver.as_mut(),
             factor.as_ref(),
@@ -304,9 +330,10 @@ fn run_sqp(
                     reduced.b_in = DVector::zeros(n_in);
                     reduced.b_in.rows_mut(0, m0).copy_from(b0);
                 }
-                hermite.inequalities_into(&za, &zb, m0, &mut reduced.a_in, &mut reduced.b_in);
+                hermite.inequalities_into(&zmp, m0, &mut reduced.a_in, &mut reduced.b_in);
                 match solver.solve_with_factor(reduced, factor, &working_set) {
                     Ok(s) => {
+                        solved_samples = Some(zmp_samples.len());
                         working_set.clear();
                         working_set.extend_from_slice(s.active_set);
                         let mut sol = s.to_qp_solution();
@@ -314,14 +341,18 @@ fn run_sqp(
                         sol
                     }
                     Err(QpError::Failed(_)) | Err(QpError::InvalidInput(_)) => {
+                        solved_samples = None;
                         working_set.clear();
-                        qp::solve(&with_rows(base, &za, &zb), &settings)?
+                        qp::solve(&with_rows(base, &zmp, vars.n), &settings)?
                     }
                     Err(e) => return Err(e),
                 }
             }
             // clarabel chosen, or a Hessian the active set could not factor.
-            _ => qp::solve(&with_rows(base, &za, &zb), &settings)?,
+            _ => {
+                solved_samples = None;
+                qp::solve(&with_rows(base, &zmp, vars.n), &settings)?
+            }
         };
         iterations += 1;
         let step = iterate
@@ -367,10 +398,20 @@ fn run_sqp(
             break;
         }
     }
+    let active_rows = solved_samples.map_or_else(Vec::new, |k| {
+        let tags = row_tags(&zmp_samples[..k]);
+        let mut active: Vec<RowTag> = working_set
+            .iter()
+            .filter_map(|&i| tags.get(i).copied())
+            .collect();
+        active.sort_by(|a, b| a.time.total_cmp(&b.time));
+        active
+    });
     Ok(Solved {
         x: iterate.unwrap_or_else(|| DVector::zeros(vars.n)),
         iterations,
         n_in,
+        active_rows,
     })
 }
 
@@ -408,13 +449,15 @@ pub fn plan_com_warm(
         };
         let options = if all_soft { &relaxed } else { options };
         let (vars, samples) = layout(segments, options, all_soft);
-        let base = base_problem(segments, &vars, &samples, initial, reference, options);
+        let (base, base_tags) =
+            base_problem(segments, &vars, &samples, initial, reference, options);
         let n_eq = (base.a_eq.clone(), base.b_eq.clone());
         run_sqp(
             segments,
             &vars,
             &samples,
             &base,
+            &base_tags,
             initial,
             options,
             reference.height,
@@ -450,5 +493,6 @@ pub fn plan_com_warm(
         n_variables: vars.n,
         n_equalities: base_eq.0.nrows(),
         n_inequalities: solved.n_in,
+        active_rows: solved.active_rows,
     })
 }
