@@ -160,6 +160,7 @@ test-wasm-chromium: setup-wasm setup-chromium
 test-reference: setup-python
 	$(CARGO) build --release -p quadctl
 	$(PY) tests/reference/check_dynamics.py --quadctl $(QUADCTL) --states 100
+	$(PY) tests/reference/check_operational_space.py --quadctl $(QUADCTL)
 	$(PY) tests/reference/check_mcap.py --quadctl $(QUADCTL)
 
 # The Python package: dynamics against Pinocchio, plans and verdicts, the closed loop,

@@ -10,7 +10,8 @@ pub fn usage() -> String {
     format!(
         "\
 quadctl inspect: what the model loader understood of a robot: legs with joint names, axes and
-limits, the foot frames and radii, link masses, total mass and the standing height.
+limits, the foot frames and radii, link masses, total mass, the standing height, the standing
+joints every command starts from and the foot acceleration a swing can be re-aimed with.
 
 USAGE:
     quadctl inspect ROBOT [--json]
@@ -60,6 +61,13 @@ fn report(robot: &Quadruped, is_default: bool) -> Value {
         out["nominal_joints"] = json!(DEFAULT_STANDING_JOINTS);
         out["standing_height"] = json!(robot.standing_height(&DEFAULT_STANDING_JOINTS));
     }
+    let joints = crate::robot_arg::standing_joints(robot, is_default);
+    out["standing_joints"] = json!(joints);
+    // The planner's bound on re-aiming a swinging foot (docs/ALGORITHMS.md
+    // 4.5): what its settings for this robot hold. Infinite (no joint
+    // limit) is written as null.
+    let a = quadcore::plan::motion::foot_acceleration_limit(robot, &joints);
+    out["swing_retarget_acceleration"] = if a.is_finite() { json!(a) } else { Value::Null };
     out
 }
 
@@ -86,6 +94,14 @@ fn render_text(r: &Value) -> String {
             .and_then(Value::as_f64)
             .map(|h| format!(", {h:.4} m in the nominal stance"))
             .unwrap_or_default()
+    );
+    let _ = writeln!(
+        s,
+        "swing        a foot re-aimed at up to {} m/s^2 (its leg's joints at their limits)",
+        r["swing_retarget_acceleration"]
+            .as_f64()
+            .map(|a| format!("{a:.1}"))
+            .unwrap_or_else(|| "any".into())
     );
     for leg in r["legs"].as_array().into_iter().flatten() {
         let foot = &leg["foot"];
