@@ -225,7 +225,8 @@ fn zmp_rows_are_the_gradient_of_the_nonlinear_constraint() {
         Linearization::Iterate(&x0),
         0.5,
         9.81,
-    );
+    )
+    .to_dense(vars.n);
     let eps = 1e-6;
     let mut row = 0;
     for smp in &samples {

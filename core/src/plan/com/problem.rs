@@ -540,23 +540,12 @@ impl SparseRows {
     }
 }
 
-/// Linearized ZMP rows [2-16, 2-17] in `A x <= b` form: `-grad h . x - g0 xi <= h(x0) - grad h . x0`.
-/// Without an iterate the first QP uses the linear-inverted-pendulum form
-/// (height fixed at the reference, vertical acceleration zero).
+/// Linearized ZMP rows [2-16, 2-17] in `A x <= b` form: `-grad h . x - g0 xi <= h(x0) - grad h . x0`,
+/// by their nonzeros (each row touches one segment's 18 coefficients and
+/// its sample's slack). Without an iterate the first QP uses the
+/// linear-inverted-pendulum form (height fixed at the reference, vertical
+/// acceleration zero).
 pub fn zmp_rows(
-    segments: &[ComSegment],
-    vars: &Variables,
-    samples: &[Sample],
-    linearize_at: Linearization,
-    height: f64,
-    g0: f64,
-) -> (DMatrix<f64>, DVector<f64>) {
-    zmp_rows_sparse(segments, vars, samples, linearize_at, height, g0).to_dense(vars.n)
-}
-
-/// [`zmp_rows`] by their nonzeros: each row touches one segment's 18
-/// coefficients and its sample's slack.
-pub fn zmp_rows_sparse(
     segments: &[ComSegment],
     vars: &Variables,
     samples: &[Sample],

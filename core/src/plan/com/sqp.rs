@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, DVector};
 use super::hermite::HermiteMap;
 use super::problem::{
     base_problem, first_stance_start, layout, sample_state, sample_windows, splines_from,
-    warm_rows, zmp_row_tags, zmp_rows_sparse, Linearization, RowTag, Sample, SparseRows, Variables,
+    warm_rows, zmp_row_tags, zmp_rows, Linearization, RowTag, Sample, SparseRows, Variables,
 };
 use super::zmp::outside_distance;
 use super::{ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference, QpBackend};
@@ -310,7 +310,7 @@ fn run_sqp(
             (None, Some((plan, shift))) => Linearization::Plan(plan, shift),
             (None, None) => Linearization::InvertedPendulum,
         };
-        let zmp = zmp_rows_sparse(segments, vars, &zmp_samples, at, height, options.gravity);
+        let zmp = zmp_rows(segments, vars, &zmp_samples, at, height, options.gravity);
         n_in = base.a_in.nrows() + zmp.len();
         let sol = match (
             solver.as_mut(),
