@@ -46,8 +46,10 @@ fn a_replan_reuses_the_memory_the_one_before_freed() {
     for _ in 0..20 {
         std::hint::black_box(replan());
     }
-    // By glibc's defaults each of these re-plans faulted in about a
-    // thousand pages (the heap's top handed back, big blocks mapped).
+    // By glibc's defaults these 20 re-plans faulted in about 6700 pages
+    // (the heap's top handed back, big blocks mapped afresh); kept, a few.
+    // The bound leaves room for what the other test threads' allocations
+    // may do to a shared arena.
     let faults = page_faults() - before;
-    assert!(faults < 40, "{faults} page faults in 20 re-plans");
+    assert!(faults < 200, "{faults} page faults in 20 re-plans");
 }
