@@ -1,6 +1,6 @@
 //! The heap set-up of `heap.rs`, tested where it applies (glibc): a
-//! re-plan reuses what the one before freed. (Apart from `heap.rs`, which
-//! the plan bench includes as it is.)
+//! re-plan reuses what the one before freed. A file of its own because the
+//! plan bench includes `heap.rs` as it is.
 
 use crate::heap::keep_freed_memory;
 use nalgebra::Vector2;

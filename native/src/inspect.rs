@@ -64,9 +64,10 @@ fn report(robot: &Quadruped, is_default: bool) -> Value {
     let joints = crate::robot_arg::standing_joints(robot, is_default);
     out["standing_joints"] = json!(joints);
     // The planner's bound on re-aiming a swinging foot (docs/ALGORITHMS.md
-    // 4.5): what its settings for this robot hold. Infinite (no joint
+    // 4.5), read from its settings for this robot. Infinite (no joint
     // limit) is written as null.
-    let a = quadcore::plan::motion::foot_acceleration_limit(robot, &joints);
+    let a = quadcore::plan::motion::PlannerSettings::for_robot(robot, &joints)
+        .swing_retarget_acceleration;
     out["swing_retarget_acceleration"] = if a.is_finite() { json!(a) } else { Value::Null };
     out
 }
