@@ -690,6 +690,16 @@ fn trots_at_one_metre_per_second() {
     check_walk(GaitPreset::Trot, 1.0, 0.0, 0.0);
 }
 
+/// At 1.2 m/s the trot's 0.4 s stance carries each hip 0.48 m, about what the
+/// legs reach at both ends of it: the footholds are held within reach of the
+/// hip at liftoff as well as at touchdown (docs/ALGORITHMS.md 4.3). Placed
+/// only for the touchdown, a quarter stance ahead of the hip, the hind feet
+/// left the ground behind a straight knee and the trot fell 3.3 s in.
+#[test]
+fn trots_at_one_point_two_metres_per_second() {
+    check_walk(GaitPreset::Trot, 1.2, 0.0, 0.0);
+}
+
 /// Gait transitions between diagonal and lateral pairs: standing -> trot ->
 /// pace -> trot at 0.5 m/s. Each switch waits for its moment (within two
 /// cycles of the gait walked), meanwhile the gait asked for is the requested

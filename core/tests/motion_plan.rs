@@ -3,7 +3,6 @@
 use nalgebra::Vector2;
 use quadcore::gait::{Gait, GaitPreset};
 use quadcore::plan::com::zmp::outside_distance;
-use quadcore::plan::foothold::reach_polygon;
 use quadcore::plan::motion::{
     oscillating_axes, plan_motion, MotionPlan, PlannerSettings, VelocityCommand,
 };
@@ -55,17 +54,22 @@ fn continuity(plan: &MotionPlan) -> (f64, f64) {
     (jp, jv)
 }
 
-/// Every foothold inside its reachability polygon [2-22].
+/// Every planned foothold inside both polygons of its reach region [2-22].
 fn reach_violation(plan: &MotionPlan, n_p: usize) -> f64 {
     let mut worst: f64 = 0.0;
     for leg in 0..4 {
-        for (p, (c, r, yaw)) in plan.footholds[leg].iter().zip(&plan.reach[leg]) {
-            let poly = reach_polygon(*c, *r, *yaw, n_p);
-            for i in 0..poly.len() {
-                let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-                let e = (b - a).normalize();
-                let inward = Vector2::new(-e.y, e.x);
-                worst = worst.max(-(inward.dot(&(p.xy() - a))));
+        for (k, (p, region)) in plan.footholds[leg].iter().zip(&plan.reach[leg]).enumerate() {
+            // A foot already down at the start stays where it stands.
+            if k == 0 && plan.touchdown_times[leg][0] < 1e-9 {
+                continue;
+            }
+            for poly in region.polygons(n_p) {
+                for i in 0..poly.len() {
+                    let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+                    let e = (b - a).normalize();
+                    let inward = Vector2::new(-e.y, e.x);
+                    worst = worst.max(-(inward.dot(&(p.xy() - a))));
+                }
             }
         }
     }

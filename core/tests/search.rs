@@ -441,21 +441,27 @@ fn over_a_range_of_speeds_a_variant_must_walk_each() {
         both.push_margin,
         slow.push_margin.zip(mid.push_margin).map(|(a, b)| a.min(b))
     );
-    // The 0.8 s trot does not walk 1.3 m/s (its stride is beyond the legs):
-    // the range fails there, with that speed's objective; tried first, the
+    // The trot slowed to a 1.2 s cycle does not walk 1.3 m/s (its 0.78 m
+    // stride is beyond the legs, which reach about 0.7 m along it): the
+    // range fails there, with that speed's objective; tried first, the
     // slower speeds are not tried at all.
+    let mut slow_cycle = v.clone();
+    slow_cycle.gait.cycle = 1.2;
+    let v = &slow_cycle;
+    let at = |vx: f64| evaluate_variant(&robot, &j, v, [vx, 0.0, 0.0], 1, &s);
+    assert!(at(0.5).walks);
     let fast = at(1.3);
     assert!(!fast.walks, "{fast:?}");
-    let up = evaluate_over(&robot, &j, &v, &[[0.5, 0.0, 0.0], [1.3, 0.0, 0.0]], 1, &s);
+    let up = evaluate_over(&robot, &j, v, &[[0.5, 0.0, 0.0], [1.3, 0.0, 0.0]], 1, &s);
     assert!(
         !up.walks && up.per_command.len() == 2 && up.objective == fast.objective,
         "{up:?}"
     );
-    let down = evaluate_over(&robot, &j, &v, &[[1.3, 0.0, 0.0], [0.5, 0.0, 0.0]], 1, &s);
+    let down = evaluate_over(&robot, &j, v, &[[1.3, 0.0, 0.0], [0.5, 0.0, 0.0]], 1, &s);
     assert!(!down.walks && down.per_command.len() == 1, "{down:?}");
     // One command is evaluate_variant itself.
     assert_eq!(
-        evaluate_over(&robot, &j, &v, &[[0.5, 0.0, 0.0]], 1, &s),
+        evaluate_over(&robot, &j, &trot_variant(), &[[0.5, 0.0, 0.0]], 1, &s),
         mid
     );
 }

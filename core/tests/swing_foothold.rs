@@ -263,25 +263,80 @@ fn rot(yaw: f64, v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
-/// Inside the polygon of foot k (vertices from `reach_polygon`), to `tol`.
-fn inside(plan: &FootholdPlan, k: usize, n_p: usize, tol: f64) -> bool {
-    let v = reach_polygon(plan.centers[k], plan.radii[k], plan.touchdown_yaw[k], n_p);
-    let p = plan.footholds[k];
-    (0..n_p).all(|j| {
-        let (a, b) = (v[j], v[(j + 1) % n_p]);
+/// Foot k's two polygons (touchdown, liftoff) from `reach_polygon`.
+fn polygons(plan: &FootholdPlan, k: usize, n_p: usize) -> [Vec<Vector2<f64>>; 2] {
+    [
+        reach_polygon(plan.centers[k], plan.radii[k], plan.touchdown_yaw[k], n_p),
+        reach_polygon(
+            plan.liftoff_centers[k],
+            plan.radii[k],
+            plan.liftoff_yaw[k],
+            n_p,
+        ),
+    ]
+}
+
+/// `p` inside the counter-clockwise polygon `v`, to `tol`.
+fn in_polygon(p: Vector2<f64>, v: &[Vector2<f64>], tol: f64) -> bool {
+    (0..v.len()).all(|j| {
+        let (a, b) = (v[j], v[(j + 1) % v.len()]);
         let e = b - a;
         // Counter-clockwise: inside is on the left of every edge.
         (e.x * (p - a).y - e.y * (p - a).x) / e.norm() >= -tol
     })
 }
 
-/// The projection optimality condition: `p` in the polygon and
-/// `(r - p) . (v - p) <= 0` for every vertex `v` (independent of the solver).
+/// Foot k's foothold inside both of its polygons, to `tol`.
+fn inside(plan: &FootholdPlan, k: usize, n_p: usize, tol: f64) -> bool {
+    polygons(plan, k, n_p)
+        .iter()
+        .all(|v| in_polygon(plan.footholds[k], v, tol))
+}
+
+/// The vertices of the two polygons' intersection, found by brute force:
+/// every vertex of either inside the other, and every crossing of two edges
+/// inside both (independent of the planner's clipping).
+fn intersection_vertices(plan: &FootholdPlan, k: usize, n_p: usize) -> Vec<Vector2<f64>> {
+    let polys = polygons(plan, k, n_p);
+    let edges: Vec<(Vector2<f64>, Vector2<f64>)> = polys
+        .iter()
+        .flat_map(|v| (0..v.len()).map(move |j| (v[j], v[(j + 1) % v.len()])))
+        .collect();
+    let mut out = Vec::new();
+    let in_both = |p: Vector2<f64>| polys.iter().all(|v| in_polygon(p, v, 1e-9));
+    for v in polys.iter().flatten() {
+        if in_both(*v) {
+            out.push(*v);
+        }
+    }
+    for (i, (a, b)) in edges.iter().enumerate() {
+        for (c, d) in &edges[i + 1..] {
+            let (e, f) = (b - a, d - c);
+            let den = e.x * f.y - e.y * f.x;
+            if den.abs() < 1e-12 {
+                continue;
+            }
+            let t = ((c - a).x * f.y - (c - a).y * f.x) / den;
+            let u = ((c - a).x * e.y - (c - a).y * e.x) / den;
+            if (-1e-12..=1.0 + 1e-12).contains(&t) && (-1e-12..=1.0 + 1e-12).contains(&u) {
+                let p = a + e * t;
+                if in_both(p) {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The projection optimality condition: `p` in the intersection and
+/// `(r - p) . (v - p) <= 0` for every vertex `v` of it (independent of the
+/// solver).
 fn is_projection(plan: &FootholdPlan, k: usize, n_p: usize, tol: f64) -> bool {
-    let v = reach_polygon(plan.centers[k], plan.radii[k], plan.touchdown_yaw[k], n_p);
     let (p, r) = (plan.footholds[k], plan.references[k]);
     inside(plan, k, n_p, tol)
-        && v.iter()
+        && intersection_vertices(plan, k, n_p)
+            .iter()
             .all(|v| (r - p).dot(&(v - p)) <= tol * (1.0 + (r - p).norm()))
 }
 
@@ -382,7 +437,9 @@ fn turning_command_predicts_the_rotated_hip() {
 #[test]
 fn reachability_holds_for_far_references() {
     let mut input = robot_input();
-    input.v_ref = Vector2::new(30.0, -12.0);
+    // Far by the inverted pendulum's offset, standing still: the touchdown
+    // and liftoff polygons are one.
+    input.base_velocity = Vector3::new(30.0, -12.0, 0.0);
     input.touchdown_in = [0.3, 0.1, 0.1, 0.3];
     let params = FootholdParams::default();
     let plan = optimize_footholds(&input, &params).unwrap();
@@ -396,6 +453,8 @@ fn reachability_holds_for_far_references() {
         let d = (plan.footholds[k] - plan.centers[k]).norm();
         let apothem = plan.radii[k] * (std::f64::consts::PI / 8.0).cos();
         assert!(d >= apothem - 1e-6 && d <= plan.radii[k] + 1e-6);
+        assert!((plan.liftoff_centers[k] - plan.centers[k]).norm() < 1e-12);
+        assert!(!plan.stride_warning[k]);
     }
     // Radius from the right triangle.
     let h = input.base_position.z + input.hips_in_base[0].z;
@@ -406,13 +465,84 @@ fn reachability_holds_for_far_references() {
 fn hip_too_high_gives_a_tiny_polygon_and_a_warning() {
     let mut input = robot_input();
     input.base_position.z = 2.0;
-    input.v_ref = Vector2::new(1.0, 0.0);
+    input.base_velocity = Vector3::new(1.0, 0.0, 0.0);
     let params = FootholdParams::default();
     let plan = optimize_footholds(&input, &params).unwrap();
     for k in 0..4 {
         assert!(plan.height_warning[k]);
         assert_eq!(plan.radii[k], params.min_radius);
         assert!(inside(&plan, k, params.n_p, 1e-6));
+    }
+    // Moving, the two tiny polygons do not meet: grown until they do.
+    input.v_ref = Vector2::new(1.0, 0.0);
+    let plan = optimize_footholds(&input, &params).unwrap();
+    for k in 0..4 {
+        assert!(plan.height_warning[k] && plan.stride_warning[k]);
+        assert!(inside(&plan, k, params.n_p, 1e-6));
+    }
+}
+
+/// The hip's projection when the foot lifts off, from the same prediction as
+/// the planner's (straight, not turning).
+fn hip_at_liftoff(input: &FootholdInput, k: usize) -> Vector2<f64> {
+    let t = input.touchdown_in[k] + input.stance_duration[k];
+    input.base_position.xy() + rot(input.base_yaw, input.v_ref * t + input.hips_in_base[k].xy())
+}
+
+#[test]
+fn a_long_stance_keeps_the_foot_within_reach_of_the_hip_at_liftoff() {
+    let mut input = robot_input();
+    let v = 1.0;
+    input.v_ref = Vector2::new(v, 0.0);
+    let vw = rot(input.base_yaw, input.v_ref);
+    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let proj = optimize_footholds_projection(&input, &params).unwrap();
+    let h = input.base_position.z + input.hips_in_base[0].z;
+    let r = (params.l_max.powi(2) - h * h).sqrt();
+    for k in 0..4 {
+        // The weighted target (a quarter stance ahead of the hip at
+        // touchdown) would leave the foot 0.3 m behind the hip at liftoff,
+        // beyond the 0.23 m the legs reach: the liftoff polygon holds it.
+        let hip_lo = hip_at_liftoff(&input, k);
+        assert!((plan.liftoff_centers[k] - hip_lo).norm() < 1e-12);
+        assert!((plan.references[k] - hip_lo).norm() > r + 0.05);
+        assert!(plan.reach_active[k] && !plan.stride_warning[k], "foot {k}");
+        assert!((plan.radii[k] - r).abs() < 1e-12);
+        assert!(inside(&proj, k, params.n_p, 1e-12), "foot {k}");
+        assert!(is_projection(&proj, k, params.n_p, 1e-9), "foot {k}");
+        assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-4);
+        // On the liftoff polygon's edge, nearer the liftoff hip than the
+        // circumradius.
+        let d = (proj.footholds[k] - hip_lo).norm();
+        assert!(d <= r + 1e-12 && d >= r * (std::f64::consts::PI / 8.0).cos() - 1e-9);
+    }
+}
+
+#[test]
+fn a_stride_beyond_reach_puts_the_foot_where_the_hip_passes_at_mid_stance() {
+    let mut input = robot_input();
+    input.v_ref = Vector2::new(1.6, 0.0);
+    let vw = rot(input.base_yaw, input.v_ref);
+    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    let params = FootholdParams::default();
+    let plan = optimize_footholds(&input, &params).unwrap();
+    let proj = optimize_footholds_projection(&input, &params).unwrap();
+    let h = input.base_position.z + input.hips_in_base[0].z;
+    let r = (params.l_max.powi(2) - h * h).sqrt();
+    for k in 0..4 {
+        // 0.64 m of stance against 2 x 0.23 m of reach.
+        assert!(plan.stride_warning[k], "foot {k}");
+        let mid = 0.5 * (plan.centers[k] + plan.liftoff_centers[k]);
+        // The polygons meet at the midpoint (vertex to vertex along the
+        // heading) and are grown by min_radius more.
+        assert!((plan.radii[k] - (0.32 + params.min_radius)).abs() < 1e-12);
+        assert!(plan.radii[k] > r);
+        assert!((proj.footholds[k] - mid).norm() <= 2.0 * params.min_radius);
+        assert!(inside(&proj, k, params.n_p, 1e-12), "foot {k}");
+        assert!(is_projection(&proj, k, params.n_p, 1e-9), "foot {k}");
+        assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-4);
     }
 }
 

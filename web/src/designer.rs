@@ -980,7 +980,8 @@ mod tests {
     }
 
     /// The page says which joints run at their torque limit: none standing;
-    /// with the 0.8 s trot pushed to 1.2 m/s, where it falls (README), the
+    /// with the trot slowed to a 1.2 s cycle and pushed to 1.2 m/s, a stride
+    /// beyond the legs' reach, where it falls 2.5 s into the walk, the
     /// first joints to saturate are named well before the fall (the loop's
     /// fall rule, `fallen`), and not every joint at once. (Against the base
     /// leaving a 0.5-0.6 m band instead: since the walk from standing the
@@ -989,7 +990,9 @@ mod tests {
     #[test]
     fn reports_the_joints_at_their_torque_limit_before_a_fall() {
         let frozen = || 0.0;
-        let mut d = Designer::with_default_robot(Gait::preset(GaitPreset::Trot)).unwrap();
+        let mut slow_cycle = Gait::preset(GaitPreset::Trot);
+        slow_cycle.cycle = 1.2;
+        let mut d = Designer::with_default_robot(slow_cycle).unwrap();
         d.run_for(1.0, &frozen);
         let standing = d.state().torque_limited_joints;
         assert!(standing.is_empty(), "standing: {standing:?}");
@@ -1007,7 +1010,7 @@ mod tests {
             }
         }
         let (warned_at, joints) = first.expect("some joint reaches its torque limit");
-        let fell_at = fell_at.expect("the 0.8 s trot falls at 1.2 m/s");
+        let fell_at = fell_at.expect("the 1.2 s trot falls at 1.2 m/s");
         println!("at the torque limit at {warned_at:.2} s: {joints:?}; fallen at {fell_at:.2} s");
         assert!(
             warned_at + 0.2 < fell_at,

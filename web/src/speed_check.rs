@@ -437,15 +437,20 @@ mod tests {
     use quadcore::model::default_robot::{default_robot, DEFAULT_STANDING_JOINTS};
 
     fn trial(gait: GaitPreset, command: [f64; 3], walk_s: f64) -> SpeedTrial {
+        trial_of(Gait::preset(gait), command, walk_s)
+    }
+
+    fn trial_of(gait: Gait, command: [f64; 3], walk_s: f64) -> SpeedTrial {
+        let name = format!("{} over {} s", gait.name, gait.cycle);
         let t = speed_trial(
             default_robot(),
             Some(DEFAULT_STANDING_JOINTS),
-            Gait::preset(gait),
+            gait,
             command,
             walk_s,
         )
         .expect("trial");
-        println!("{gait:?} at {command:?}: {t:?}");
+        println!("{name} at {command:?}: {t:?}");
         t
     }
 
@@ -459,9 +464,12 @@ mod tests {
             t.torque_limited_share < 0.01 && t.body_contact_at.is_none() && t.plan_error.is_none(),
             "{t:?}"
         );
-        // Asked for 1.2 m/s, the trot drives its knees to their limit (the
-        // page's status names them then).
-        let fast = trial(GaitPreset::Trot, [1.2, 0.0, 0.0], 3.0);
+        // Slowed to a 1.2 s cycle and asked for 1.2 m/s, the trot drives its
+        // knees to their limit (the page's status names them then): its
+        // stride is beyond the legs' reach.
+        let mut slow_cycle = Gait::preset(GaitPreset::Trot);
+        slow_cycle.cycle = 1.2;
+        let fast = trial_of(slow_cycle, [1.2, 0.0, 0.0], 3.0);
         assert!(fast.torque_limited_share > 0.05, "{fast:?}");
         let still = trial(GaitPreset::Trot, [0.0, 0.0, 0.0], 2.0);
         assert!(still.walks && still.reached[0].abs() < 0.05, "{still:?}");

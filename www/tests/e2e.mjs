@@ -533,11 +533,16 @@ async function designerChecks(page, baseUrl, c, results, problems, context) {
 
   await check(results, `${c.name}: the status names the joints at their torque limit`, async () => {
     await restart(page, 'trot');
+    // The trot slowed to a 1.2 s cycle cannot hold 1.2 m/s (its stride is beyond the legs'
+    // reach): a hip, then the knees, saturate before it falls.
+    await page.getByLabel('Cycle duration (s)').fill('1.2');
+    await page.getByLabel('Cycle duration (s)').press('Enter');
+    await page.evaluate(() => document.activeElement && document.activeElement.blur());
     await setCommand(page, 0);
     await waitSim(page, 1.0);
     const calm = await page.locator('#status').textContent();
     assert(!calm.includes('At the torque limit'), `standing: ${calm}`);
-    // The 0.8 s trot cannot hold 1.2 m/s: a hip, then the knees, saturate before it falls.
+    assert(JSON.parse(await page.evaluate(() => window.quadcore.gaitJson())).cycle_s === 1.2, 'the cycle was not edited');
     await setCommand(page, 1.2);
     const t0 = (await simState(page)).time;
     const got = await page.waitForFunction(() => {

@@ -31,17 +31,28 @@
 //! `W_k = sum_i w_i` and `r_k = sum_i w_i ref_i,k / W_k` (the weighted
 //! average, reported as the unconstrained target [`FootholdPlan::references`]).
 //!
-//! Reachability [2-22]: each foothold stays inside the regular polygon of
-//! `n_p` vertices centred on the hip's projection at touchdown (`c_k = d_k`),
-//! with circumradius `sqrt(l_max^2 - h^2)`, one vertex on the base's heading at
-//! touchdown. If `h >= l_max` (or the hip is below the terrain) the radius is
+//! Reachability [2-22], over the whole stance: each foothold stays inside the
+//! regular polygon of `n_p` vertices centred on the hip's projection at
+//! touchdown (`c_k = d_k`), and inside the same polygon about the hip's
+//! projection at the liftoff that ends the stance (predicted the same way,
+//! `stance_duration[k]` later), each with circumradius `sqrt(l_max^2 - h^2)`
+//! and one vertex on the base's heading at that instant. The hip moves on
+//! (close to) a straight line between the two, and the polygon is convex, so
+//! a foot inside both is within reach all through the stance. If `h >= l_max`
+//! (or the hip is below the terrain) the radius is
 //! [`FootholdParams::min_radius`] and [`FootholdPlan::height_warning`] is set.
+//! Where the stance carries the hip farther than the two polygons can span
+//! (they would not meet), both are grown alike until they do, by
+//! `min_radius` more, and [`FootholdPlan::stride_warning`] is set: the foot
+//! then goes about where the hip passes at mid-stance, the least reach either
+//! end asks for.
 //!
 //! The cost is separable per foot and isotropic, so the optimum is the
-//! Euclidean projection of each `r_k` onto its polygon:
-//! [`optimize_footholds_projection`] computes that in closed form, and the
-//! planner calls it. [`optimize_footholds`] solves the same QP with
-//! `quadcore::qp` (clarabel), the independent check the tests hold it to.
+//! Euclidean projection of each `r_k` onto its two polygons' intersection:
+//! [`optimize_footholds_projection`] computes that exactly (the intersection
+//! clipped as a polygon, then the nearest point of it), and the planner calls
+//! it. [`optimize_footholds`] solves the same QP with `quadcore::qp`
+//! (clarabel), the independent check the tests hold it to.
 
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
@@ -135,14 +146,56 @@ pub struct FootholdPlan {
     /// The hip is at or above `l_max` over the terrain, or below it: the
     /// polygon was shrunk to `min_radius`.
     pub height_warning: [bool; 4],
-    /// Polygon centres (hip projections at touchdown).
+    /// The stance carries the hip farther than the legs reach at both of its
+    /// ends: the polygons were grown until they meet (see [`FootholdPlan::radii`]).
+    pub stride_warning: [bool; 4],
+    /// Centres of the touchdown polygons (hip projections at touchdown).
     pub centers: [Vector2<f64>; 4],
-    /// Polygon circumradii.
+    /// Centres of the liftoff polygons (hip projections at the stance's end).
+    pub liftoff_centers: [Vector2<f64>; 4],
+    /// Circumradius of both polygons of each foot.
     pub radii: [f64; 4],
-    /// Base yaw at each touchdown (the polygon's orientation).
+    /// Base yaw at each touchdown (the touchdown polygon's orientation).
     pub touchdown_yaw: [f64; 4],
+    /// Base yaw at each liftoff (the liftoff polygon's orientation).
+    pub liftoff_yaw: [f64; 4],
     /// QP iterations (0 for the closed-form path).
     pub iterations: u32,
+}
+
+/// One foothold's reach region [2-22]: the polygon about the hip at
+/// touchdown and the one about the hip at the liftoff that ends its stance,
+/// of one circumradius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReachRegion {
+    pub touchdown_center: Vector2<f64>,
+    pub touchdown_yaw: f64,
+    pub liftoff_center: Vector2<f64>,
+    pub liftoff_yaw: f64,
+    pub radius: f64,
+}
+
+impl ReachRegion {
+    /// The two polygons' vertices (counter-clockwise): touchdown, liftoff.
+    pub fn polygons(&self, n_p: usize) -> [Vec<Vector2<f64>>; 2] {
+        [
+            reach_polygon(self.touchdown_center, self.radius, self.touchdown_yaw, n_p),
+            reach_polygon(self.liftoff_center, self.radius, self.liftoff_yaw, n_p),
+        ]
+    }
+}
+
+impl FootholdPlan {
+    /// Foot `k`'s reach region.
+    pub fn region(&self, k: usize) -> ReachRegion {
+        ReachRegion {
+            touchdown_center: self.centers[k],
+            touchdown_yaw: self.touchdown_yaw[k],
+            liftoff_center: self.liftoff_centers[k],
+            liftoff_yaw: self.liftoff_yaw[k],
+            radius: self.radii[k],
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -208,15 +261,49 @@ fn apothem(radius: f64, n_p: usize) -> f64 {
     radius * (std::f64::consts::PI / n_p as f64).cos()
 }
 
-/// Everything the QP and the closed form share: per foot the polygon and the
-/// weighted target.
+/// Everything the QP and the closed form share: per foot the two polygons and
+/// the weighted target.
 struct Setup {
     centers: [Vector2<f64>; 4],
+    liftoff_centers: [Vector2<f64>; 4],
     radii: [f64; 4],
     yaw_td: [f64; 4],
+    yaw_lo: [f64; 4],
     targets: [Vector2<f64>; 4],
     total_weight: f64,
     height_warning: [bool; 4],
+    stride_warning: [bool; 4],
+}
+
+impl Setup {
+    /// Foot `k`'s polygons as half-planes `n . xi <= b` in the offsets `xi`
+    /// from its touchdown centre: the touchdown polygon's `n_p`, then the
+    /// liftoff polygon's.
+    fn half_planes(&self, k: usize, n_p: usize) -> impl Iterator<Item = (Vector2<f64>, f64)> {
+        let a = apothem(self.radii[k], n_p);
+        let d = self.liftoff_centers[k] - self.centers[k];
+        polygon_normals(self.yaw_td[k], n_p)
+            .map(move |n| (n, a))
+            .chain(polygon_normals(self.yaw_lo[k], n_p).map(move |n| (n, n.dot(&d) + a)))
+    }
+}
+
+/// The circumradius at which two polygons of circumradius `radius`, centred
+/// `d` apart (the second's minus the first's) and turned to `yaw_a` and
+/// `yaw_b`, both contain their centres' midpoint: the smallest growth that
+/// makes them meet when the polygons are alike (`radius` itself where they
+/// already do).
+fn meeting_radius(radius: f64, d: Vector2<f64>, yaw_a: f64, yaw_b: f64, n_p: usize) -> f64 {
+    let half = 0.5 * d;
+    let reach_a = polygon_normals(yaw_a, n_p)
+        .map(|n| n.dot(&half))
+        .fold(0.0, f64::max);
+    let reach_b = polygon_normals(yaw_b, n_p)
+        .map(|n| -n.dot(&half))
+        .fold(0.0, f64::max);
+    // An apothem of reach_a.max(reach_b) puts the midpoint on an edge.
+    let needed = reach_a.max(reach_b) / (std::f64::consts::PI / n_p as f64).cos();
+    radius.max(needed)
 }
 
 fn check_params(p: &FootholdParams) -> Result<(), FootholdError> {
@@ -293,11 +380,14 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
     let v_ref_world = rot(input.base_yaw, input.v_ref);
     let mut s = Setup {
         centers: [Vector2::zeros(); 4],
+        liftoff_centers: [Vector2::zeros(); 4],
         radii: [0.0; 4],
         yaw_td: [0.0; 4],
+        yaw_lo: [0.0; 4],
         targets: [Vector2::zeros(); 4],
         total_weight: 0.0,
         height_warning: [false; 4],
+        stride_warning: [false; 4],
     };
     let prev_w = if input.previous.is_some() {
         params.w_previous
@@ -305,16 +395,21 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
         0.0
     };
     s.total_weight = params.w_default + params.w_velocity + prev_w;
-    for k in 0..4 {
-        let hip = input.hips_in_base[k];
-        let t = input.touchdown_in[k];
-        let yaw_td = input.base_yaw + input.omega_ref * t;
-        let base_td = base_xy
+    // The hip's projection `t` from now, and the base's yaw then.
+    let hip_at = |hip: Vector2<f64>, t: f64| {
+        let yaw = input.base_yaw + input.omega_ref * t;
+        let base = base_xy
             + rot(
                 input.base_yaw,
                 arc_displacement(input.v_ref, input.omega_ref, t),
             );
-        let default = base_td + rot(yaw_td, hip.xy());
+        (base + rot(yaw, hip), yaw)
+    };
+    for k in 0..4 {
+        let hip = input.hips_in_base[k];
+        let t = input.touchdown_in[k];
+        let (default, yaw_td) = hip_at(hip.xy(), t);
+        let (liftoff, yaw_lo) = hip_at(hip.xy(), t + input.stance_duration[k]);
         // Hip height above the terrain: the base keeps its height and stays
         // level (yaw only), so the hip's z offset carries over.
         let h = input.base_position.z + hip.z - input.terrain_height;
@@ -334,24 +429,27 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
         if let Some(prev) = &input.previous {
             sum += prev_w * prev[k];
         }
+        let meeting = meeting_radius(radius, liftoff - default, yaw_td, yaw_lo, params.n_p);
         s.centers[k] = default;
-        s.radii[k] = radius;
+        s.liftoff_centers[k] = liftoff;
+        s.stride_warning[k] = meeting > radius;
+        s.radii[k] = if meeting > radius {
+            meeting + params.min_radius
+        } else {
+            radius
+        };
         s.yaw_td[k] = yaw_td;
+        s.yaw_lo[k] = yaw_lo;
         s.targets[k] = sum / s.total_weight;
         s.height_warning[k] = warn;
     }
     Ok(s)
 }
 
-/// Whether `offset` (from the centre) lies outside the polygon.
-fn outside(offset: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) -> bool {
-    let a = apothem(radius, n_p);
-    polygon_normals(yaw, n_p).any(|n| n.dot(&offset) > a)
-}
-
-/// The foothold QP [2-20] as a [`DenseQp`] in the offsets from the polygon
-/// centres (8 variables, `4 n_p` inequalities). Also returns the centres
-/// (add them to the solution to get world footholds).
+/// The foothold QP [2-20] as a [`DenseQp`] in the offsets from the touchdown
+/// polygons' centres (8 variables, `8 n_p` inequalities: each foot's
+/// touchdown and liftoff polygons). Also returns the centres (add them to the
+/// solution to get world footholds).
 pub fn foothold_qp(
     input: &FootholdInput,
     params: &FootholdParams,
@@ -363,8 +461,8 @@ pub fn foothold_qp(
 fn build_qp(s: &Setup, params: &FootholdParams) -> DenseQp {
     let n_p = params.n_p;
     let mut qp = DenseQp::new(8);
-    qp.a_in = DMatrix::zeros(4 * n_p, 8);
-    qp.b_in = DVector::zeros(4 * n_p);
+    qp.a_in = DMatrix::zeros(8 * n_p, 8);
+    qp.b_in = DVector::zeros(8 * n_p);
     for k in 0..4 {
         let w = s.total_weight;
         let r = s.targets[k] - s.centers[k];
@@ -372,12 +470,11 @@ fn build_qp(s: &Setup, params: &FootholdParams) -> DenseQp {
             qp.hessian[(2 * k + d, 2 * k + d)] = 2.0 * w;
             qp.gradient[2 * k + d] = -2.0 * w * r[d];
         }
-        let a = apothem(s.radii[k], n_p);
-        for (j, n) in polygon_normals(s.yaw_td[k], n_p).enumerate() {
-            let row = k * n_p + j;
+        for (j, (n, b)) in s.half_planes(k, n_p).enumerate() {
+            let row = 2 * k * n_p + j;
             qp.a_in[(row, 2 * k)] = n.x;
             qp.a_in[(row, 2 * k + 1)] = n.y;
-            qp.b_in[row] = a;
+            qp.b_in[row] = b;
         }
     }
     qp
@@ -393,17 +490,16 @@ fn plan_from(
         footholds: std::array::from_fn(|k| s.centers[k] + offsets[k]),
         references: s.targets,
         reach_active: std::array::from_fn(|k| {
-            outside(
-                s.targets[k] - s.centers[k],
-                s.radii[k],
-                s.yaw_td[k],
-                params.n_p,
-            )
+            let xi = s.targets[k] - s.centers[k];
+            s.half_planes(k, params.n_p).any(|(n, b)| n.dot(&xi) > b)
         }),
         height_warning: s.height_warning,
+        stride_warning: s.stride_warning,
         centers: s.centers,
+        liftoff_centers: s.liftoff_centers,
         radii: s.radii,
         touchdown_yaw: s.yaw_td,
+        liftoff_yaw: s.yaw_lo,
         iterations,
     }
 }
@@ -427,21 +523,77 @@ pub fn optimize_footholds(
     Ok(plan_from(&s, params, offsets, sol.iterations))
 }
 
-/// Euclidean projection of `offset` onto the regular polygon (centred at the
-/// origin): itself if inside, else the nearest point of the nearest edge.
-fn project_onto_polygon(offset: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) -> Vector2<f64> {
-    if !outside(offset, radius, yaw, n_p) {
-        return offset;
+/// Most vertices a clipped polygon can have: two polygons of at most 64.
+const MAX_CLIPPED: usize = 128;
+
+/// A convex polygon on the stack (counter-clockwise vertices).
+struct Clipped {
+    vertices: [Vector2<f64>; MAX_CLIPPED],
+    len: usize,
+}
+
+impl Clipped {
+    fn new() -> Self {
+        Self {
+            vertices: [Vector2::zeros(); MAX_CLIPPED],
+            len: 0,
+        }
     }
-    let verts = reach_polygon(Vector2::zeros(), radius, yaw, n_p);
-    let mut best = verts[0];
-    let mut best_d = f64::INFINITY;
-    for j in 0..n_p {
-        let (a, b) = (verts[j], verts[(j + 1) % n_p]);
+
+    fn push(&mut self, v: Vector2<f64>) {
+        if self.len < MAX_CLIPPED {
+            self.vertices[self.len] = v;
+            self.len += 1;
+        }
+    }
+
+    fn as_slice(&self) -> &[Vector2<f64>] {
+        &self.vertices[..self.len]
+    }
+}
+
+/// The part of the convex polygon `from` with `n . p <= b` (one
+/// Sutherland-Hodgman pass), into `to`.
+fn clip(from: &Clipped, n: Vector2<f64>, b: f64, to: &mut Clipped) {
+    to.len = 0;
+    let v = from.as_slice();
+    for j in 0..v.len() {
+        let (p, q) = (v[j], v[(j + 1) % v.len()]);
+        let (dp, dq) = (n.dot(&p) - b, n.dot(&q) - b);
+        if dp <= 0.0 {
+            to.push(p);
+        }
+        if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
+            to.push(p + (q - p) * (dp / (dp - dq)));
+        }
+    }
+}
+
+/// The nearest point of the convex polygon `v` (counter-clockwise) to `x`:
+/// `x` itself where it is inside, else the nearest point of an edge.
+fn nearest_in_polygon(x: Vector2<f64>, v: &[Vector2<f64>]) -> Vector2<f64> {
+    let edge = |j: usize| (v[j], v[(j + 1) % v.len()]);
+    let inside = (0..v.len()).all(|j| {
+        let (a, b) = edge(j);
         let e = b - a;
-        let u = ((offset - a).dot(&e) / e.norm_squared()).clamp(0.0, 1.0);
+        e.x * (x - a).y - e.y * (x - a).x >= 0.0
+    });
+    if inside || v.is_empty() {
+        return x;
+    }
+    let mut best = v[0];
+    let mut best_d = f64::INFINITY;
+    for j in 0..v.len() {
+        let (a, b) = edge(j);
+        let e = b - a;
+        let e2 = e.norm_squared();
+        let u = if e2 > 0.0 {
+            ((x - a).dot(&e) / e2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let q = a + e * u;
-        let d = (offset - q).norm_squared();
+        let d = (x - q).norm_squared();
         if d < best_d {
             best_d = d;
             best = q;
@@ -450,22 +602,41 @@ fn project_onto_polygon(offset: Vector2<f64>, radius: f64, yaw: f64, n_p: usize)
     best
 }
 
+/// Euclidean projection of foot `k`'s target offset onto its two polygons'
+/// intersection: the touchdown polygon clipped by the liftoff polygon's
+/// edges, then the nearest point of what is left. The radii are such that
+/// the intersection holds at least the centres' midpoint (`meeting_radius`).
+fn project_onto_reach(s: &Setup, k: usize, n_p: usize) -> Vector2<f64> {
+    let xi = s.targets[k] - s.centers[k];
+    if s.half_planes(k, n_p).all(|(n, b)| n.dot(&xi) <= b) {
+        return xi;
+    }
+    let mut region = Clipped::new();
+    for j in 0..n_p {
+        let a = s.yaw_td[k] + std::f64::consts::TAU * j as f64 / n_p as f64;
+        region.push(s.radii[k] * Vector2::new(a.cos(), a.sin()));
+    }
+    let mut scratch = Clipped::new();
+    for (n, b) in s.half_planes(k, n_p).skip(n_p) {
+        clip(&region, n, b, &mut scratch);
+        std::mem::swap(&mut region, &mut scratch);
+    }
+    if region.len == 0 {
+        // Only rounding can empty it (the midpoint is inside by the radius'
+        // margin); the midpoint is then the answer.
+        return 0.5 * (s.liftoff_centers[k] - s.centers[k]);
+    }
+    nearest_in_polygon(xi, region.as_slice())
+}
+
 /// The same optimum in closed form: each foot's weighted target projected
-/// onto its reachability polygon (exact for this separable isotropic cost).
+/// onto its reachability region (exact for this separable isotropic cost).
 pub fn optimize_footholds_projection(
     input: &FootholdInput,
     params: &FootholdParams,
 ) -> Result<FootholdPlan, FootholdError> {
     let s = setup(input, params)?;
-    let mut offsets = [Vector2::zeros(); 4];
-    for (k, o) in offsets.iter_mut().enumerate() {
-        *o = project_onto_polygon(
-            s.targets[k] - s.centers[k],
-            s.radii[k],
-            s.yaw_td[k],
-            params.n_p,
-        );
-    }
+    let offsets = std::array::from_fn(|k| project_onto_reach(&s, k, params.n_p));
     Ok(plan_from(&s, params, offsets, 0))
 }
 
@@ -491,12 +662,65 @@ mod tests {
     #[test]
     fn projection_onto_polygon_is_nearest_point() {
         let (r, yaw, n) = (0.3, 0.2, 8);
-        let p = project_onto_polygon(Vector2::new(2.0, 0.5), r, yaw, n);
-        assert!(!outside(p, r + 1e-12, yaw, n));
-        for v in reach_polygon(Vector2::zeros(), r, yaw, n) {
-            assert!((Vector2::new(2.0, 0.5) - p).dot(&(v - p)) <= 1e-12);
+        let poly = reach_polygon(Vector2::zeros(), r, yaw, n);
+        let x = Vector2::new(2.0, 0.5);
+        let p = nearest_in_polygon(x, &poly);
+        for v in &poly {
+            assert!((x - p).dot(&(v - p)) <= 1e-12);
         }
         let inside = Vector2::new(0.05, -0.1);
-        assert_eq!(project_onto_polygon(inside, r, yaw, n), inside);
+        assert_eq!(nearest_in_polygon(inside, &poly), inside);
+    }
+
+    #[test]
+    fn clipping_keeps_the_side_of_the_line_and_adds_the_crossings() {
+        let mut square = Clipped::new();
+        for v in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
+            square.push(Vector2::new(v.0, v.1));
+        }
+        let mut half = Clipped::new();
+        // x <= 0.25.
+        clip(&square, Vector2::new(1.0, 0.0), 0.25, &mut half);
+        let v = half.as_slice();
+        assert_eq!(v.len(), 4);
+        assert!(v.iter().all(|p| p.x <= 0.25 + 1e-15));
+        let area: f64 = (0..v.len())
+            .map(|j| {
+                let (a, b) = (v[j], v[(j + 1) % v.len()]);
+                0.5 * (a.x * b.y - a.y * b.x)
+            })
+            .sum();
+        assert!((area - 0.25).abs() < 1e-15, "{area}");
+        // A line missing the square leaves nothing.
+        clip(&square, Vector2::new(1.0, 0.0), -0.5, &mut half);
+        assert_eq!(half.len, 0);
+    }
+
+    #[test]
+    fn polygons_grown_to_meet_hold_the_midpoint() {
+        for &(d, yaw_a, yaw_b) in &[
+            (Vector2::new(0.9, 0.0), 0.0, 0.0),
+            (Vector2::new(0.5, 0.4), 0.3, 0.6),
+            (Vector2::new(-0.7, 0.1), 1.0, 0.8),
+        ] {
+            let n = 8;
+            let r = meeting_radius(0.2, d, yaw_a, yaw_b, n);
+            assert!(r > 0.2);
+            let a = apothem(r, n);
+            let m = 0.5 * d;
+            let worst_a = polygon_normals(yaw_a, n)
+                .map(|v| v.dot(&m))
+                .fold(f64::MIN, f64::max);
+            let worst_b = polygon_normals(yaw_b, n)
+                .map(|v| v.dot(&(m - d)))
+                .fold(f64::MIN, f64::max);
+            // The midpoint on the boundary of one and inside the other.
+            assert!((worst_a.max(worst_b) - a).abs() < 1e-12);
+        }
+        // Polygons that already meet keep their radius.
+        assert_eq!(
+            meeting_radius(0.3, Vector2::new(0.2, 0.0), 0.0, 0.0, 8),
+            0.3
+        );
     }
 }

@@ -8,7 +8,7 @@ use super::com::{
     plan_com_warm, ComOptions, ComPlan, ComPlanError, ComSegment, ComState, PathReference,
 };
 use super::foothold::{
-    optimize_footholds_projection, FootholdError, FootholdInput, FootholdParams,
+    optimize_footholds_projection, FootholdError, FootholdInput, FootholdParams, ReachRegion,
 };
 use super::srb::{plan_srb, SrbModel, SrbPlan, SrbSettings};
 use super::swing::{SwingError, SwingPoint, SwingTrajectory};
@@ -247,8 +247,8 @@ pub struct MotionPlan {
     /// Footholds of every touchdown of each leg in the horizon, then the first one after it.
     pub footholds: [Vec<Vector3<f64>>; 4],
     pub touchdown_times: [Vec<f64>; 4],
-    /// Reachability polygon of each foothold [2-22]: centre, circumradius, heading.
-    pub reach: [Vec<(Vector2<f64>, f64, f64)>; 4],
+    /// Reach region of each foothold [2-22]: its touchdown and liftoff polygons.
+    pub reach: [Vec<ReachRegion>; 4],
     pub swings: Vec<Swing>,
     /// The base roll and pitch the CoM plan implies where its ZMP leaves the support.
     pub tilt: TiltPlan,
@@ -460,7 +460,7 @@ pub fn plan_motion(
     // Footholds, one QP round per touchdown index [2-20].
     let rounds = touchdown_times.iter().map(Vec::len).max().unwrap_or(0);
     let mut footholds: [Vec<Vector3<f64>>; 4] = Default::default();
-    let mut reach: [Vec<(Vector2<f64>, f64, f64)>; 4] = Default::default();
+    let mut reach: [Vec<ReachRegion>; 4] = Default::default();
     let mut hips = settings.nominal_feet;
     let mut foothold_params = settings.footholds;
     let axes = oscillating_axes(gait);
@@ -531,7 +531,7 @@ pub fn plan_motion(
                     plan.footholds[leg]
                 };
                 footholds[leg].push(Vector3::new(p.x, p.y, robot.legs[leg].foot_radius));
-                reach[leg].push((plan.centers[leg], plan.radii[leg], plan.touchdown_yaw[leg]));
+                reach[leg].push(plan.region(leg));
             }
         }
     }
