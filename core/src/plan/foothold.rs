@@ -248,27 +248,82 @@ pub fn reach_polygon(center: Vector2<f64>, radius: f64, yaw: f64, n_p: usize) ->
         .collect()
 }
 
-/// Outward unit normals and the apothem of that polygon's edges:
-/// `n_j . (p - center) <= apothem` for `p` inside.
-fn polygon_normals(yaw: f64, n_p: usize) -> impl Iterator<Item = Vector2<f64>> {
-    (0..n_p).map(move |j| {
-        let a = yaw + std::f64::consts::PI * (2 * j + 1) as f64 / n_p as f64;
-        Vector2::new(a.cos(), a.sin())
-    })
-}
-
 fn apothem(radius: f64, n_p: usize) -> f64 {
     radius * (std::f64::consts::PI / n_p as f64).cos()
+}
+
+/// Most sides of a reach polygon (`FootholdParams::n_p`).
+const MAX_SIDES: usize = 64;
+
+/// A rotation by a yaw, its sine and cosine taken once.
+#[derive(Clone, Copy, Debug, Default)]
+struct Turn {
+    cos: f64,
+    sin: f64,
+}
+
+impl Turn {
+    fn of(yaw: f64) -> Self {
+        let (sin, cos) = yaw.sin_cos();
+        Self { cos, sin }
+    }
+
+    fn apply(&self, v: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(
+            self.cos * v.x - self.sin * v.y,
+            self.sin * v.x + self.cos * v.y,
+        )
+    }
+}
+
+/// The regular `n_p`-gon at yaw 0: its vertices at unit circumradius (one on
+/// the x axis, counter-clockwise) and its edges' outward unit normals, so
+/// that `n_j . (p - center) <= apothem` for `p` inside. Computed once per
+/// solve; a polygon at a yaw is these turned.
+struct Shape {
+    n_p: usize,
+    vertices: [Vector2<f64>; MAX_SIDES],
+    normals: [Vector2<f64>; MAX_SIDES],
+}
+
+impl Shape {
+    fn new(n_p: usize) -> Self {
+        let n_p = n_p.min(MAX_SIDES);
+        let mut s = Self {
+            n_p,
+            vertices: [Vector2::zeros(); MAX_SIDES],
+            normals: [Vector2::zeros(); MAX_SIDES],
+        };
+        // Each vertex the last turned by a side's angle, each normal its
+        // vertex turned by half of it (rounding grows by 1e-16 a side).
+        let side = Turn::of(std::f64::consts::TAU / n_p as f64);
+        let half = Turn::of(std::f64::consts::PI / n_p as f64);
+        let mut v = Vector2::new(1.0, 0.0);
+        for j in 0..n_p {
+            s.vertices[j] = v;
+            s.normals[j] = half.apply(&v);
+            v = side.apply(&v);
+        }
+        s
+    }
+
+    /// The outward normals of the polygon turned by `turn`.
+    fn normals(&self, turn: Turn) -> impl Iterator<Item = Vector2<f64>> + '_ {
+        self.normals[..self.n_p].iter().map(move |n| turn.apply(n))
+    }
 }
 
 /// Everything the QP and the closed form share: per foot the two polygons and
 /// the weighted target.
 struct Setup {
+    shape: Shape,
     centers: [Vector2<f64>; 4],
     liftoff_centers: [Vector2<f64>; 4],
     radii: [f64; 4],
     yaw_td: [f64; 4],
     yaw_lo: [f64; 4],
+    turn_td: [Turn; 4],
+    turn_lo: [Turn; 4],
     targets: [Vector2<f64>; 4],
     total_weight: f64,
     height_warning: [bool; 4],
@@ -279,12 +334,22 @@ impl Setup {
     /// Foot `k`'s polygons as half-planes `n . xi <= b` in the offsets `xi`
     /// from its touchdown centre: the touchdown polygon's `n_p`, then the
     /// liftoff polygon's.
-    fn half_planes(&self, k: usize, n_p: usize) -> impl Iterator<Item = (Vector2<f64>, f64)> {
-        let a = apothem(self.radii[k], n_p);
+    fn half_planes(&self, k: usize) -> impl Iterator<Item = (Vector2<f64>, f64)> + '_ {
+        self.touchdown_half_planes(k)
+            .chain(self.liftoff_half_planes(k))
+    }
+
+    fn touchdown_half_planes(&self, k: usize) -> impl Iterator<Item = (Vector2<f64>, f64)> + '_ {
+        let a = apothem(self.radii[k], self.shape.n_p);
+        self.shape.normals(self.turn_td[k]).map(move |n| (n, a))
+    }
+
+    fn liftoff_half_planes(&self, k: usize) -> impl Iterator<Item = (Vector2<f64>, f64)> + '_ {
+        let a = apothem(self.radii[k], self.shape.n_p);
         let d = self.liftoff_centers[k] - self.centers[k];
-        polygon_normals(self.yaw_td[k], n_p)
-            .map(move |n| (n, a))
-            .chain(polygon_normals(self.yaw_lo[k], n_p).map(move |n| (n, n.dot(&d) + a)))
+        self.shape
+            .normals(self.turn_lo[k])
+            .map(move |n| (n, n.dot(&d) + a))
     }
 }
 
@@ -293,16 +358,12 @@ impl Setup {
 /// `yaw_b`, both contain their centres' midpoint: the smallest growth that
 /// makes them meet when the polygons are alike (`radius` itself where they
 /// already do).
-fn meeting_radius(radius: f64, d: Vector2<f64>, yaw_a: f64, yaw_b: f64, n_p: usize) -> f64 {
+fn meeting_radius(radius: f64, d: Vector2<f64>, a: Turn, b: Turn, shape: &Shape) -> f64 {
     let half = 0.5 * d;
-    let reach_a = polygon_normals(yaw_a, n_p)
-        .map(|n| n.dot(&half))
-        .fold(0.0, f64::max);
-    let reach_b = polygon_normals(yaw_b, n_p)
-        .map(|n| -n.dot(&half))
-        .fold(0.0, f64::max);
+    let reach_a = shape.normals(a).map(|n| n.dot(&half)).fold(0.0, f64::max);
+    let reach_b = shape.normals(b).map(|n| -n.dot(&half)).fold(0.0, f64::max);
     // An apothem of reach_a.max(reach_b) puts the midpoint on an edge.
-    let needed = reach_a.max(reach_b) / (std::f64::consts::PI / n_p as f64).cos();
+    let needed = reach_a.max(reach_b) / (std::f64::consts::PI / shape.n_p as f64).cos();
     radius.max(needed)
 }
 
@@ -379,6 +440,9 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
     let v_meas = input.base_velocity.xy();
     let v_ref_world = rot(input.base_yaw, input.v_ref);
     let mut s = Setup {
+        shape: Shape::new(params.n_p),
+        turn_td: [Turn::default(); 4],
+        turn_lo: [Turn::default(); 4],
         centers: [Vector2::zeros(); 4],
         liftoff_centers: [Vector2::zeros(); 4],
         radii: [0.0; 4],
@@ -429,7 +493,10 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
         if let Some(prev) = &input.previous {
             sum += prev_w * prev[k];
         }
-        let meeting = meeting_radius(radius, liftoff - default, yaw_td, yaw_lo, params.n_p);
+        let (turn_td, turn_lo) = (Turn::of(yaw_td), Turn::of(yaw_lo));
+        let meeting = meeting_radius(radius, liftoff - default, turn_td, turn_lo, &s.shape);
+        s.turn_td[k] = turn_td;
+        s.turn_lo[k] = turn_lo;
         s.centers[k] = default;
         s.liftoff_centers[k] = liftoff;
         s.stride_warning[k] = meeting > radius;
@@ -470,7 +537,7 @@ fn build_qp(s: &Setup, params: &FootholdParams) -> DenseQp {
             qp.hessian[(2 * k + d, 2 * k + d)] = 2.0 * w;
             qp.gradient[2 * k + d] = -2.0 * w * r[d];
         }
-        for (j, (n, b)) in s.half_planes(k, n_p).enumerate() {
+        for (j, (n, b)) in s.half_planes(k).enumerate() {
             let row = 2 * k * n_p + j;
             qp.a_in[(row, 2 * k)] = n.x;
             qp.a_in[(row, 2 * k + 1)] = n.y;
@@ -480,18 +547,13 @@ fn build_qp(s: &Setup, params: &FootholdParams) -> DenseQp {
     qp
 }
 
-fn plan_from(
-    s: &Setup,
-    params: &FootholdParams,
-    offsets: [Vector2<f64>; 4],
-    iterations: u32,
-) -> FootholdPlan {
+fn plan_from(s: &Setup, offsets: [Vector2<f64>; 4], iterations: u32) -> FootholdPlan {
     FootholdPlan {
         footholds: std::array::from_fn(|k| s.centers[k] + offsets[k]),
         references: s.targets,
         reach_active: std::array::from_fn(|k| {
             let xi = s.targets[k] - s.centers[k];
-            s.half_planes(k, params.n_p).any(|(n, b)| n.dot(&xi) > b)
+            s.half_planes(k).any(|(n, b)| n.dot(&xi) > b)
         }),
         height_warning: s.height_warning,
         stride_warning: s.stride_warning,
@@ -520,7 +582,7 @@ pub fn optimize_footholds(
     for (k, o) in offsets.iter_mut().enumerate() {
         *o = Vector2::new(sol.x[2 * k], sol.x[2 * k + 1]);
     }
-    Ok(plan_from(&s, params, offsets, sol.iterations))
+    Ok(plan_from(&s, offsets, sol.iterations))
 }
 
 /// Most vertices a clipped polygon can have: two polygons of at most 64.
@@ -606,18 +668,17 @@ fn nearest_in_polygon(x: Vector2<f64>, v: &[Vector2<f64>]) -> Vector2<f64> {
 /// intersection: the touchdown polygon clipped by the liftoff polygon's
 /// edges, then the nearest point of what is left. The radii are such that
 /// the intersection holds at least the centres' midpoint (`meeting_radius`).
-fn project_onto_reach(s: &Setup, k: usize, n_p: usize) -> Vector2<f64> {
+fn project_onto_reach(s: &Setup, k: usize) -> Vector2<f64> {
     let xi = s.targets[k] - s.centers[k];
-    if s.half_planes(k, n_p).all(|(n, b)| n.dot(&xi) <= b) {
+    if s.half_planes(k).all(|(n, b)| n.dot(&xi) <= b) {
         return xi;
     }
     let mut region = Clipped::new();
-    for j in 0..n_p {
-        let a = s.yaw_td[k] + std::f64::consts::TAU * j as f64 / n_p as f64;
-        region.push(s.radii[k] * Vector2::new(a.cos(), a.sin()));
+    for v in &s.shape.vertices[..s.shape.n_p] {
+        region.push(s.radii[k] * s.turn_td[k].apply(v));
     }
     let mut scratch = Clipped::new();
-    for (n, b) in s.half_planes(k, n_p).skip(n_p) {
+    for (n, b) in s.liftoff_half_planes(k) {
         clip(&region, n, b, &mut scratch);
         std::mem::swap(&mut region, &mut scratch);
     }
@@ -636,8 +697,8 @@ pub fn optimize_footholds_projection(
     params: &FootholdParams,
 ) -> Result<FootholdPlan, FootholdError> {
     let s = setup(input, params)?;
-    let offsets = std::array::from_fn(|k| project_onto_reach(&s, k, params.n_p));
-    Ok(plan_from(&s, params, offsets, 0))
+    let offsets = std::array::from_fn(|k| project_onto_reach(&s, k));
+    Ok(plan_from(&s, offsets, 0))
 }
 
 #[cfg(test)]
@@ -704,14 +765,21 @@ mod tests {
             (Vector2::new(-0.7, 0.1), 1.0, 0.8),
         ] {
             let n = 8;
-            let r = meeting_radius(0.2, d, yaw_a, yaw_b, n);
+            let shape = Shape::new(n);
+            let (ta, tb) = (Turn::of(yaw_a), Turn::of(yaw_b));
+            let r = meeting_radius(0.2, d, ta, tb, &shape);
             assert!(r > 0.2);
             let a = apothem(r, n);
             let m = 0.5 * d;
-            let worst_a = polygon_normals(yaw_a, n)
-                .map(|v| v.dot(&m))
-                .fold(f64::MIN, f64::max);
-            let worst_b = polygon_normals(yaw_b, n)
+            // The normals straight from their angles, not from the shape.
+            let normals = |yaw: f64| {
+                (0..n).map(move |j| {
+                    let t = yaw + std::f64::consts::PI * (2 * j + 1) as f64 / n as f64;
+                    Vector2::new(t.cos(), t.sin())
+                })
+            };
+            let worst_a = normals(yaw_a).map(|v| v.dot(&m)).fold(f64::MIN, f64::max);
+            let worst_b = normals(yaw_b)
                 .map(|v| v.dot(&(m - d)))
                 .fold(f64::MIN, f64::max);
             // The midpoint on the boundary of one and inside the other.
@@ -719,7 +787,13 @@ mod tests {
         }
         // Polygons that already meet keep their radius.
         assert_eq!(
-            meeting_radius(0.3, Vector2::new(0.2, 0.0), 0.0, 0.0, 8),
+            meeting_radius(
+                0.3,
+                Vector2::new(0.2, 0.0),
+                Turn::of(0.0),
+                Turn::of(0.0),
+                &Shape::new(8)
+            ),
             0.3
         );
     }
