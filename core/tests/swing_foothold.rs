@@ -263,6 +263,23 @@ fn rot(yaw: f64, v: Vector2<f64>) -> Vector2<f64> {
     Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
 }
 
+/// The robot commanded `vx` forward and moving exactly at the command (no
+/// inverted-pendulum offset).
+fn moving_at(vx: f64) -> FootholdInput {
+    let mut input = robot_input();
+    input.v_ref = Vector2::new(vx, 0.0);
+    let vw = rot(input.base_yaw, input.v_ref);
+    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    input
+}
+
+/// The reach polygon's circumradius by the right triangle of leg and hip
+/// height.
+fn reach_radius(input: &FootholdInput, params: &FootholdParams) -> f64 {
+    let h = input.base_position.z + input.hips_in_base[0].z - input.terrain_height;
+    (params.l_max.powi(2) - h * h).sqrt()
+}
+
 /// Foot k's two polygons (touchdown, liftoff) from `reach_polygon`.
 fn polygons(plan: &FootholdPlan, k: usize, n_p: usize) -> [Vec<Vector2<f64>>; 2] {
     [
@@ -356,12 +373,8 @@ fn standstill_footholds_are_the_hip_projections() {
 
 #[test]
 fn forward_command_moves_footholds_by_the_weighted_average() {
-    let mut input = robot_input();
-    let v = 0.5;
-    input.v_ref = Vector2::new(v, 0.0);
-    // Moving exactly at the command: no inverted-pendulum offset.
+    let input = moving_at(0.5);
     let vw = rot(input.base_yaw, input.v_ref);
-    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
     let params = FootholdParams::default();
     let plan = optimize_footholds(&input, &params).unwrap();
     let proj = optimize_footholds_projection(&input, &params).unwrap();
@@ -457,8 +470,7 @@ fn reachability_holds_for_far_references() {
         assert!(!plan.stride_warning[k]);
     }
     // Radius from the right triangle.
-    let h = input.base_position.z + input.hips_in_base[0].z;
-    assert!((plan.radii[0] - (params.l_max.powi(2) - h * h).sqrt()).abs() < 1e-12);
+    assert!((plan.radii[0] - reach_radius(&input, &params)).abs() < 1e-12);
 }
 
 #[test]
@@ -491,16 +503,11 @@ fn hip_at_liftoff(input: &FootholdInput, k: usize) -> Vector2<f64> {
 
 #[test]
 fn a_long_stance_keeps_the_foot_within_reach_of_the_hip_at_liftoff() {
-    let mut input = robot_input();
-    let v = 1.0;
-    input.v_ref = Vector2::new(v, 0.0);
-    let vw = rot(input.base_yaw, input.v_ref);
-    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    let input = moving_at(1.0);
     let params = FootholdParams::default();
     let plan = optimize_footholds(&input, &params).unwrap();
     let proj = optimize_footholds_projection(&input, &params).unwrap();
-    let h = input.base_position.z + input.hips_in_base[0].z;
-    let r = (params.l_max.powi(2) - h * h).sqrt();
+    let r = reach_radius(&input, &params);
     for k in 0..4 {
         // The weighted target (a quarter stance ahead of the hip at
         // touchdown) would leave the foot 0.3 m behind the hip at liftoff,
@@ -522,15 +529,11 @@ fn a_long_stance_keeps_the_foot_within_reach_of_the_hip_at_liftoff() {
 
 #[test]
 fn a_stride_beyond_reach_puts_the_foot_where_the_hip_passes_at_mid_stance() {
-    let mut input = robot_input();
-    input.v_ref = Vector2::new(1.6, 0.0);
-    let vw = rot(input.base_yaw, input.v_ref);
-    input.base_velocity = Vector3::new(vw.x, vw.y, 0.0);
+    let input = moving_at(1.6);
     let params = FootholdParams::default();
     let plan = optimize_footholds(&input, &params).unwrap();
     let proj = optimize_footholds_projection(&input, &params).unwrap();
-    let h = input.base_position.z + input.hips_in_base[0].z;
-    let r = (params.l_max.powi(2) - h * h).sqrt();
+    let r = reach_radius(&input, &params);
     for k in 0..4 {
         // 0.64 m of stance against 2 x 0.23 m of reach.
         assert!(plan.stride_warning[k], "foot {k}");
