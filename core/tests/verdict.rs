@@ -198,3 +198,33 @@ fn timing_that_cannot_be_stepped_is_said() {
     assert_eq!(timing.len(), 4, "{timing:?}");
     assert!(timing.iter().all(|r| (r.amount - 0.01).abs() < 1e-9));
 }
+
+/// The 0.8 s trot's 0.4 s stance carries each hip 0.6 m at 1.5 m/s, beyond
+/// the two reach polygons' span (0.47 m on the default robot), so the verdict
+/// says why its footholds go where the hip passes at mid-stance; at 1 m/s
+/// (0.4 m) it says nothing of it.
+#[test]
+fn a_stride_beyond_the_planners_reach_is_noted() {
+    let robot = common::robot();
+    let trot = Gait::preset(GaitPreset::Trot);
+    let stride_notes = |v: &Verdict| {
+        v.notes
+            .iter()
+            .filter(|n| n.contains("farther than the planner's reach spans"))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    let fast = stride_notes(&verdict_of(&robot, &trot, 1.5));
+    assert_eq!(fast.len(), 4, "{fast:?}");
+    for n in &fast {
+        // "carries its hip 0.60 m" (the command, as the planner predicts it).
+        let d: f64 = n
+            .split("carries its hip ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .expect("a distance");
+        assert!((0.5..0.8).contains(&d), "{n}");
+    }
+    assert!(stride_notes(&verdict_of(&robot, &trot, 1.0)).is_empty());
+}

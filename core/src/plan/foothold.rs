@@ -173,6 +173,10 @@ pub struct ReachRegion {
     pub liftoff_center: Vector2<f64>,
     pub liftoff_yaw: f64,
     pub radius: f64,
+    /// The stance carries the hip farther than the legs' reach spans from
+    /// both of its ends: the polygons were grown until they meet
+    /// ([`FootholdPlan::stride_warning`]).
+    pub stretched: bool,
 }
 
 impl ReachRegion {
@@ -194,6 +198,7 @@ impl FootholdPlan {
             liftoff_center: self.liftoff_centers[k],
             liftoff_yaw: self.liftoff_yaw[k],
             radius: self.radii[k],
+            stretched: self.stride_warning[k],
         }
     }
 }

@@ -27,7 +27,6 @@ use collector::Collector;
 use gait_checks::{launch_reasons, timing_reasons};
 
 use super::motion::{MotionPlan, PlannerSettings};
-use crate::gait::Gait;
 use crate::model::Quadruped;
 
 /// The friction coefficient of the pyramids the plan is judged with: the
@@ -238,7 +237,9 @@ struct Judge<'a> {
 impl Judge<'_> {
     /// The reasons collected, sorted; the brief ones and those of the softened
     /// start as notes; the gait's own launch and timing reasons added.
-    fn finish(&self, gait: &Gait, c: Collector, mut notes: Vec<String>) -> Verdict {
+    fn finish(&self, plan: &MotionPlan, c: Collector, mut notes: Vec<String>) -> Verdict {
+        let gait = &plan.gait;
+        stride_notes(plan, &mut notes);
         let mut reasons: Vec<Reason> = Vec::new();
         for (_, _, _, r) in c.open {
             match r.velocity_shortfall {
@@ -274,6 +275,23 @@ impl Judge<'_> {
             feasible: reasons.is_empty(),
             reasons,
             notes,
+        }
+    }
+}
+
+/// A note per leg whose stance, at the command, carries its hip farther than
+/// the planner's reach polygons span from both of its ends (docs 4.3): the
+/// footholds then go where the hip passes at mid-stance. Not a reason: the
+/// legs' inverse kinematics at the planned body (the `reach` reason) judges
+/// what they really reach; this says why the footholds are where they are.
+fn stride_notes(plan: &MotionPlan, notes: &mut Vec<String>) {
+    for (leg, regions) in plan.reach.iter().enumerate() {
+        if let Some(r) = regions.iter().find(|r| r.stretched) {
+            notes.push(format!(
+                "{}'s stance carries its hip {:.2} m, farther than the planner's reach spans from both of its ends: its footholds go where the hip passes at mid-stance (a shorter stance or a slower command asks less)",
+                LEG_NAMES[leg],
+                (r.liftoff_center - r.touchdown_center).norm()
+            ));
         }
     }
 }

@@ -17,7 +17,6 @@ impl Judge<'_> {
         let mass = model.total_mass();
         let g0 = self.settings.com.gravity;
         let weight = mass * g0;
-        let gait = &plan.gait;
         let mut c = Collector::new(plan);
         let mut kin = StanceKinematics::new(self.robot, self.joints);
         let mut split = ForceSplit::new();
@@ -145,6 +144,6 @@ impl Judge<'_> {
                 }
             }
         }
-        self.finish(gait, c, Vec::new())
+        self.finish(plan, c, Vec::new())
     }
 }

@@ -23,7 +23,6 @@ impl Judge<'_> {
         let model = &self.robot.model;
         let mass = model.total_mass();
         let weight = mass * self.settings.com.gravity;
-        let gait = &plan.gait;
         let mut c = Collector::new(plan);
         let mut notes = Vec::new();
         let mut kin = StanceKinematics::new(self.robot, self.joints);
@@ -160,6 +159,6 @@ impl Judge<'_> {
                 body.peak_tilt().0
             ));
         }
-        self.finish(gait, c, notes)
+        self.finish(plan, c, notes)
     }
 }
