@@ -236,7 +236,8 @@ struct Judge<'a> {
 
 impl Judge<'_> {
     /// The reasons collected, sorted; the brief ones and those of the softened
-    /// start as notes; the gait's own launch and timing reasons added.
+    /// start as notes; the gait's own launch and timing reasons and the
+    /// plan's stride notes added.
     fn finish(&self, plan: &MotionPlan, c: Collector, mut notes: Vec<String>) -> Verdict {
         let gait = &plan.gait;
         stride_notes(plan, &mut notes);
