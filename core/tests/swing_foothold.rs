@@ -494,6 +494,15 @@ fn hip_too_high_gives_a_tiny_polygon_and_a_warning() {
     }
 }
 
+/// Foot `k`'s closed-form foothold inside both polygons and their
+/// intersection's nearest point to the target, and clarabel's QP within its
+/// interior-point accuracy of it.
+fn assert_exact_projection(plan: &FootholdPlan, proj: &FootholdPlan, k: usize, n_p: usize) {
+    assert!(inside(proj, k, n_p, 1e-12), "foot {k}");
+    assert!(is_projection(proj, k, n_p, 1e-9), "foot {k}");
+    assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-4);
+}
+
 /// The hip's projection when the foot lifts off, from the same prediction as
 /// the planner's (straight, not turning).
 fn hip_at_liftoff(input: &FootholdInput, k: usize) -> Vector2<f64> {
@@ -517,9 +526,7 @@ fn a_long_stance_keeps_the_foot_within_reach_of_the_hip_at_liftoff() {
         assert!((plan.references[k] - hip_lo).norm() > r + 0.05);
         assert!(plan.reach_active[k] && !plan.stride_warning[k], "foot {k}");
         assert!((plan.radii[k] - r).abs() < 1e-12);
-        assert!(inside(&proj, k, params.n_p, 1e-12), "foot {k}");
-        assert!(is_projection(&proj, k, params.n_p, 1e-9), "foot {k}");
-        assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-4);
+        assert_exact_projection(&plan, &proj, k, params.n_p);
         // On the liftoff polygon's edge, nearer the liftoff hip than the
         // circumradius.
         let d = (proj.footholds[k] - hip_lo).norm();
@@ -543,9 +550,7 @@ fn a_stride_beyond_reach_puts_the_foot_where_the_hip_passes_at_mid_stance() {
         assert!((plan.radii[k] - (0.32 + params.min_radius)).abs() < 1e-12);
         assert!(plan.radii[k] > r);
         assert!((proj.footholds[k] - mid).norm() <= 2.0 * params.min_radius);
-        assert!(inside(&proj, k, params.n_p, 1e-12), "foot {k}");
-        assert!(is_projection(&proj, k, params.n_p, 1e-9), "foot {k}");
-        assert!((plan.footholds[k] - proj.footholds[k]).norm() < 1e-4);
+        assert_exact_projection(&plan, &proj, k, params.n_p);
     }
 }
 

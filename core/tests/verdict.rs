@@ -37,6 +37,15 @@ fn kinds(v: &Verdict) -> Vec<ReasonKind> {
     v.reasons.iter().map(|r| r.kind).collect()
 }
 
+/// The number a note gives between `after` and the next `before`.
+fn number_in(note: &str, after: &str, before: &str) -> f64 {
+    note.split(after)
+        .nth(1)
+        .and_then(|r| r.split(before).next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no number after '{after}' in: {note}"))
+}
+
 #[test]
 fn a_trot_and_a_static_walk_are_feasible() {
     let robot = common::robot();
@@ -61,12 +70,7 @@ fn a_bound_is_judged_on_its_body_plan() {
         .iter()
         .find(|n| n.contains("point-mass plan's ZMP leaves the support"))
         .expect("the excursion is noted");
-    let mm: f64 = note
-        .split("by ")
-        .nth(1)
-        .and_then(|r| r.split(" mm").next())
-        .and_then(|x| x.parse().ok())
-        .expect("in millimetres");
+    let mm = number_in(note, "by ", " mm");
     assert!(mm > 200.0, "{note}");
 }
 
@@ -218,12 +222,7 @@ fn a_stride_beyond_the_planners_reach_is_noted() {
     assert_eq!(fast.len(), 4, "{fast:?}");
     for n in &fast {
         // "carries its hip 0.60 m" (the command, as the planner predicts it).
-        let d: f64 = n
-            .split("carries its hip ")
-            .nth(1)
-            .and_then(|s| s.split(' ').next())
-            .and_then(|s| s.parse().ok())
-            .expect("a distance");
+        let d = number_in(n, "carries its hip ", " m");
         assert!((0.5..0.8).contains(&d), "{n}");
     }
     assert!(stride_notes(&verdict_of(&robot, &trot, 1.0)).is_empty());

@@ -224,8 +224,7 @@ impl From<QpError> for FootholdError {
 }
 
 fn rot(yaw: f64, v: Vector2<f64>) -> Vector2<f64> {
-    let (s, c) = yaw.sin_cos();
-    Vector2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+    Turn::of(yaw).apply(&v)
 }
 
 /// Base displacement over `t` in the initial yaw frame when moving at `v`
@@ -492,13 +491,13 @@ fn setup(input: &FootholdInput, params: &FootholdParams) -> Result<Setup, Footho
         } else {
             (params.min_radius, true)
         };
+        let (turn_td, turn_lo) = (Turn::of(yaw_td), Turn::of(yaw_lo));
         let ip = params.k_ip * (v_meas - v_ref_world) * (h.max(0.0) / GRAVITY).sqrt();
-        let velocity = default + rot(yaw_td, input.v_ref) * (0.5 * input.stance_duration[k]);
+        let velocity = default + turn_td.apply(&input.v_ref) * (0.5 * input.stance_duration[k]);
         let mut sum = params.w_default * (default + ip) + params.w_velocity * (velocity + ip);
         if let Some(prev) = &input.previous {
             sum += prev_w * prev[k];
         }
-        let (turn_td, turn_lo) = (Turn::of(yaw_td), Turn::of(yaw_lo));
         let meeting = meeting_radius(radius, liftoff - default, turn_td, turn_lo, &s.shape);
         s.turn_td[k] = turn_td;
         s.turn_lo[k] = turn_lo;
